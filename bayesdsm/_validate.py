@@ -1,0 +1,202 @@
+"""Validation of public inputs: shapes, finiteness, frequency grid, kind, noise, seed.
+
+All checks of the public boundary live here, so that every public function rejects the
+same bad input with the same message, before any work is done.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+
+KINDS = ("receptance", "mobility", "accelerance")
+#: Power p of ``jω`` in ``H_kind = (jω)^p · H_receptance``.
+KIND_POWER = {"receptance": 0, "mobility": 1, "accelerance": 2}
+
+#: Lines whose FRF matrix has a reciprocal condition number below this are singular.
+SINGULAR_RCOND = 1e3 * np.finfo(float).eps
+
+
+def choice(name: str, value: object, options: Iterable[str]) -> str:
+    """Return ``value`` if it is one of ``options``, else raise ``ValueError``."""
+    options = tuple(options)
+    if not isinstance(value, str) or value not in options:
+        raise ValueError(f"{name} must be one of {options}; received {value!r}")
+    return value
+
+
+def frf(H: object, name: str = "H", *, square: bool = True) -> np.ndarray:
+    """Check an FRF array of shape ``(n_freq, n_out, n_in)`` and return it as complex128.
+
+    Raises
+    ------
+    TypeError
+        If ``H`` is not numeric or is real-valued (an FRF carries phase).
+    ValueError
+        If ``H`` is not 3-D, empty, not square (when ``square``), or not finite.
+    """
+    try:
+        arr = np.asarray(H)
+    except Exception as exc:  # noqa: BLE001 - report any conversion failure uniformly
+        raise TypeError(f"{name} must be a complex array; received {type(H).__name__}") from exc
+    if arr.dtype == object or not np.issubdtype(arr.dtype, np.number):
+        raise TypeError(f"{name} must be a complex array; received dtype {arr.dtype}")
+    if not np.iscomplexobj(arr):
+        raise TypeError(
+            f"{name} must be complex (an FRF has magnitude and phase); received real dtype "
+            f"{arr.dtype}"
+        )
+    if arr.ndim != 3:
+        raise ValueError(
+            f"{name} must have shape (n_freq, n_out, n_in); received ndim={arr.ndim} "
+            f"with shape {arr.shape}"
+        )
+    if min(arr.shape) == 0:
+        raise ValueError(f"{name} must not be empty; received shape {arr.shape}")
+    if square and arr.shape[1] != arr.shape[2]:
+        raise ValueError(
+            f"{name} must be square in its last two axes (n_out == n_in); received shape "
+            f"{arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise ValueError(f"{name} must be finite; received a non-finite value at index {tuple(bad)}")
+    return arr.astype(np.complex128, copy=False)
+
+
+def freqs(f: object, n_freq: int | None = None, name: str = "freqs") -> np.ndarray:
+    """Check a frequency vector in Hz: 1-D, finite, > 0, strictly increasing."""
+    try:
+        arr = np.asarray(f, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a 1-D float array in Hz; received {f!r:.80}") from exc
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be 1-D; received shape {arr.shape}")
+    if arr.size == 0:
+        raise ValueError(f"{name} must not be empty")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite; received non-finite values")
+    if np.any(arr <= 0):
+        raise ValueError(
+            f"{name} must be > 0 Hz everywhere (drop the 0 Hz line); received min {arr.min()}"
+        )
+    if np.any(np.diff(arr) <= 0):
+        k = int(np.argmax(np.diff(arr) <= 0))
+        raise ValueError(
+            f"{name} must be strictly increasing; received {arr[k]} then {arr[k + 1]} at index {k}"
+        )
+    if n_freq is not None and arr.size != n_freq:
+        raise ValueError(
+            f"{name} must have one value per frequency line of H; received {arr.size} "
+            f"frequencies for {n_freq} lines"
+        )
+    return arr
+
+
+def omega(f: np.ndarray) -> np.ndarray:
+    """Circular frequency in rad/s of a frequency vector in Hz."""
+    return 2.0 * np.pi * f
+
+
+def to_receptance(H: np.ndarray, f: np.ndarray, kind: str) -> np.ndarray:
+    """Convert mobility or accelerance to receptance: ``H_r = H_kind / (jω)^p``."""
+    p = KIND_POWER[choice("kind", kind, KINDS)]
+    if p == 0:
+        return H
+    return H / ((1j * omega(f)) ** p)[:, None, None]
+
+
+def from_receptance(H: np.ndarray, f: np.ndarray, kind: str) -> np.ndarray:
+    """Convert receptance to ``kind``: ``H_kind = (jω)^p · H_r``."""
+    p = KIND_POWER[choice("kind", kind, KINDS)]
+    if p == 0:
+        return H
+    return H * ((1j * omega(f)) ** p)[:, None, None]
+
+
+def nonsingular(H: np.ndarray, f: np.ndarray, name: str = "H") -> np.ndarray:
+    """Return the singular values of ``H`` (descending); raise if any line is singular."""
+    sv = np.linalg.svd(H, compute_uv=False)
+    rcond = sv[:, -1] / np.where(sv[:, 0] > 0, sv[:, 0], 1.0)
+    bad = np.flatnonzero((rcond < SINGULAR_RCOND) | (sv[:, 0] == 0))
+    if bad.size:
+        k = int(bad[0])
+        raise ValueError(
+            f"{name} is singular (reciprocal condition {rcond[k]:.1e}) at line {k} "
+            f"(f = {f[k]:g} Hz) and {bad.size - 1} other line(s); its inverse does not exist"
+        )
+    return sv
+
+
+def noise_std(noise: object, H: np.ndarray, name: str = "noise") -> np.ndarray | None:
+    """Absolute complex standard deviation of each element of ``H``, or ``None``.
+
+    ``None`` means "estimate it". A float ``r`` means ``r·|H|`` on every line and element
+    (real and imaginary parts each ``r·|H|/√2``). An array is broadcast to ``H.shape``
+    and taken as absolute standard deviations.
+    """
+    if noise is None:
+        return None
+    if isinstance(noise, bool):
+        raise TypeError(f"{name} must be None, a float or an array; received {noise!r}")
+    if np.isscalar(noise):
+        try:
+            r = float(noise)  # type: ignore[arg-type]
+        except (TypeError, ValueError) as exc:
+            raise TypeError(f"{name} must be None, a float or an array; received {noise!r}") from exc
+        if not np.isfinite(r) or r <= 0:
+            raise ValueError(f"{name} as a relative level must be finite and > 0; received {r}")
+        return r * np.abs(H)
+    arr = np.asarray(noise)
+    if not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
+        raise TypeError(f"{name} must be a real array of standard deviations; received {arr.dtype}")
+    try:
+        arr = np.broadcast_to(arr.astype(float), H.shape)
+    except ValueError as exc:
+        raise ValueError(
+            f"{name} must broadcast to H's shape {H.shape}; received shape {arr.shape}"
+        ) from exc
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ValueError(f"{name} standard deviations must be finite and > 0")
+    return arr
+
+
+def rng(seed: object, name: str = "seed") -> np.random.Generator:
+    """Return a ``numpy.random.Generator`` from an int, a Generator or ``None``."""
+    if isinstance(seed, np.random.Generator):
+        return seed
+    if seed is None or (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool)):
+        if seed is not None and seed < 0:
+            raise ValueError(f"{name} must be a non-negative int; received {seed}")
+        return np.random.default_rng(seed)
+    raise TypeError(f"{name} must be an int, a numpy.random.Generator or None; received {seed!r}")
+
+
+def order(value: object, required: bool, name: str = "order") -> int | None:
+    """Check a polynomial order: a non-negative int where required, else ``None``."""
+    if not required:
+        if value is not None:
+            raise ValueError(f"{name} is only used with the 'poly' model; received {value!r}")
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"{name} must be a non-negative int for the 'poly' model; received {value!r}")
+    return int(value)
+
+
+def probability(p: object, name: str = "prob") -> float:
+    """Check a probability strictly between 0 and 1."""
+    try:
+        val = float(p)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a float in (0, 1); received {p!r}") from exc
+    if not 0.0 < val < 1.0:
+        raise ValueError(f"{name} must be in (0, 1); received {val}")
+    return val
+
+
+def positive_int(value: object, name: str, minimum: int = 1) -> int:
+    """Check an integer ``>= minimum``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an int >= {minimum}; received {value!r}")
+    return int(value)

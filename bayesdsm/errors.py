@@ -1,0 +1,28 @@
+"""Warning classes of bayesdsm.
+
+Every warning the package emits is a subclass of :class:`BayesDSMWarning`, so a user
+can silence or escalate all of them with one filter.
+"""
+
+__all__ = [
+    "BayesDSMWarning",
+    "ConvergenceWarning",
+    "IllConditionedWarning",
+    "ConventionWarning",
+]
+
+
+class BayesDSMWarning(UserWarning):
+    """Base class of every warning emitted by bayesdsm."""
+
+
+class ConvergenceWarning(BayesDSMWarning):
+    """An MCMC run did not reach the convergence criteria (R-hat, ESS)."""
+
+
+class IllConditionedWarning(BayesDSMWarning):
+    """An FRF matrix is close to singular: its inverse amplifies noise strongly."""
+
+
+class ConventionWarning(BayesDSMWarning):
+    """The data look like they follow another sign or unit convention."""

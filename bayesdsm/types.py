@@ -1,0 +1,131 @@
+"""Result types of the deterministic pipeline and its Monte Carlo driver.
+
+Result objects are frozen dataclasses: their fields are the promise; arrays in them are
+not to be modified in place.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _validate as v
+
+__all__ = ["DSMResult", "MonteCarloResult", "DAMPING_MODELS"]
+
+#: Damping models of ``dsm``, ``identify`` and the Monte Carlo driver.
+DAMPING_MODELS = ("viscous", "structural", "viscous+structural", "poly")
+
+
+def basis(omega: np.ndarray, damping: str, order: int | None) -> np.ndarray:
+    """Regression basis of L(ω) for a damping model, shape (n_freq, P).
+
+    Columns: viscous ``[ω]``; structural ``[1]``; viscous+structural ``[ω, 1]``;
+    poly ``[1, ω, …, ω^order]``.
+    """
+    if damping == "viscous":
+        return omega[:, None]
+    if damping == "structural":
+        return np.ones((omega.size, 1))
+    if damping == "viscous+structural":
+        return np.stack([omega, np.ones_like(omega)], axis=1)
+    return omega[:, None] ** np.arange(int(order) + 1)[None, :]
+
+
+@dataclass(frozen=True, eq=False)
+class DSMResult:
+    """Deterministic DSM identification (seed Eqs. 2–4 and 14).
+
+    Attributes
+    ----------
+    freqs : ndarray, shape (n_freq,)
+        Frequency lines in Hz.
+    S : ndarray, shape (n_freq, n, n), complex
+        Dynamic stiffness ``H⁻¹`` (N/m) of the receptance.
+    L : ndarray, shape (n_freq, n, n)
+        ``Imag S``: the generalised damping matrix (N/m); PSD for a passive structure.
+    C : ndarray, shape (n, n), or None
+        Viscous damping (N s/m) for the viscous models.
+    D : ndarray, shape (n, n), or None
+        Structural damping (N/m) for the structural models.
+    coef : ndarray, shape (order + 1, n, n), or None
+        For ``damping="poly"``: ``L(ω) ≈ Σ_p coef[p] ω^p`` with ω in rad/s.
+    K : ndarray, shape (n, n)
+        Stiffness (N/m) from Eq. 14.
+    M : ndarray, shape (n, n)
+        Mass (kg) from Eq. 14.
+    damping : str
+        The damping model fitted.
+    coef_cov : ndarray, shape (n, n, P, P)
+        Covariance of each element's L(ω) regression coefficients, from its residual
+        scatter: ``σ̂²_ij (XᵀX)⁻¹``. Coefficient order: viscous ``[C]``, structural
+        ``[D]``, viscous+structural ``[C, D]``, poly ``[A_0 … A_order]``.
+    """
+
+    freqs: np.ndarray
+    S: np.ndarray
+    L: np.ndarray
+    C: np.ndarray | None
+    D: np.ndarray | None
+    coef: np.ndarray | None
+    K: np.ndarray
+    M: np.ndarray
+    damping: str
+    coef_cov: np.ndarray
+
+    @property
+    def order(self) -> int | None:
+        """Polynomial order of the poly model, else ``None``."""
+        return None if self.coef is None else self.coef.shape[0] - 1
+
+    def L_fit(self, freqs: np.ndarray | None = None) -> np.ndarray:
+        """The fitted model of ``L(ω)`` on ``freqs`` (default: the data's lines)."""
+        f = self.freqs if freqs is None else v.freqs(freqs)
+        X = basis(v.omega(f), self.damping, self.order)
+        return np.einsum("kp,pij->kij", X, self._stacked())
+
+    def _stacked(self) -> np.ndarray:
+        if self.damping == "viscous":
+            return self.C[None]
+        if self.damping == "structural":
+            return self.D[None]
+        if self.damping == "viscous+structural":
+            return np.stack([self.C, self.D])
+        return self.coef
+
+
+@dataclass(frozen=True, eq=False)
+class MonteCarloResult:
+    """Distribution of the DSM pipeline's output under repeated noise realisations.
+
+    Attributes
+    ----------
+    C, D, coef, K, M : ndarray, shape (n_real, ...) or None
+        Identified matrices of each realisation (``None`` where the model has none).
+    L_mean, L_std : ndarray, shape (n_freq, n, n)
+        Mean and standard deviation of ``L(ω) = Imag H⁻¹`` over the realisations.
+    L_quantiles : ndarray, shape (3, n_freq, n, n)
+        5 %, 50 % and 95 % quantiles of ``L(ω)``.
+    freqs : ndarray, shape (n_freq,)
+    damping : str
+    noise : str
+        Description of the noise model used.
+    """
+
+    C: np.ndarray | None
+    D: np.ndarray | None
+    coef: np.ndarray | None
+    K: np.ndarray
+    M: np.ndarray
+    L_mean: np.ndarray
+    L_std: np.ndarray
+    L_quantiles: np.ndarray
+    freqs: np.ndarray
+    damping: str
+    noise: str
+
+    @property
+    def n_real(self) -> int:
+        """Number of realisations."""
+        return self.K.shape[0]

@@ -200,3 +200,34 @@ def positive_int(value: object, name: str, minimum: int = 1) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
         raise ValueError(f"{name} must be an int >= {minimum}; received {value!r}")
     return int(value)
+
+
+def numeric_array(
+    x: object,
+    name: str,
+    *,
+    ndim: int | None = None,
+    shape: tuple[int, ...] | None = None,
+    real: bool = False,
+) -> np.ndarray:
+    """Check a finite numeric array (optionally of a given ndim / shape, or real-valued).
+
+    Returns it as float64, or complex128 when complex values are allowed and present.
+    """
+    try:
+        arr = np.asarray(x)
+    except Exception as exc:  # noqa: BLE001 - report any conversion failure uniformly
+        raise TypeError(f"{name} must be a numeric array; received {type(x).__name__}") from exc
+    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
+        raise TypeError(f"{name} must be a numeric array; received dtype {arr.dtype}")
+    if real and np.iscomplexobj(arr):
+        raise TypeError(f"{name} must be real-valued; received complex dtype {arr.dtype}")
+    if ndim is not None and arr.ndim != ndim:
+        raise ValueError(f"{name} must be {ndim}-D; received shape {arr.shape}")
+    if shape is not None and arr.shape != tuple(shape):
+        raise ValueError(f"{name} must have shape {tuple(shape)}; received {arr.shape}")
+    if arr.size == 0:
+        raise ValueError(f"{name} must not be empty; received shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite; received non-finite values")
+    return arr.astype(np.complex128 if np.iscomplexobj(arr) else np.float64, copy=False)

@@ -1,0 +1,239 @@
+"""Plots of FRF and dynamic-stiffness matrices: spatial plots, singular values, matrices.
+
+matplotlib is imported inside the functions only, so ``import bayesdsm`` never imports
+it. Each function validates its input first, draws into the figure or axes it is given
+(or a new pyplot one) and returns it; nothing is shown or saved here.
+
+Element labels ``[i, j]`` are 0-based, like the array indices (the seed numbers dofs
+from 1).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from . import _validate as v
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+__all__ = ["spatial_plot", "singular_value_plot", "matrix_plot"]
+
+#: Quantities ``spatial_plot`` can draw from each element, and their y-axis labels.
+PARTS = {"abs": "magnitude", "real": "real part", "imag": "imaginary part"}
+
+
+def _part(Y: np.ndarray, part: str, name: str) -> np.ndarray:
+    if part == "abs":
+        return np.abs(Y)
+    if part == "real":
+        return Y.real
+    if not np.iscomplexobj(Y):
+        raise ValueError(f"part='imag' needs a complex {name}; received a real array")
+    return Y.imag
+
+
+def spatial_plot(
+    freqs: np.ndarray,
+    Y: np.ndarray,
+    *,
+    part: str = "abs",
+    ref: np.ndarray | None = None,
+    band: tuple[np.ndarray, np.ndarray] | None = None,
+    fig: Figure | None = None,
+    title: str | None = None,
+    labels: tuple[str, str] = ("data", "reference"),
+) -> Figure:
+    """The seed's "spatial plot": a grid of one quantity per element against frequency.
+
+    Parameters
+    ----------
+    freqs : ndarray, shape (n_freq,)
+        Frequencies in Hz, strictly increasing, > 0.
+    Y : ndarray, shape (n_freq, n_out, n_in)
+        Real or complex: an FRF matrix ``H``, a dynamic stiffness ``S = H⁻¹``, or
+        ``L(ω) = Imag S``. Panel ``(i, j)`` shows ``Y[:, i, j]``.
+    part : {"abs", "real", "imag"}
+        What is drawn of each element: ``|Y|`` on a log y axis, ``Real Y`` or ``Imag Y``
+        (``"imag"`` needs a complex ``Y``; for a real ``L(ω)`` use ``"real"``).
+    ref : ndarray, shape like ``Y``, optional
+        A reference (e.g. the noise-free truth), drawn as a black dashed line after
+        taking the same ``part``.
+    band : (ndarray, ndarray), optional
+        ``(lo, hi)``, real, shaped like ``Y``, already in the units of the plotted part
+        (e.g. the 5 % and 95 % Monte Carlo quantiles of ``L(ω)``); shaded. ``lo <= hi``.
+    fig : matplotlib Figure, optional
+        An empty figure to draw into; a new pyplot figure is made if omitted.
+    title : str, optional
+        Figure title.
+    labels : (str, str)
+        Legend labels of ``Y`` and ``ref``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        With ``n_out × n_in`` axes in row-major order; in each, line 0 is ``Y`` and line 1
+        (if given) is ``ref``.
+    """
+    f = v.freqs(freqs)
+    Yv = v.numeric_array(Y, "Y", ndim=3)
+    if Yv.shape[0] != f.size:
+        raise ValueError(
+            f"Y must have one row per frequency line; received shape {Yv.shape} for "
+            f"{f.size} frequencies"
+        )
+    v.choice("part", part, PARTS)
+    y = _part(Yv, part, "Y")
+    r = None if ref is None else _part(v.numeric_array(ref, "ref", shape=Yv.shape), part, "ref")
+    if band is not None:
+        if not isinstance(band, (tuple, list)) or len(band) != 2:
+            raise ValueError(f"band must be a (lo, hi) pair of arrays; received {type(band).__name__}")
+        lo = v.numeric_array(band[0], "band[0]", shape=Yv.shape, real=True)
+        hi = v.numeric_array(band[1], "band[1]", shape=Yv.shape, real=True)
+        if np.any(lo > hi):
+            raise ValueError("band must satisfy lo <= hi everywhere; received lo > hi somewhere")
+    if not (isinstance(labels, (tuple, list)) and len(labels) == 2):
+        raise ValueError(f"labels must be a pair of strings; received {labels!r}")
+
+    n_out, n_in = Yv.shape[1:]
+    if fig is None:
+        import matplotlib.pyplot as plt
+
+        fig = plt.figure(figsize=(2.4 * n_in + 0.8, 1.9 * n_out + 0.8), layout="constrained")
+    elif fig.axes:
+        raise ValueError(f"fig must be an empty Figure; received one with {len(fig.axes)} axes")
+    axes = fig.subplots(n_out, n_in, sharex=True, squeeze=False)
+    for i in range(n_out):
+        for j in range(n_in):
+            ax = axes[i, j]
+            if band is not None:
+                ax.fill_between(f, lo[:, i, j], hi[:, i, j], color="C0", alpha=0.25, lw=0,
+                                label="band")
+            ax.plot(f, y[:, i, j], color="C0", lw=0.9, label=labels[0])
+            if r is not None:
+                ax.plot(f, r[:, i, j], color="k", lw=0.9, ls="--", label=labels[1])
+            if part == "abs":
+                ax.set_yscale("log")
+            ax.set_title(f"[{i}, {j}]", fontsize=8, pad=2)
+            ax.tick_params(labelsize=7)
+            if i == n_out - 1:
+                ax.set_xlabel("frequency (Hz)", fontsize=8)
+    axes[0, 0].legend(fontsize=7, loc="best")
+    fig.supylabel(PARTS[part], fontsize=9)
+    if title is not None:
+        fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def singular_value_plot(
+    freqs: np.ndarray,
+    sv: np.ndarray,
+    *,
+    ax: Axes | None = None,
+    labels: list[str] | None = None,
+    noise_floor: np.ndarray | float | None = None,
+) -> Axes:
+    """Singular values of a matrix against frequency, one line each, on a log y axis.
+
+    Parameters
+    ----------
+    freqs : ndarray, shape (n_freq,)
+        Frequencies in Hz.
+    sv : ndarray, shape (n_freq, n)
+        Singular values per line in descending order (as ``numpy.linalg.svd`` returns
+        them), ``>= 0``.
+    ax : matplotlib Axes, optional
+        Axes to draw into; a new pyplot figure is made if omitted.
+    labels : list of str, length n, optional
+        Line labels; default ``σ1 … σn``.
+    noise_floor : float or ndarray, shape (n_freq,), optional
+        Drawn as a grey dotted line (after the ``n`` singular-value lines).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        Lines ``0 … n−1`` are the singular values, largest first.
+    """
+    f = v.freqs(freqs)
+    s = v.numeric_array(sv, "sv", ndim=2, real=True)
+    if s.shape[0] != f.size:
+        raise ValueError(
+            f"sv must have shape (n_freq, n) with n_freq = {f.size}; received {s.shape}"
+        )
+    if np.any(s < 0):
+        raise ValueError("sv must be >= 0 (singular values); received negative values")
+    if np.any(np.diff(s, axis=1) > 1e-12 * s[:, :1]):
+        raise ValueError("sv must be in descending order along axis 1 (largest first)")
+    n = s.shape[1]
+    if labels is None:
+        labels = [f"σ{i + 1}" for i in range(n)]
+    elif len(labels) != n:
+        raise ValueError(f"labels must have {n} entries, one per singular value; received {len(labels)}")
+    floor = None
+    if noise_floor is not None:
+        floor = v.numeric_array(noise_floor, "noise_floor", real=True)
+        if floor.ndim == 0:
+            floor = np.full(f.shape, float(floor))
+        elif floor.shape != f.shape:
+            raise ValueError(
+                f"noise_floor must be a float or have shape {f.shape}; received {floor.shape}"
+            )
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots(figsize=(6.0, 3.8), layout="constrained")
+    for i in range(n):
+        ax.plot(f, s[:, i], lw=1.0, label=labels[i])
+    if floor is not None:
+        ax.plot(f, floor, color="0.5", ls=":", lw=1.2, label="noise floor")
+    ax.set_yscale("log")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("singular value")
+    ax.legend(fontsize=8)
+    return ax
+
+
+def matrix_plot(C: np.ndarray, *, ref: np.ndarray | None = None, ax: Axes | None = None) -> Axes:
+    """Heat map of a real matrix with its values written in the cells.
+
+    Parameters
+    ----------
+    C : ndarray, shape (n, m), real
+        The matrix (e.g. an identified damping matrix in N s/m).
+    ref : ndarray, shape (n, m), real, optional
+        A reference (e.g. the truth), written in parentheses under each value.
+    ax : matplotlib Axes, optional
+        Axes to draw into; a new pyplot figure is made if omitted.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        Its image holds ``C``; one text per cell, row-major, ``"value"`` or
+        ``"value"`` over ``"(ref)"`` (two lines), formatted with 3 significant digits.
+    """
+    A = v.numeric_array(C, "C", ndim=2, real=True)
+    R = None if ref is None else v.numeric_array(ref, "ref", shape=A.shape, real=True)
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots(figsize=(1.0 * A.shape[1] + 1.6, 0.9 * A.shape[0] + 0.8),
+                             layout="constrained")
+    vmax = max(np.abs(A).max(), 0.0 if R is None else np.abs(R).max())
+    vmax = vmax if vmax > 0 else 1.0
+    im = ax.imshow(A, cmap="RdBu_r", vmin=-vmax, vmax=vmax)
+    ax.figure.colorbar(im, ax=ax, shrink=0.8)
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            text = f"{A[i, j]:.3g}" if R is None else f"{A[i, j]:.3g}\n({R[i, j]:.3g})"
+            color = "w" if abs(A[i, j]) > 0.6 * vmax else "k"
+            ax.text(j, i, text, ha="center", va="center", fontsize=8, color=color)
+    ax.set_xticks(range(A.shape[1]))
+    ax.set_yticks(range(A.shape[0]))
+    ax.set_xlabel("column")
+    ax.set_ylabel("row")
+    if R is not None:
+        ax.set_title("value (reference)", fontsize=9)
+    return ax

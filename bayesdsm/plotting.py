@@ -122,7 +122,7 @@ def spatial_plot(
             if i == n_out - 1:
                 ax.set_xlabel("frequency (Hz)", fontsize=8)
     axes[0, 0].legend(fontsize=7, loc="best")
-    fig.supylabel(PARTS[part], fontsize=9)
+    fig.supylabel(PARTS[part] if np.iscomplexobj(Yv) else "value", fontsize=9)
     if title is not None:
         fig.suptitle(title, fontsize=10)
     return fig

@@ -1,0 +1,84 @@
+"""The command-line interface, called through ``main([...])``."""
+
+import json
+
+import numpy as np
+import pytest
+
+import bayesdsm as bd
+from bayesdsm import cli
+
+pytest.importorskip("matplotlib")
+
+
+def test_demo_writes_outputs_and_prints_truth(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert cli.main(["demo", "--out", str(out), "--seed", "3"]) == 0
+    text = capsys.readouterr().out
+    for name in ("demo_frf.png", "demo_L.png", "demo_C.png", "demo_singular_values.png", "demo.json"):
+        assert (out / name).stat().st_size > 0
+    with (out / "demo_C.png").open("rb") as fh:
+        assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
+    summary = json.loads((out / "demo.json").read_text())
+    C_true = bd.seed_4dof().C
+    np.testing.assert_array_equal(summary["C_true"], C_true)
+    assert summary["noise"] == {"reading": "complex Gaussian, std r|H| per line and element",
+                                "r": 1e-4, "seed": 3}
+    # the printed truth column holds the true matrix, to 3 decimals
+    assert f"{C_true[0, 0]:8.3f}" in text and f"{C_true[3, 2]:8.3f}" in text
+    C = np.array(summary["C_identified"])
+    rel = np.linalg.norm(C - C_true) / np.linalg.norm(C_true)
+    assert summary["relative_error_C"] == pytest.approx(rel, rel=1e-12)
+
+
+def _demo_error(noise, seed):
+    d = cli.demo_data(noise, seed)
+    C_true = d["system"].C
+    return np.linalg.norm(d["result"].C - C_true) / np.linalg.norm(C_true)
+
+
+def test_demo_identification_is_exact_without_noise_and_linear_in_noise():
+    # For small noise the pipeline error is first order in the perturbation, so the same
+    # normalised noise draw (same seed) scaled by 10 scales the error by 10; second-order
+    # terms are O(r) relative, i.e. ~1e-5 here, so 1e-3 is a wide margin.
+    e6, e7 = _demo_error(1e-6, 5), _demo_error(1e-7, 5)
+    assert e6 / e7 == pytest.approx(10.0, rel=1e-3)
+    # round-off-level noise: the exact-recovery threshold of the deterministic pipeline
+    assert _demo_error(1e-14, 5) < 1e-8
+
+
+def test_demo_seeded_bit_identical():
+    a, b, c = cli.demo_data(1e-4, 7), cli.demo_data(1e-4, 7), cli.demo_data(1e-4, 8)
+    np.testing.assert_array_equal(a["H"], b["H"])
+    assert not np.array_equal(a["H"], c["H"])
+
+
+def test_relative_noise_statistics(rng):
+    # z = (Hn - H) / (r|H|) is standard complex normal: E|z|^2 = 1, E Re(z)^2 = E Im(z)^2 = 1/2.
+    # 3840 samples: sd of mean |z|^2 is 1/sqrt(3840) = 1.6 %, of mean Re^2 is
+    # sqrt(2 * 0.25 / 3840) = 1.1 % (absolute); tolerances are ~5 sd.
+    f = np.linspace(0.5, 120.0, 240)
+    H = bd.seed_4dof().frf(f)
+    z = (cli.relative_noise(H, 1e-3, rng) - H) / (1e-3 * np.abs(H))
+    assert np.mean(np.abs(z) ** 2) == pytest.approx(1.0, abs=0.08)
+    assert np.mean(z.real**2) == pytest.approx(0.5, abs=0.06)
+    assert np.mean(z.imag**2) == pytest.approx(0.5, abs=0.06)
+    assert abs(np.mean(z.real * z.imag)) < 0.06
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        [],
+        ["demo"],
+        ["demo", "--out", "x", "--noise", "-1"],
+        ["demo", "--out", "x", "--noise", "abc"],
+        ["demo", "--out", "x", "--seed", "-2"],
+        ["nope"],
+    ],
+)
+def test_bad_arguments_exit_with_usage_error(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(argv)
+    assert exc.value.code == 2
+    assert "usage: bayesdsm" in capsys.readouterr().err

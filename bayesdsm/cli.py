@@ -68,7 +68,7 @@ def _demo_parser(sub: argparse._SubParsersAction) -> None:
         "demo",
         help="identify C of the seed's 4-dof chain from noisy FRFs; print it and plot",
         description=(
-            "Built-in example: the seed's 4-dof fixed-free chain (k = 1e5 N/m, m = 1 kg, 2 %% "
+            "Built-in example: the seed's 4-dof fixed-free chain (k = 1e5 N/m, m = 1 kg, 2 % "
             "modal damping), 240 lines 0.5-120 Hz, complex Gaussian noise of std r|H| per "
             "line and element, deterministic DSM identification (bayesdsm.dsm)."
         ),

@@ -5,6 +5,7 @@ Convention: ``exp(+jωt)``, receptance ``H(ω) = (K − ω²M + jωC + jD)⁻¹`
 ``(n_freq, n_out, n_in)``; frequencies are in Hz.
 """
 
+from . import io
 from .dsm import dsm
 from .errors import BayesDSMWarning, ConventionWarning, ConvergenceWarning, IllConditionedWarning
 from .systems import System, chain, modal_damping, proportional_damping, seed_4dof, seed_6dof
@@ -26,5 +27,6 @@ __all__ = [
     "ConventionWarning",
     "ConvergenceWarning",
     "IllConditionedWarning",
+    "io",
     "__version__",
 ]

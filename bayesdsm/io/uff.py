@@ -9,7 +9,9 @@ guessed.
 
 from __future__ import annotations
 
+import gc
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -220,7 +222,12 @@ def write_uff(
                 "orddenom_axis_units_lab": "N",
             }
         )
-    try:
-        pyuff.UFF(path).write_sets(dsets, mode="add")
-    except Exception as exc:  # noqa: BLE001 - pyuff raises bare Exception
-        raise ValueError(f"{path}: writing UFF 58 failed ({exc})") from exc
+    with warnings.catch_warnings():
+        # pyuff's binary writer reopens the file and leaves the handle to the garbage
+        # collector (data complete, handle unclosed): silence that ResourceWarning only.
+        warnings.simplefilter("ignore", ResourceWarning)
+        try:
+            pyuff.UFF(path).write_sets(dsets, mode="add")
+        except Exception as exc:  # noqa: BLE001 - pyuff raises bare Exception
+            raise ValueError(f"{path}: writing UFF 58 failed ({exc})") from exc
+        gc.collect()

@@ -86,15 +86,16 @@ def test_duplicates():
 def test_frequency_grids_must_match():
     f2 = np.r_[F, F[-1] + (F[1] - F[0]) * np.arange(1, 41)]  # the same lines, and more
     a, b = rec(0, 0), rec(0, 1, f=f2)
-    with pytest.raises(ValueError, match=r"do not share a frequency grid.*try band=\(2, 60\)"):
+    with pytest.raises(ValueError, match=r"do not share a frequency grid.*pass band=\(2, 60\)"):
         bio.assemble([a, b], rows=[1], cols=[1, 2])
     H, f, md = bio.assemble([a, b], rows=[1], cols=[1, 2], band=(2.0, 60.0))
     np.testing.assert_array_equal(f, F)
     np.testing.assert_array_equal(H[:, 0, 1], H_TRUE[:, 0, 1])
     assert md["band"] == [2.0, 60.0]
     shifted = rec(0, 1, f=F + 0.25)
-    with pytest.raises(ValueError, match="no interpolation is done"):
+    with pytest.raises(ValueError, match="no interpolation is done") as err:
         bio.assemble([a, shifted], rows=[1], cols=[1, 2])
+    assert "pass band" not in str(err.value)  # no band makes these lines coincide
 
 
 def test_kinds_are_converted_only_on_request():

@@ -206,6 +206,12 @@ def test_bad_arguments_rejected(export, tmp_path):
         bio.read_testlab(export, kind="compliance")
     with pytest.raises(ValueError, match="cannot read"):
         bio.read_testlab(tmp_path / "missing.txt")
+    p = write(tmp_path / "dec.txt", make_export(F_ALL[5:1:-1], np.ones(4)))
+    with pytest.raises(ValueError, match="frequency column: freqs must be strictly increasing"):
+        bio.read_testlab(p)
+    p = write(tmp_path / "mag.txt", make_export(F_ALL[:5], np.ones(5), extra=[("Value type", "Real")]))
+    with pytest.raises(ValueError, match="'Value type' must be Complex"):
+        bio.read_testlab(p)
     head_only = write(tmp_path / "h.txt", make_export(F_ALL[:0], np.ones(0)))
     with pytest.raises(ValueError, match="no data lines"):
         bio.read_testlab(head_only)

@@ -110,7 +110,7 @@ def test_two_by_two(hammer, shaker):
         ValueError, match=r"H\(3:\+Z,2:\+Z\) in .*hammer/FRF 3-2.txt', .*shaker/FRF 3-2.txt'"
     ):
         bio.assemble(both, rows=[2, 3], cols=[2, 3], reciprocity=True)
-    with pytest.raises(ValueError, match=r"do not share a frequency grid.*try band=\(1, 800\)"):
+    with pytest.raises(ValueError, match=r"do not share a frequency grid.*pass band=\(1, 800\)"):
         bio.assemble(both, rows=[2, 3], cols=[2, 3], reciprocity=True, duplicates="first")
     data = bio.assemble(
         both, rows=[2, 3], cols=[2, 3], reciprocity=True, duplicates="first", band=(1, 800)

@@ -207,17 +207,11 @@ def assemble(
         raise ValueError(f"band {band} keeps no line of {recs[ref_n].source or 'record 0'}")
     for n in used[1:]:
         f = recs[n].freqs[_grid(recs[n], band)]
-        if f.size != f_ref.size or not np.allclose(f, f_ref, rtol=GRID_RTOL, atol=0.0):
-            lo, hi = max(f[0], f_ref[0]) if f.size else None, min(f[-1], f_ref[-1]) if f.size else None
-            common = (
-                f" (both cover {lo:g}-{hi:g} Hz: try band=({lo:g}, {hi:g}))"
-                if f.size and lo < hi
-                else ""
-            )
+        if not _same(f, f_ref):
             raise ValueError(
                 f"records do not share a frequency grid: {recs[ref_n].source or ref_n!r} has "
-                f"{_describe(f_ref)}, {recs[n].source or n!r} has {_describe(f)}{common}; no "
-                f"interpolation is done"
+                f"{_describe(f_ref)}, {recs[n].source or n!r} has {_describe(f)}"
+                f"{_common_band(f, f_ref)}; no interpolation is done"
             )
 
     H = np.empty((f_ref.size, len(R), len(C)), dtype=np.complex128)
@@ -265,6 +259,21 @@ def assemble(
     }
     metadata = json.loads(json.dumps(metadata))  # JSON types only: lossless through netCDF
     return FRFData(H, f_ref, out_kind, R, C, reciprocal, metadata)
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.size == b.size and bool(np.allclose(a, b, rtol=GRID_RTOL, atol=0.0))
+
+
+def _common_band(a: np.ndarray, b: np.ndarray) -> str:
+    """A hint naming the band where two grids share their lines, if there is one."""
+    if a.size == 0 or b.size == 0:
+        return ""
+    lo, hi = max(a[0], b[0]), min(a[-1], b[-1])
+    ina, inb = a[(a >= lo) & (a <= hi)], b[(b >= lo) & (b <= hi)]
+    if lo >= hi or not _same(ina, inb):
+        return ""
+    return f" (their lines coincide on {lo:g}-{hi:g} Hz: pass band=({lo:g}, {hi:g}))"
 
 
 def _show(value: object) -> str:

@@ -213,6 +213,11 @@ def read_testlab(
     q_kind = QUANTITY_KIND.get(quantity.lower())
     if quantity and q_kind is not None and q_kind != file_kind:
         raise ValueError(f"{path}: 'Y axis quantity' {quantity!r} disagrees with 'Y axis unit' {unit!r}")
+    if header.get("Value type", "Complex").lower() not in ("complex", ""):
+        raise ValueError(
+            f"{path}: 'Value type' must be Complex (f, real, imag columns); received "
+            f"{header['Value type']!r}"
+        )
     if header.get("X axis unit", "Hz").lower() not in ("hz", ""):
         raise ValueError(f"{path}: 'X axis unit' must be Hz; received {header['X axis unit']!r}")
 
@@ -239,6 +244,16 @@ def read_testlab(
     if not np.any(keep):
         raise ValueError(f"{path}: no frequency line in 0 < f <= span ({span} Hz)")
     f, H = f_all[keep], H_all[keep]
+    try:
+        v.freqs(f)
+    except ValueError as exc:
+        raise ValueError(f"{path}: frequency column: {exc}") from None
+    resolution = _hz(header, "Frequency resolution") or _hz(header, "Resolution")
+    if resolution is not None and f.size > 1 and not np.allclose(np.diff(f), resolution, rtol=1e-6):
+        notes.append(
+            f"line spacing {np.median(np.diff(f)):g} Hz differs from the header's "
+            f"resolution {resolution:g} Hz"
+        )
 
     H = H * unit_factor
     applied.append(f"unit {unit} -> SI {file_kind} x {unit_factor:.10g}")
@@ -298,7 +313,7 @@ def read_testlab(
         averages=_int(header.get("Number of averages")),
         average_type=header.get("Average type") or None,
         span_hz=span,
-        resolution_hz=_hz(header, "Frequency resolution") or _hz(header, "Resolution"),
+        resolution_hz=resolution,
         sample_rate_hz=_hz(header, "Sample frequency"),
         response_window=_window(header, ""),
         reference_window=_window(header, "Reference "),

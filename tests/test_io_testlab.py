@@ -212,6 +212,9 @@ def test_bad_arguments_rejected(export, tmp_path):
     p = write(tmp_path / "mag.txt", make_export(F_ALL[:5], np.ones(5), extra=[("Value type", "Real")]))
     with pytest.raises(ValueError, match="'Value type' must be Complex"):
         bio.read_testlab(p)
+    broken = make_export(F_ALL[:5], np.ones(5)) + "1.0e+01\tnot-a-number\t0.0\n"
+    with pytest.raises(ValueError, match="must be 'f<TAB>re<TAB>im' numbers"):
+        bio.read_testlab(write(tmp_path / "broken.txt", broken))
     head_only = write(tmp_path / "h.txt", make_export(F_ALL[:0], np.ones(0)))
     with pytest.raises(ValueError, match="no data lines"):
         bio.read_testlab(head_only)

@@ -106,33 +106,32 @@ def _dof_of(header: dict, prefix: str, path: str) -> Dof:
 
 
 def _parse(text: str, path: str) -> tuple[dict[str, str], np.ndarray]:
+    """Header lines (until the first numeric line) to a dict; the data block to (n, 3)."""
     header: dict[str, str] = {}
-    rows: list[list[float]] = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        parts = [p.strip() for p in line.split("\t")]
-        if not any(parts):
+    lines = text.splitlines()
+    first = len(lines)
+    for n, line in enumerate(lines):
+        key, _, rest = line.partition("\t")
+        key = key.strip()
+        if not key and not rest.strip():
             continue
-        try:
-            values = [float(p) for p in parts[:3]]
-        except ValueError:
-            if rows:
-                raise ValueError(
-                    f"{path}, line {lineno}: expected 'f<TAB>re<TAB>im'; received {line[:60]!r}"
-                ) from None
-            key, value = parts[0], (parts[1] if len(parts) > 1 else "")
-            k, n = key, 2
-            while k in header:  # keep repeated keys, numbered
-                k, n = f"{key} ({n})", n + 1
-            header[k] = value
-            continue
-        if len(values) < 3:
-            raise ValueError(
-                f"{path}, line {lineno}: expected 3 numeric columns; received {line[:60]!r}"
-            )
-        rows.append(values)
-    if not rows:
+        if _NUMBER.match(key) and _split_number(key)[1] == "":
+            first = n
+            break
+        k, m = key, 2
+        while k in header:  # keep repeated keys, numbered
+            k, m = f"{key} ({m})", m + 1
+        header[k] = rest.split("\t", 1)[0].strip()
+    block = [ln for ln in lines[first:] if ln.strip()]
+    if not block:
         raise ValueError(f"{path}: no data lines (f, real, imag) found")
-    return header, np.asarray(rows)
+    try:
+        data = np.loadtxt(block, delimiter="\t", usecols=(0, 1, 2), ndmin=2, dtype=float)
+    except ValueError as exc:
+        raise ValueError(
+            f"{path}: data lines after line {first + 1} must be 'f<TAB>re<TAB>im' numbers ({exc})"
+        ) from None
+    return header, data
 
 
 def is_testlab(path: str | os.PathLike) -> bool:

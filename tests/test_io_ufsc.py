@@ -141,6 +141,8 @@ def test_real_data_roundtrips(hammer, tmp_path):
     bio.write_netcdf(row, tmp_path / "row.nc")
     back = bio.read_netcdf(tmp_path / "row.nc")
     assert back.H.tobytes() == row.H.tobytes() and back.metadata == row.metadata
+    recs = back.records()  # what the file says about each element comes back typed
+    assert recs[0].acquisition == hammer[0].acquisition and recs[0].source == hammer[0].source
     bio.write_uff(hammer[:3], tmp_path / "h.uff")
     for a, b in zip(hammer[:3], bio.read_uff(tmp_path / "h.uff"), strict=True):
         assert a.H.tobytes() == b.H.tobytes() and (a.response, a.reference) == (b.response, b.reference)

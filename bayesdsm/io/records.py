@@ -136,6 +136,15 @@ class Acquisition:
     reference_direction: str | None = None
     driving_point: bool | None = None
 
+    @classmethod
+    def from_summary(cls, summary: dict) -> Acquisition:
+        """Rebuild from :meth:`summary` (unknown keys ignored)."""
+        kw = {k: val for k, val in summary.items() if k in cls.__dataclass_fields__}
+        for key in ("response_window", "reference_window"):
+            if isinstance(kw.get(key), dict):
+                kw[key] = Window(**kw[key])
+        return cls(**kw)
+
     def summary(self) -> dict[str, Any]:
         """The fields as a JSON-friendly dict (windows as dicts, ``None`` kept)."""
         out: dict[str, Any] = {}
@@ -294,6 +303,7 @@ class FRFData:
                         r,
                         c,
                         source=str(md.pop("source", "")),
+                        acquisition=Acquisition.from_summary(md.pop("acquisition", {})),
                         metadata=md,
                     )
                 )

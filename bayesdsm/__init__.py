@@ -5,6 +5,7 @@ Convention: ``exp(+jωt)``, receptance ``H(ω) = (K − ω²M + jωC + jD)⁻¹`
 ``(n_freq, n_out, n_in)``; frequencies are in Hz.
 """
 
+from . import io
 from . import plotting as plotting  # matplotlib is imported lazily, inside its functions
 from .dsm import dsm
 from .errors import BayesDSMWarning, ConventionWarning, ConvergenceWarning, IllConditionedWarning
@@ -27,5 +28,6 @@ __all__ = [
     "ConventionWarning",
     "ConvergenceWarning",
     "IllConditionedWarning",
+    "io",
     "__version__",
 ]

@@ -200,3 +200,64 @@ def positive_int(value: object, name: str, minimum: int = 1) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
         raise ValueError(f"{name} must be an int >= {minimum}; received {value!r}")
     return int(value)
+
+
+def frf_batch(H: object, name: str = "H", *, square: bool = True) -> np.ndarray:
+    """Check an FRF array of shape ``(..., n_freq, n_out, n_in)`` (leading batch axes allowed).
+
+    The same checks as :func:`frf` on the last three axes; returns complex128.
+    """
+    try:
+        arr = np.asarray(H)
+    except Exception as exc:  # noqa: BLE001 - report any conversion failure uniformly
+        raise TypeError(f"{name} must be a complex array; received {type(H).__name__}") from exc
+    if arr.ndim < 3:
+        raise ValueError(
+            f"{name} must have shape (..., n_freq, n_out, n_in); received ndim={arr.ndim} "
+            f"with shape {arr.shape}"
+        )
+    flat = frf(arr.reshape(-1, *arr.shape[-2:]) if arr.ndim > 3 else arr, name, square=square)
+    return flat.reshape(arr.shape)
+
+
+def real(value: object, name: str, *, minimum: float | None = None, strict: bool = False) -> float:
+    """Check a finite real scalar, optionally ``>= minimum`` (``> minimum`` if ``strict``)."""
+    if isinstance(value, bool) or not np.isscalar(value) or np.iscomplexobj(value):
+        raise TypeError(f"{name} must be a real number; received {value!r}")
+    try:
+        val = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a real number; received {value!r}") from exc
+    if not np.isfinite(val):
+        raise ValueError(f"{name} must be finite; received {val}")
+    if minimum is not None and (val < minimum or (strict and val == minimum)):
+        raise ValueError(f"{name} must be {'>' if strict else '>='} {minimum}; received {val}")
+    return val
+
+
+def per_dof(value: object, n: int, name: str, *, minimum: float = 0.0) -> np.ndarray:
+    """A real scalar or a length-``n`` vector (one value per dof), finite and ``>= minimum``."""
+    if isinstance(value, bool):
+        raise TypeError(f"{name} must be a real number or a 1-D array; received {value!r}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a real number or a 1-D array; received {value!r:.80}") from exc
+    if np.iscomplexobj(np.asarray(value)):
+        raise TypeError(f"{name} must be real; received a complex value")
+    if arr.ndim > 1 or (arr.ndim == 1 and arr.size != n):
+        raise ValueError(
+            f"{name} must be a scalar or have {n} values (one per dof); received shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)) or np.any(arr < minimum):
+        raise ValueError(f"{name} must be finite and >= {minimum}; received {arr}")
+    return np.broadcast_to(arr, (n,)).copy()
+
+
+def index(value: object, n: int, name: str) -> int:
+    """Check an integer index in ``[0, n)`` (negative indices are rejected)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be an int; received {value!r}")
+    if not 0 <= value < n:
+        raise ValueError(f"{name} must be in [0, {n}); received {value}")
+    return int(value)

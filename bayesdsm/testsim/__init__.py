@@ -1,0 +1,24 @@
+"""Test simulation: measurement effects (and, from the testsim branch, time-domain tests).
+
+Convention: ``exp(+jωt)``; ``H`` of shape ``(..., n_freq, n_out, n_in)``; freqs in Hz.
+"""
+
+from .effects import (
+    add_unmeasured_mode,
+    channel_delay,
+    channel_gain,
+    exponential_window,
+    mass_loading,
+    measured_subset,
+    roving_sensor_mass,
+)
+
+__all__ = [
+    "add_unmeasured_mode",
+    "channel_delay",
+    "channel_gain",
+    "exponential_window",
+    "mass_loading",
+    "measured_subset",
+    "roving_sensor_mass",
+]

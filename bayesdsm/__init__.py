@@ -5,6 +5,7 @@ Convention: ``exp(+jωt)``, receptance ``H(ω) = (K − ω²M + jωC + jD)⁻¹`
 ``(n_freq, n_out, n_in)``; frequencies are in Hz.
 """
 
+from .beam import FEBeam, fe_beam
 from .dsm import dsm
 from .errors import BayesDSMWarning, ConventionWarning, ConvergenceWarning, IllConditionedWarning
 from .systems import System, chain, modal_damping, proportional_damping, seed_4dof, seed_6dof
@@ -20,6 +21,8 @@ __all__ = [
     "proportional_damping",
     "seed_4dof",
     "seed_6dof",
+    "fe_beam",
+    "FEBeam",
     "DSMResult",
     "MonteCarloResult",
     "BayesDSMWarning",

@@ -1,0 +1,237 @@
+"""FE beam with leakage and variance errors: the seed's Fig. 15 (Sec. 2.3.2).
+
+The free-free aluminium FE beam (``bayesdsm.fe_beam``, light modal damping, 6 measured
+translations) is "tested" by impact: its exact measured FRF matrix is perturbed by the
+leakage of a short record and by variance noise, and the dynamic stiffness method is
+applied to each. Reported: the spatial plot of ``L(ω) = Imag H⁻¹`` original vs
+perturbed (Fig. 15), the singular values with and without leakage (as the seed's Fig. 14
+for the chain), the fraction of the band where each diagonal element of ``L`` is
+negative, and the relative error of the identified viscous damping matrix.
+
+Leakage model (written here, closed form; the test-simulation branch's implementation of
+the seed's 7-step procedure was not available on this branch): an ideal unit impulse at
+t = 0 and a rectangular record of length ``T`` of the acceleration response; DFT lines
+``f_k = k/T``; H1 = A/F with F = 1. The record drops the tail of each mode's impulse
+response beyond ``T``, which at the DFT lines (``e^{−jω_k T} = 1``) is exactly
+
+    A_T(ω_k) = A(ω_k) − Σ_r φ_r φ_rᵀ g_r(ω_k),
+    g_r(ω) = [p_r² e^{p_r T}/(jω − p_r) − p̄_r² e^{p̄_r T}/(jω − p̄_r)] / (p_r − p̄_r)
+
+with the flexible modes' poles ``p_r = −ζΩ_r + jΩ_r√(1−ζ²)`` (the modal damping of the
+beam makes this modal sum exact; rigid-body modes give an impulse in acceleration, fully
+inside the record). The receptance is ``A_T/(−ω²)``. Sampling is taken as fast enough
+that frequency aliasing is negligible (continuous-time limit of the DFT).
+
+Usage: ``python studies/beam_fe.py --out DIR [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg as sla
+
+import bayesdsm as bd
+
+F_MAX = 720.0  # Hz: rigid-body modes and the first four flexible modes (631 Hz); the
+# measured 6x6 H of this incomplete model is near-singular around 790 Hz (its two smallest
+# singular values dip there), which caps the usable band of a 6-point DSM
+SHORT_T = 0.25  # s: 180 lines of 4 Hz (cf. the seed's 200-line short record)
+LONG_T = 2.0  # s: 1440 lines of 0.5 Hz (cf. its 1600-line record)
+NOISE = 1e-3  # relative complex noise r·|H| per element (contract convention)
+
+
+def leaky_frf(beam: bd.FEBeam, freqs: np.ndarray, T: float) -> np.ndarray:
+    """Receptance measured by an impact test with record length ``T`` on lines k/T."""
+    s = beam.system
+    lam, phi = sla.eigh(s.K, s.M)
+    zeta = beam.params["zeta"]
+    Om = np.sqrt(lam[2:])  # flexible modes (two rigid-body modes first)
+    P = phi[beam.measured][:, 2:]
+    p = -zeta * Om + 1j * Om * np.sqrt(1 - zeta**2)
+    pb = p.conj()
+    jw = 1j * 2 * np.pi * freqs[:, None]
+    tail = (p**2 * np.exp(p * T) / (jw - p) - pb**2 * np.exp(pb * T) / (jw - pb)) / (p - pb)
+    dA = np.einsum("ir,jr,kr->kij", P, P, tail)
+    return beam.frf(freqs) + dA / ((2 * np.pi * freqs) ** 2)[:, None, None]
+
+
+def add_noise(H: np.ndarray, r: float, rng: np.random.Generator, n_real: int) -> np.ndarray:
+    """``n_real`` noisy copies of ``H``: complex Gaussian, std ``r|H|`` (each part r|H|/√2)."""
+    z = rng.standard_normal((n_real, *H.shape)) + 1j * rng.standard_normal((n_real, *H.shape))
+    return H + r * np.abs(H) * z / np.sqrt(2)
+
+
+def negative_fraction(L: np.ndarray) -> np.ndarray:
+    """Fraction of lines where each diagonal element of L is negative, shape (..., n)."""
+    return np.mean(np.diagonal(L, axis1=-2, axis2=-1) < 0, axis=-2)
+
+
+def c_error(C: np.ndarray, C_ref: np.ndarray) -> float:
+    return float(np.linalg.norm(C - C_ref) / np.linalg.norm(C_ref))
+
+
+def analyse(beam: bd.FEBeam, T: float, n_real: int, rng: np.random.Generator) -> dict:
+    f = np.arange(1, int(round(F_MAX * T)) + 1) / T
+    H = beam.frf(f)
+    HL = leaky_frf(beam, f, T)
+    ref = bd.dsm(H, f)
+    cases = {"exact": H[None], "leakage": HL[None],
+             "noise": add_noise(H, NOISE, rng, n_real),
+             "leakage+noise": add_noise(HL, NOISE, rng, n_real)}
+    out: dict = {"record_length_s": T, "n_lines": int(f.size), "df_hz": 1 / T}
+    for name, Hs in cases.items():
+        fits = [bd.dsm(h, f) for h in Hs]  # a handful of realisations (<= 32)
+        neg = np.array([negative_fraction(r.L) for r in fits])
+        err = np.array([c_error(r.C, ref.C) for r in fits])
+        out[name] = {
+            "negative_diag_fraction": neg.mean(axis=0).tolist(),
+            "negative_diag_fraction_mean": float(neg.mean()),
+            "C_rel_error_mean": float(err.mean()),
+            "C_rel_error_sd": float(err.std(ddof=1)) if err.size > 1 else 0.0,
+            "n_realisations": int(Hs.shape[0]),
+        }
+    out["_arrays"] = {"f": f, "H": H, "HL": HL, "HLn": cases["leakage+noise"][0],
+                      "C_ref": ref.C}
+    return out
+
+
+def plot_spatial(res: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    a = res["_arrays"]
+    f = a["f"]
+    L0 = np.linalg.inv(a["H"]).imag
+    L1 = np.linalg.inv(a["HLn"]).imag
+    n = L0.shape[1]
+    fig, axes = plt.subplots(n, n, figsize=(13, 11), sharex=True)
+    for i in range(n):
+        for j in range(n):
+            ax = axes[i, j]
+            ax.plot(f, L1[:, i, j], "-", lw=0.8, color="C3", label="leakage + variance")
+            ax.plot(f, L0[:, i, j], ":", lw=1.4, color="k", label="original")
+            ax.axhline(0.0, color="0.6", lw=0.5)
+            lim = 1.5 * max(np.abs(L0[:, i, j]).max(), np.percentile(np.abs(L1[:, i, j]), 80))
+            ax.set_ylim(-lim, lim)
+            ax.tick_params(labelsize=6)
+            if i == n - 1:
+                ax.set_xlabel("f (Hz)", fontsize=7)
+            if j == 0:
+                ax.set_ylabel(f"row {i + 1}", fontsize=7)
+            if i == 0:
+                ax.set_title(f"col {j + 1}", fontsize=8)
+    axes[0, 0].legend(fontsize=6, loc="upper left")
+    fig.suptitle(
+        f"FE beam, Imag of DSM (N/m): original (dotted) vs leakage (T = {res['record_length_s']} s) "
+        f"+ variance ({NOISE:g}·|H|) errors", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_diagonal(res: dict, path: Path, i: int = 1) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    a = res["_arrays"]
+    f = a["f"]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    styles = [("HLn", "-", "C3", "leakage + variance"), ("HL", "--", "C0", "leakage only"),
+              ("H", ":", "k", "original")]
+    for key, ls, color, label in styles:
+        ax.plot(f, np.linalg.inv(a[key]).imag[:, i, i], ls, color=color, lw=1.0, label=label)
+    ax.axhline(0.0, color="0.6", lw=0.5)
+    ax.set_xlabel("f (Hz)")
+    ax.set_ylabel(f"L_{i + 1}{i + 1}(ω) (N/m)")
+    ax.set_title(f"diagonal element {i + 1} of L = Imag H⁻¹, record T = {res['record_length_s']} s",
+                 fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_singular_values(res: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    a = res["_arrays"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for ax, key, title in zip(axes, ("H", "HL"), ("original", "with simulated leakage"),
+                              strict=True):
+        sv = np.linalg.svd(a[key], compute_uv=False)
+        ax.semilogy(a["f"], sv, lw=0.9)
+        ax.set_title(f"singular values of H: {title}", fontsize=9)
+        ax.set_xlabel("f (Hz)")
+    axes[0].set_ylabel("singular value (m/N)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True, type=Path)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--seed", type=int, default=2026)
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(args.seed)
+    n_real = 4 if args.quick else 32
+    beam = bd.fe_beam(points=6, damping="light")
+    fn = beam.system.natural_frequencies()
+    short = analyse(beam, SHORT_T, n_real, rng)
+    long_ = analyse(beam, LONG_T, n_real, rng)
+    plot_spatial(short, args.out / "beam_fe_spatial.png")
+    plot_singular_values(short, args.out / "beam_fe_singular_values.png")
+    plot_diagonal(short, args.out / "beam_fe_diagonal.png")
+    for r in (short, long_):
+        r["C_ref_diag"] = np.diag(r.pop("_arrays")["C_ref"]).tolist()
+    result = {
+        "study": "beam_fe",
+        "quick": args.quick,
+        "seed": args.seed,
+        "convention": "exp(+jwt); receptance H = (K - w^2 M + jwC)^-1 of the full FE model, "
+                      "measured 6x6 sub-matrix; L = Imag H^-1 (PSD if passive)",
+        "beam": {k: (list(v) if isinstance(v, tuple) else v) for k, v in beam.params.items()},
+        "flexible_natural_frequencies_hz": fn[2:6].tolist(),
+        "measured_positions_m": beam.positions.tolist(),
+        "band_hz": "lines k/T from 1/T to the largest below f_max_hz",
+        "f_max_hz": F_MAX,
+        "noise_relative": NOISE,
+        "leakage_model": "closed-form rectangular truncation of the impulse response at T "
+                         "(ideal impulse, H1 = A/F, continuous-time DFT limit); written in "
+                         "this study",
+        "damping_error_reference": "C identified by dsm() from the exact (incomplete) measured "
+                                   "FRF on the same lines; error = ||C - C_ref||_F/||C_ref||_F",
+        "short_record": short,
+        "long_record": long_,
+        "runtime_s": time.perf_counter() - t0,
+    }
+    (args.out / "beam_fe.json").write_text(json.dumps(result, indent=2))
+    s, lg = short, long_
+    print(f"short record T={SHORT_T}s: negative diag fraction exact "
+          f"{s['exact']['negative_diag_fraction_mean']:.3f}, leakage "
+          f"{s['leakage']['negative_diag_fraction_mean']:.3f}, leakage+noise "
+          f"{s['leakage+noise']['negative_diag_fraction_mean']:.3f}; C error leakage "
+          f"{s['leakage']['C_rel_error_mean']:.3f}, noise {s['noise']['C_rel_error_mean']:.3f}")
+    print(f"long record T={LONG_T}s: negative diag fraction leakage "
+          f"{lg['leakage']['negative_diag_fraction_mean']:.3f}; C error leakage "
+          f"{lg['leakage']['C_rel_error_mean']:.3f}")
+    print(f"wrote {args.out} in {result['runtime_s']:.1f} s")
+
+
+if __name__ == "__main__":
+    main()

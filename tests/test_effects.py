@@ -7,6 +7,7 @@ from scipy.integrate import trapezoid
 import bayesdsm as bd
 from bayesdsm.systems import random_system
 from bayesdsm.testsim import (
+    add_dynamic_stiffness,
     add_unmeasured_mode,
     channel_delay,
     channel_gain,
@@ -14,6 +15,7 @@ from bayesdsm.testsim import (
     mass_loading,
     measured_subset,
     roving_sensor_mass,
+    unmeasured_mode,
 )
 
 F = np.linspace(2.0, 150.0, 181)
@@ -313,3 +315,32 @@ def test_effects_are_pure():
     channel_gain(H, 0, 2.0)
     channel_delay(H, F, 0, 1e-3)
     np.testing.assert_array_equal(H, before)
+
+
+def test_unmeasured_mode_on_H_equals_the_larger_system():
+    s = _system()
+    big = add_unmeasured_mode(s, 3, 80.0, 0.04, 0.015)
+    truth = measured_subset(big, range(s.n), F)
+    got = unmeasured_mode(s.frf(F), F, 80.0, dof=3, mass=0.04, zeta=0.015)
+    np.testing.assert_allclose(got, truth, rtol=1e-9, atol=1e-12 * _scale(truth))
+    Hb = np.stack([s.frf(F)] * 2)
+    np.testing.assert_allclose(unmeasured_mode(Hb, F, 80.0, dof=3, mass=0.04, zeta=0.015)[1],
+                               got, rtol=1e-12)
+    assert np.abs(got - np.swapaxes(got, 1, 2)).max() < 1e-10 * _scale(got)
+
+
+def test_add_dynamic_stiffness_equals_direct_model():
+    s = _system()
+    D2 = 0.5 * s.D
+    truth = bd.System(s.M, s.K, s.C, s.D + D2).frf(F)
+    np.testing.assert_allclose(add_dynamic_stiffness(s.frf(F), 1j * D2), truth, rtol=1e-9,
+                               atol=1e-12 * _scale(truth))
+    w = 2 * np.pi * F
+    dL = 1e-3 * w[:, None, None] ** 1.5 * np.eye(s.n)  # frequency-dependent loss
+    truth = np.linalg.inv(s.S(F) + 1j * dL)
+    np.testing.assert_allclose(add_dynamic_stiffness(s.frf(F), 1j * dL), truth, rtol=1e-9,
+                               atol=1e-12 * _scale(truth))
+    with pytest.raises(ValueError, match="delta_S"):
+        add_dynamic_stiffness(s.frf(F), np.eye(3))
+    with pytest.raises(ValueError, match="delta_S"):
+        add_dynamic_stiffness(s.frf(F), np.full((4, 4), np.nan))

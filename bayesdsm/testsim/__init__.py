@@ -4,6 +4,7 @@ Convention: ``exp(+jωt)``; ``H`` of shape ``(..., n_freq, n_out, n_in)``; freqs
 """
 
 from .effects import (
+    add_dynamic_stiffness,
     add_unmeasured_mode,
     channel_delay,
     channel_gain,
@@ -11,9 +12,11 @@ from .effects import (
     mass_loading,
     measured_subset,
     roving_sensor_mass,
+    unmeasured_mode,
 )
 
 __all__ = [
+    "add_dynamic_stiffness",
     "add_unmeasured_mode",
     "channel_delay",
     "channel_gain",
@@ -21,4 +24,5 @@ __all__ = [
     "mass_loading",
     "measured_subset",
     "roving_sensor_mass",
+    "unmeasured_mode",
 ]

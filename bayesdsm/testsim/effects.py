@@ -21,8 +21,11 @@ Effects (names of :func:`bayesdsm.criticize`'s table in brackets):
 - :func:`roving_sensor_mass` - a roving accelerometer's mass at the response dof;
 - :func:`channel_gain` - one channel scaled, −1 for reversed polarity [``channel_gain``];
 - :func:`channel_delay` - one channel delayed [``channel_delay``];
-- :func:`measured_subset` and :func:`add_unmeasured_mode` - incompleteness: the measured
-  sub-matrix of a larger model [``unmeasured_mode``].
+- :func:`measured_subset` and :func:`add_unmeasured_mode` (on a System), or
+  :func:`unmeasured_mode` (on H) - incompleteness: the measured sub-matrix of a larger
+  model, a mode of a dof outside the measured set [``unmeasured_mode``];
+- :func:`add_dynamic_stiffness` - any change ``ΔS(ω)`` of the structure, on H (e.g.
+  ``jD`` for ``structural_damping``, ``j ΔL(ω)`` for ``frequency_dependent_damping``).
 
 Composition: the channel effects commute with each other and with every other effect.
 The attachment effects (mass loading, roving sensor) are exact one at a time; applying a
@@ -48,6 +51,8 @@ __all__ = [
     "channel_delay",
     "measured_subset",
     "add_unmeasured_mode",
+    "unmeasured_mode",
+    "add_dynamic_stiffness",
 ]
 
 MASS_LOADING_TESTS = ("roving", "mimo")
@@ -181,11 +186,7 @@ def mass_loading(
     if test == "roving":
         diag = np.diagonal(Hm, axis1=-2, axis2=-1)  # (..., n_freq, n): H_jj
         return Hm / (1.0 + z * diag)[..., None, :]
-    eye = np.eye(n)
-    # H (I + Z H)⁻¹ needs no inverse of H (which may be ill-conditioned) nor of Z (which
-    # vanishes where k_a = ω² m_a).
-    A = eye + z[..., :, None] * Hm
-    return np.swapaxes(np.linalg.solve(np.swapaxes(A, -1, -2), np.swapaxes(Hm, -1, -2)), -1, -2)
+    return add_dynamic_stiffness(Hm, z[:, :, None] * np.eye(n))
 
 
 def roving_sensor_mass(
@@ -389,3 +390,93 @@ def _grow_batch(L: np.ndarray, n: int) -> np.ndarray:
     out = np.zeros((L.shape[0], n + 1, n + 1))
     out[:, :n, :n] = L
     return out
+
+
+def _oscillator_stiffness(w: np.ndarray, fa: float, m: float, zeta: float) -> np.ndarray:
+    """Dynamic stiffness an oscillator (m, k, c) exerts at its base: −ω²m(k+jωc)/(k+jωc−ω²m)."""
+    wa = 2.0 * np.pi * fa
+    kc = m * wa**2 + 1j * w * (2.0 * zeta * m * wa)
+    return -(w**2) * m * kc / (kc - w**2 * m)
+
+
+def unmeasured_mode(
+    H: np.ndarray, freqs: np.ndarray, frequency_hz: float, *, dof: int, mass: float,
+    zeta: float = 0.01,
+) -> np.ndarray:
+    """The FRF of the structure with a hidden oscillator on ``dof``, computed from ``H``.
+
+    The same physics as :func:`add_unmeasured_mode` (a mass ``m`` on a spring and dashpot
+    tuned to ``frequency_hz`` with ratio ``ζ``, attached to ``dof`` and not measured), as a
+    perturbation of a measured receptance: the condensed oscillator adds the dynamic
+    stiffness ``z(ω) = −ω² m (k + jωc)/(k + jωc − ω² m)`` at ``dof`` and, by
+    Sherman-Morrison, ``H_meas = H − z H[:, :, dof] H[:, dof, :] / (1 + z H[:, dof, dof])``.
+    Reciprocal and passive; one extra mode near ``frequency_hz`` that no model on the
+    measured dofs alone has.
+
+    Parameters
+    ----------
+    H : ndarray, shape (..., n_freq, n, n), complex
+        Receptance (m/N) of the measured structure; leading axes are batch axes.
+    freqs : ndarray, shape (n_freq,)
+        Frequencies in Hz.
+    frequency_hz : float
+        Natural frequency of the uncoupled oscillator in Hz, ``> 0``.
+    dof : int
+        Attachment dof (row and column index) in ``[0, n)``.
+    mass : float
+        Oscillator mass in kg, ``> 0``.
+    zeta : float
+        Its damping ratio, ``>= 0``.
+
+    Returns
+    -------
+    ndarray, shape like H, complex
+    """
+    Hm, f = _receptance_batch(H, freqs)
+    _square(Hm, "an unmeasured mode")
+    i = v.index(dof, Hm.shape[-1], "dof")
+    fa = v.real(frequency_hz, "frequency_hz", minimum=0.0, strict=True)
+    m = v.real(mass, "mass", minimum=0.0, strict=True)
+    z = _oscillator_stiffness(v.omega(f), fa, m, v.real(zeta, "zeta", minimum=0.0))
+    col, row = Hm[..., :, :, i], Hm[..., :, i, :]  # (..., n_freq, n)
+    denom = 1.0 + z * Hm[..., :, i, i]
+    return Hm - (z / denom)[..., None, None] * col[..., :, None] * row[..., None, :]
+
+
+def add_dynamic_stiffness(H: np.ndarray, delta_S: np.ndarray) -> np.ndarray:
+    """The receptance of the structure changed by ``ΔS``: ``(H⁻¹ + ΔS)⁻¹ = H (I + ΔS H)⁻¹``.
+
+    Exact and computed without inverting ``H`` (which may be ill-conditioned). For
+    example ``ΔS = 1j * D`` adds structural damping ``D``; ``ΔS = 1j * ΔL(ω)`` a
+    frequency-dependent loss; ``ΔS = K_a − ω² M_a`` an attachment.
+
+    Parameters
+    ----------
+    H : ndarray, shape (..., n_freq, n, n), complex
+        Receptance (m/N); leading axes are batch axes.
+    delta_S : ndarray, shape (n, n) or broadcastable to H
+        The change of dynamic stiffness (N/m), real or complex.
+
+    Returns
+    -------
+    ndarray, shape like H, complex
+    """
+    Hm = v.frf_batch(H)
+    try:
+        dS = np.asarray(delta_S)
+    except Exception as exc:  # noqa: BLE001 - report any conversion failure uniformly
+        raise TypeError(f"delta_S must be a numeric array; received {type(delta_S).__name__}") from exc
+    if not np.issubdtype(dS.dtype, np.number) or dS.ndim < 2:
+        raise ValueError(f"delta_S must be a numeric (..., n, n) array; received shape {dS.shape}")
+    if not np.all(np.isfinite(dS)):
+        raise ValueError("delta_S must be finite")
+    try:
+        shape = np.broadcast_shapes(dS.shape, Hm.shape)
+    except ValueError as exc:
+        raise ValueError(
+            f"delta_S must broadcast to H's shape {Hm.shape}; received shape {dS.shape}"
+        ) from exc
+    if shape != Hm.shape:
+        raise ValueError(f"delta_S must broadcast to H's shape {Hm.shape}; received shape {dS.shape}")
+    A = np.eye(Hm.shape[-1]) + dS @ Hm
+    return np.swapaxes(np.linalg.solve(np.swapaxes(A, -1, -2), np.swapaxes(Hm, -1, -2)), -1, -2)

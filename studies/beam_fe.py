@@ -42,6 +42,7 @@ F_MAX = 720.0  # Hz: rigid-body modes and the first four flexible modes (631 Hz)
 # singular values dip there), which caps the usable band of a 6-point DSM
 SHORT_T = 0.25  # s: 180 lines of 4 Hz (cf. the seed's 200-line short record)
 LONG_T = 2.0  # s: 1440 lines of 0.5 Hz (cf. its 1600-line record)
+DAMPED_ZETA = 0.013  # modal damping of the seed's damped (CLD) beam, Sec. 3.2.2.3
 NOISE = 1e-3  # relative complex noise r·|H| per element (contract convention)
 
 
@@ -83,7 +84,10 @@ def analyse(beam: bd.FEBeam, T: float, n_real: int, rng: np.random.Generator) ->
     cases = {"exact": H[None], "leakage": HL[None],
              "noise": add_noise(H, NOISE, rng, n_real),
              "leakage+noise": add_noise(HL, NOISE, rng, n_real)}
-    out: dict = {"record_length_s": T, "n_lines": int(f.size), "df_hz": 1 / T}
+    out: dict = {"record_length_s": T, "n_lines": int(f.size), "df_hz": 1 / T,
+                 # incompleteness: how far the exact measured L(ω) is from any ωC
+                 "exact_viscous_fit_rel_residual": float(
+                     np.linalg.norm(ref.L - ref.L_fit()) / np.linalg.norm(ref.L))}
     for name, Hs in cases.items():
         fits = [bd.dsm(h, f) for h in Hs]  # a handful of realisations (<= 32)
         neg = np.array([negative_fraction(r.L) for r in fits])
@@ -194,6 +198,12 @@ def main() -> None:
     fn = beam.system.natural_frequencies()
     short = analyse(beam, SHORT_T, n_real, rng)
     long_ = analyse(beam, LONG_T, n_real, rng)
+    # The same beam with the damped beam's modal damping level (the seed identified 1.3 %):
+    # the seed argues an impact test is acceptable there because the response decays
+    # within the record. Viscous modal damping keeps the closed-form leakage exact.
+    damped = analyse(bd.fe_beam(points=6, damping="light", zeta=DAMPED_ZETA), SHORT_T, n_real,
+                     rng)
+    damped.pop("_arrays")
     plot_spatial(short, args.out / "beam_fe_spatial.png")
     plot_singular_values(short, args.out / "beam_fe_singular_values.png")
     plot_diagonal(short, args.out / "beam_fe_diagonal.png")
@@ -218,6 +228,7 @@ def main() -> None:
                                    "FRF on the same lines; error = ||C - C_ref||_F/||C_ref||_F",
         "short_record": short,
         "long_record": long_,
+        "damped_short_record": {"zeta": DAMPED_ZETA, **damped},
         "runtime_s": time.perf_counter() - t0,
     }
     (args.out / "beam_fe.json").write_text(json.dumps(result, indent=2))
@@ -230,6 +241,9 @@ def main() -> None:
     print(f"long record T={LONG_T}s: negative diag fraction leakage "
           f"{lg['leakage']['negative_diag_fraction_mean']:.3f}; C error leakage "
           f"{lg['leakage']['C_rel_error_mean']:.3f}")
+    print(f"damped (zeta={DAMPED_ZETA}) T={SHORT_T}s: negative diag fraction leakage "
+          f"{damped['leakage']['negative_diag_fraction_mean']:.3f}; C error leakage "
+          f"{damped['leakage']['C_rel_error_mean']:.3f}")
     print(f"wrote {args.out} in {result['runtime_s']:.1f} s")
 
 

@@ -204,6 +204,18 @@ def main() -> None:
     damped = analyse(bd.fe_beam(points=6, damping="light", zeta=DAMPED_ZETA), SHORT_T, n_real,
                      rng)
     damped.pop("_arrays")
+    # The seed's dof-count argument (Figs. 18-21): 12 points against every other one of them.
+    b12 = bd.fe_beam(points=12, damping="light")
+    b6of12 = bd.FEBeam(b12.system, b12.measured[::2], b12.positions[::2], b12.nodes,
+                       b12.params)
+    points = {}
+    for label, b in (("12_points", b12), ("6_of_12_points", b6of12)):
+        r = analyse(b, SHORT_T, n_real, rng)
+        a = r.pop("_arrays")
+        r["condition_max"] = float(np.linalg.cond(a["H"]).max())
+        r["condition_median"] = float(np.median(np.linalg.cond(a["H"])))
+        r["positions_m"] = b.positions.tolist()
+        points[label] = r
     plot_spatial(short, args.out / "beam_fe_spatial.png")
     plot_singular_values(short, args.out / "beam_fe_singular_values.png")
     plot_diagonal(short, args.out / "beam_fe_diagonal.png")
@@ -229,6 +241,7 @@ def main() -> None:
         "short_record": short,
         "long_record": long_,
         "damped_short_record": {"zeta": DAMPED_ZETA, **damped},
+        "points_comparison_short_record": points,
         "runtime_s": time.perf_counter() - t0,
     }
     (args.out / "beam_fe.json").write_text(json.dumps(result, indent=2))
@@ -244,6 +257,10 @@ def main() -> None:
     print(f"damped (zeta={DAMPED_ZETA}) T={SHORT_T}s: negative diag fraction leakage "
           f"{damped['leakage']['negative_diag_fraction_mean']:.3f}; C error leakage "
           f"{damped['leakage']['C_rel_error_mean']:.3f}")
+    for label, r in points.items():
+        print(f"{label}: cond max {r['condition_max']:.3g}; noise-only C error "
+              f"{r['noise']['C_rel_error_mean']:.3f}, negative diag fraction "
+              f"{r['noise']['negative_diag_fraction_mean']:.3f}")
     print(f"wrote {args.out} in {result['runtime_s']:.1f} s")
 
 

@@ -14,6 +14,7 @@ from bayesdsm.testsim import (
     exponential_window,
     mass_loading,
     measured_subset,
+    remove_exponential_window,
     roving_sensor_mass,
     unmeasured_mode,
 )
@@ -85,6 +86,18 @@ def test_window_added_damping_is_mass_proportional():
     # and DSM on the windowed FRF identifies exactly that viscous system
     res = bd.dsm(ws.frf(F), F, damping="viscous+structural")
     np.testing.assert_allclose(res.C, s.C + 2 * s.M / tau, rtol=1e-6, atol=1e-8 * np.abs(ws.C).max())
+
+
+def test_known_window_is_removed_from_the_identified_model():
+    s = random_system(4, 5)
+    tau = 0.25
+    back = remove_exponential_window(exponential_window(s, tau), tau)
+    np.testing.assert_allclose(back.C, s.C, rtol=1e-10, atol=1e-10 * np.abs(s.C).max())
+    np.testing.assert_allclose(back.K, s.K, rtol=1e-10)
+    # from data: identify on the windowed FRF, then remove the known window
+    res = bd.dsm(exponential_window(s, tau).frf(F), F)
+    fixed = remove_exponential_window(bd.System(res.M, res.K, res.C), tau)
+    np.testing.assert_allclose(fixed.C, s.C, rtol=1e-6, atol=1e-6 * np.abs(s.C).max())
 
 
 def test_window_validation():

@@ -11,6 +11,7 @@ from .effects import (
     exponential_window,
     mass_loading,
     measured_subset,
+    remove_exponential_window,
     roving_sensor_mass,
     unmeasured_mode,
 )
@@ -23,6 +24,7 @@ __all__ = [
     "exponential_window",
     "mass_loading",
     "measured_subset",
+    "remove_exponential_window",
     "roving_sensor_mass",
     "unmeasured_mode",
 ]

@@ -45,6 +45,7 @@ from ..systems import System
 
 __all__ = [
     "exponential_window",
+    "remove_exponential_window",
     "mass_loading",
     "roving_sensor_mass",
     "channel_gain",
@@ -115,6 +116,35 @@ def exponential_window(system: System, tau: float) -> System:
         name=f"{system.name} (exponential window tau={t:g} s)",
         info={**system.info, "window_tau_s": t},
     )
+
+
+def remove_exponential_window(system: System, tau: float) -> System:
+    """Undo a known exponential window: the system before :func:`exponential_window`.
+
+    ``K = K_w − C_w/τ + M/τ²``, ``C = C_w − 2M/τ`` (the substitution ``ω → ω + j/τ``).
+    Applied to a model identified from windowed data (e.g. ``System(M, K, C)`` from
+    :func:`bayesdsm.dsm`), it removes the window's added damping, which cannot be told
+    apart from the structure's own damping in the data.
+
+    Parameters
+    ----------
+    system : System
+        A model of the windowed measurement (no ``L_extra``).
+    tau : float
+        The window's time constant in s, ``> 0``.
+
+    Returns
+    -------
+    System
+    """
+    if not isinstance(system, System):
+        raise TypeError(f"system must be a bayesdsm.System; received {type(system).__name__}")
+    t = v.real(tau, "tau", minimum=0.0, strict=True)
+    if system.L_extra is not None:
+        raise ValueError("system has an L_extra: the window's closed form needs L(ω) = ωC + D")
+    M, C = system.M, system.C
+    return System(M, system.K - C / t + M / t**2, C - 2.0 * M / t, system.D,
+                  name=f"{system.name} (window tau={t:g} s removed)", info=dict(system.info))
 
 
 def _receptance_batch(H: object, freqs: object) -> tuple[np.ndarray, np.ndarray]:

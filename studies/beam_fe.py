@@ -61,6 +61,33 @@ def leaky_frf(beam: bd.FEBeam, freqs: np.ndarray, T: float) -> np.ndarray:
     return beam.frf(freqs) + dA / ((2 * np.pi * freqs) ** 2)[:, None, None]
 
 
+def leakage_quadrature_check(beam: bd.FEBeam, T: float, lines: np.ndarray) -> float:
+    """Max relative difference of the closed-form leakage against direct quadrature.
+
+    The record drops the response tail ``∫_T^∞ a(t) e^{−jωt} dt``; here that integral is
+    evaluated by the trapezoid rule on the modal impulse response of element (0, 0), keeping
+    the modes whose tail is not negligible (``|e^{pT}| > 1e-9``).
+    """
+    from scipy.integrate import trapezoid
+
+    s = beam.system
+    lam, phi = sla.eigh(s.K, s.M)
+    zeta = beam.params["zeta"]
+    Om = np.sqrt(lam[2:])
+    p = -zeta * Om + 1j * Om * np.sqrt(1 - zeta**2)
+    keep = np.abs(np.exp(p * T)) > 1e-9
+    p, P = p[keep], phi[beam.measured[0], 2:][keep]
+    # a(t) = Σ φ² (p² e^{pt} − c.c.)/(p − p̄) = Σ φ² Im(p² e^{pt}) / Im p; 20 decay times of
+    # the slowest mode (e^{-20}); step 0.25/|p|max: trapezoid error (Ω dt)²/12 ≈ 5e-3 on the
+    # fastest kept mode, far less on the low modes that dominate the tail.
+    t = np.arange(T, T + 20.0 / (zeta * Om[0]), 0.25 / np.abs(p).max())
+    a = np.imag(np.exp(np.outer(t, p)) @ (P**2 * p**2 / p.imag))
+    w = 2 * np.pi * lines
+    tail = trapezoid(a[None, :] * np.exp(-1j * w[:, None] * t[None, :]), t, axis=1)
+    closed = (leaky_frf(beam, lines, T) - beam.frf(lines))[:, 0, 0] * w**2
+    return float(np.max(np.abs(closed - tail) / np.abs(closed)))
+
+
 def add_noise(H: np.ndarray, r: float, rng: np.random.Generator, n_real: int) -> np.ndarray:
     """``n_real`` noisy copies of ``H``: complex Gaussian, std ``r|H|`` (each part r|H|/√2)."""
     z = rng.standard_normal((n_real, *H.shape)) + 1j * rng.standard_normal((n_real, *H.shape))
@@ -184,12 +211,12 @@ def plot_singular_values(res: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True, type=Path)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--seed", type=int, default=2026)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     rng = np.random.default_rng(args.seed)
@@ -208,6 +235,8 @@ def main() -> None:
     b12 = bd.fe_beam(points=12, damping="light")
     b6of12 = bd.FEBeam(b12.system, b12.measured[::2], b12.positions[::2], b12.nodes,
                        b12.params)
+    lines = np.array([4.0, 28.0, 68.0, 200.0, 600.0])  # lines of the short record
+    check = leakage_quadrature_check(beam, SHORT_T, lines)
     points = {}
     for label, b in (("12_points", b12), ("6_of_12_points", b6of12)):
         r = analyse(b, SHORT_T, n_real, rng)
@@ -238,6 +267,8 @@ def main() -> None:
                          "this study",
         "damping_error_reference": "C identified by dsm() from the exact (incomplete) measured "
                                    "FRF on the same lines; error = ||C - C_ref||_F/||C_ref||_F",
+        "leakage_closed_form_vs_quadrature_max_rel": check,
+        "leakage_check_lines_hz": lines.tolist(),
         "short_record": short,
         "long_record": long_,
         "damped_short_record": {"zeta": DAMPED_ZETA, **damped},
@@ -261,6 +292,7 @@ def main() -> None:
         print(f"{label}: cond max {r['condition_max']:.3g}; noise-only C error "
               f"{r['noise']['C_rel_error_mean']:.3f}, negative diag fraction "
               f"{r['noise']['negative_diag_fraction_mean']:.3f}")
+    print(f"closed-form leakage vs quadrature: max rel diff {check:.1e}")
     print(f"wrote {args.out} in {result['runtime_s']:.1f} s")
 
 

@@ -178,12 +178,16 @@ def plot_diagonal(res: dict, path: Path, i: int = 1) -> None:
     fig, ax = plt.subplots(figsize=(7, 4))
     styles = [("HLn", "-", "C3", "leakage + variance"), ("HL", "--", "C0", "leakage only"),
               ("H", ":", "k", "original")]
+    curves = {key: np.linalg.inv(a[key]).imag[:, i, i] for key, *_ in styles}
     for key, ls, color, label in styles:
-        ax.plot(f, np.linalg.inv(a[key]).imag[:, i, i], ls, color=color, lw=1.0, label=label)
+        ax.plot(f, curves[key], ls, color=color, lw=1.0, label=label)
     ax.axhline(0.0, color="0.6", lw=0.5)
+    lim = 1.3 * max(np.percentile(np.abs(c), 90) for c in curves.values())
+    ax.set_ylim(-lim, lim)  # clipped: the leakage spikes near the first mode go far below
     ax.set_xlabel("f (Hz)")
     ax.set_ylabel(f"L_{i + 1}{i + 1}(ω) (N/m)")
-    ax.set_title(f"diagonal element {i + 1} of L = Imag H⁻¹, record T = {res['record_length_s']} s",
+    ax.set_title(f"diagonal element {i + 1} of L = Imag H⁻¹, record T = {res['record_length_s']} s "
+                 "(y clipped)",
                  fontsize=9)
     ax.legend(fontsize=8)
     fig.tight_layout()

@@ -149,6 +149,20 @@ def test_reciprocity_broken_by_roving_not_by_mimo():
     assert asym(roving_sensor_mass(H, F, 0.05)) > 1e-3
 
 
+def test_roving_attachments_break_reciprocity_by_the_exact_ratio():
+    # column j scaled by 1/(1 + z_j H_jj): H'_ij / H'_ji = (1 + z_i H_ii) / (1 + z_j H_jj);
+    # a roving sensor scales rows instead, giving the reciprocal ratio.
+    s = _system()
+    H = s.frf(F)
+    m = np.array([0.05, 0.1, 0.02, 0.08])
+    z = -((2 * np.pi * F)[:, None] ** 2) * m
+    d = 1 + z * np.diagonal(H, axis1=1, axis2=2)
+    Hs, Hr = mass_loading(H, F, m), roving_sensor_mass(H, F, m)
+    for i, j in [(0, 1), (2, 3), (0, 3)]:
+        np.testing.assert_allclose(Hs[:, i, j] / Hs[:, j, i], d[:, i] / d[:, j], rtol=1e-9)
+        np.testing.assert_allclose(Hr[:, i, j] / Hr[:, j, i], d[:, j] / d[:, i], rtol=1e-9)
+
+
 def test_mass_loading_batch_axis_and_zero_mass():
     s = _system()
     H = s.frf(F)

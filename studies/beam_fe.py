@@ -8,11 +8,15 @@ perturbed (Fig. 15), the singular values with and without leakage (as the seed's
 for the chain), the fraction of the band where each diagonal element of ``L`` is
 negative, and the relative error of the identified viscous damping matrix.
 
-Leakage model (written here, closed form; the test-simulation branch's implementation of
-the seed's 7-step procedure was not available on this branch): an ideal unit impulse at
-t = 0 and a rectangular record of length ``T`` of the acceleration response; DFT lines
-``f_k = k/T``; H1 = A/F with F = 1. The record drops the tail of each mode's impulse
-response beyond ``T``, which at the DFT lines (``e^{−jω_k T} = 1``) is exactly
+Leakage model: an ideal unit impulse at t = 0 and a rectangular record of length ``T``
+of the acceleration response (a transient from rest); DFT lines ``f_k = k/T``; H1 = A/F
+with F = 1. Where the package has ``bayesdsm.testsim.leakage_model`` (the test-simulation
+work), the headline short record uses it (continuous-time form, full model, then the
+measured rows and columns) and the JSON reports its agreement with the closed form
+written here; the other cases use the closed form written here, which evaluates only the
+measured rows and columns and is ~20x faster on the 98-dof beam (measured under load).
+The record drops the tail of each mode's impulse response beyond ``T``, which at the
+DFT lines (``e^{−jω_k T} = 1``) is exactly
 
     A_T(ω_k) = A(ω_k) − Σ_r φ_r φ_rᵀ g_r(ω_k),
     g_r(ω) = [p_r² e^{p_r T}/(jω − p_r) − p̄_r² e^{p̄_r T}/(jω − p̄_r)] / (p_r − p̄_r)
@@ -36,6 +40,11 @@ import numpy as np
 import scipy.linalg as sla
 
 import bayesdsm as bd
+
+try:  # the test-simulation work's closed form, where the package has it
+    from bayesdsm.testsim import leakage_model
+except ImportError:  # pragma: no cover - depends on the package version
+    leakage_model = None
 
 F_MAX = 720.0  # Hz: rigid-body modes and the first four flexible modes (631 Hz); the
 # measured 6x6 H of this incomplete model is near-singular around 790 Hz (its two smallest
@@ -103,15 +112,25 @@ def c_error(C: np.ndarray, C_ref: np.ndarray) -> float:
     return float(np.linalg.norm(C - C_ref) / np.linalg.norm(C_ref))
 
 
-def analyse(beam: bd.FEBeam, T: float, n_real: int, rng: np.random.Generator) -> dict:
+def analyse(beam: bd.FEBeam, T: float, n_real: int, rng: np.random.Generator,
+            use_testsim: bool = False) -> dict:
     f = np.arange(1, int(round(F_MAX * T)) + 1) / T
     H = beam.frf(f)
     HL = leaky_frf(beam, f, T)
+    source = "closed form written in this study"
+    agreement = None
+    if use_testsim and leakage_model is not None:
+        m = beam.measured
+        HT = leakage_model(beam.system, f, T)[:, m][:, :, m]
+        agreement = float(np.max(np.abs(HT - HL)) / np.max(np.abs(HL)))
+        HL, source = HT, "bayesdsm.testsim.leakage_model (continuous-time, transient record)"
     ref = bd.dsm(H, f)
     cases = {"exact": H[None], "leakage": HL[None],
              "noise": add_noise(H, NOISE, rng, n_real),
              "leakage+noise": add_noise(HL, NOISE, rng, n_real)}
     out: dict = {"record_length_s": T, "n_lines": int(f.size), "df_hz": 1 / T,
+                 "leakage_source": source,
+                 "testsim_vs_study_closed_form_max_rel": agreement,
                  # incompleteness: how far the exact measured L(ω) is from any ωC
                  "exact_viscous_fit_rel_residual": float(
                      np.linalg.norm(ref.L - ref.L_fit()) / np.linalg.norm(ref.L))}
@@ -227,7 +246,7 @@ def main(argv: list[str] | None = None) -> None:
     n_real = 4 if args.quick else 32
     beam = bd.fe_beam(points=6, damping="light")
     fn = beam.system.natural_frequencies()
-    short = analyse(beam, SHORT_T, n_real, rng)
+    short = analyse(beam, SHORT_T, n_real, rng, use_testsim=True)
     long_ = analyse(beam, LONG_T, n_real, rng)
     # The same beam with the damped beam's modal damping level (the seed identified 1.3 %):
     # the seed argues an impact test is acceptable there because the response decays
@@ -266,9 +285,8 @@ def main(argv: list[str] | None = None) -> None:
         "band_hz": "lines k/T from 1/T to the largest below f_max_hz",
         "f_max_hz": F_MAX,
         "noise_relative": NOISE,
-        "leakage_model": "closed-form rectangular truncation of the impulse response at T "
-                         "(ideal impulse, H1 = A/F, continuous-time DFT limit); written in "
-                         "this study",
+        "leakage_model": "rectangular truncation of the impulse response at T (ideal impulse, "
+                         "H1 = A/F, continuous-time DFT limit); per record, see leakage_source",
         "damping_error_reference": "C identified by dsm() from the exact (incomplete) measured "
                                    "FRF on the same lines; error = ||C - C_ref||_F/||C_ref||_F",
         "leakage_closed_form_vs_quadrature_max_rel": check,
@@ -296,7 +314,10 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{label}: cond max {r['condition_max']:.3g}; noise-only C error "
               f"{r['noise']['C_rel_error_mean']:.3f}, negative diag fraction "
               f"{r['noise']['negative_diag_fraction_mean']:.3f}")
-    print(f"closed-form leakage vs quadrature: max rel diff {check:.1e}")
+    print(f"closed-form leakage vs quadrature: max rel diff {check:.1e}; short record's "
+          f"leakage from {short['leakage_source']}"
+          + (f" (vs this study's form: {short['testsim_vs_study_closed_form_max_rel']:.1e})"
+             if short["testsim_vs_study_closed_form_max_rel"] is not None else ""))
     print(f"wrote {args.out} in {result['runtime_s']:.1f} s")
 
 

@@ -222,7 +222,8 @@ def frf_batch(H: object, name: str = "H", *, square: bool = True) -> np.ndarray:
 
 def real(value: object, name: str, *, minimum: float | None = None, strict: bool = False) -> float:
     """Check a finite real scalar, optionally ``>= minimum`` (``> minimum`` if ``strict``)."""
-    if isinstance(value, bool) or not np.isscalar(value) or np.iscomplexobj(value):
+    if (isinstance(value, (bool, str, bytes)) or np.ndim(value) != 0
+            or np.iscomplexobj(value)):
         raise TypeError(f"{name} must be a real number; received {value!r}")
     try:
         val = float(value)  # type: ignore[arg-type]

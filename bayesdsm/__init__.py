@@ -7,6 +7,7 @@ Convention: ``exp(+jωt)``, receptance ``H(ω) = (K − ω²M + jωC + jD)⁻¹`
 
 from . import io
 from . import plotting as plotting  # matplotlib is imported lazily, inside its functions
+from .beam import FEBeam, fe_beam
 from .dsm import dsm
 from .errors import BayesDSMWarning, ConventionWarning, ConvergenceWarning, IllConditionedWarning
 from .systems import System, chain, modal_damping, proportional_damping, seed_4dof, seed_6dof
@@ -22,6 +23,8 @@ __all__ = [
     "proportional_damping",
     "seed_4dof",
     "seed_6dof",
+    "fe_beam",
+    "FEBeam",
     "DSMResult",
     "MonteCarloResult",
     "BayesDSMWarning",

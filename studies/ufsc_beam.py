@@ -53,19 +53,22 @@ BAND = (1.0, 800.0)
 CMP_BAND = (10.0, 590.0)
 #: Half-width (Hz) of the lines around each peak used to fit the poles.
 POLE_BAND_HZ = 6.0
-ATTRIBUTION = ("Data: LVA/UFSC modal-analysis course (2021), lucas-schroeder/Master_program_UFSC, "
-               "MIT licence, copyright (c) 2021 lucas-schroeder.")
+ATTRIBUTION = (
+    "Data: LVA/UFSC modal-analysis course (2021), lucas-schroeder/Master_program_UFSC, "
+    "MIT licence, copyright (c) 2021 lucas-schroeder."
+)
 
 
 # --------------------------------------------------------------------------- reading
 
 
 def find_data(arg: Path | None) -> Path:
-    for p in ([arg] if arg else DATA_CANDIDATES):
+    for p in [arg] if arg else DATA_CANDIDATES:
         if p is not None and (p / "hammer").is_dir() and (p / "shaker").is_dir():
             return p
-    raise SystemExit(f"UFSC beam data not found (tried {[str(p) for p in DATA_CANDIDATES]}); "
-                     "pass --data FOLDER")
+    raise SystemExit(
+        f"UFSC beam data not found (tried {[str(p) for p in DATA_CANDIDATES]}); pass --data FOLDER"
+    )
 
 
 def stack(records: list, axis_node: str) -> tuple[np.ndarray, np.ndarray, list[int]]:
@@ -100,7 +103,7 @@ def modal_terms(fr: np.ndarray, zeta: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 
 def design(fr: np.ndarray, zeta: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Accelerance basis: ``−ω² D_r`` per mode, a constant (mass line) and ``−ω²`` (residual flexibility)."""
+    """Accelerance basis: ``−ω² D_r`` per mode, a constant (mass line), ``−ω²`` (flexibility)."""
     Dm = modal_terms(fr, zeta, w)
     return np.concatenate([-(w[:, None] ** 2) * Dm, np.ones((w.size, 1)), -(w[:, None] ** 2) + 0j], 1)
 
@@ -137,8 +140,10 @@ def fit_modes(f: np.ndarray, A: np.ndarray, f0: np.ndarray, max_nfev: int) -> di
         wr, z = 2 * np.pi * th[:n], th[n:]
         Dm = modal_terms(th[:n], z, w)
         cols = []
-        for dD in (-(Dm**2) * (2 * wr[None] + 2j * z[None] * w[:, None]) * 2 * np.pi,
-                   -(Dm**2) * (2j * wr[None] * w[:, None])):
+        for dD in (
+            -(Dm**2) * (2 * wr[None] + 2j * z[None] * w[:, None]) * 2 * np.pi,
+            -(Dm**2) * (2j * wr[None] * w[:, None]),
+        ):
             dBr = _realify(-(w[:, None] ** 2) * dD * wt[:, None])
             V = -dBr[:, :, None] * x[None, :n, :]
             V = V - np.einsum("ik,kmr->imr", Q, np.einsum("ik,imr->kmr", Q, V))
@@ -148,15 +153,29 @@ def fit_modes(f: np.ndarray, A: np.ndarray, f0: np.ndarray, max_nfev: int) -> di
     th0 = np.concatenate([f0, np.full(n, 0.005)])
     lb = np.concatenate([f0 * 0.97 - 1, np.full(n, 1e-5)])
     ub = np.concatenate([f0 * 1.03 + 1, np.full(n, 0.2)])
-    sol = least_squares(lambda th: proj(th)[1].ravel(), th0, jac=jac, bounds=(lb, ub),
-                        x_scale=np.concatenate([np.ones(n), np.full(n, 1e-3)]), max_nfev=max_nfev)
+    sol = least_squares(
+        lambda th: proj(th)[1].ravel(),
+        th0,
+        jac=jac,
+        bounds=(lb, ub),
+        x_scale=np.concatenate([np.ones(n), np.full(n, 1e-3)]),
+        max_nfev=max_nfev,
+    )
     fr, zeta = sol.x[:n], sol.x[n:]
     Br = _realify(design(fr, zeta, w_all) * wt_all[:, None])
     Y = _realify(A * wt_all[:, None])
     x = np.linalg.lstsq(Br, Y, rcond=None)[0]
-    return {"f": fr, "zeta": zeta, "sigma": 2 * np.pi * fr * zeta, "psi": x[:n], "mass_line": x[n],
-            "flex": x[n + 1], "rel_residual": float(np.linalg.norm(Y - Br @ x) / np.linalg.norm(Y)),
-            "weights": wt_all, "nfev": int(sol.nfev)}
+    return {
+        "f": fr,
+        "zeta": zeta,
+        "sigma": 2 * np.pi * fr * zeta,
+        "psi": x[:n],
+        "mass_line": x[n],
+        "flex": x[n + 1],
+        "rel_residual": float(np.linalg.norm(Y - Br @ x) / np.linalg.norm(Y)),
+        "weights": wt_all,
+        "nfev": int(sol.nfev),
+    }
 
 
 def mass_normalise(fit: dict, nodes: list[int], drive: int) -> tuple[np.ndarray, np.ndarray]:
@@ -171,8 +190,9 @@ def mass_normalise(fit: dict, nodes: list[int], drive: int) -> tuple[np.ndarray,
     return phi, ok
 
 
-def receptance(phi: np.ndarray, fr: np.ndarray, zeta: np.ndarray, w: np.ndarray,
-               rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+def receptance(
+    phi: np.ndarray, fr: np.ndarray, zeta: np.ndarray, w: np.ndarray, rows: np.ndarray, cols: np.ndarray
+) -> np.ndarray:
     """Modal receptance ``H[k, a, b] = Σ_r φ_r(rows[a]) φ_r(cols[b]) D_r(ω_k)`` (indices into phi)."""
     Dm = modal_terms(fr, zeta, w)
     return np.einsum("ra,kr,rb->kab", phi[:, rows], Dm, phi[:, cols])
@@ -192,9 +212,21 @@ def hanning_kernel(T: float, nfine: int = 6, half_bins: int = 3) -> tuple[np.nda
     return nu, K / K.sum()
 
 
-def predict_column(model: dict, f: np.ndarray, nodes: list[int], *, drive: int, fixed: int,
-                   m_drive: float = 0.0, k_drive: float = 0.0, c_drive: float = 0.0, m_sensor: float = 0.0,
-                   shift: float = 0.0, gain: float = 1.0, hanning: tuple | None = None) -> np.ndarray:
+def predict_column(
+    model: dict,
+    f: np.ndarray,
+    nodes: list[int],
+    *,
+    drive: int,
+    fixed: int,
+    m_drive: float = 0.0,
+    k_drive: float = 0.0,
+    c_drive: float = 0.0,
+    m_sensor: float = 0.0,
+    shift: float = 0.0,
+    gain: float = 1.0,
+    hanning: tuple | None = None,
+) -> np.ndarray:
     """The shaker column ``A(j, drive)`` (n_freq, n_points) predicted from the hammer-row model.
 
     The hammer system carries the accelerometer (mass ``m_sensor``) at ``fixed``; the
@@ -219,8 +251,10 @@ def predict_column(model: dict, f: np.ndarray, nodes: list[int], *, drive: int, 
     W2 = (2 * np.pi * model["f"]) ** 2
     out = np.zeros((len(nodes), f.size), dtype=complex)
     for r in range(W2.size):  # a loop over the handful of modes, vectorised over lines and points
-        W2j = W2[r] * (1 - m_drive * phi[r, d] ** 2 - m_sensor * (phi[r] ** 2 - phi[r, s] ** 2)) \
-            + k_drive * phi[r, d] ** 2  # (n_points,)
+        W2j = (
+            W2[r] * (1 - m_drive * phi[r, d] ** 2 - m_sensor * (phi[r] ** 2 - phi[r, s] ** 2))
+            + k_drive * phi[r, d] ** 2
+        )  # (n_points,)
         sig = model["sigma"][r] - shift + 0.5 * c_drive * phi[r, d] ** 2
         if hanning is not None:
             sig = np.interp(max(sig, hanning[0][0]), *hanning)
@@ -264,6 +298,63 @@ def hanning_table(T: float) -> tuple[np.ndarray, np.ndarray]:
     return sig, np.array([hanning_bias(x, 300.0, T) for x in sig])
 
 
+def local_poles(f: np.ndarray, A: np.ndarray, fr: float, half: float = 3.0) -> np.ndarray:
+    """Per-element natural frequency (Hz) of the mode near ``fr``, by a local linear (Levy) fit.
+
+    On the lines within ``half`` Hz of ``fr``: ``A (Ω² + 2jσω) + ω² ψ = A ω²`` solved for
+    real ``Ω², σ`` and complex ``ψ``, element by element. Returns (n_points,).
+    """
+    k = np.abs(f - fr) <= half
+    w = 2 * np.pi * f[k]
+    out = np.empty(A.shape[1])
+    for j in range(A.shape[1]):  # a loop over elements; each is a 4-unknown least squares
+        a = A[k, j]
+        X = np.concatenate(
+            [
+                np.stack([a.real, -2 * a.imag * w, w**2, 0 * w], 1),
+                np.stack([a.imag, 2 * a.real * w, 0 * w, w**2], 1),
+            ]
+        )
+        y = np.concatenate([a.real * w**2, a.imag * w**2])
+        sol = np.linalg.lstsq(X, y, rcond=None)[0]
+        out[j] = np.sqrt(max(sol[0], 0.0)) / (2 * np.pi)
+    return out
+
+
+def frequency_vs_point(f, Ah, As, model, fits, nodes) -> dict:
+    """Does a mode's frequency depend on the roving point? (roving accelerometer vs roving hammer)."""
+    fh = fits["hammer"]
+    phi = model["phi"]
+    s = nodes.index(3)
+    rows = []
+    for r, fr in enumerate(fh["f"]):
+        if fh["zeta"][r] > 0.01 or np.min(np.abs(np.delete(fh["f"], r) - fr)) < 15:
+            continue
+        strong = np.abs(phi[r]) > 0.3 * np.abs(phi[r]).max()
+        fh_j, fs_j = local_poles(f, Ah, fr)[strong], local_poles(f, As, fr)[strong]
+        x = phi[r, strong] ** 2 - phi[r, s] ** 2
+        # f_j^2 = Omega^2 (1 - m_a (phi_j^2 - phi_3^2)): slope of f_j^2 / mean on x is -m_a
+        X = np.stack([np.ones_like(x), x], 1)
+        c = np.linalg.lstsq(X, fs_j**2 / np.mean(fs_j**2), rcond=None)[0]
+        ch = np.linalg.lstsq(X, fh_j**2 / np.mean(fh_j**2), rcond=None)[0]
+        rows.append(
+            {
+                "f_hz": float(fr),
+                "n_points": int(strong.sum()),
+                "hammer_row_spread_hz": float(np.std(fh_j)),
+                "shaker_column_spread_hz": float(np.std(fs_j)),
+                "accelerometer_mass_from_shaker_kg": float(-c[1]),
+                "same_regression_on_hammer_row_kg": float(-ch[1]),
+                "corr_shaker_f_vs_phi2": float(np.corrcoef(x, fs_j)[0, 1]) if x.std() > 0 else None,
+            }
+        )
+    return {
+        "modes": rows,
+        "method": "local Levy fit per element within 3 Hz of the mode; modes with "
+        "zeta < 1 % and no neighbour within 15 Hz; points with |phi| > 30 % of the mode's max",
+    }
+
+
 # --------------------------------------------------------------------------- main
 
 
@@ -277,8 +368,13 @@ def main(argv: list[str] | None = None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     data = find_data(args.data)
     nfev = 15 if args.quick else 60
-    res: dict = {"data": str(data), "attribution": ATTRIBUTION, "band_hz": list(BAND),
-                 "quick": bool(args.quick), "convention": "exp(+jwt); accelerance A = -w^2 H (m/s^2/N)"}
+    res: dict = {
+        "data": "/".join(data.parts[-3:]),
+        "attribution": ATTRIBUTION,
+        "band_hz": list(BAND),
+        "quick": bool(args.quick),
+        "convention": "exp(+jwt); accelerance A = -w^2 H (m/s^2/N)",
+    }
 
     # ---- 1. read, units, signs, header differences
     with warnings.catch_warnings():
@@ -288,8 +384,11 @@ def main(argv: list[str] | None = None) -> dict:
         sh_raw = bio.read(data / "shaker", directions="as_measured")
     res["reading"] = {
         "hammer": {"n_files": len(ham), "applied": ham[0].metadata["applied"], "notes": ham[0].notes},
-        "shaker": {"n_files": len(sh), "applied": next(r for r in sh if r.response.node == 2).metadata["applied"],
-                   "notes": next(r for r in sh if r.response.node == 2).notes},
+        "shaker": {
+            "n_files": len(sh),
+            "applied": next(r for r in sh if r.response.node == 2).metadata["applied"],
+            "notes": next(r for r in sh if r.response.node == 2).notes,
+        },
         "header_differences_H32": header_table(ham, sh),
     }
     f, Ah, nodes_h = stack(ham, "reference")  # row 3: Ah[:, j] = A(3, nodes_h[j])
@@ -321,12 +420,17 @@ def main(argv: list[str] | None = None) -> dict:
     pairs = [(a, b) for a, b in pairs if abs(fs["f"][b] - fh["f"][a]) < 0.03 * fh["f"][a] + 1]
     sign_rows = []
     for a, b in pairs:
-        sign_rows.append({
-            "f_hammer_hz": float(fh["f"][a]), "f_shaker_hz": float(fs["f"][b]),
-            "hammer_psi32_over_psi33": float(fh["psi"][a, i2] / fh["psi"][a, i3]),
-            "shaker_psi32_over_psi22_labels": float(fs["psi"][b, i3] / fs["psi"][b, i2]),
-            "psi32_hammer_over_shaker_labels": float(fh["psi"][a, i2] / (fs["psi"][b, i3] / ref_fix)),
-        })
+        sign_rows.append(
+            {
+                "f_hammer_hz": float(fh["f"][a]),
+                "f_shaker_hz": float(fs["f"][b]),
+                "hammer_psi32_over_psi33": float(fh["psi"][a, i2] / fh["psi"][a, i3]),
+                "shaker_psi32_over_psi22_labels": float(fs["psi"][b, i3] / fs["psi"][b, i2]),
+                "psi32_hammer_over_shaker_labels": float(
+                    fh["psi"][a, i2] / (fs["psi"][b, i3] / ref_fix)
+                ),
+            }
+        )
     strong = [r for r in sign_rows if r["f_hammer_hz"] < 300]
     res["signs"] = {
         "driving_point_passive_fraction": passive,
@@ -334,17 +438,23 @@ def main(argv: list[str] | None = None) -> dict:
         "H32_hammer_over_shaker_corrected_lsq": [(-r_lab).real, (-r_lab).imag],
         "modal_constants_per_mode": sign_rows,
         "low_modes_same_sign_32_33_hammer": int(sum(r["hammer_psi32_over_psi33"] > 0 for r in strong)),
-        "low_modes_same_sign_32_22_shaker_labels": int(sum(r["shaker_psi32_over_psi22_labels"] > 0 for r in strong)),
+        "low_modes_same_sign_32_22_shaker_labels": int(
+            sum(r["shaker_psi32_over_psi22_labels"] > 0 for r in strong)
+        ),
         "n_low_modes": len(strong),
         "correction": "shaker reference (force cell at point 2) read as -Z instead of the labelled +Z; "
-                      "response labels kept (2: -Z, others +Z): H(2,2) x +1 (as exported), H(j,2) x -1",
+        "response labels kept (2: -Z, others +Z): H(2,2) x +1 (as exported), H(j,2) x -1",
     }
 
     # ---- 3. fits and the cross-prediction
     for name, fit in fits.items():
         res.setdefault("fits", {})[name] = {
-            "f_hz": fit["f"].tolist(), "zeta": fit["zeta"].tolist(), "sigma_per_s": fit["sigma"].tolist(),
-            "rel_residual": fit["rel_residual"], "nfev": fit["nfev"], "n_modes": int(fit["f"].size),
+            "f_hz": fit["f"].tolist(),
+            "zeta": fit["zeta"].tolist(),
+            "sigma_per_s": fit["sigma"].tolist(),
+            "rel_residual": fit["rel_residual"],
+            "nfev": fit["nfev"],
+            "n_modes": int(fit["f"].size),
             "initial_peaks_hz": (f0h if name == "hammer" else f0s).tolist(),
         }
     phi, ok = mass_normalise(fh, nodes, 3)
@@ -363,59 +473,118 @@ def main(argv: list[str] | None = None) -> dict:
         return float(np.linalg.norm(_realify(wtc[:, None] * (data - pred))) / scale)
 
     def pred(p, hann=True):
-        return predict_column(model, fc, nodes, drive=2, fixed=3, m_drive=p[0], k_drive=p[1], c_drive=p[2],
-                              m_sensor=p[3], gain=p[4], shift=p[5], hanning=htab if hann else None)
+        return predict_column(
+            model,
+            fc,
+            nodes,
+            drive=2,
+            fixed=3,
+            m_drive=p[0],
+            k_drive=p[1],
+            c_drive=p[2],
+            m_sensor=p[3],
+            gain=p[4],
+            shift=p[5],
+            hanning=htab if hann else None,
+        )
 
     steps = {}
     base = pred([0, 0, 0, 0, 1, 0], hann=False)
     steps["0 hammer model, shaker labels as written"] = misfit(base, ref_fix * Asc)
     steps["1 + shaker reference sign -Z"] = misfit(base)
-    g = float(np.real(np.vdot(base * wtc[:, None], Asc * wtc[:, None])) / np.linalg.norm(base * wtc[:, None]) ** 2)
+    g = float(
+        np.real(np.vdot(base * wtc[:, None], Asc * wtc[:, None]))
+        / np.linalg.norm(base * wtc[:, None]) ** 2
+    )
     steps["2 + force gain (least squares)"] = misfit(g * base)
-    steps[f"3 + hammer exponential window removed (header: tau = {tau:g} s)"] = misfit(pred([0, 0, 0, 0, g, 1 / tau], False))
-    steps[f"4 + shaker Hanning leakage (header: T = {T_sh:g} s)"] = misfit(pred([0, 0, 0, 0, g, 1 / tau]))
+    steps[f"3 + hammer exponential window removed (header: tau = {tau:g} s)"] = misfit(
+        pred([0, 0, 0, 0, g, 1 / tau], False)
+    )
+    steps[f"4 + shaker Hanning leakage (header: T = {T_sh:g} s)"] = misfit(
+        pred([0, 0, 0, 0, g, 1 / tau])
+    )
     xs = np.array([1e-3, 1e3, 1.0, 1e-3, 0.1, 0.3])
-    lo, hi = [-0.1, -1e5, -50.0, 0.0, 0.3, -5.0], [0.5, 1e6, 200.0, 0.05, 3.0, 5.0]
-    fit_mkg = least_squares(lambda p: _realify(wtc[:, None] * (Asc - pred(np.r_[p, 1 / tau]))).ravel(),
-                            [0.0, 0.0, 0.0, 1e-3, g], bounds=(lo[:5], hi[:5]), x_scale=xs[:5], max_nfev=nfev)
+    lo, hi = [-0.1, -1e5, 0.0, 0.0, 0.3, -5.0], [0.5, 1e6, 200.0, 0.05, 3.0, 5.0]
+    fit_mkg = least_squares(
+        lambda p: _realify(wtc[:, None] * (Asc - pred(np.r_[p, 1 / tau]))).ravel(),
+        [0.0, 0.0, 0.1, 1e-3, g],
+        bounds=(lo[:5], hi[:5]),
+        x_scale=xs[:5],
+        max_nfev=nfev,
+    )
     p_m = np.r_[fit_mkg.x, 1 / tau]
-    steps["5 + attachment at point 2 (mass, stiffness, damping) and roving accelerometer mass, fitted"] = misfit(pred(p_m))
-    fit_all = least_squares(lambda p: _realify(wtc[:, None] * (Asc - pred(p))).ravel(), p_m,
-                            bounds=(lo, hi), x_scale=xs, max_nfev=nfev)
+    steps[
+        "5 + attachment at point 2 (mass, stiffness, damping) and roving accelerometer mass, fitted"
+    ] = misfit(pred(p_m))
+    fit_all = least_squares(
+        lambda p: _realify(wtc[:, None] * (Asc - pred(p))).ravel(),
+        p_m,
+        bounds=(lo, hi),
+        x_scale=xs,
+        max_nfev=nfev,
+    )
     p_f = fit_all.x
     steps["6 + window shift fitted instead of the header's"] = misfit(pred(p_f))
-    names = ("shaker_mass_kg", "shaker_stiffness_N_per_m", "shaker_damping_Ns_per_m", "accelerometer_mass_kg",
-             "force_gain", "window_shift_per_s")
+    names = (
+        "shaker_mass_kg",
+        "shaker_stiffness_N_per_m",
+        "shaker_damping_Ns_per_m",
+        "accelerometer_mass_kg",
+        "force_gain",
+        "window_shift_per_s",
+    )
     # the same chain without the sign fix: how much of the misfit the labels alone cause
     res["cross_prediction"] = {
         "what": "hammer-row modal model, mass-normalised at H(3,3), predicts the 30 shaker FRFs H(j,2); "
-                f"weighted relative misfit (weight 1/RMS|A| per line) on {CMP_BAND[0]:g}-{CMP_BAND[1]:g} Hz",
-        "band_hz": list(CMP_BAND), "modes_scalable": int(ok.sum()), "modes": int(ok.size),
-        "steps": steps, "force_gain_step2": g,
+        f"weighted relative misfit (weight 1/RMS|A| per line) on {CMP_BAND[0]:g}-{CMP_BAND[1]:g} Hz",
+        "band_hz": list(CMP_BAND),
+        "modes_scalable": int(ok.sum()),
+        "modes": int(ok.size),
+        "steps": steps,
+        "force_gain_step2": g,
         "fit_attachment": dict(zip(names, map(float, p_m), strict=True)),
         "fit_all": dict(zip(names, map(float, p_f), strict=True)),
-        "window": {"tau_s": tau, "record_s": T, "expected_shift_per_s": 1.0 / tau,
-                   "reading": "Testlab 'Window exponent 100 %' read as tau = 100 % of the record length"},
+        "window": {
+            "tau_s": tau,
+            "record_s": T,
+            "expected_shift_per_s": 1.0 / tau,
+            "reading": "Testlab 'Window exponent 100 %' read as tau = 100 % of the record length",
+        },
         "hanning_record_s": T_sh,
     }
     j32 = i3
     best = pred(p_f)
     res["cross_prediction"]["H32_misfit"] = {
-        "hammer model (signs fixed)": misfit(base[:, [j32]], Asc[:, [j32]]) * scale / np.linalg.norm(
-            _realify(wtc[:, None] * Asc[:, [j32]])),
-        "extended model": misfit(best[:, [j32]], Asc[:, [j32]]) * scale / np.linalg.norm(
-            _realify(wtc[:, None] * Asc[:, [j32]])),
-        "hammer measurement": misfit(Ah[cmp][:, [i2]], Asc[:, [j32]]) * scale / np.linalg.norm(
-            _realify(wtc[:, None] * Asc[:, [j32]])),
+        "hammer model (signs fixed)": misfit(base[:, [j32]], Asc[:, [j32]])
+        * scale
+        / np.linalg.norm(_realify(wtc[:, None] * Asc[:, [j32]])),
+        "extended model": misfit(best[:, [j32]], Asc[:, [j32]])
+        * scale
+        / np.linalg.norm(_realify(wtc[:, None] * Asc[:, [j32]])),
+        "hammer measurement": misfit(Ah[cmp][:, [i2]], Asc[:, [j32]])
+        * scale
+        / np.linalg.norm(_realify(wtc[:, None] * Asc[:, [j32]])),
     }
     res["cross_prediction"]["per_element_misfit"] = {
-        str(n): {"base": float(np.linalg.norm(wtc * (Asc[:, j] - g * base[:, j])) / np.linalg.norm(wtc * Asc[:, j])),
-                 "extended": float(np.linalg.norm(wtc * (Asc[:, j] - best[:, j])) / np.linalg.norm(wtc * Asc[:, j]))}
-        for j, n in enumerate(nodes)}
+        str(n): {
+            "base": float(
+                np.linalg.norm(wtc * (Asc[:, j] - g * base[:, j])) / np.linalg.norm(wtc * Asc[:, j])
+            ),
+            "extended": float(
+                np.linalg.norm(wtc * (Asc[:, j] - best[:, j])) / np.linalg.norm(wtc * Asc[:, j])
+            ),
+        }
+        for j, n in enumerate(nodes)
+    }
     m_s, k_s, m_a = p_f[0], p_f[1], p_f[3]
     shaker_only = [float(x) for x in fs["f"] if np.min(np.abs(fh["f"] - x)) > 0.03 * x + 1]
     res["shaker_only_modes_hz"] = shaker_only
-    res["hammer_phi3_at_shaker_only_modes"] = "modes with a node near point 3 are invisible in the hammer row"
+    res["hammer_phi3_at_shaker_only_modes"] = (
+        "modes with a node near point 3 are invisible in the hammer row"
+    )
+
+    res["hanning_floor_per_s"] = float(htab[1][0])
+    res["frequency_vs_point"] = frequency_vs_point(f, Ah, As, model, fits, nodes)
 
     # ---- 4. causes, per mode: frequency shifts, damping, expected effects
     per_mode = []
@@ -427,19 +596,56 @@ def main(argv: list[str] | None = None) -> dict:
         # (for the element H(j,2) the accelerometer sits at j; the pole of the whole
         # column is taken at its mean, j averaged over the points: see the report)
         sig_h, sig_s = fh["sigma"][a], fs["sigma"][b]
-        per_mode.append({
-            "f_hammer_hz": float(fh["f"][a]), "f_shaker_hz": float(fs["f"][b]),
-            "shift_observed_percent": float(100 * (fs["f"][b] / fh["f"][a] - 1)),
-            "shift_attachment_predicted_percent": float(50 * (k_s * ph2**2 / (2 * np.pi * fh["f"][a]) ** 2 - m_s * ph2**2
-                                                                - m_a * (np.mean(phi[a] ** 2) - ph3**2))),
-            "zeta_hammer": float(fh["zeta"][a]), "zeta_shaker": float(fs["zeta"][b]),
-            "sigma_hammer": float(sig_h), "sigma_shaker": float(sig_s),
-            "zeta_hammer_window_removed": float((sig_h - 1 / tau) / (2 * np.pi * fh["f"][a])),
-            "delta_zeta_window_expected": float(1 / tau / (2 * np.pi * fh["f"][a])),
-            "sigma_shaker_hanning_expected": float(np.interp(max(sig_h - 1 / tau, htab[0][0]), *htab)),
-            "sigma_shaker_hanning_removed": float(np.interp(sig_s, htab[1], htab[0])),
-        })
+        per_mode.append(
+            {
+                "f_hammer_hz": float(fh["f"][a]),
+                "f_shaker_hz": float(fs["f"][b]),
+                "shift_observed_percent": float(100 * (fs["f"][b] / fh["f"][a] - 1)),
+                "shift_attachment_predicted_percent": float(
+                    50
+                    * (
+                        k_s * ph2**2 / (2 * np.pi * fh["f"][a]) ** 2
+                        - m_s * ph2**2
+                        - m_a * (np.mean(phi[a] ** 2) - ph3**2)
+                    )
+                ),
+                "zeta_hammer": float(fh["zeta"][a]),
+                "zeta_shaker": float(fs["zeta"][b]),
+                "sigma_hammer": float(sig_h),
+                "sigma_shaker": float(sig_s),
+                "zeta_hammer_window_removed": float((sig_h - 1 / tau) / (2 * np.pi * fh["f"][a])),
+                "delta_zeta_window_expected": float(1 / tau / (2 * np.pi * fh["f"][a])),
+                "sigma_shaker_hanning_expected": float(
+                    np.interp(max(sig_h - 1 / tau, htab[0][0]), *htab)
+                ),
+                "sigma_shaker_hanning_removed": float(np.interp(sig_s, htab[1], htab[0])),
+            }
+        )
     res["per_mode"] = per_mode
+    # the window shift the poles ask for: hammer sigma - d, through the Hanning model, vs shaker sigma
+    sh_sig = np.array([m["sigma_hammer"] for m in per_mode])
+    ss_sig = np.array([m["sigma_shaker"] for m in per_mode])
+    sel = np.array([m["f_hammer_hz"] for m in per_mode]) < CMP_BAND[1]
+    grid = np.linspace(-3.0, 4.0, 141)
+
+    def log_rms(dd):
+        return float(
+            np.sqrt(
+                np.mean(np.log(np.interp(np.maximum(sh_sig - dd, htab[0][0]), *htab) / ss_sig)[sel] ** 2)
+            )
+        )
+
+    errs = np.array([log_rms(dd) for dd in grid])
+    res["window_from_poles"] = {
+        "method": "shift d minimising the RMS log ratio of Hanning(sigma_hammer - d) to "
+        "sigma_shaker over the paired "
+        f"modes below {CMP_BAND[1]:g} Hz",
+        "best_shift_per_s": float(grid[np.argmin(errs)]),
+        "rms_log_error_best": float(errs.min()),
+        "rms_log_error_header_shift": log_rms(1.0 / tau),
+        "rms_log_error_no_shift": log_rms(0.0),
+        "rms_log_error_no_hanning_no_shift": float(np.sqrt(np.mean(np.log(sh_sig / ss_sig)[sel] ** 2))),
+    }
 
     # ---- 5. DSM on the 2 x 2 matrix of points {2, 3}
     res["dsm_2x2"] = dsm_2x2(ham, sh, sh_raw, model, nodes, w, f)
@@ -478,7 +684,8 @@ def _dsm_summary(H: np.ndarray, f: np.ndarray) -> dict:
             "fraction_lines_L_not_psd": float(np.mean(ev[:, 0] < 0)),
             "C_Ns_per_m": r.C.tolist(),
             "C_eigenvalues": np.linalg.eigvalsh(0.5 * (r.C + r.C.T)).tolist(),
-            "K_N_per_m": r.K.tolist(), "M_kg": r.M.tolist(),
+            "K_N_per_m": r.K.tolist(),
+            "M_kg": r.M.tolist(),
             "median_condition_H": float(np.median(sv[:, 0] / sv[:, -1])),
         }
     return out
@@ -490,12 +697,21 @@ def dsm_2x2(ham, sh, sh_raw, model, nodes, w, f) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bd.BayesDSMWarning)
         sh_fix = _flipped(sh, -1.0, "shaker reference sign -Z (evidence in ufsc_beam.md)")
-        for name, recs in (("measured, labels as written", ham + sh), ("measured, shaker reference sign corrected",
-                                                                         ham + sh_fix)):
-            data = bio.assemble(recs, rows=[2, 3], cols=[2, 3], reciprocity=True, duplicates="first", band=BAND)
-            out[name] = {"elements": {f"H({e['row']},{e['col']})": f"{e['via']}: {Path(e['source']).parent.name}/"
-                                      f"{Path(e['source']).name}" for e in data.metadata["elements"]},
-                         **_dsm_summary(data.H, data.freqs)}
+        for name, recs in (
+            ("measured, labels as written", ham + sh),
+            ("measured, shaker reference sign corrected", ham + sh_fix),
+        ):
+            data = bio.assemble(
+                recs, rows=[2, 3], cols=[2, 3], reciprocity=True, duplicates="first", band=BAND
+            )
+            out[name] = {
+                "elements": {
+                    f"H({e['row']},{e['col']})": f"{e['via']}: {Path(e['source']).parent.name}/"
+                    f"{Path(e['source']).name}"
+                    for e in data.metadata["elements"]
+                },
+                **_dsm_summary(data.H, data.freqs),
+            }
             if name.startswith("measured, labels"):
                 out["header_differences"] = data.metadata["differences"]
     idx = np.array([nodes.index(2), nodes.index(3)])
@@ -513,8 +729,14 @@ def bayes_chain(ham, sh_raw, nodes, quick) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bd.BayesDSMWarning)
         sh_fix = _flipped(sh_raw, 1.0, "as exported = shaker reference -Z with the response labels")
-        data = bio.assemble(ham + sh_fix, rows=[2, 3], cols=[2, 3], reciprocity=True, duplicates="first",
-                            band=(1.0, 100.0))
+        data = bio.assemble(
+            ham + sh_fix,
+            rows=[2, 3],
+            cols=[2, 3],
+            reciprocity=True,
+            duplicates="first",
+            band=(1.0, 100.0),
+        )
     H, f = data.H, data.freqs
     dofs = (0, 1)
     for name in ("advise_dofs", "diagnose", "identify", "criticize"):
@@ -524,23 +746,40 @@ def bayes_chain(ham, sh_raw, nodes, quick) -> dict:
             if name == "advise_dofs":
                 adv = bd.advise_dofs(H, f, kind="accelerance")
                 dofs = tuple(adv.ranking[0].dofs)
-                out[name] = {"best": list(dofs), "predicted_error": float(adv.ranking[0].predicted_error)}
+                out[name] = {
+                    "best": list(dofs),
+                    "predicted_error": float(adv.ranking[0].predicted_error),
+                }
             sub = H[:, dofs][:, :, dofs]
             if name == "diagnose":
                 dg = bd.diagnose(sub, f, kind="accelerance")
-                out[name] = {"ill_conditioned": bool(dg.ill_conditioned),
-                             "limiting_frequency": dg.limiting_frequency,
-                             "flags": [{"kind": x.kind, "message": x.message} for x in dg.flags]}
+                out[name] = {
+                    "ill_conditioned": bool(dg.ill_conditioned),
+                    "limiting_frequency": dg.limiting_frequency,
+                    "flags": [{"kind": x.kind, "message": x.message} for x in dg.flags],
+                }
             if name == "identify":
                 idn = bd.identify(sub, f, kind="accelerance", seed=1)
                 lo, hi = idn.interval("C", 0.9)
-                out[name] = {"C_mean": np.asarray(idn.mean("C")).tolist(), "C_90_lo": np.asarray(lo).tolist(),
-                             "C_90_hi": np.asarray(hi).tolist(), "converged": bool(idn.converged)}
+                out[name] = {
+                    "C_mean": np.asarray(idn.mean("C")).tolist(),
+                    "C_90_lo": np.asarray(lo).tolist(),
+                    "C_90_hi": np.asarray(hi).tolist(),
+                    "converged": bool(idn.converged),
+                }
             if name == "criticize":
                 cr = bd.criticize(sub, f, kind="accelerance", seed=1)
-                out[name] = {"cause": cr.cause, "findings": [
-                    {"effect": x.effect, "delta_elpd": float(x.delta_elpd), "estimate": dict(x.estimate)}
-                    for x in cr.findings]}
+                out[name] = {
+                    "cause": cr.cause,
+                    "findings": [
+                        {
+                            "effect": x.effect,
+                            "delta_elpd": float(x.delta_elpd),
+                            "estimate": dict(x.estimate),
+                        }
+                        for x in cr.findings
+                    ],
+                }
             out["ran"].append(name)
         except Exception as exc:  # noqa: BLE001 - a study reports what failed and carries on
             out.setdefault("errors", {})[name] = f"{type(exc).__name__}: {exc}"
@@ -551,8 +790,10 @@ def bayes_chain(ham, sh_raw, nodes, quick) -> dict:
 
 
 def _save(fig: Figure, path: Path) -> str:
+    """Write a PNG under ``DIR/ufsc_beam/`` (the report links ``ufsc_beam/<name>``)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=90)
-    return path.name
+    return f"{path.parent.name}/{path.name}"
 
 
 def plots(out, f, Ah, As, As_lab, nodes, model, p_f, g, htab, res, tau) -> None:
@@ -572,11 +813,23 @@ def plots(out, f, Ah, As, As_lab, nodes, model, p_f, g, htab, res, tau) -> None:
     ax2.set_xlabel("frequency (Hz)")
     ax2.legend(fontsize=7)
     fig.suptitle("H(3,2) measured by both tests (accelerance)", fontsize=10)
-    files["H32"] = _save(fig, out / "ufsc_H32.png")
+    files["H32"] = _save(fig, out / "ufsc_beam" / "ufsc_H32.png")
 
     base_lab = predict_column(model, f, nodes, drive=2, fixed=3, gain=g)
-    ext = predict_column(model, f, nodes, drive=2, fixed=3, m_drive=p_f[0], k_drive=p_f[1], c_drive=p_f[2],
-                         m_sensor=p_f[3], gain=p_f[4], shift=p_f[5], hanning=htab)
+    ext = predict_column(
+        model,
+        f,
+        nodes,
+        drive=2,
+        fixed=3,
+        m_drive=p_f[0],
+        k_drive=p_f[1],
+        c_drive=p_f[2],
+        m_sensor=p_f[3],
+        gain=p_f[4],
+        shift=p_f[5],
+        hanning=htab,
+    )
     show = [nodes.index(n) for n in (2, 3, 10, 25)]
     fig = Figure(figsize=(9, 6), layout="constrained")
     axes = fig.subplots(len(show), 1, sharex=True)
@@ -588,30 +841,40 @@ def plots(out, f, Ah, As, As_lab, nodes, model, p_f, g, htab, res, tau) -> None:
     axes[0].legend(fontsize=7, ncol=3)
     axes[-1].set_xlabel("frequency (Hz)")
     fig.suptitle("shaker column predicted from the hammer row", fontsize=10)
-    files["cross"] = _save(fig, out / "ufsc_cross_prediction.png")
+    files["cross"] = _save(fig, out / "ufsc_beam" / "ufsc_cross_prediction.png")
 
     pm = res["per_mode"]
     fig = Figure(figsize=(9, 3.6), layout="constrained")
     ax1, ax2 = fig.subplots(1, 2)
     fh = [m["f_hammer_hz"] for m in pm]
     ax1.plot(fh, [m["shift_observed_percent"] for m in pm], "o", label="observed (shaker vs hammer)")
-    ax1.plot(fh, [m["shift_attachment_predicted_percent"] for m in pm], "x", label="attachment model (fitted)")
+    ax1.plot(
+        fh, [m["shift_attachment_predicted_percent"] for m in pm], "x", label="attachment model (fitted)"
+    )
     ax1.axhline(0, color="0.6", lw=0.6)
     ax1.set_xlabel("mode frequency (Hz)")
     ax1.set_ylabel("frequency shift (%)")
     ax1.legend(fontsize=7)
     ax2.semilogy(fh, [100 * m["zeta_hammer"] for m in pm], "o", label="hammer")
-    ax2.semilogy(fh, [100 * max(m["zeta_hammer_window_removed"], 1e-4) for m in pm], "s", mfc="none",
-                 label=f"hammer, window removed (τ={tau:g} s)")
+    ax2.semilogy(
+        fh,
+        [100 * max(m["zeta_hammer_window_removed"], 1e-4) for m in pm],
+        "s",
+        mfc="none",
+        label=f"hammer, window removed (τ={tau:g} s)",
+    )
     ax2.semilogy(fh, [100 * m["zeta_shaker"] for m in pm], "^", label="shaker")
-    hb = [(m["f_hammer_hz"], 100 * m["sigma_shaker_hanning_expected"] / (2 * np.pi * m["f_hammer_hz"]))
-          for m in pm if m["sigma_shaker_hanning_expected"] is not None]
+    hb = [
+        (m["f_hammer_hz"], 100 * m["sigma_shaker_hanning_expected"] / (2 * np.pi * m["f_hammer_hz"]))
+        for m in pm
+        if m["sigma_shaker_hanning_expected"] is not None
+    ]
     if hb:
         ax2.semilogy(*zip(*hb, strict=True), "v", mfc="none", label="shaker expected (Hanning bias)")
     ax2.set_xlabel("mode frequency (Hz)")
     ax2.set_ylabel("ζ (%)")
     ax2.legend(fontsize=7)
-    files["modes"] = _save(fig, out / "ufsc_modes.png")
+    files["modes"] = _save(fig, out / "ufsc_beam" / "ufsc_modes.png")
     res["plots"] = files
 
 
@@ -626,83 +889,266 @@ def _fmt(x: object, nd: int = 3) -> str:
     return str(x)
 
 
+def findings(res: dict) -> list[str]:
+    """The summary: each cause, its evidence and what modelling it gains."""
+    cp, s, wp = res["cross_prediction"], res["signs"], res["window_from_poles"]
+    st = list(cp["steps"].values())
+    pm = res["per_mode"]
+    fa, fv = cp["fit_all"], res["frequency_vs_point"]["modes"]
+    ma = [1000 * m["accelerometer_mass_from_shaker_kg"] for m in fv]
+    low = [m for m in pm if m["f_hammer_hz"] < 100]
+    return [
+        "## Findings",
+        "",
+        "The hammer-row model predicts the shaker column with a weighted relative misfit of "
+        f"{st[0]:.2f} as the files are labelled, {st[-1]:.2f} once the causes below are modelled "
+        f"({cp['band_hz'][0]:g}–{cp['band_hz'][1]:g} Hz, 30 elements). In order of weight:",
+        "",
+        f"1. **Polarity of the shaker's force channel** (misfit {st[0]:.2f} → {st[1]:.2f}). "
+        f"Evidence: the "
+        f"labelled H(2,2) is active on "
+        f"{1 - s['driving_point_passive_fraction']['shaker_H22_labels_applied']:.0%} "
+        f"of its lines; H(3,2) of the two tests has the ratio "
+        f"{s['H32_hammer_over_shaker_labels_lsq'][0]:+.2f}; "
+        "the low modes' constants keep the labelled relative sign of H(2,2) and H(3,2). Reading: "
+        "the force cell "
+        "is −Z (labelled +Z); the response labels are right.",
+        f"2. **Shaker attachment at point 2** (misfit {st[4]:.2f} → {st[5]:.2f}): the shaker test's "
+        f"modes sit "
+        + ", ".join(f"{m['shift_observed_percent']:+.1f} %" for m in low)
+        + f" above the hammer test's below 100 Hz — a stiffening, not a mass loading. Fitted: stiffness "
+        f"{fa['shaker_stiffness_N_per_m']:.3g} N/m, mass {1000 * fa['shaker_mass_kg']:.1f} g, damping "
+        f"{fa['shaker_damping_Ns_per_m']:.3g} N s/m at point 2 (5 cm from the end of the beam: a "
+        f"change of the "
+        "end condition between the tests would look the same).",
+        f"3. **Hanning leakage of the shaker test** (misfit {st[3]:.2f} → {st[4]:.2f}): 1 s records "
+        f"and 1 Hz "
+        f"lines give an undamped mode an apparent decay rate of {res['hanning_floor_per_s']:.2f} "
+        f"1/s; the "
+        "shaker's damping of the lightly damped modes is leakage-limited (table in §4).",
+        f"4. **Exponential window of the hammer test**: the header gives τ = "
+        f"{cp['window']['tau_s']:g} s, i.e. "
+        f"Δσ = {cp['window']['expected_shift_per_s']:.2f} 1/s on every pole (Δζ = 1/(τΩ): "
+        + ", ".join(f"{100 * m['delta_zeta_window_expected']:.2f} %" for m in pm[:3])
+        + f" on the first modes). The poles of the two tests, with the Hanning model, ask for "
+        f"{wp['best_shift_per_s']:.2f} 1/s (RMS log error {wp['rms_log_error_best']:.2f} vs "
+        f"{wp['rms_log_error_header_shift']:.2f} at the header's value and "
+        f"{wp['rms_log_error_no_shift']:.2f} with "
+        "none); the FRF misfit alone does not pin it (step 6 vs 5: "
+        f"{st[6]:.3f} vs {st[5]:.3f}, free shift {fa['window_shift_per_s']:.2f} 1/s).",
+        f"5. **Force gain**: weighted least squares gives {cp['force_gain_step2']:.2f} (shaker / "
+        f"hammer model), "
+        f"the fit of everything {fa['force_gain']:.2f}, the unweighted ratio on H(3,2) "
+        f"{1 / abs(s['H32_hammer_over_shaker_corrected_lsq'][0]):.2f}: a gain difference of order "
+        f"10 %, not the "
+        "factor 2.02 between the two sensitivity entries of the same force cell — both entries are "
+        "plausible.",
+        "6. **Roving accelerometer mass**: not resolved. Per-mode regressions of the shaker "
+        "column's frequencies "
+        f"on φ(j)² give {', '.join(f'{x:+.1f}' for x in ma)} g (the hammer row, with nothing roving "
+        f"that has mass, "
+        "scatters as much); the joint fit puts it at its bound 0.",
+        f"7. **Modes missing from the row**: "
+        f"{', '.join(f'{x:.0f} Hz' for x in res['shaker_only_modes_hz'])} appear "
+        "only in the column (nodes near point 3); below 10 Hz the shaker's FRFs are at their noise "
+        "floor.",
+    ]
+
+
 def report(res: dict) -> str:
     s, cp, pm = res["signs"], res["cross_prediction"], res["per_mode"]
-    L = ["# UFSC beam: a hammer row and a shaker column of one FRF matrix", "",
-         f"_{ATTRIBUTION} Read from `{res['data']}`; not copied into this repository._", "",
-         "Generated by `python studies/ufsc_beam.py --out DIR" + (" --quick" if res["quick"] else "") + "`; "
-         "every number below is in `ufsc_beam.json`. Convention: `exp(+jωt)`, accelerance "
-         "`A = −ω² H` in (m/s²)/N after the reader's explicit g → m/s² conversion (× 9.80665).", "",
-         "## 1. The two tests", "",
-         "Hammer: accelerometer fixed at point 3, hammer roving → row H(3, j). Shaker: shaker and force cell "
-         "at point 2, accelerometer roving → column H(j, 2). 30 points each; H(3, 2) is measured by both. "
-         "Header fields that differ for H(3, 2):", "",
-         "| field | hammer | shaker |", "|---|---|---|"]
+    L = [
+        "# UFSC beam: a hammer row and a shaker column of one FRF matrix",
+        "",
+        f"_{ATTRIBUTION} Read from `{res['data']}`; not copied into this repository._",
+        "",
+        "Generated by `python studies/ufsc_beam.py --out DIR"
+        + (" --quick" if res["quick"] else "")
+        + "`; "
+        "every number below is in `ufsc_beam.json`. Convention: `exp(+jωt)`, accelerance "
+        "`A = −ω² H` in (m/s²)/N after the reader's explicit g → m/s² conversion (× 9.80665).",
+        "",
+        *findings(res),
+        "",
+        "## 1. The two tests",
+        "",
+        "Hammer: accelerometer fixed at point 3, hammer roving → row H(3, j). Shaker: shaker and "
+        "force cell "
+        "at point 2, accelerometer roving → column H(j, 2). 30 points each; H(3, 2) is measured by "
+        "both. "
+        "Header fields that differ for H(3, 2):",
+        "",
+        "| field | hammer | shaker |",
+        "|---|---|---|",
+    ]
     for k, v in res["reading"]["header_differences_H32"].items():
         L.append(f"| {k} | {_fmt(v['hammer'])} | {_fmt(v['shaker'])} |")
-    L += ["", "Both force-cell entries name the same transducer (sn 21697) with sensitivities 22.7 and "
-          "11.24 mV/N (ratio 2.02): an amplifier setting or a wrong entry. A wrong entry would show as a "
-          "factor 2 between the tests; the data show ≈ 0.94 (below), so both entries are consistent to ~6 %.", "",
-          "## 2. Direction signs: the evidence", ""]
+    L += [
+        "",
+        "Both force-cell entries name the same transducer (sn 21697) with sensitivities 22.7 and "
+        "11.24 mV/N (ratio 2.02): an amplifier setting or a wrong entry. A wrong entry would show as a "
+        "factor 2 between the tests; the data show ≈ 0.94 (below), so both entries are consistent "
+        "to ~6 %.",
+        "",
+        "## 2. Direction signs: the evidence",
+        "",
+    ]
     p = s["driving_point_passive_fraction"]
-    L += [f"- Driving points, fraction of lines with the passive sign (Imag A > 0): hammer H(3,3) as exported "
-          f"{p['hammer_H33_as_exported']:.0%}; shaker H(2,2) as exported {p['shaker_H22_as_exported']:.0%}, "
-          f"with its labels applied (response −Z, reference +Z) {p['shaker_H22_labels_applied']:.0%}.",
-          f"- Neighbouring points 2 and 3 (5 cm apart, 5 and 10 cm from the end at x = 0) move in phase in the "
-          f"low modes: the modal constants ψ(3,2)/ψ(3,3) of the hammer row are positive in "
-          f"{s['low_modes_same_sign_32_33_hammer']} of {s['n_low_modes']} modes below 300 Hz, and ψ(3,2)/ψ(2,2) "
-          f"of the shaker column with its labels in {s['low_modes_same_sign_32_22_shaker_labels']} of "
-          f"{s['n_low_modes']}: the labels' relative sign between H(2,2) and H(j,2) is right (a typo in the 2-2 "
-          f"response label would make these negative).",
-          f"- H(3,2) measured by both tests: least-squares ratio hammer/shaker with the labels "
-          f"{s['H32_hammer_over_shaker_labels_lsq'][0]:+.3f}{s['H32_hammer_over_shaker_labels_lsq'][1]:+.3f}j.",
-          "", "All three agree on one reading: the shaker's **reference** (force cell) sign is −Z, not the "
-          "labelled +Z; with the response labels kept, the whole labelled column changes sign, H(2,2) becomes "
-          "passive and H(3,2) agrees with the hammer's in sign. The study applies that correction "
-          f"(`{s['correction']}`).", "", "![H(3,2)](ufsc_beam/ufsc_H32.png)", "",
-          "## 3. Fitted models and what they get wrong on the other test", ""]
+    L += [
+        f"- Driving points, fraction of lines with the passive sign (Imag A > 0): hammer H(3,3) as "
+        f"exported "
+        f"{p['hammer_H33_as_exported']:.0%}; shaker H(2,2) as exported "
+        f"{p['shaker_H22_as_exported']:.0%}, "
+        f"with its labels applied (response −Z, reference +Z) {p['shaker_H22_labels_applied']:.0%}.",
+        f"- Neighbouring points 2 and 3 (5 cm apart, 5 and 10 cm from the end at x = 0) move in "
+        f"phase in the "
+        f"low modes: the modal constants ψ(3,2)/ψ(3,3) of the hammer row are positive in "
+        f"{s['low_modes_same_sign_32_33_hammer']} of {s['n_low_modes']} modes below 300 Hz, and "
+        f"ψ(3,2)/ψ(2,2) "
+        f"of the shaker column with its labels in {s['low_modes_same_sign_32_22_shaker_labels']} of "
+        f"{s['n_low_modes']}: the labels' relative sign between H(2,2) and H(j,2) is right (a typo "
+        f"in the 2-2 "
+        f"response label would make these negative).",
+        f"- H(3,2) measured by both tests: least-squares ratio hammer/shaker with the labels "
+        f"{s['H32_hammer_over_shaker_labels_lsq'][0]:+.3f}{s['H32_hammer_over_shaker_labels_lsq'][1]:+.3f}j.",
+        "",
+        "All three agree on one reading: the shaker's **reference** (force cell) sign is −Z, not the "
+        "labelled +Z; with the response labels kept, the whole labelled column changes sign, H(2,2) "
+        "becomes "
+        "passive and H(3,2) agrees with the hammer's in sign. The study applies that correction "
+        f"(`{s['correction']}`).",
+        "",
+        "![H(3,2)](ufsc_beam/ufsc_H32.png)",
+        "",
+        "## 3. Fitted models and what they get wrong on the other test",
+        "",
+    ]
     fh, fs = res["fits"]["hammer"], res["fits"]["shaker"]
-    L += [f"Modal model (real modes, shared poles; an M, K, C model in modal coordinates) fitted by variable "
-          f"projection to each test, 1–800 Hz: hammer {fh['n_modes']} modes, weighted relative residual "
-          f"{fh['rel_residual']:.3f}; shaker {fs['n_modes']} modes, {fs['rel_residual']:.3f}. The hammer row, "
-          f"mass-normalised at its driving point H(3,3) ({cp['modes_scalable']} of {cp['modes']} modes scalable), "
-          "predicts every element, hence the shaker's column. Misfit of that prediction (weighted relative, "
-          "30 elements, 1–800 Hz), step by step as the causes are added:", "",
-          "| model | misfit |", "|---|---|"]
+    L += [
+        f"Modal model (real modes, shared poles; an M, K, C model in modal coordinates) fitted by "
+        f"variable "
+        f"projection to each test, 1–800 Hz: hammer {fh['n_modes']} modes, weighted relative residual "
+        f"{fh['rel_residual']:.3f}; shaker {fs['n_modes']} modes, {fs['rel_residual']:.3f}. The "
+        f"hammer row, "
+        f"mass-normalised at its driving point H(3,3) ({cp['modes_scalable']} of {cp['modes']} "
+        f"modes scalable), "
+        "predicts every element, hence the shaker's column. Misfit of that prediction (weighted "
+        "relative, "
+        "30 elements, 1–800 Hz), step by step as the causes are added:",
+        "",
+        "| model | misfit |",
+        "|---|---|",
+    ]
     for k, v in cp["steps"].items():
         L.append(f"| {k} | {v:.3f} |")
     mf, ff = cp["fit_attachment"], cp["fit_all"]
-    L += ["", "Fitted parameters (step 5: window shift from the header; step 6: all free):", "",
-          "| parameter | step 5 | step 6 |", "|---|---|---|"]
+    L += [
+        "",
+        "Fitted parameters (step 5: window shift from the header; step 6: all free):",
+        "",
+        "| parameter | step 5 | step 6 |",
+        "|---|---|---|",
+    ]
     for k in mf:
         L.append(f"| {k} | {mf[k]:.4g} | {ff[k]:.4g} |")
-    L += ["", f"Expected window shift from the header: {cp['window']['expected_shift_per_s']:.2f} 1/s "
-          f"({cp['window']['reading']}).", "",
-          "H(3,2) alone (weighted relative misfit against the shaker's measurement): " +
-          "; ".join(f"{k} {v:.3f}" for k, v in cp["H32_misfit"].items()) + ".", "",
-          "![cross prediction](ufsc_beam/ufsc_cross_prediction.png)", "",
-          "## 4. Per mode: frequency shifts and damping", "",
-          "| f hammer (Hz) | f shaker (Hz) | shift obs. (%) | shift, attachment model (%) | ζ hammer (%) | "
-          "ζ hammer, window removed (%) | Δζ window (%) | ζ shaker (%) | ζ shaker expected, Hanning (%) |",
-          "|---|---|---|---|---|---|---|---|---|"]
+    L += [
+        "",
+        f"Expected window shift from the header: {cp['window']['expected_shift_per_s']:.2f} 1/s "
+        f"({cp['window']['reading']}).",
+        "",
+        "H(3,2) alone (weighted relative misfit against the shaker's measurement): "
+        + "; ".join(f"{k} {v:.3f}" for k, v in cp["H32_misfit"].items())
+        + ".",
+        "",
+        "![cross prediction](ufsc_beam/ufsc_cross_prediction.png)",
+        "",
+        "## 4. Per mode: frequency shifts and the identified damping",
+        "",
+        "Poles of the two fits paired by frequency. ζ hammer, window removed: σ − 1/τ. ζ shaker, "
+        "Hanning "
+        "removed: the apparent σ inverted through the leakage model (`hanning_table`); † marks a "
+        "shaker mode "
+        f"at the leakage floor (apparent σ < 1.2 × {res['hanning_floor_per_s']:.2f} 1/s, the "
+        f"apparent decay of "
+        "an undamped mode with a 1 s Hanning record), whose true damping the shaker test cannot "
+        "resolve.",
+        "",
+        "| f hammer (Hz) | f shaker (Hz) | shift obs. (%) | shift, attachment model (%) | ζ hammer "
+        "(%) | "
+        "ζ hammer, window removed (%) | ζ shaker (%) | ζ shaker, Hanning removed (%) | "
+        "ζ shaker expected from the hammer (%) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for m in pm:
-        hb = m["sigma_shaker_hanning_expected"]
-        hb = "—" if hb is None else f"{100 * hb / (2 * np.pi * m['f_hammer_hz']):.3f}"
-        L.append(f"| {m['f_hammer_hz']:.1f} | {m['f_shaker_hz']:.1f} | {m['shift_observed_percent']:+.2f} | "
-                 f"{m['shift_attachment_predicted_percent']:+.2f} | {100 * m['zeta_hammer']:.3f} | "
-                 f"{100 * m['zeta_hammer_window_removed']:.3f} | {100 * m['delta_zeta_window_expected']:.3f} | "
-                 f"{100 * m['zeta_shaker']:.3f} | {hb} |")
-    L += ["", "![modes](ufsc_beam/ufsc_modes.png)", "", "## 5. DSM on the 2 × 2 matrix of points {2, 3}", "",
-          "H(2,2) from the shaker, H(3,3) and H(3,2) from the hammer, H(2,3) = H(3,2) by reciprocity "
-          "(`bayesdsm.io.assemble(..., reciprocity=True, duplicates='first')`), `bayesdsm.dsm(kind='accelerance')`.", "",
-          "| matrix | band | lines with L(ω) not PSD | eig C (N s/m) | median cond H |", "|---|---|---|---|---|"]
+        wr = 2 * np.pi * m["f_hammer_hz"]
+        floor = "†" if m["sigma_shaker"] < 1.2 * res["hanning_floor_per_s"] else ""
+        L.append(
+            f"| {m['f_hammer_hz']:.1f} | {m['f_shaker_hz']:.1f} | {m['shift_observed_percent']:+.2f} | "
+            f"{m['shift_attachment_predicted_percent']:+.2f} | {100 * m['zeta_hammer']:.3f} | "
+            f"{100 * m['zeta_hammer_window_removed']:.3f} | {100 * m['zeta_shaker']:.3f} | "
+            f"{100 * m['sigma_shaker_hanning_removed'] / wr:.3f}{floor} | "
+            f"{100 * m['sigma_shaker_hanning_expected'] / wr:.3f} |"
+        )
+    wp = res["window_from_poles"]
+    L += [
+        "",
+        f"Window shift from the poles ({wp['method']}): best {wp['best_shift_per_s']:.2f} 1/s (RMS log "
+        f"error {wp['rms_log_error_best']:.3f}); the header's 1/τ = "
+        f"{cp['window']['expected_shift_per_s']:.2f} 1/s: "
+        f"{wp['rms_log_error_header_shift']:.3f}; no shift: {wp['rms_log_error_no_shift']:.3f}; "
+        f"neither window "
+        f"modelled: {wp['rms_log_error_no_hanning_no_shift']:.3f}.",
+    ]
+    fv = res["frequency_vs_point"]["modes"]
+    L += [
+        "",
+        "Does a mode's frequency depend on where the accelerometer is? Local per-element fits "
+        f"({res['frequency_vs_point']['method']}); the hammer row (one fixed accelerometer) is the "
+        f"control:",
+        "",
+        "| mode (Hz) | points | spread, hammer row (Hz) | spread, shaker column (Hz) | "
+        "accelerometer mass from the shaker column (g) | same regression on the hammer row (g) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for m in fv:
+        L.append(
+            f"| {m['f_hz']:.1f} | {m['n_points']} | {m['hammer_row_spread_hz']:.2f} | "
+            f"{m['shaker_column_spread_hz']:.2f} | "
+            f"{1000 * m['accelerometer_mass_from_shaker_kg']:+.1f} | "
+            f"{1000 * m['same_regression_on_hammer_row_kg']:+.1f} |"
+        )
+    L += [
+        "",
+        f"Modes in the shaker column with no partner in the hammer row: "
+        f"{', '.join(f'{x:.0f} Hz' for x in res['shaker_only_modes_hz']) or 'none'} "
+        "(a node of those modes near point 3 hides them from a row measured at 3; the row-fitted "
+        "model cannot "
+        "predict them, hence the comparison band stops at "
+        f"{cp['band_hz'][1]:g} Hz).",
+        "",
+    ]
+    L += [
+        "",
+        "![modes](ufsc_beam/ufsc_modes.png)",
+        "",
+        "## 5. DSM on the 2 × 2 matrix of points {2, 3}",
+        "",
+        "H(2,2) from the shaker, H(3,3) and H(3,2) from the hammer, H(2,3) = H(3,2) by reciprocity "
+        "(`bayesdsm.io.assemble(..., reciprocity=True, duplicates='first')`), "
+        "`bayesdsm.dsm(kind='accelerance')`.",
+        "",
+        "| matrix | band | lines with L(ω) not PSD | eig C (N s/m) | median cond H |",
+        "|---|---|---|---|---|",
+    ]
     for name, d in res["dsm_2x2"].items():
         if name == "header_differences":
             continue
         for band in ("1-800 Hz", "1-100 Hz"):
             b = d[band]
-            L.append(f"| {name} | {band} | {b['fraction_lines_L_not_psd']:.0%} | "
-                     f"{', '.join(f'{x:.3g}' for x in b['C_eigenvalues'])} | {b['median_condition_H']:.3g} |")
+            L.append(
+                f"| {name} | {band} | {b['fraction_lines_L_not_psd']:.0%} | "
+                f"{', '.join(f'{x:.3g}' for x in b['C_eigenvalues'])} | {b['median_condition_H']:.3g} |"
+            )
     ch = res["chain"]
     L += ["", "## 6. Bayesian identification, dof advice, diagnosis, criticism", ""]
     if ch["ran"]:
@@ -710,9 +1156,12 @@ def report(res: dict) -> str:
         for k in ch["ran"]:
             L.append(f"- `{k}`: `{json.dumps(ch[k], default=float)[:600]}`")
     if ch["skipped"]:
-        L.append("Not in this version of the package (skipped, to be rerun when they land): "
-                 + ", ".join(f"`bayesdsm.{k}`" for k in ch["skipped"]) + ". Intervals on the damping, ΔELPD and "
-                 "the advised dof set are therefore not reported yet.")
+        L.append(
+            "Not in this version of the package (skipped, to be rerun when they land): "
+            + ", ".join(f"`bayesdsm.{k}`" for k in ch["skipped"])
+            + ". Intervals on the damping, ΔELPD and "
+            "the advised dof set are therefore not reported yet."
+        )
     if ch.get("errors"):
         L += [f"- `{k}` failed: {v}" for k, v in ch["errors"].items()]
     return "\n".join(L) + "\n"

@@ -8,12 +8,15 @@ Convention: ``exp(+jωt)``, receptance ``H(ω) = (K − ω²M + jωC + jD)⁻¹`
 from .dsm import dsm
 from .errors import BayesDSMWarning, ConventionWarning, ConvergenceWarning, IllConditionedWarning
 from .systems import System, chain, modal_damping, proportional_damping, seed_4dof, seed_6dof
+from .testsim import FRFEstimate, estimate_frf
 from .types import DSMResult, MonteCarloResult
 
 __version__ = "0.1.0"
 
 __all__ = [
     "dsm",
+    "estimate_frf",
+    "FRFEstimate",
     "System",
     "chain",
     "modal_damping",

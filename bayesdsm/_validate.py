@@ -200,3 +200,30 @@ def positive_int(value: object, name: str, minimum: int = 1) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
         raise ValueError(f"{name} must be an int >= {minimum}; received {value!r}")
     return int(value)
+
+
+def positive_float(value: object, name: str) -> float:
+    """Check a finite float ``> 0`` (bools rejected)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a float > 0; received {value!r}")
+    val = float(value)
+    if not np.isfinite(val) or val <= 0:
+        raise ValueError(f"{name} must be finite and > 0; received {val}")
+    return val
+
+
+def real_array(x: object, name: str, ndim: int) -> np.ndarray:
+    """Check a finite, real, non-empty array of ``ndim`` dimensions; return it as float."""
+    try:
+        arr = np.asarray(x)
+    except Exception as exc:  # noqa: BLE001 - report any conversion failure uniformly
+        raise TypeError(f"{name} must be a real array; received {type(x).__name__}") from exc
+    if arr.dtype == object or not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
+        raise TypeError(f"{name} must be a real numeric array; received dtype {arr.dtype}")
+    if arr.ndim != ndim:
+        raise ValueError(f"{name} must be {ndim}-D; received shape {arr.shape}")
+    if arr.size == 0:
+        raise ValueError(f"{name} must not be empty; received shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite; received non-finite values")
+    return arr.astype(float, copy=False)

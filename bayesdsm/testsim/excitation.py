@@ -148,7 +148,8 @@ def burst_random(
     """Burst random: random force over the first ``burst`` fraction of each block, then 0.
 
     Each block is an independent test from rest (simulate it with the block axis);
-    if the response dies out within the block, the estimate has no leakage.
+    if the response dies out within the block, the estimate has no leakage. The first
+    sample of each burst is 0, so the force rises from rest without a jump.
 
     Returns
     -------
@@ -160,6 +161,7 @@ def burst_random(
         raise ValueError(f"burst must be a fraction in (0, 1]; received {burst}")
     x = random(n_samples, fs, n_in=n_in, n_blocks=n_blocks, band=band, rms=rms, seed=seed)
     x[:, int(round(b * x.shape[1])):, :] = 0.0
+    x[:, 0, :] = 0.0
     return x
 
 

@@ -110,7 +110,10 @@ def simulate(
     system : System
         Viscously damped (``D = 0``, no ``L_extra``); rigid-body modes must be undamped.
     forces : ndarray, shape (..., n_samples, n_in)
-        Force samples in N at ``t = n/fs``; the structure is at rest at ``t = 0``.
+        Force samples in N at ``t = n/fs``; the structure is at rest at ``t = 0`` and the
+        force is zero before (so ``forces[..., 0, :] != 0`` is a jump at ``t = 0``; the
+        response is then the sampled response of :func:`discrete_frf` only if the first
+        sample is 0, as for a hammer pulse or a burst).
     fs : float
         Sampling rate in Hz.
     inputs, outputs : sequence of int, optional

@@ -145,7 +145,8 @@ def test_periodic_response_is_H_times_F_exactly(structural):
     w = 2 * np.pi * lines * fs / n
     u = (amp * np.cos(np.outer(t, w) + ph)).sum(axis=1)
     H = s.frf(lines * fs / n, "mobility")
-    y_ref = np.einsum("tk,ko->to", np.exp(1j * np.outer(t, w)), H[:, :, 0] * (amp * np.exp(1j * ph))[:, None]).real
+    phasors = H[:, :, 0] * (amp * np.exp(1j * ph))[:, None]
+    y_ref = np.einsum("tk,ko->to", np.exp(1j * np.outer(t, w)), phasors).real
     y = periodic_response(s, u[:, None], fs, inputs=[0], output="velocity")
     assert relmax(y, y_ref) < EXACT
 

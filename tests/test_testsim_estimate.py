@@ -214,3 +214,50 @@ def test_validation_errors(rng):
         bd.estimate_frf(two, x[:1], 10.0, window="rect")
     with pytest.raises(ValueError, match="n_out >= n_in"):
         bd.estimate_frf(rng.standard_normal((4, 64, 2)), x[:1].repeat(4, 0), 10.0, method="H2")
+
+
+def test_parseval_hann_window(rng):
+    # With one segment: Σ_{k>0} G_xx Δf plus the dropped 0 Hz line |X_0|²/(fs Σw²)·Δf
+    # equals Σ (x w)² / Σ w², the window-weighted mean square (Parseval for x·w).
+    fs, n = 40.0, 256
+    x = rng.standard_normal((1, n, 1))
+    est = bd.estimate_frf(x, x, fs, window="hann")
+    w = ss.get_window("hann", n)
+    dc = np.abs(np.sum(x[0, :, 0] * w)) ** 2 / (n * np.sum(w**2))
+    power = est.Gxx[:, 0, 0].real.sum() * fs / n + dc
+    np.testing.assert_allclose(power, np.sum((x[0, :, 0] * w) ** 2) / np.sum(w**2), rtol=1e-12)
+
+
+def test_hv_lies_between_h1_and_h2_with_noise_on_both(rng):
+    # SISO with noise on force and response: |H1| <= |Hv| <= |H2| on every line, an
+    # identity of the estimators (H1 = G_yx/G_xx, H2 = G_yy/G_xy, Hv the TLS root between).
+    s = bd.System(np.eye(1), np.eye(1) * 1e4, np.eye(1) * 5.0)
+    fs, n = 128.0, 256
+    u = pseudo_random(n, fs, n_blocks=20, band=(1, 60), seed=4)
+    y = periodic_response(s, u, fs)
+    un = u + 0.05 * u.std() * rng.standard_normal(u.shape)
+    yn = y + 0.05 * y.std() * rng.standard_normal(y.shape)
+    H1, H2, Hv = (bd.estimate_frf(un, yn, fs, method=m, window="rect").H[:, 0, 0]
+                  for m in ("H1", "H2", "Hv"))
+    assert np.all(np.abs(H1) <= np.abs(Hv) * (1 + 1e-12))
+    assert np.all(np.abs(Hv) <= np.abs(H2) * (1 + 1e-12))
+    # Same phase: the three differ only by a real factor per line for SISO.
+    np.testing.assert_allclose(np.angle(Hv / H1), 0, atol=1e-9)
+    np.testing.assert_allclose(np.angle(H2 / H1), 0, atol=1e-9)
+
+
+def test_h1_variance_under_output_noise_matches_theory():
+    # Periodic input, white output noise of std σ per sample, rect window: on each line
+    # H1 − H = Σ_b N_b X_b* / Σ_b |X_b|², with E|N_b|² = n σ², so E|H1 − H|² =
+    # n σ² / Σ_b |X_b|². The mean of the normalised squared error over L = 500 lines is
+    # a χ²(2L)/2L variable: mean 1, std 1/√L = 4.5 %; allow 4.5 std = 20 %.
+    s = random_system(1, seed=3)
+    fs, n, nb, sigma = 1024.0, 1024, 8, 1e-6
+    u = pseudo_random(n, fs, n_blocks=nb, band=(1.0, 500.0), seed=9)
+    y = periodic_response(s, u, fs) + sigma * np.random.default_rng(5).standard_normal((nb, n, 1))
+    est = bd.estimate_frf(u, y, fs, window="rect")
+    k = (est.freqs >= 1.0) & (est.freqs <= 500.0)
+    sum_x2 = np.sum(np.abs(np.fft.rfft(u[:, :, 0], axis=1)[:, 1:]) ** 2, axis=0)[k]
+    z = np.abs(est.H[k, 0, 0] - s.frf(est.freqs[k])[:, 0, 0]) ** 2 * sum_x2 / (n * sigma**2)
+    assert k.sum() == 500
+    assert abs(z.mean() - 1) < 0.2

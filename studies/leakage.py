@@ -97,8 +97,8 @@ def main(argv: list[str] | None = None) -> dict:
     res["seed_procedure"] = out_cases
 
     # Closed-form truncation of a transient record from rest (no pre-echo, no aliasing).
-    lengths = [0.5, 1.0, 1.5625, 2.0, 3.0, 4.0, 6.25] if args.quick else \
-        list(np.round(np.arange(0.25, 8.01, 0.25), 4))
+    step = 0.05 if args.quick else 0.01
+    lengths = list(np.round(np.arange(0.25, 8.0 + step / 2, step), 4))
     scan = {}
     for T in lengths:
         f = np.arange(1, int(FS * T) // 2) / T
@@ -109,6 +109,10 @@ def main(argv: list[str] | None = None) -> dict:
                  "acceleration impulse response, on the lines k/T",
         "negative_fraction_by_record_length_s": scan,
         "slowest_decay_time_constant_s": float(1 / (zeta[1] * 2 * np.pi * fn[1])),
+        "max_negative_fraction_per_1s_window": {
+            f"{lo:g}-{lo + 1:g} s": [float(x) for x in np.max(
+                [v for t, v in scan.items() if lo <= float(t) < lo + 1], axis=0)]
+            for lo in range(0, 8)},
     }
     res["notes"] = (
         "The literal seed procedure (unit impulse, analytic FRF on the DFT lines) gives negative "
@@ -116,7 +120,9 @@ def main(argv: list[str] | None = None) -> dict:
         "band-limited periodic record rings ahead of each impulse (~1/n), and the re-sampling "
         "cuts that ringing. With a hammer pulse (4 ms half-sine at 2048 Hz) only records shorter than "
         "the decay (1.5 s time constant of mode 1) leak; the closed form shows the same "
-        "dependence on T.")
+        "dependence on T. The fraction oscillates with T: the bias of each mode carries the "
+        "factor 1 - exp(lambda_r T), whose phase is that of the mode at the cut; its envelope "
+        "decays like exp(-T/1.5 s).")
     (args.out / "leakage.json").write_text(json.dumps(res, indent=2))
     plot(args.out, frfs, scan, res)
     return res
@@ -159,8 +165,16 @@ def plot(out: Path, frfs: dict, scan: dict, res: dict) -> None:
     ax = fig.subplots()
     T = np.array([float(t) for t in scan])
     frac = np.array(list(scan.values()))
-    for i in range(3):  # the chain is symmetric: L[i,i] and L[5-i,5-i] coincide
-        ax.plot(T, frac[:, i], "o-", ms=3, label=f"L[{i},{i}] = L[{5 - i},{5 - i}]")
+    # The fraction oscillates with the phase of mode 1 at the cut (period 1/26 s): show
+    # its maximum and mean over bins of 0.2 s. The chain is symmetric: L[i,i] = L[5-i,5-i].
+    edges = np.arange(T.min(), T.max() + 0.2, 0.2)
+    idx = np.digitize(T, edges)
+    centres = np.array([T[idx == b].mean() for b in np.unique(idx)])
+    for i in range(3):
+        mx = np.array([frac[idx == b, i].max() for b in np.unique(idx)])
+        mean = np.array([frac[idx == b, i].mean() for b in np.unique(idx)])
+        ax.plot(centres, mx, "-", color=f"C{i}", label=f"L[{i},{i}] = L[{5 - i},{5 - i}]: max per 0.2 s")
+        ax.plot(centres, mean, "--", color=f"C{i}", lw=0.8, label="  mean per 0.2 s")
     tc = res["closed_form_truncation"]["slowest_decay_time_constant_s"]
     ax.axvline(tc, color="0.5", ls=":", label="mode-1 decay time 1/(ζω)")
     ax.set_xlabel("record length T (s)")

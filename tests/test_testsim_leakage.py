@@ -98,13 +98,14 @@ def test_seed_observation_negative_damping_from_leakage():
     neg = (diag_L(leaky.H, leaky.freqs) < 0).mean(axis=0)
     assert np.all(neg > 0.3)
     assert np.all(diag_L(leaky.H_exact, leaky.freqs) > 0)
-    # A real hammer pulse and a record shorter than the decay (1.6 s, mode 1 decays
-    # with 1.5 s) make the end masses' damping negative; a long record does not.
-    short = seed_leakage(s, 256.0, 1024, 400, excitation="impact", pulse_duration=0.01)
-    long = seed_leakage(s, 256.0, 4096, 4096, excitation="impact", pulse_duration=0.01)
+    # A real hammer pulse (4 ms at 2048 Hz: 8 samples) and a record shorter than the
+    # decay (1.56 s; mode 1 decays with 1.5 s) make the end masses' damping negative; a
+    # record of 12.5 s (e^-8.4 left) does not.
+    short = seed_leakage(s, 2048.0, 32768, 3200, excitation="impact", pulse_duration=0.004)
+    long = seed_leakage(s, 2048.0, 32768, 25600, excitation="impact", pulse_duration=0.004)
     neg_short = (diag_L(short.H, short.freqs) < 0).mean(axis=0)
-    assert neg_short[0] > 0.2 and neg_short[-1] > 0.2
-    assert np.all(diag_L(long.H[:-1], long.freqs[:-1]) > 0)
+    assert neg_short[0] > 0.1 and neg_short[-1] > 0.1
+    assert np.all(diag_L(long.H, long.freqs) > 0)
 
 
 def test_seed_observation_low_frequency_singular_values():

@@ -95,6 +95,10 @@ def test_signal_validation():
         impact(100, 100.0, duration=1e-3)
     with pytest.raises(ValueError, match="tip must be one of"):
         impact(100, 1e4, tip="wood")
+    with pytest.raises(TypeError, match="delay must be a float"):
+        impact(100, 1e4, delay="soon")
+    with pytest.raises(ValueError, match="delay must be a finite"):
+        impact(100, 1e4, delay=-1.0)
     with pytest.raises(ValueError, match="exceeds the record"):
         impact(10, 1e4, duration=5e-3)
     with pytest.raises(ValueError, match="band"):

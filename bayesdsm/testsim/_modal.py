@@ -32,9 +32,11 @@ class Modal:
     """Poles (rad/s), receptance residues (m/N/s) and rigid-body projector (1/kg)."""
 
     poles: np.ndarray  # (m,) complex
-    residues: np.ndarray  # (m, n, n) complex
+    residues: np.ndarray  # (m, n, n) complex, R_r = outer(left_r, right_r)
     rigid: np.ndarray  # (n, n) real
     n_rigid: int
+    left: np.ndarray  # (m, n) complex
+    right: np.ndarray  # (m, n) complex
 
     def direct(self, p: int) -> np.ndarray:
         """Constant (impulsive) term of the kind of power ``p``: 0, 0, ``P + Σ R λ``."""
@@ -87,7 +89,9 @@ def modal(system: System) -> Modal:
     me = el.shape[1]
     P = rb @ rb.T
     if me == 0:
-        return Modal(np.zeros(0, complex), np.zeros((0, system.n, system.n), complex), P, rb.shape[1])
+        z = np.zeros((0, system.n), complex)
+        return Modal(np.zeros(0, complex), np.zeros((0, system.n, system.n), complex), P,
+                     rb.shape[1], z, z)
     Ce = el.T @ system.C @ el
     A = np.block([[np.zeros((me, me)), np.eye(me)], [-np.diag(lam[~is_rb]), -Ce]])
     poles, V = np.linalg.eig(A)
@@ -98,4 +102,4 @@ def modal(system: System) -> Modal:
     right = W[:, me:] @ el.T  # (2me, n): input part of each left eigenvector
     R = np.einsum("ir,rj->rij", left, right)
     order = np.lexsort((poles.imag, np.abs(poles)))
-    return Modal(poles[order], R[order], P, rb.shape[1])
+    return Modal(poles[order], R[order], P, rb.shape[1], left.T[order], right[order])

@@ -62,7 +62,9 @@ def impact(
     if duration is None:
         duration = TIPS[v.choice("tip", tip, TIPS)]
     duration = v.positive_float(duration, "duration")
-    if isinstance(delay, bool) or not np.isfinite(float(delay)) or delay < 0:
+    if isinstance(delay, bool) or not isinstance(delay, (int, float, np.integer, np.floating)):
+        raise TypeError(f"delay must be a float >= 0 s; received {delay!r}")
+    if not np.isfinite(delay) or delay < 0:
         raise ValueError(f"delay must be a finite float >= 0 s; received {delay!r}")
     if duration < 2.0 / fs:
         raise ValueError(

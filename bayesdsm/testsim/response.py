@@ -139,18 +139,33 @@ def simulate(
     u_prev = np.concatenate([np.zeros_like(u[..., :1, :]), u[..., :-1, :]], axis=-2)
     first = np.zeros(u.shape[-2], bool)
     first[0] = True
-    y = (u @ mod.direct(p)[np.ix_(i_out, i_in)].T).astype(float)
-    for r, lam in enumerate(mod.poles):
-        if lam.imag < -1e-12 * abs(lam):
-            continue  # the conjugate of a pole with Im > 0: added through 2·Re below
-        weight = 1.0 if abs(lam.imag) <= 1e-12 * abs(lam) else 2.0
-        drive = np.where(first[:, None], 0.0, b0[r] * u_prev + b1[r] * u)
-        q = ss.lfilter([1.0], [1.0, -E[r]], drive, axis=-2)
-        G = (mod.residues[r] * lam**p)[np.ix_(i_out, i_in)]
-        y += weight * (q @ G.T).real
+    y = _apply(u, mod.direct(p)[np.ix_(i_out, i_in)])
+    # Residues of distinct poles are rank one, R_r = l_r r_rᵀ: filter the scalar modal
+    # force r_rᵀu of each pole. A pole with Im < 0 is the conjugate of one with Im > 0
+    # (real forces), added through 2·Re.
+    lam = mod.poles
+    keep = lam.imag >= -1e-12 * np.abs(lam)
+    weight = np.where(np.abs(lam.imag) <= 1e-12 * np.abs(lam), 1.0, 2.0)[keep]
+    z = _apply(u, mod.right[keep][:, i_in])  # (..., n_samples, n_kept) complex
+    z_prev = np.concatenate([np.zeros_like(z[..., :1, :]), z[..., :-1, :]], axis=-2)
+    drive = b0[keep] * z_prev + b1[keep] * z
+    drive[..., 0, :] = 0.0
+    q = np.empty_like(drive)
+    for j, e in enumerate(E[keep]):
+        q[..., j] = ss.lfilter([1.0], [1.0, -e], drive[..., j], axis=-1)
+    y += _apply(q * weight, (mod.left[keep][:, i_out] * (lam[keep] ** p)[:, None]).T).real
     if mod.n_rigid and p < 2:
-        y += _rigid(u, u_prev, first, h, hold, p) @ mod.rigid[np.ix_(i_out, i_in)].T
+        y += _apply(_rigid(u, u_prev, first, h, hold, p), mod.rigid[np.ix_(i_out, i_in)])
     return y
+
+
+def _apply(x: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """``x @ G.T`` over the last axis: (..., n_samples, n_in) × (n_out, n_in).
+
+    ``einsum`` rather than ``matmul``: for these tall, skinny products it was ~4× faster
+    than the BLAS call on the shared 2-core machine.
+    """
+    return np.einsum("...ti,oi->...to", x, G)
 
 
 def _rigid(u: np.ndarray, u_prev: np.ndarray, first: np.ndarray, h: float, hold: str,

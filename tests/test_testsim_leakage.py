@@ -136,3 +136,39 @@ def test_leakage_validation():
         leakage_model(s, [0.0, 1.0], 1.0)
     with pytest.raises(ValueError, match="t must be"):
         impulse_response(s, [-1.0])
+
+
+def test_impulse_response_closed_forms():
+    # 1 dof: h(t) = e^{−ζωt} sin(ω_d t)/(m ω_d); velocity and acceleration its derivatives.
+    m, k, c = 2.0, 5e4, 8.0
+    s = bd.System(np.eye(1) * m, np.eye(1) * k, np.eye(1) * c)
+    t = np.linspace(0, 1.5, 700)
+    w = np.sqrt(k / m)
+    z = c / (2 * np.sqrt(k * m))
+    wd = w * np.sqrt(1 - z**2)
+    e = np.exp(-z * w * t)
+    h = e * np.sin(wd * t) / (m * wd)
+    hv = e * (wd * np.cos(wd * t) - z * w * np.sin(wd * t)) / (m * wd)
+    ha = e * ((z**2 * w**2 - wd**2) * np.sin(wd * t) - 2 * z * w * wd * np.cos(wd * t)) / (m * wd)
+    for out, ref in [("displacement", h), ("velocity", hv), ("acceleration", ha)]:
+        got = impulse_response(s, t, output=out)[:, 0, 0]
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+    # MDOF, proportional damping, free-free: Σ_r φ_r φ_rᵀ e^{−ζ_rω_r t} sin(ω_dr t)/ω_dr + P t.
+    s6 = bd.seed_6dof()
+    lam, phi = sla.eigh(s6.K, s6.M)
+    ref = np.outer(t, np.outer(phi[:, 0], phi[:, 0])).reshape(-1, 6, 6)
+    for r in range(1, 6):
+        wr = np.sqrt(lam[r])
+        zr = 5e-5 * wr / 2
+        wdr = wr * np.sqrt(1 - zr**2)
+        g = np.exp(-zr * wr * t) * np.sin(wdr * t) / wdr
+        ref = ref + g[:, None, None] * np.outer(phi[:, r], phi[:, r])
+    got = impulse_response(s6, t, output="displacement")
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-11 * np.abs(ref).max())
+
+
+def test_seed_procedure_random_force_without_truncation_is_exact():
+    r = seed_leakage(random_system(3, seed=2), 128.0, 256, 256, excitation="random", seed=4)
+    assert relmax(r.H[:-1], r.H_exact[:-1]) < 1e-9
+    r2 = seed_leakage(random_system(3, seed=2), 128.0, 256, 256, excitation="random", seed=4)
+    np.testing.assert_array_equal(r.H, r2.H)

@@ -121,6 +121,10 @@ def seed_leakage(
 
     Notes
     -----
+    The seed calls the record length ``T = 1/Δf`` the "sampling period": re-sampling to a
+    smaller block keeps ``fs`` and takes the first ``n_truncated`` samples, i.e. a
+    rectangular truncation of the periodic record at ``T = n_truncated/fs``.
+
     Step 1 samples the analytic FRF on ``n_samples//2 + 1`` lines only, so the periodic
     record of step 4 is band-limited: for the unit impulse (flat force spectrum) it
     rings ahead of each impulse like ``1/n``, and cutting the record (step 5) cuts that

@@ -7,6 +7,7 @@ Convention: ``exp(+jωt)``, receptance ``H(ω) = (K − ω²M + jωC + jD)⁻¹`
 
 from .dsm import dsm
 from .errors import BayesDSMWarning, ConventionWarning, ConvergenceWarning, IllConditionedWarning
+from .noise import add_noise, monte_carlo, noise_std
 from .systems import System, chain, modal_damping, proportional_damping, seed_4dof, seed_6dof
 from .types import DSMResult, MonteCarloResult
 
@@ -14,6 +15,9 @@ __version__ = "0.1.0"
 
 __all__ = [
     "dsm",
+    "noise_std",
+    "add_noise",
+    "monte_carlo",
     "System",
     "chain",
     "modal_damping",

@@ -106,11 +106,19 @@ class MonteCarloResult:
     L_mean, L_std : ndarray, shape (n_freq, n, n)
         Mean and standard deviation of ``L(ω) = Imag H⁻¹`` over the realisations.
     L_quantiles : ndarray, shape (3, n_freq, n, n)
-        5 %, 50 % and 95 % quantiles of ``L(ω)``.
+        5 %, 50 % and 95 % quantiles of ``L(ω)`` (from the first ``n_quantile``
+        realisations).
     freqs : ndarray, shape (n_freq,)
     damping : str
     noise : str
         Description of the noise model used.
+    reading : str
+        Reading of the noise level (see :func:`bayesdsm.noise_std`).
+    noise_std : ndarray, shape (n_freq, n, n), or None
+        Complex standard deviation of the noise on each line and element, in the units
+        of the input FRF; real and imaginary parts each ``noise_std/√2``.
+    n_quantile : int
+        Number of realisations behind ``L_quantiles``.
     """
 
     C: np.ndarray | None
@@ -124,8 +132,32 @@ class MonteCarloResult:
     freqs: np.ndarray
     damping: str
     noise: str
+    reading: str = "line"
+    noise_std: np.ndarray | None = None
+    n_quantile: int = 0
 
     @property
     def n_real(self) -> int:
         """Number of realisations."""
         return self.K.shape[0]
+
+    def _field(self, name: str) -> np.ndarray:
+        v.choice("name", name, ("C", "D", "coef", "K", "M"))
+        val = getattr(self, name)
+        if val is None:
+            raise ValueError(f"{name} was not identified by the {self.damping!r} model")
+        return val
+
+    def mean(self, name: str = "C") -> np.ndarray:
+        """Mean over the realisations of ``C``, ``D``, ``coef``, ``K`` or ``M``."""
+        return self._field(name).mean(axis=0)
+
+    def std(self, name: str = "C") -> np.ndarray:
+        """Standard deviation (``ddof=1``) over the realisations."""
+        return self._field(name).std(axis=0, ddof=1 if self.n_real > 1 else 0)
+
+    def interval(self, name: str = "C", prob: float = 0.9) -> tuple[np.ndarray, np.ndarray]:
+        """Equal-tailed interval ``(lo, hi)`` of probability ``prob``, each shaped like one draw."""
+        p = v.probability(prob)
+        lo, hi = np.quantile(self._field(name), [(1 - p) / 2, (1 + p) / 2], axis=0)
+        return lo, hi

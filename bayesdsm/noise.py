@@ -1,0 +1,369 @@
+"""Noise models of a measured FRF matrix and the Monte Carlo driver of the DSM pipeline.
+
+Noise model: complex circular Gaussian, independent on every line ``k`` and element
+``(i, j)``, added to ``H`` in the units of its ``kind``::
+
+    H_noisy[k, i, j] = H[k, i, j] + σ[k, i, j] · (x + j y) / √2,   x, y ~ N(0, 1),
+
+so that ``E|H_noisy − H|² = σ²``: ``σ`` is the *complex* standard deviation, and the
+real and imaginary parts each have standard deviation ``σ/√2``.
+
+The seed paper (Ozgen & Kim) adds noise of "0.01 %, 0.1 % and 1 % of the dynamic range
+of the signal" without saying more; :func:`noise_std` offers the readings:
+
+``"line"``
+    ``σ = level · |H_ij(ω_k)|``: relative to each element on each line (the contract's
+    float ``noise``; a constant signal-to-noise ratio on every line).
+``"range"``
+    ``σ = level · max_k |H_ij(ω_k)|``: relative to each element's peak over the band
+    ("% of the dynamic range of the signal"), constant over frequency, so the lines
+    away from resonance have a far worse signal-to-noise ratio.
+``"absolute"``
+    ``σ = level`` in the units of ``H``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from . import _validate as v
+from ._linalg import inv
+from .types import DAMPING_MODELS, MonteCarloResult, basis
+
+__all__ = ["READINGS", "noise_std", "add_noise", "monte_carlo"]
+
+#: Readings of a noise level, see the module docstring.
+READINGS = ("line", "range", "absolute")
+
+#: Realisations per random stream. Realisation ``i`` draws from stream ``i // _GROUP``,
+#: so its noise depends only on the seed and ``i``: not on the chunking, the number of
+#: threads or ``n_real``. A fixed constant: changing it changes every result.
+_GROUP = 32
+#: Target number of complex matrix elements per worker chunk (memory bound ~ 15 × this
+#: many bytes per worker thread, for the buffers and the regression's temporaries).
+_CHUNK_ELEMENTS = 2**17
+#: Memory (bytes) spent on the stored L(ω) realisations behind ``L_quantiles``.
+_QUANTILE_BYTES = 2**27
+_QUANTILE_MIN = 64
+_QUANTILE_MAX = 1000
+
+Perturb = Callable[[np.ndarray, np.random.Generator], np.ndarray]
+
+
+def noise_std(H: np.ndarray, level: float | np.ndarray, *, reading: str = "line") -> np.ndarray:
+    """Complex standard deviation of the noise on every element and line of ``H``.
+
+    Parameters
+    ----------
+    H : ndarray, shape (n_freq, n_out, n_in), complex
+        The noise-free FRF matrix (any ``kind``: the noise is in its units).
+    level : float, or ndarray broadcastable to ``H`` for ``reading="absolute"``
+        Noise level, >= 0: a fraction (``0.001`` is 0.1 %) for the relative readings,
+        or a standard deviation in the units of ``H`` for ``"absolute"``.
+    reading : {"line", "range", "absolute"}
+        ``"line"``: ``level·|H_ij(ω)|``; ``"range"``: ``level·max_ω |H_ij(ω)|`` per
+        element; ``"absolute"``: ``level``. See the module docstring.
+
+    Returns
+    -------
+    ndarray, shape (n_freq, n_out, n_in), float
+        ``σ``: the complex standard deviation; real and imaginary parts each ``σ/√2``.
+    """
+    Hm = v.frf(H, square=False)
+    v.choice("reading", reading, READINGS)
+    lev = _level(level, Hm.shape, reading)
+    if reading == "line":
+        return lev * np.abs(Hm)
+    if reading == "range":
+        return np.broadcast_to(lev * np.abs(Hm).max(axis=0), Hm.shape).copy()
+    return np.broadcast_to(lev, Hm.shape).copy()
+
+
+def add_noise(
+    H: np.ndarray, std: float | np.ndarray, *, seed: object = None, size: int | None = None
+) -> np.ndarray:
+    """``H`` plus complex circular Gaussian noise of complex standard deviation ``std``.
+
+    Parameters
+    ----------
+    H : ndarray, shape (n_freq, n_out, n_in), complex
+        Noise-free FRF matrix.
+    std : float or ndarray broadcastable to ``H``
+        Complex standard deviation ``σ`` >= 0 (e.g. from :func:`noise_std`): real and
+        imaginary parts of the noise each have standard deviation ``σ/√2``.
+    seed : int or numpy.random.Generator, optional
+        Source of randomness; the same seed gives bit-identical output.
+    size : int, optional
+        Number of independent realisations.
+
+    Returns
+    -------
+    ndarray, complex
+        Shape of ``H`` if ``size`` is None, else ``(size, n_freq, n_out, n_in)``.
+    """
+    Hm = v.frf(H, square=False)
+    sd = _std(std, Hm.shape)
+    gen = v.rng(seed)
+    m = 1 if size is None else v.positive_int(size, "size")
+    out = np.empty((m, *Hm.shape), dtype=np.complex128)
+    _noisy(Hm, sd / np.sqrt(2.0), gen, out)
+    return out[0] if size is None else out
+
+
+def monte_carlo(
+    H: np.ndarray,
+    freqs: np.ndarray,
+    *,
+    level: float | np.ndarray,
+    reading: str = "line",
+    n_real: int = 1000,
+    seed: object = None,
+    kind: str = "receptance",
+    damping: str = "viscous",
+    order: int | None = None,
+    perturb: Perturb | None = None,
+    workers: int | None = None,
+) -> MonteCarloResult:
+    """Distribution of the DSM identification (:func:`bayesdsm.dsm`) under FRF noise.
+
+    Each realisation ``r`` is ``H_r = perturb(H) + noise`` (noise as in
+    :func:`noise_std` with ``level`` and ``reading``, computed from the given ``H``),
+    then the seed's pipeline: ``S = H_r⁻¹`` (Eq. 2, after conversion to receptance),
+    ``L = Imag S`` (Eq. 3), the regressions of Eqs. 4 and 14. All realisations are
+    processed as stacked arrays in memory-bounded chunks (no loop over realisations).
+
+    Parameters
+    ----------
+    H : ndarray, shape (n_freq, n, n), complex
+        Noise-free FRF matrix in the units of ``kind``.
+    freqs : ndarray, shape (n_freq,)
+        Frequencies in Hz, strictly increasing, > 0.
+    level, reading
+        The noise model: see :func:`noise_std`. The noise is added in the units of
+        ``kind`` (for ``"range"`` the peak is that of the ``kind``'s FRF).
+    n_real : int
+        Number of realisations.
+    seed : int or numpy.random.Generator, optional
+        Same seed → bit-identical result, independent of ``workers`` and of the
+        chunking; the first ``m`` realisations are the same for every ``n_real >= m``.
+    kind, damping, order
+        As in :func:`bayesdsm.dsm`.
+    perturb : callable, optional
+        ``perturb(H_batch, rng) -> H_batch``: a systematic error applied before the
+        noise, ``H_batch`` of shape ``(m, n_freq, n, n)`` (copies of ``H``, ``kind``
+        units), ``rng`` a ``numpy.random.Generator``. It is called on consecutive groups
+        of at most 32 realisations, each with its own generator, possibly from several
+        threads at once: it must be a pure function of its arguments.
+    workers : int, optional
+        Threads over chunks (default: ``min(2, os.cpu_count())``). NumPy's random
+        generators and batched inverse release the GIL, so threads speed it up.
+
+    Returns
+    -------
+    MonteCarloResult
+        Per-realisation matrices (``C``, ``D``, ``coef``, ``K``, ``M``: leading axis
+        ``n_real``), mean and standard deviation of ``L(ω)`` over all realisations, and
+        its 5/50/95 % quantiles from the first ``n_quantile`` realisations (a memory
+        bound of 128 MB of stored L; all of them when that fits).
+
+    Raises
+    ------
+    ValueError, TypeError
+        For malformed input (before any work), or a ``perturb`` returning an array of
+        the wrong shape, dtype or with non-finite values.
+    """
+    Hm = v.frf(H)
+    f = v.freqs(freqs, Hm.shape[0])
+    v.choice("kind", kind, v.KINDS)
+    v.choice("damping", damping, DAMPING_MODELS)
+    p = v.order(order, damping == "poly")
+    v.choice("reading", reading, READINGS)
+    n_real = v.positive_int(n_real, "n_real")
+    if perturb is not None and not callable(perturb):
+        raise TypeError(f"perturb must be a callable (H_batch, rng) -> H_batch; received {perturb!r}")
+    n_workers = v.positive_int(min(2, os.cpu_count() or 1) if workers is None else workers, "workers")
+    n_coef = 1 if damping in ("viscous", "structural") else 2 if p is None else p + 1
+    if f.size < max(n_coef, 2):
+        raise ValueError(
+            f"freqs has {f.size} line(s); the {damping!r} model with K and M needs at least "
+            f"{max(n_coef, 2)}"
+        )
+    sd = noise_std(Hm, level, reading=reading)
+    v.nonsingular(v.to_receptance(Hm, f, kind), f)
+    root = np.random.SeedSequence(v.rng(seed).integers(0, 2**63, size=4).tolist())
+
+    plan = _Plan(Hm, f, kind, damping, p, sd, n_real, perturb, root)
+    starts = list(range(0, plan.n_groups, plan.groups_per_chunk))
+    if n_workers == 1 or len(starts) == 1:
+        for g0 in starts:
+            plan.run_chunk(g0)
+    else:
+        with ThreadPoolExecutor(max_workers=n_workers) as pool:
+            for fut in [pool.submit(plan.run_chunk, g0) for g0 in starts]:
+                fut.result()
+    return plan.result(level, reading)
+
+
+class _Plan:
+    """Preallocated outputs of one Monte Carlo run and the work on one chunk of it."""
+
+    def __init__(self, H, f, kind, damping, order, sd, n_real, perturb, root) -> None:
+        self.H, self.f, self.kind, self.damping = H, f, kind, damping
+        self.n_real, self.perturb, self.sd = n_real, perturb, sd
+        n_freq, n, _ = H.shape
+        w = v.omega(f)
+        # Noise is added in kind units: (H + σ z/√2)/(jω)^p = H_r + z·σ/(√2 (jω)^p).
+        p = v.KIND_POWER[kind]
+        self.conv = (1j * w) ** p
+        self.Hr = H / self.conv[:, None, None]
+        self.scale = sd / np.sqrt(2.0) if p == 0 else sd / np.sqrt(2.0) / self.conv[:, None, None]
+        self.L0 = inv(self.Hr).imag.reshape(-1)
+        # Eqs. 4 and 14 as one projection of S's interleaved (real, imag) columns: the rows
+        # of the L(ω) regression of fit_arrays, then those of (K, M).
+        self.n_coef = basis(w, damping, order).shape[1]
+        self.proj = np.vstack([_projection(basis(w, damping, order)),
+                               _projection(np.stack([np.ones_like(w), -(w**2)], axis=1))])
+        self.n_groups = -(-n_real // _GROUP)
+        per_real = n_freq * n * n
+        self.groups_per_chunk = max(1, _CHUNK_ELEMENTS // (per_real * _GROUP))
+        self.streams = root.spawn(self.n_groups)
+        self.n_quantile = min(n_real, _QUANTILE_MAX,
+                              max(_QUANTILE_MIN, _QUANTILE_BYTES // (8 * per_real)))
+        self.L_keep = np.empty((per_real, self.n_quantile))
+        self.L_mean_g = np.empty((self.n_groups, per_real))
+        self.L_m2_g = np.empty((self.n_groups, per_real))
+        self.B = np.empty((n_real, self.n_coef, n, n))
+        self.KM = np.empty((n_real, 2, n, n))
+
+    def _rows(self, g0: int, g1: int) -> tuple[int, int]:
+        return g0 * _GROUP, min(g1 * _GROUP, self.n_real)
+
+    def run_chunk(self, g0: int) -> None:
+        """Noise, inversion and regressions for realisation groups ``g0 …``."""
+        g1 = min(g0 + self.groups_per_chunk, self.n_groups)
+        r0, r1 = self._rows(g0, g1)
+        m, (n_freq, n, _) = r1 - r0, self.H.shape
+        Hn = np.empty((m, n_freq, n, n), dtype=np.complex128)
+        for g in range(g0, g1):  # one random stream per group of _GROUP realisations
+            a, b = self._rows(g, g + 1)
+            noise_ss, perturb_ss = self.streams[g].spawn(2)
+            base = self.Hr if self.perturb is None else self._perturbed(b - a, perturb_ss)
+            _noisy(base, self.scale, np.random.Generator(np.random.PCG64(noise_ss)),
+                   Hn[a - r0:b - r0])
+        S = inv(Hn)
+        del Hn
+        R = np.matmul(self.proj, S.view(np.float64).reshape(m, n_freq, 2 * n * n))
+        self.B[r0:r1] = R[:, : self.n_coef, 1::2].reshape(m, self.n_coef, n, n)
+        self.KM[r0:r1] = R[:, self.n_coef:, 0::2].reshape(m, 2, n, n)
+        d = S.imag.reshape(m, -1) - self.L0  # shifted by the noise-free L: no cancellation
+        del S
+        for g in range(g0, g1):  # per group, so that the numbers do not depend on chunking
+            a, b = self._rows(g, g + 1)
+            dg = d[a - r0:b - r0]
+            s1 = dg.sum(axis=0)
+            self.L_mean_g[g] = self.L0 + s1 / (b - a)
+            self.L_m2_g[g] = np.einsum("rk,rk->k", dg, dg) - s1 * s1 / (b - a)
+        q1 = min(r1, self.n_quantile)
+        if q1 > r0:
+            self.L_keep[:, r0:q1] = (d[: q1 - r0] + self.L0).T
+
+    def _perturbed(self, m: int, ss: np.random.SeedSequence) -> np.ndarray:
+        batch = np.broadcast_to(self.H, (m, *self.H.shape)).copy()
+        got = self.perturb(batch, np.random.Generator(np.random.PCG64(ss)))
+        if not isinstance(got, np.ndarray) or got.shape != batch.shape:
+            shape = getattr(got, "shape", type(got).__name__)
+            raise ValueError(f"perturb must return an array of shape {batch.shape}; received {shape}")
+        if not np.iscomplexobj(got) or not np.all(np.isfinite(got)):
+            raise ValueError("perturb must return a finite complex array")
+        return got / self.conv[:, None, None]
+
+    def result(self, level: object, reading: str) -> MonteCarloResult:
+        counts = np.full(self.n_groups, float(_GROUP))
+        counts[-1] = self.n_real - _GROUP * (self.n_groups - 1)
+        L_mean = counts @ self.L_mean_g / self.n_real
+        m2 = np.sum(self.L_m2_g, axis=0) + counts @ (self.L_mean_g - L_mean) ** 2
+        L_std = np.sqrt(np.clip(m2, 0.0, None) / max(self.n_real - 1, 1))
+        L_q = np.quantile(self.L_keep, [0.05, 0.5, 0.95], axis=1)
+        shape = self.H.shape
+        names = {"viscous": ("C",), "structural": ("D",), "viscous+structural": ("C", "D")}
+        mats: dict[str, np.ndarray | None] = {"C": None, "D": None, "coef": None}
+        if self.damping == "poly":
+            mats["coef"] = self.B
+        else:
+            for i, key in enumerate(names[self.damping]):
+                mats[key] = self.B[:, i]
+        lev = f"{float(level):g}" if np.ndim(level) == 0 else "array"
+        desc = (f"complex circular Gaussian, reading={reading!r}, level={lev}, added in "
+                f"{self.kind} units; real and imaginary parts each std/sqrt(2)")
+        if self.perturb is not None:
+            desc += f"; after perturb={getattr(self.perturb, '__name__', repr(self.perturb))}"
+        return MonteCarloResult(
+            **mats, K=self.KM[:, 0], M=self.KM[:, 1], L_mean=L_mean.reshape(shape),
+            L_std=L_std.reshape(shape), L_quantiles=L_q.reshape(3, *shape), freqs=self.f,
+            damping=self.damping, noise=desc, reading=reading, noise_std=self.sd,
+            n_quantile=self.n_quantile,
+        )
+
+
+def _projection(X: np.ndarray) -> np.ndarray:
+    """Least-squares projection ``P`` (P, n_freq) with ``B = P Y`` for ``Y ≈ X B``.
+
+    The same column-scaled pseudo-inverse as :func:`bayesdsm._linalg.lstsq_basis` (used
+    by :func:`bayesdsm.dsm`), computed once per run instead of once per chunk.
+    """
+    scale = np.sqrt(np.sum(X**2, axis=0))
+    scale = np.where(scale > 0, scale, 1.0)
+    return np.linalg.pinv(X / scale) / scale[:, None]
+
+
+def _noisy(H: np.ndarray, scale: np.ndarray, gen: np.random.Generator, out: np.ndarray) -> None:
+    """Fill ``out`` (m, *H.shape) with ``H + scale·(x + j y)``, x, y standard normal."""
+    buf = out.view(np.float64).reshape(*out.shape, 2)
+    gen.standard_normal(out=buf)
+    if np.iscomplexobj(scale):
+        out *= scale
+    else:
+        buf *= scale[..., None]
+    out += H
+
+
+def _level(level: object, shape: tuple[int, ...], reading: str) -> np.ndarray | float:
+    """A noise level: a float >= 0, or (absolute reading) an array broadcastable to H."""
+    if isinstance(level, bool):
+        raise TypeError(f"level must be a float >= 0; received {level!r}")
+    if reading == "absolute" and not np.isscalar(level):
+        return _std(level, shape, name="level")
+    try:
+        lev = float(level)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"level must be a float >= 0; received {level!r:.80}") from exc
+    if not np.isfinite(lev) or lev < 0:
+        raise ValueError(f"level must be finite and >= 0; received {lev}")
+    return lev
+
+
+def _std(std: object, shape: tuple[int, ...], name: str = "std") -> np.ndarray:
+    """A standard deviation array >= 0, finite, broadcast to ``shape``."""
+    if isinstance(std, bool):
+        raise TypeError(f"{name} must be a float or a real array >= 0; received {std!r}")
+    try:
+        arr = np.asarray(std)
+    except Exception as exc:  # noqa: BLE001 - report any conversion failure uniformly
+        raise TypeError(f"{name} must be a real array; received {type(std).__name__}") from exc
+    if arr.dtype == object or not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
+        raise TypeError(
+            f"{name} must be a real array of standard deviations; received dtype {arr.dtype}"
+        )
+    try:
+        arr = np.broadcast_to(arr.astype(float), shape)
+    except ValueError as exc:
+        raise ValueError(
+            f"{name} must broadcast to H's shape {shape}; received shape {arr.shape}"
+        ) from exc
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        raise ValueError(f"{name} must be finite and >= 0 everywhere")
+    return arr

@@ -167,8 +167,16 @@ def monte_carlo(
     MonteCarloResult
         Per-realisation matrices (``C``, ``D``, ``coef``, ``K``, ``M``: leading axis
         ``n_real``), mean and standard deviation of ``L(ω)`` over all realisations, and
-        its 5/50/95 % quantiles from the first ``n_quantile`` realisations (a memory
-        bound of 128 MB of stored L; all of them when that fits).
+        its 5/50/95 % quantiles from the first ``n_quantile`` realisations (at most 1000
+        and at most 128 MB of stored L).
+
+    Notes
+    -----
+    Memory: the per-realisation matrices, per-group (32 realisations) mean and spread of
+    L (2 × n_real/32 × n_freq × n² floats), the stored L of the quantiles, and per
+    worker a few chunk buffers of max(2¹⁷, 32·n_freq·n²) complex values. Cost: one
+    LAPACK inverse per line and realisation (about 1 µs for 4 × 4 here) plus 2 n²
+    normals per line and realisation.
 
     Raises
     ------
@@ -203,8 +211,13 @@ def monte_carlo(
             plan.run_chunk(g0)
     else:
         with ThreadPoolExecutor(max_workers=n_workers) as pool:
-            for fut in [pool.submit(plan.run_chunk, g0) for g0 in starts]:
-                fut.result()
+            futures = [pool.submit(plan.run_chunk, g0) for g0 in starts]
+            try:
+                for fut in futures:  # each chunk writes only its own rows: order-free
+                    fut.result()
+            except BaseException:
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
     return plan.result(level, reading)
 
 

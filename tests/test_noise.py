@@ -165,6 +165,12 @@ def test_monte_carlo_rejects(args, kwargs, exc, match):
         bd.monte_carlo(*args, **kw)
 
 
+def test_perturb_error_from_worker_threads(monkeypatch):
+    monkeypatch.setattr(noise_mod, "_CHUNK_ELEMENTS", 1)  # 4 chunks over 2 threads
+    with pytest.raises(ValueError, match="perturb must return an array of shape"):
+        bd.monte_carlo(H60, F60, level=1e-4, n_real=128, seed=0, workers=2, perturb=_bad_shape)
+
+
 def test_monte_carlo_rejects_singular_line():
     Hs = H60.copy()
     Hs[7, :, 1] = Hs[7, :, 0]

@@ -16,8 +16,12 @@ of the signal" without saying more; :func:`noise_std` offers the readings:
     float ``noise``; a constant signal-to-noise ratio on every line).
 ``"range"``
     ``σ = level · max_k |H_ij(ω_k)|``: relative to each element's peak over the band
-    ("% of the dynamic range of the signal"), constant over frequency, so the lines
-    away from resonance have a far worse signal-to-noise ratio.
+    ("% of the dynamic range of the signal", each FRF a signal), constant over
+    frequency, so the lines away from resonance have a far worse signal-to-noise ratio.
+``"global"``
+    ``σ = level · max_{k,i,j} |H_ij(ω_k)|``: one σ for the whole measurement, relative
+    to the largest magnitude of any element on any line (the range of one acquisition
+    system shared by all 16 FRFs).
 ``"absolute"``
     ``σ = level`` in the units of ``H``.
 """
@@ -37,7 +41,7 @@ from .types import DAMPING_MODELS, MonteCarloResult, basis
 __all__ = ["READINGS", "noise_std", "add_noise", "monte_carlo"]
 
 #: Readings of a noise level, see the module docstring.
-READINGS = ("line", "range", "absolute")
+READINGS = ("line", "range", "global", "absolute")
 
 #: Realisations per random stream. Realisation ``i`` draws from stream ``i // _GROUP``,
 #: so its noise depends only on the seed and ``i``: not on the chunking, the number of
@@ -64,9 +68,10 @@ def noise_std(H: np.ndarray, level: float | np.ndarray, *, reading: str = "line"
     level : float, or ndarray broadcastable to ``H`` for ``reading="absolute"``
         Noise level, >= 0: a fraction (``0.001`` is 0.1 %) for the relative readings,
         or a standard deviation in the units of ``H`` for ``"absolute"``.
-    reading : {"line", "range", "absolute"}
+    reading : {"line", "range", "global", "absolute"}
         ``"line"``: ``level·|H_ij(ω)|``; ``"range"``: ``level·max_ω |H_ij(ω)|`` per
-        element; ``"absolute"``: ``level``. See the module docstring.
+        element; ``"global"``: ``level·max_{ω,i,j} |H_ij(ω)|``; ``"absolute"``:
+        ``level``. See the module docstring.
 
     Returns
     -------
@@ -80,6 +85,8 @@ def noise_std(H: np.ndarray, level: float | np.ndarray, *, reading: str = "line"
         return lev * np.abs(Hm)
     if reading == "range":
         return np.broadcast_to(lev * np.abs(Hm).max(axis=0), Hm.shape).copy()
+    if reading == "global":
+        return np.full(Hm.shape, lev * np.abs(Hm).max())
     return np.broadcast_to(lev, Hm.shape).copy()
 
 
@@ -144,7 +151,8 @@ def monte_carlo(
         Frequencies in Hz, strictly increasing, > 0.
     level, reading
         The noise model: see :func:`noise_std`. The noise is added in the units of
-        ``kind`` (for ``"range"`` the peak is that of the ``kind``'s FRF).
+        ``kind`` (for ``"range"`` and ``"global"`` the peak is that of the
+        ``kind``'s FRF).
     n_real : int
         Number of realisations.
     seed : int or numpy.random.Generator, optional

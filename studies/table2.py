@@ -60,9 +60,6 @@ def rel_fro(C: np.ndarray, C0: np.ndarray) -> np.ndarray:
 
 
 def run_config(H, f, reading, level, n_real, seed):
-    if reading == "global":  # one absolute σ for every element and line
-        return bd.monte_carlo(H, f, level=level * np.abs(H).max(), reading="absolute",
-                              n_real=n_real, seed=seed)
     return bd.monte_carlo(H, f, level=level, reading=reading, n_real=n_real, seed=seed)
 
 

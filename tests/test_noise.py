@@ -32,6 +32,8 @@ def test_noise_std_readings_are_their_definitions():
     rng_std = bd.noise_std(H, 1e-3, reading="range")
     assert rng_std.shape == H.shape
     np.testing.assert_array_equal(rng_std, np.broadcast_to(1e-3 * peak, H.shape))
+    np.testing.assert_array_equal(bd.noise_std(H, 1e-3, reading="global"),
+                                  np.full(H.shape, 1e-3 * np.abs(H).max()))
     np.testing.assert_array_equal(bd.noise_std(H, 2e-7, reading="absolute"), np.full(H.shape, 2e-7))
     per_line = np.linspace(1e-8, 2e-8, F.size)[:, None, None]
     np.testing.assert_array_equal(
@@ -41,7 +43,7 @@ def test_noise_std_readings_are_their_definitions():
     assert np.all(rng_std >= bd.noise_std(H, 1e-3))
 
 
-@pytest.mark.parametrize("reading", ["line", "range", "absolute"])
+@pytest.mark.parametrize("reading", ["line", "range", "global", "absolute"])
 def test_add_noise_statistics(reading):
     # N realisations of each of K = 60·16 complex elements. The real and imaginary parts of
     # the noise are N(0, σ²/2), so the mean of squares over N has relative standard
@@ -294,7 +296,7 @@ def _nonlinearity(Hr, sd):
     return float(np.max(np.sqrt(np.sum(sd**2, axis=(1, 2))) / s_min))
 
 
-@pytest.mark.parametrize("reading", ["line", "range"])
+@pytest.mark.parametrize("reading", ["line", "range", "global"])
 def test_mc_std_matches_first_order_propagation(reading):
     # Tiny noise: the pipeline is linear in δH (second-order terms are of relative size
     # ‖S δH‖, asserted below to be < 1e-3, and added to each tolerance), so C, K and

@@ -235,18 +235,22 @@ def plot_elements(best, C_true, path):
             ax = axes[i, j]
             for k, lv in enumerate(LEVELS):
                 s = best["levels"][f"{lv:g}"]
-                med, lo, hi = s["p50"][i][j], s["p05"][i][j], s["p95"][i][j]
+                c0 = C_true[i, j]
+                med, lo, hi = s["p50"][i][j] - c0, s["p05"][i][j] - c0, s["p95"][i][j] - c0
                 ax.errorbar(k, med, yerr=[[med - lo], [hi - med]], fmt="o", color="C0",
                             capsize=3, label="MC median, 5-95 %" if k == 0 else None)
-                ax.plot(k, TABLE2[lv][i, j], "rx", ms=8, label="Table 2" if k == 0 else None)
-            ax.axhline(C_true[i, j], color="k", lw=0.8, ls="--", label="truth")
-            ax.set_yscale("symlog", linthresh=2.0)
+                ax.plot(k, TABLE2[lv][i, j] - c0, "rx", ms=8,
+                        label="Table 2" if k == 0 else None)
+            ax.axhline(0.0, color="k", lw=0.8, ls="--")
+            ax.set_yscale("symlog", linthresh=0.1, linscale=0.5)
+            ax.set_ylim(-30, 30)
+            ax.set_yticks([-10, -1, -0.1, 0, 0.1, 1, 10], ["-10", "-1", "-0.1", "0", "0.1", "1", "10"])
             ax.set_xticks(x, [f"{100 * lv:g}%" for lv in LEVELS], fontsize=7)
             ax.tick_params(axis="y", labelsize=7)
-            ax.set_title(f"C[{i + 1},{j + 1}]", fontsize=8)
+            ax.set_title(f"C[{i + 1},{j + 1}] − {C_true[i, j]:.2f}", fontsize=8)
     axes[0, 0].legend(fontsize=6)
     fig.suptitle(f"Best-matching convention: reading '{best['reading']}', band "
-                 f"0-{best['band_hz']:g} Hz, {best['n_lines']} lines (N s/m, symlog)")
+                 f"0-{best['band_hz']:g} Hz, {best['n_lines']} lines: error of C (N s/m, symlog)")
     fig.savefig(path, dpi=110)
 
 

@@ -76,14 +76,15 @@ def main() -> None:
     rows["standard_normal(out=) of the 2 x 38.4 M normals"] = timed(
         lambda: gen.standard_normal(out=buf))
 
-    ref = rows["monte_carlo, workers=2"][0]
-    print(f"{'step':58s} {'wall s':>8s} {'cpu s':>8s} {'wall / MC(2)':>12s}")
+    ref, ref_cpu = rows["monte_carlo, workers=2"]
+    print(f"{'step':58s} {'wall s':>8s} {'cpu s':>8s} {'wall/MC(2)':>11s} {'cpu/MC(2)':>10s}")
     for name, (w, c) in rows.items():
-        print(f"{name:58s} {w:8.3f} {c:8.3f} {w / ref:12.2f}")
-    loop_w = rows[next(k for k in rows if k.startswith("plain loop"))][0]
-    inv_w = rows["np.linalg.inv of the same stack"][0]
-    print(f"speed-up over the plain loop: {loop_w / ref:.1f}x; MC / bare inverse: {ref / inv_w:.2f}; "
-          f"target 2 s: {'met' if ref <= 2.0 else 'NOT met'} ({ref:.2f} s)")
+        print(f"{name:58s} {w:8.3f} {c:8.3f} {w / ref:11.2f} {c / ref_cpu:10.2f}")
+    loop_w, loop_c = rows[next(k for k in rows if k.startswith("plain loop"))]
+    inv_w, inv_c = rows["np.linalg.inv of the same stack"]
+    print(f"speed-up over the plain loop: {loop_w / ref:.1f}x wall, {loop_c / ref_cpu:.1f}x cpu; "
+          f"MC / bare inverse: {ref / inv_w:.2f} wall, {ref_cpu / inv_c:.2f} cpu; "
+          f"target 2 s: {'met' if ref <= 2.0 else 'NOT met'} ({ref:.2f} s wall)")
 
     if args.sweep:
         default = noise_mod._CHUNK_ELEMENTS

@@ -47,8 +47,9 @@ READINGS = ("line", "range", "global", "absolute")
 #: so its noise depends only on the seed and ``i``: not on the chunking, the number of
 #: threads or ``n_real``. A fixed constant: changing it changes every result.
 _GROUP = 32
-#: Target number of complex matrix elements per worker chunk (memory bound ~ 15 × this
-#: many bytes per worker thread, for the buffers and the regression's temporaries).
+#: Target number of complex matrix elements per worker chunk (at least one group). 2¹⁷
+#: (2 MB of complex128) keeps a chunk's arrays in L2 cache and was measured fastest
+#: (``benchmarks/bench_montecarlo.py --sweep``). Results do not depend on it.
 _CHUNK_ELEMENTS = 2**17
 #: Memory (bytes) spent on the stored L(ω) realisations behind ``L_quantiles``.
 _QUANTILE_BYTES = 2**27
@@ -280,17 +281,18 @@ class _Plan:
         R = np.matmul(self.proj, S.view(np.float64).reshape(m, n_freq, 2 * n * n))
         self.B[r0:r1] = R[:, : self.n_coef, 1::2].reshape(m, self.n_coef, n, n)
         self.KM[r0:r1] = R[:, self.n_coef:, 0::2].reshape(m, 2, n, n)
-        d = S.imag.reshape(m, -1) - self.L0  # shifted by the noise-free L: no cancellation
-        del S
+        L = S.imag.reshape(m, -1)
+        q1 = min(r1, self.n_quantile)
+        if q1 > r0:
+            self.L_keep[:, r0:q1] = L[: q1 - r0].T
+        d = L - self.L0  # shifted by the noise-free L: no cancellation in the variance
+        del S, L
         for g in range(g0, g1):  # per group, so that the numbers do not depend on chunking
             a, b = self._rows(g, g + 1)
             dg = d[a - r0:b - r0]
             s1 = dg.sum(axis=0)
             self.L_mean_g[g] = self.L0 + s1 / (b - a)
             self.L_m2_g[g] = np.einsum("rk,rk->k", dg, dg) - s1 * s1 / (b - a)
-        q1 = min(r1, self.n_quantile)
-        if q1 > r0:
-            self.L_keep[:, r0:q1] = (d[: q1 - r0] + self.L0).T
 
     def _perturbed(self, m: int, ss: np.random.SeedSequence) -> np.ndarray:
         batch = np.broadcast_to(self.H, (m, *self.H.shape)).copy()

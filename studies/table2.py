@@ -179,6 +179,7 @@ def main(argv: list[str] | None = None) -> None:
         "seconds": None,
     }
 
+    out["findings"] = findings(configs, best, paper_errors)
     plot_errors(configs, paper_errors, args.out / "table2_error_vs_level.png")
     plot_elements(best, C_true, args.out / "table2_best_elements.png")
     plot_percentiles(best, args.out / "table2_best_percentiles.png")
@@ -197,7 +198,53 @@ def main(argv: list[str] | None = None) -> None:
               f"[{s['error_p05']:.3f}, {s['error_p95']:.3f}], paper {s['paper_error']:.3f} "
               f"(percentile {s['paper_error_percentile']:.0f}); Table 2 entries in 5-95 %: "
               f"{100 * s['table2_fraction_in_5_95']:.0f} %")
+    for line in out["findings"]:
+        print("-", line)
     print(f"wrote {args.out / 'table2.json'} in {out['seconds']:.1f} s")
+
+
+def findings(configs, best, paper_errors):
+    """The study's conclusions as sentences, every number taken from ``configs``."""
+    def pick(reading, band):
+        return [c for c in configs if c["reading"] == reading and c["band_hz"] == band]
+
+    out = []
+    line = pick("line", 100.0)
+    ratio = [paper_errors["0.0001"] / c["levels"]["0.0001"]["error_median"] for c in line]
+    out.append(
+        f"reading 'line' (sigma = level*|H| per line) gives errors {min(ratio):.0f}-"
+        f"{max(ratio):.0f}x smaller than the paper's at 0.01 % on 0-100 Hz grids of "
+        f"{min(c['n_lines'] for c in line)}-{max(c['n_lines'] for c in line)} lines: it "
+        "would need fewer than one line to reach the paper's scale.")
+    for reading in ("range", "global"):
+        c100 = pick(reading, 100.0)
+        c200 = pick(reading, 200.0)
+        eq = [c["equivalent_n_lines"] for c in c100]
+        z2 = [c["pattern_mean_z2_rescaled_low_levels"] for c in c100]
+        out.append(
+            f"reading '{reading}', 0-100 Hz: the error scales as level/sqrt(N) (every grid "
+            f"gives the same equivalent N): the paper's 0.01 % and 0.1 % errors correspond to "
+            f"N ~ {min(eq):.0f}-{max(eq):.0f} lines; "
+            f"error pattern over the elements (rescaled mean z^2, 1 if consistent): "
+            f"{min(z2):.2f}-{max(z2):.2f}.")
+        if c200:
+            e200 = min(c["levels"]["0.0001"]["error_median"] for c in c200)
+            out.append(
+                f"reading '{reading}', 0-200 Hz: median error at 0.01 % is at least "
+                f"{e200 / paper_errors['0.0001']:.0f}x the paper's (the lines above the last "
+                "mode have a tiny |H| against a band-wide sigma).")
+    out.append(
+        "scale alone constrains only level^2/N (and a level read as the std of each part "
+        "instead of the complex std doubles N); the error pattern separates the readings.")
+    out.append(
+        f"best: reading '{best['reading']}', 0-{best['band_hz']:g} Hz, {best['n_lines']} lines: "
+        + "; ".join(
+            f"{100 * lv:g} %: paper error at MC percentile "
+            f"{best['levels'][f'{lv:g}']['paper_error_percentile']:.0f}, "
+            f"{100 * best['levels'][f'{lv:g}']['table2_fraction_in_5_95']:.0f} % of Table 2 "
+            "entries inside the element's 5-95 % band"
+            for lv in LEVELS))
+    return out
 
 
 def plot_errors(configs, paper_errors, path):

@@ -200,3 +200,43 @@ def positive_int(value: object, name: str, minimum: int = 1) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
         raise ValueError(f"{name} must be an int >= {minimum}; received {value!r}")
     return int(value)
+
+
+def std_array(std: object, shape: tuple[int, ...], name: str = "std") -> np.ndarray:
+    """A real standard-deviation array, finite and >= 0, broadcast to ``shape``."""
+    if isinstance(std, bool):
+        raise TypeError(f"{name} must be a float or a real array >= 0; received {std!r}")
+    try:
+        arr = np.asarray(std)
+    except Exception as exc:  # noqa: BLE001 - report any conversion failure uniformly
+        raise TypeError(f"{name} must be a real array; received {type(std).__name__}") from exc
+    if arr.dtype == object or not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
+        raise TypeError(
+            f"{name} must be a real array of standard deviations; received dtype {arr.dtype}"
+        )
+    try:
+        arr = np.broadcast_to(arr.astype(float), shape)
+    except ValueError as exc:
+        raise ValueError(
+            f"{name} must broadcast to H's shape {shape}; received shape {arr.shape}"
+        ) from exc
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        raise ValueError(f"{name} must be finite and >= 0 everywhere")
+    return arr
+
+
+def level(
+    value: object, shape: tuple[int, ...], *, absolute: bool, name: str = "level"
+) -> float | np.ndarray:
+    """A noise level: a float >= 0, or (``absolute``) also an array broadcastable to ``shape``."""
+    if isinstance(value, bool):
+        raise TypeError(f"{name} must be a float >= 0; received {value!r}")
+    if absolute and not np.isscalar(value):
+        return std_array(value, shape, name=name)
+    try:
+        lev = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a float >= 0; received {value!r:.80}") from exc
+    if not np.isfinite(lev) or lev < 0:
+        raise ValueError(f"{name} must be finite and >= 0; received {lev}")
+    return lev

@@ -81,7 +81,7 @@ def noise_std(H: np.ndarray, level: float | np.ndarray, *, reading: str = "line"
     """
     Hm = v.frf(H, square=False)
     v.choice("reading", reading, READINGS)
-    lev = _level(level, Hm.shape, reading)
+    lev = v.level(level, Hm.shape, absolute=reading == "absolute")
     if reading == "line":
         return lev * np.abs(Hm)
     if reading == "range":
@@ -114,7 +114,7 @@ def add_noise(
         Shape of ``H`` if ``size`` is None, else ``(size, n_freq, n_out, n_in)``.
     """
     Hm = v.frf(H, square=False)
-    sd = _std(std, Hm.shape)
+    sd = v.std_array(std, Hm.shape)
     gen = v.rng(seed)
     m = 1 if size is None else v.positive_int(size, "size")
     out = np.empty((m, *Hm.shape), dtype=np.complex128)
@@ -352,41 +352,3 @@ def _noisy(H: np.ndarray, scale: np.ndarray, gen: np.random.Generator, out: np.n
     else:
         buf *= scale[..., None]
     out += H
-
-
-def _level(level: object, shape: tuple[int, ...], reading: str) -> np.ndarray | float:
-    """A noise level: a float >= 0, or (absolute reading) an array broadcastable to H."""
-    if isinstance(level, bool):
-        raise TypeError(f"level must be a float >= 0; received {level!r}")
-    if reading == "absolute" and not np.isscalar(level):
-        return _std(level, shape, name="level")
-    try:
-        lev = float(level)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"level must be a float >= 0; received {level!r:.80}") from exc
-    if not np.isfinite(lev) or lev < 0:
-        raise ValueError(f"level must be finite and >= 0; received {lev}")
-    return lev
-
-
-def _std(std: object, shape: tuple[int, ...], name: str = "std") -> np.ndarray:
-    """A standard deviation array >= 0, finite, broadcast to ``shape``."""
-    if isinstance(std, bool):
-        raise TypeError(f"{name} must be a float or a real array >= 0; received {std!r}")
-    try:
-        arr = np.asarray(std)
-    except Exception as exc:  # noqa: BLE001 - report any conversion failure uniformly
-        raise TypeError(f"{name} must be a real array; received {type(std).__name__}") from exc
-    if arr.dtype == object or not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
-        raise TypeError(
-            f"{name} must be a real array of standard deviations; received dtype {arr.dtype}"
-        )
-    try:
-        arr = np.broadcast_to(arr.astype(float), shape)
-    except ValueError as exc:
-        raise ValueError(
-            f"{name} must broadcast to H's shape {shape}; received shape {arr.shape}"
-        ) from exc
-    if not np.all(np.isfinite(arr)) or np.any(arr < 0):
-        raise ValueError(f"{name} must be finite and >= 0 everywhere")
-    return arr

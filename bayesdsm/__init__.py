@@ -10,13 +10,20 @@ from . import plotting as plotting  # matplotlib is imported lazily, inside its 
 from .beam import FEBeam, fe_beam
 from .dsm import dsm
 from .errors import BayesDSMWarning, ConventionWarning, ConvergenceWarning, IllConditionedWarning
+from .noise import add_noise, monte_carlo, noise_std
 from .systems import System, chain, modal_damping, proportional_damping, seed_4dof, seed_6dof
+from .testsim import FRFEstimate, estimate_frf
 from .types import DSMResult, MonteCarloResult
 
 __version__ = "0.1.0"
 
 __all__ = [
     "dsm",
+    "estimate_frf",
+    "FRFEstimate",
+    "noise_std",
+    "add_noise",
+    "monte_carlo",
     "System",
     "chain",
     "modal_damping",

@@ -231,6 +231,8 @@ def numeric_array(
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite; received non-finite values")
     return arr.astype(np.complex128 if np.iscomplexobj(arr) else np.float64, copy=False)
+
+
 def frf_batch(H: object, name: str = "H", *, square: bool = True) -> np.ndarray:
     """Check an FRF array of shape ``(..., n_freq, n_out, n_in)`` (leading batch axes allowed).
 
@@ -291,3 +293,70 @@ def index(value: object, n: int, name: str) -> int:
     if not 0 <= value < n:
         raise ValueError(f"{name} must be in [0, {n}); received {value}")
     return int(value)
+
+
+def positive_float(value: object, name: str) -> float:
+    """Check a finite float ``> 0`` (bools rejected)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a float > 0; received {value!r}")
+    val = float(value)
+    if not np.isfinite(val) or val <= 0:
+        raise ValueError(f"{name} must be finite and > 0; received {val}")
+    return val
+
+
+def real_array(x: object, name: str, ndim: int) -> np.ndarray:
+    """Check a finite, real, non-empty array of ``ndim`` dimensions; return it as float."""
+    try:
+        arr = np.asarray(x)
+    except Exception as exc:  # noqa: BLE001 - report any conversion failure uniformly
+        raise TypeError(f"{name} must be a real array; received {type(x).__name__}") from exc
+    if arr.dtype == object or not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
+        raise TypeError(f"{name} must be a real numeric array; received dtype {arr.dtype}")
+    if arr.ndim != ndim:
+        raise ValueError(f"{name} must be {ndim}-D; received shape {arr.shape}")
+    if arr.size == 0:
+        raise ValueError(f"{name} must not be empty; received shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite; received non-finite values")
+    return arr.astype(float, copy=False)
+
+
+def std_array(std: object, shape: tuple[int, ...], name: str = "std") -> np.ndarray:
+    """A real standard-deviation array, finite and >= 0, broadcast to ``shape``."""
+    if isinstance(std, bool):
+        raise TypeError(f"{name} must be a float or a real array >= 0; received {std!r}")
+    try:
+        arr = np.asarray(std)
+    except Exception as exc:  # noqa: BLE001 - report any conversion failure uniformly
+        raise TypeError(f"{name} must be a real array; received {type(std).__name__}") from exc
+    if arr.dtype == object or not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
+        raise TypeError(
+            f"{name} must be a real array of standard deviations; received dtype {arr.dtype}"
+        )
+    try:
+        arr = np.broadcast_to(arr.astype(float), shape)
+    except ValueError as exc:
+        raise ValueError(
+            f"{name} must broadcast to H's shape {shape}; received shape {arr.shape}"
+        ) from exc
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+        raise ValueError(f"{name} must be finite and >= 0 everywhere")
+    return arr
+
+
+def level(
+    value: object, shape: tuple[int, ...], *, absolute: bool, name: str = "level"
+) -> float | np.ndarray:
+    """A noise level: a float >= 0, or (``absolute``) also an array broadcastable to ``shape``."""
+    if isinstance(value, bool):
+        raise TypeError(f"{name} must be a float >= 0; received {value!r}")
+    if absolute and not np.isscalar(value):
+        return std_array(value, shape, name=name)
+    try:
+        lev = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a float >= 0; received {value!r:.80}") from exc
+    if not np.isfinite(lev) or lev < 0:
+        raise ValueError(f"{name} must be finite and >= 0; received {lev}")
+    return lev

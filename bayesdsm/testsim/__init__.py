@@ -1,6 +1,7 @@
-"""Test simulation: measurement effects (and, from the testsim branch, time-domain tests).
+"""Test simulation: excitation, exact responses, windows, FRF estimation, leakage, effects.
 
-Convention: ``exp(+jωt)``; ``H`` of shape ``(..., n_freq, n_out, n_in)``; freqs in Hz.
+Everything follows the package convention ``exp(+jωt)``; time data have the layout
+``(n_blocks, n_samples, n_channels)``; FRFs ``(..., n_freq, n_out, n_in)`` with freqs in Hz.
 """
 
 from .effects import (
@@ -15,8 +16,31 @@ from .effects import (
     roving_sensor_mass,
     unmeasured_mode,
 )
+from .estimate import FRFEstimate, estimate_frf
+from .excitation import TIPS, burst_random, impact, pseudo_random, random
+from .leakage import LeakageFRF, impulse_response, leakage_model, seed_leakage, truncated_frf
+from .response import blocks, discrete_frf, periodic_response, simulate
+from .windows import exponential_window_damping, window
 
 __all__ = [
+    "estimate_frf",
+    "FRFEstimate",
+    "impact",
+    "random",
+    "burst_random",
+    "pseudo_random",
+    "TIPS",
+    "simulate",
+    "periodic_response",
+    "discrete_frf",
+    "blocks",
+    "window",
+    "exponential_window_damping",
+    "seed_leakage",
+    "truncated_frf",
+    "leakage_model",
+    "impulse_response",
+    "LeakageFRF",
     "add_dynamic_stiffness",
     "add_unmeasured_mode",
     "channel_delay",

@@ -17,6 +17,7 @@ import numpy as np
 from . import _validate as v
 from .dsm import dsm
 from .systems import seed_4dof
+from .types import DAMPING_MODELS
 
 __all__ = ["main"]
 
@@ -149,10 +150,258 @@ def _save(fig: object, path: Path) -> Path:
     return path
 
 
+# --------------------------------------------------------------------------- identify
+
+#: The chain's steps, in order; the analysis steps run only where the package has them.
+IDENTIFY_STEPS = ("read", "assemble", "diagnose", "dsm", "identify", "criticize", "write")
+#: Steps that run only where the package has them (and that ``--skip`` may drop).
+OPTIONAL_STEPS = ("diagnose", "identify", "criticize")
+
+
+def _point(text: str) -> int | str:
+    """A point id (``3``) or a dof (``3:+Z``)."""
+    return int(text) if text.isdigit() else text
+
+
+def _band(text: str) -> float:
+    try:
+        val = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a frequency in Hz; received {text!r}") from exc
+    if not np.isfinite(val) or val < 0:
+        raise argparse.ArgumentTypeError(f"expected a finite frequency >= 0; received {text!r}")
+    return val
+
+
+def _identify_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "identify",
+        help="read measured FRF files, assemble the square FRF matrix of --points and identify C",
+        description=(
+            "Run the chain on measured files: read (Testlab ASCII, UFF 58, bayesdsm netCDF; "
+            "units and direction signs applied explicitly), assemble the square matrix of "
+            "--points (reciprocity only with --reciprocity), diagnose, identify the damping "
+            "(deterministic DSM always; the Bayesian posterior, diagnosis and criticism where "
+            "this version of bayesdsm has them), and write a markdown report, plots, JSON and "
+            "netCDF to --out."
+        ),
+    )
+    p.add_argument("files", nargs="+", type=Path, help="FRF files or folders")
+    p.add_argument("--points", nargs="+", type=_point, required=True,
+                   help="point ids (or dofs such as 3:+Z) of the square matrix")
+    p.add_argument("--out", required=True, type=Path, help="output directory")
+    p.add_argument("--reciprocity", action="store_true",
+                   help="fill unmeasured H(i,j) from H(j,i) (an assumption: off by default)")
+    p.add_argument("--band", nargs=2, type=_band, metavar=("F_LO", "F_HI"), default=None,
+                   help="keep only lines in [F_LO, F_HI] Hz")
+    p.add_argument("--duplicates", choices=("error", "first"), default="error",
+                   help="an element measured twice: stop (default) or use the first file")
+    p.add_argument("--damping", choices=DAMPING_MODELS[:3], default="viscous",
+                   help="damping model (default viscous)")
+    p.add_argument("--seed", type=_nonnegative_int, default=0, help="sampler seed (default 0)")
+    p.add_argument("--skip", nargs="+", choices=OPTIONAL_STEPS, default=[],
+                   help="analysis steps not to run (e.g. the slow identify)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_identify)
+
+
+def _json_safe(obj: object) -> object:
+    return json.loads(json.dumps(obj, default=lambda x: x.tolist() if hasattr(x, "tolist") else str(x)))
+
+
+def run_identify(args: argparse.Namespace, progress: Callable[[str], None] = lambda step: None) -> dict:
+    """The identify chain (no printing): returns a JSON-friendly summary; writes into ``args.out``."""
+    import warnings
+
+    from . import io as bio
+
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    summary: dict = {
+        "files": [str(f) for f in args.files],
+        "points": [str(p) for p in args.points],
+        "ran": [], "skipped": [], "not_requested": list(args.skip), "notes": [],
+    }
+
+    progress("read")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        records = bio.read(args.files)
+    summary["notes"] += [str(w.message) for w in caught]
+    summary["n_records"] = len(records)
+    summary["ran"].append("read")
+
+    progress("assemble")
+    band = tuple(args.band) if args.band is not None else None
+    data = bio.assemble(records, rows=args.points, cols=args.points, reciprocity=args.reciprocity,
+                        band=band, duplicates=args.duplicates)
+    H, f, kind = data.H, data.freqs, data.kind
+    md = data.metadata
+    summary.update(
+        kind=kind, dofs=[str(d) for d in data.rows], lines=int(f.size),
+        band_hz=[float(f[0]), float(f[-1])], reciprocity_filled=md["reciprocity_filled"],
+        differences=md["differences"], assembly_notes=md["notes"],
+        applied=sorted({a for e in md["elements"] for a in e["applied"]}),
+    )
+    summary["ran"].append("assemble")
+    bio.write_netcdf(data, out / "frf.nc")
+
+    results: dict = {}
+    for step in ("diagnose", "dsm", "identify", "criticize"):
+        progress(step)
+        if step in args.skip:
+            continue
+        fn = dsm if step == "dsm" else getattr(_package(), step, None)
+        if fn is None:
+            summary["skipped"].append(step)
+            continue
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            if step == "dsm":
+                results[step] = fn(H, f, kind=kind, damping=args.damping)
+            elif step == "diagnose":
+                results[step] = fn(H, f, kind=kind)
+            elif step == "identify":
+                results[step] = fn(H, f, kind=kind, model=args.damping, seed=args.seed)
+            else:
+                results[step] = fn(H, f, kind=kind, seed=args.seed)
+        summary["notes"] += [f"{step}: {w.message}" for w in caught]
+        summary["ran"].append(step)
+
+    progress("write")
+    r = results["dsm"]
+    summary["dsm"] = {"damping": r.damping, "C": None if r.C is None else r.C.tolist(),
+                      "D": None if r.D is None else r.D.tolist(), "K": r.K.tolist(), "M": r.M.tolist()}
+    Ls = 0.5 * (r.L + np.swapaxes(r.L, -1, -2))
+    summary["dsm"]["fraction_lines_L_not_psd"] = float(np.mean(np.linalg.eigvalsh(Ls)[:, 0] < 0))
+    if "diagnose" in results:
+        dg = results["diagnose"]
+        summary["diagnose"] = {"ill_conditioned": bool(dg.ill_conditioned),
+                               "limiting_frequency": dg.limiting_frequency,
+                               "flags": [{"kind": x.kind, "message": x.message} for x in dg.flags]}
+    if "identify" in results:
+        idn = results["identify"]
+        name = "C" if args.damping != "structural" else "D"
+        lo, hi = idn.interval(name, 0.9)
+        summary["identify"] = {
+            "mean": np.asarray(idn.mean(name)).tolist(), "lo90": np.asarray(lo).tolist(),
+            "hi90": np.asarray(hi).tolist(), "converged": bool(idn.converged),
+        }
+        idn.to_netcdf(out / "identification.nc")
+    if "criticize" in results:
+        cr = results["criticize"]
+        summary["criticize"] = {"cause": cr.cause, "report": cr.report()}
+    summary["plots"] = _identify_plots(out, f, data, r)
+    summary = _json_safe(summary)
+    (out / "identify.json").write_text(json.dumps(summary, indent=2))
+    (out / "identify.md").write_text(_identify_report(summary))
+    summary["ran"].append("write")
+    return summary
+
+
+def _package():
+    import bayesdsm
+
+    return bayesdsm
+
+
+def _identify_plots(out: Path, f: np.ndarray, data, r) -> list[str]:
+    from matplotlib.figure import Figure
+
+    from .plotting import matrix_plot, spatial_plot
+
+    files = []
+    fig = Figure(figsize=(8, 6), layout="constrained")
+    spatial_plot(f, data.H, fig=fig, title=f"|H| ({data.kind}) as assembled")
+    files.append(_save(fig, out / "identify_frf.png").name)
+    fig = Figure(figsize=(8, 6), layout="constrained")
+    spatial_plot(f, r.L, part="real", ref=r.L_fit(), fig=fig, labels=("Imag H⁻¹", "fitted model"),
+                 title=f"L(ω) = Imag H⁻¹ (N/m) and the {r.damping} fit")
+    files.append(_save(fig, out / "identify_L.png").name)
+    A = r.C if r.C is not None else r.D
+    fig = Figure(figsize=(5.5, 4.4), layout="constrained")
+    ax = matrix_plot(A, ax=fig.subplots())
+    ax.set_title(("C (N s/m)" if r.C is not None else "D (N/m)") + ", deterministic DSM", fontsize=9)
+    files.append(_save(fig, out / "identify_damping.png").name)
+    return files
+
+
+def _identify_report(s: dict) -> str:
+    L = ["# bayesdsm identify", "",
+         f"Files: {', '.join(f'`{x}`' for x in s['files'])} ({s['n_records']} FRF records).", "",
+         f"Matrix: dofs {', '.join(s['dofs'])}, {s['lines']} lines "
+         f"{s['band_hz'][0]:g}-{s['band_hz'][1]:g} Hz, {s['kind']}. Convention exp(+jωt).", ""]
+    L += ["## What was applied", ""] + [f"- {a}" for a in s["applied"]]
+    if s["reciprocity_filled"]:
+        filled = ", ".join(s["reciprocity_filled"])
+        L.append(f"- filled by reciprocity (assumed, not measured): {filled}")
+    if s["assembly_notes"] or s["notes"]:
+        L += ["", "## Notes", ""] + [f"- {n}" for n in s["assembly_notes"] + s["notes"]]
+    L += ["", "## Steps", "", "Ran: " + ", ".join(s["ran"]) + "."]
+    if s["skipped"]:
+        L.append("Skipped (not in this version of bayesdsm): " + ", ".join(s["skipped"]) + ".")
+    if s["not_requested"]:
+        L.append("Not run (--skip): " + ", ".join(s["not_requested"]) + ".")
+    d = s["dsm"]
+    name, A = ("C (N s/m)", d["C"]) if d["C"] is not None else ("D (N/m)", d["D"])
+    L += ["", f"## Deterministic DSM ({d['damping']})", "", f"{name}:", "", "```"]
+    L += _format_matrix(np.array(A), "{:11.4g}") + ["```", "",
+          f"Lines where L(ω) is not positive semidefinite: {d['fraction_lines_L_not_psd']:.0%} "
+          "(a passive structure has none; many suggest a sign, conjugation or mixing problem)."]
+    if "diagnose" in s:
+        dg = s["diagnose"]
+        L += ["", "## Diagnosis", "",
+              f"ill-conditioned: {dg['ill_conditioned']}; "
+              f"limiting frequency: {dg['limiting_frequency']}"]
+        L += [f"- {x['kind']}: {x['message']}" for x in dg["flags"]]
+    if "identify" in s:
+        L += ["", "## Posterior (90 % equal-tailed intervals)", "", "```"]
+        L += [f"mean {row}" for row in _format_matrix(np.array(s["identify"]["mean"]), "{:11.4g}")]
+        L += ["```", f"converged: {s['identify']['converged']}"]
+    if "criticize" in s:
+        L += ["", "## Criticism", "", s["criticize"]["report"]]
+    L += ["", "## Files", ""] + [f"- `{p}`" for p in [*s["plots"], "frf.nc", "identify.json"]]
+    return "\n".join(L) + "\n"
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    """Run the identify chain with a progress bar; print where the outputs went."""
+    import sys
+
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(IDENTIFY_STEPS), desc="bayesdsm identify", unit="step", file=sys.stderr,
+               disable=args.quiet, leave=False)
+    seen: list[str] = []
+
+    def progress(step: str) -> None:
+        if seen:
+            bar.update(1)
+        seen.append(step)
+        bar.set_postfix_str(step)
+
+    try:
+        summary = run_identify(args, progress)
+    except (ValueError, TypeError, OSError) as exc:
+        bar.close()
+        print(f"bayesdsm identify: error: {exc}", file=sys.stderr)
+        return 1
+    bar.update(1)
+    bar.close()
+    n = len(summary["dofs"])
+    skipped = ", ".join(summary["skipped"])
+    skipped = f"; skipped {skipped} (not in this version)" if skipped else ""
+    print(f"bayesdsm identify: {n} x {n} matrix ({', '.join(summary['dofs'])}), "
+          f"{summary['lines']} lines; "
+          f"ran {', '.join(summary['ran'])}{skipped}")
+    print(f"wrote identify.md, identify.json, frf.nc and {len(summary['plots'])} plots to {args.out}")
+    return 0
+
+
 # --------------------------------------------------------------------------- main
 
 #: Parser registrars, one per subcommand.
-SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_demo_parser,)
+SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_demo_parser, _identify_parser)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,120 @@
+"""``bayesdsm identify`` on small synthetic Testlab exports of a known system.
+
+Truth: the seed's 4-dof chain (``seed_4dof``). Its accelerance ``-ω² H`` is exported in
+g/N for the upper triangle H(i, j), i <= j, of points 1-4 (as a roving test would give
+one row and one column); one file carries a reversed response direction label with the
+numbers as such a transducer would record them. Noise-free, so the deterministic DSM
+must return the true C up to the export's 15 significant digits.
+"""
+
+import json
+
+import numpy as np
+import pytest
+from test_io_testlab import F_ALL, G, make_export, write
+
+import bayesdsm as bd
+from bayesdsm import cli
+from bayesdsm import io as bio
+
+pytest.importorskip("matplotlib")
+pytest.importorskip("tqdm")
+
+SYS = bd.seed_4dof()
+FLIPPED = (2, 4)  # H(2,4) exported with response label -Z: the numbers change sign
+
+
+@pytest.fixture(scope="module")
+def exports(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("testlab")
+    f = F_ALL[1:]
+    A = -((2 * np.pi * f) ** 2)[:, None, None] * SYS.frf(f) / G  # g/N
+    A = np.concatenate([A[:1] * 0, A])  # the 0 Hz line Testlab exports (dropped by the reader)
+    for i in range(1, 5):
+        for j in range(i, 5):
+            flip = (i, j) == FLIPPED
+            text = make_export(F_ALL, (-1 if flip else 1) * A[:, i - 1, j - 1],
+                               resp=(i, "-Z" if flip else "+Z"), ref=(j, "+Z"))
+            write(folder / f"FRF {i}-{j}.txt", text)
+    return folder
+
+
+def _run(argv, capsys):
+    code = cli.main(argv)
+    cap = capsys.readouterr()
+    return code, cap.out, cap.err
+
+
+def test_identify_recovers_C_and_writes_everything(exports, tmp_path, capsys):
+    out = tmp_path / "run"
+    code, text, err = _run(["identify", str(exports), "--points", "1", "2", "3", "4", "--reciprocity",
+                            "--out", str(out), "--skip", "identify", "criticize"], capsys)
+    assert code == 0, err
+    for name in ("identify.md", "identify.json", "frf.nc", "identify_frf.png", "identify_L.png",
+                 "identify_damping.png"):
+        assert (out / name).stat().st_size > 0
+    s = json.loads((out / "identify.json").read_text())
+    C = np.array(s["dsm"]["C"])
+    # noise-free: exact recovery up to the export's 15-digit rounding amplified by
+    # cond(H) (< 1e4 here); 1e-7 is a wide margin
+    assert np.linalg.norm(C - SYS.C) / np.linalg.norm(SYS.C) < 1e-7
+    assert s["dsm"]["fraction_lines_L_not_psd"] == 0.0
+    # six lower-triangle elements filled from their transposes, and said so
+    assert len(s["reciprocity_filled"]) == 6
+    assert any("direction signs" in a and "x -1" in a for a in s["applied"])
+    # the steps this version lacks are reported as skipped, the rest ran
+    absent = [k for k in ("diagnose",) if not hasattr(bd, k)]
+    assert s["skipped"] == absent
+    assert s["not_requested"] == ["identify", "criticize"]
+    assert "dsm" in s["ran"] and "write" not in s["skipped"]
+    # the netCDF holds the assembled matrix, bit for bit
+    data = bio.read_netcdf(out / "frf.nc")
+    Hs = bio.assemble(bio.read(exports), rows=[1, 2, 3, 4], cols=[1, 2, 3, 4], reciprocity=True).H
+    np.testing.assert_array_equal(data.H, Hs)
+    md = (out / "identify.md").read_text()
+    assert "filled by reciprocity" in md and "Deterministic DSM" in md
+    assert "ran" in text and str(out) in text
+    assert "bayesdsm identify" in err  # the progress bar
+
+
+def test_identify_without_reciprocity_names_the_missing_elements(exports, tmp_path, capsys):
+    code, _, err = _run(["identify", str(exports), "--points", "1", "2", "--out", str(tmp_path / "x"),
+                         "--quiet"], capsys)
+    assert code == 1
+    assert "H(2:+Z,1:+Z)" in err and "reciprocity=True would fill" in err
+
+
+def test_identify_submatrix_and_band(exports, tmp_path, capsys):
+    out = tmp_path / "sub"
+    code, _, err = _run(["identify", *(str(p) for p in sorted(exports.glob("FRF [13]-[13].txt"))),
+                         "--points", "1", "3", "--reciprocity", "--band", "5", "60", "--out", str(out),
+                         "--quiet", "--skip", "diagnose", "identify", "criticize"], capsys)
+    assert code == 0, err
+    s = json.loads((out / "identify.json").read_text())
+    assert s["n_records"] == 3 and s["dofs"] == ["1:+Z", "3:+Z"]
+    assert s["band_hz"] == [5.0, 60.0] and s["lines"] == 56
+    # the 2x2 of the true receptance reproduces the same DSM as the package called directly
+    f = np.arange(5.0, 61.0)
+    H = SYS.frf(f)[:, [0, 2]][:, :, [0, 2]]
+    C = bd.dsm(H, f).C
+    np.testing.assert_allclose(np.array(s["dsm"]["C"]), C, rtol=1e-7, atol=1e-9 * np.abs(C).max())
+
+
+@pytest.mark.parametrize("argv", [
+    ["identify"],
+    ["identify", "x.txt", "--out", "o"],
+    ["identify", "x.txt", "--points", "1", "--out", "o", "--band", "10"],
+    ["identify", "x.txt", "--points", "1", "--out", "o", "--skip", "dsm"],
+    ["identify", "x.txt", "--points", "1", "--out", "o", "--damping", "poly"],
+])
+def test_identify_bad_arguments(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        cli.main(argv)
+    assert exc.value.code == 2
+    assert "usage: bayesdsm" in capsys.readouterr().err
+
+
+def test_identify_missing_file(tmp_path, capsys):
+    code, _, err = _run(["identify", str(tmp_path / "none.txt"), "--points", "1", "--out",
+                         str(tmp_path / "o"), "--quiet"], capsys)
+    assert code == 1 and "error" in err

@@ -355,9 +355,11 @@ def _identify_report(s: dict) -> str:
               f"limiting frequency: {dg['limiting_frequency']}"]
         L += [f"- {x['kind']}: {x['message']}" for x in dg["flags"]]
     if "identify" in s:
-        L += ["", "## Posterior (90 % equal-tailed intervals)", "", "```"]
-        L += [f"mean {row}" for row in _format_matrix(np.array(s["identify"]["mean"]), "{:11.4g}")]
-        L += ["```", f"converged: {s['identify']['converged']}"]
+        idn = s["identify"]
+        L += ["", "## Posterior of the damping matrix (mean, 90 % equal-tailed interval)", "", "```"]
+        for key in ("mean", "lo90", "hi90"):
+            L += [f"{key:>5} {row}" for row in _format_matrix(np.array(idn[key]), "{:11.4g}")] + [""]
+        L += ["```", f"converged: {idn['converged']}"]
     if "criticize" in s:
         L += ["", "## Criticism", "", s["criticize"]["report"]]
     L += ["", "## Files", ""] + [f"- `{p}`" for p in [*s["plots"], "frf.nc", "identify.json"]]

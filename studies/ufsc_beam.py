@@ -321,6 +321,47 @@ def local_poles(f: np.ndarray, A: np.ndarray, fr: float, half: float = 3.0) -> n
     return out
 
 
+def reverse_prediction(f, Ah, fs, nodes, htab, tau, p_f) -> dict:
+    """The shaker-column model, mass-normalised at H(2,2), predicts the hammer row H(3, j) = H(j, 3).
+
+    Corrections, in turn: the fitted force gain; the shaker's Hanning leakage removed
+    (σ through the inverse of ``hanning_table``) and the hammer's exponential window
+    added (+1/τ); the attachment at point 2 removed (first order, the forward fit's
+    stiffness and mass).
+    """
+    phi, ok = mass_normalise(fs, nodes, 2)
+    cmp = (f >= CMP_BAND[0]) & (f <= CMP_BAND[1])
+    fc, Ahc = f[cmp], Ah[cmp]
+    wt = 1.0 / np.sqrt(np.mean(np.abs(Ahc) ** 2, axis=1))
+    i2 = nodes.index(2)
+    sig_true = np.interp(fs["sigma"], htab[1], htab[0])
+    W2 = (2 * np.pi * fs["f"]) ** 2
+    W2_free = W2 * (1 + p_f[0] * phi[:, i2] ** 2) - p_f[1] * phi[:, i2] ** 2
+
+    def predict(sigma, w2):
+        m = {"phi": phi, "f": np.sqrt(w2) / (2 * np.pi), "zeta": sigma / np.sqrt(w2), "sigma": sigma}
+        return predict_column(m, fc, nodes, drive=3, fixed=3)
+
+    def rel(pred):
+        g = (
+            np.real(np.vdot(pred * wt[:, None], Ahc * wt[:, None]))
+            / np.linalg.norm(pred * wt[:, None]) ** 2
+        )
+        return float(
+            np.linalg.norm(wt[:, None] * (Ahc - g * pred)) / np.linalg.norm(wt[:, None] * Ahc)
+        ), float(g)
+
+    out = {"modes_scalable": int(ok.sum()), "modes": int(ok.size), "band_hz": list(CMP_BAND)}
+    for name, (sg, w2) in {
+        "shaker model as fitted (gain fitted)": (fs["sigma"], W2),
+        "+ Hanning leakage removed, exponential window added": (sig_true + 1 / tau, W2),
+        "+ attachment at point 2 removed": (sig_true + 1 / tau, W2_free),
+    }.items():
+        m, g = rel(predict(sg, w2))
+        out[name] = {"misfit": m, "gain": g}
+    return out
+
+
 def frequency_vs_point(f, Ah, As, model, fits, nodes) -> dict:
     """Does a mode's frequency depend on the roving point? (roving accelerometer vs roving hammer)."""
     fh = fits["hammer"]
@@ -584,6 +625,7 @@ def main(argv: list[str] | None = None) -> dict:
     )
 
     res["hanning_floor_per_s"] = float(htab[1][0])
+    res["reverse_prediction"] = reverse_prediction(f, Ah, fs, nodes, htab, tau, p_f)
     res["frequency_vs_point"] = frequency_vs_point(f, Ah, As, model, fits, nodes)
 
     # ---- 4. causes, per mode: frequency shifts, damping, expected effects
@@ -651,7 +693,7 @@ def main(argv: list[str] | None = None) -> dict:
     res["dsm_2x2"] = dsm_2x2(ham, sh, sh_raw, model, nodes, w, f)
 
     # ---- 6. the Bayesian chain, where the package has it
-    res["chain"] = bayes_chain(ham, sh_raw, nodes, args.quick)
+    res["chain"] = bayes_chain(ham, sh, args.quick)
 
     plots(out, f, Ah, As, As_lab, nodes, model, p_f, g, htab, res, tau)
     (out / "ufsc_beam.json").write_text(json.dumps(res, indent=2, default=float))
@@ -720,7 +762,7 @@ def dsm_2x2(ham, sh, sh_raw, model, nodes, w, f) -> dict:
     return out
 
 
-def bayes_chain(ham, sh_raw, nodes, quick) -> dict:
+def bayes_chain(ham, sh, quick) -> dict:
     """``advise_dofs``, ``diagnose``, ``identify``, ``criticize`` on the square set, where they exist."""
     have = {name: hasattr(bd, name) for name in ("advise_dofs", "diagnose", "identify", "criticize")}
     out: dict = {"available": have, "ran": [], "skipped": [k for k, v in have.items() if not v]}
@@ -728,7 +770,7 @@ def bayes_chain(ham, sh_raw, nodes, quick) -> dict:
         return out
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bd.BayesDSMWarning)
-        sh_fix = _flipped(sh_raw, 1.0, "as exported = shaker reference -Z with the response labels")
+        sh_fix = _flipped(sh, -1.0, "shaker reference sign -Z (evidence in ufsc_beam.md)")
         data = bio.assemble(
             ham + sh_fix,
             rows=[2, 3],
@@ -897,6 +939,8 @@ def findings(res: dict) -> list[str]:
     fa, fv = cp["fit_all"], res["frequency_vs_point"]["modes"]
     ma = [1000 * m["accelerometer_mass_from_shaker_kg"] for m in fv]
     low = [m for m in pm if m["f_hammer_hz"] < 100]
+    rv = [v["misfit"] for v in res["reverse_prediction"].values() if isinstance(v, dict)]
+    rv0, rv1 = rv[0], rv[1]
     return [
         "## Findings",
         "",
@@ -934,8 +978,11 @@ def findings(res: dict) -> list[str]:
         f"{wp['best_shift_per_s']:.2f} 1/s (RMS log error {wp['rms_log_error_best']:.2f} vs "
         f"{wp['rms_log_error_header_shift']:.2f} at the header's value and "
         f"{wp['rms_log_error_no_shift']:.2f} with "
-        "none); the FRF misfit alone does not pin it (step 6 vs 5: "
-        f"{st[6]:.3f} vs {st[5]:.3f}, free shift {fa['window_shift_per_s']:.2f} 1/s).",
+        "none). The FRF misfit does not pin it: removing it alone raises the misfit "
+        f"({st[2]:.3f} → {st[3]:.3f}), with the Hanning model the two windows together lower it "
+        f"({st[2]:.3f} → {st[4]:.3f}), and a free shift changes little ({st[5]:.3f} → {st[6]:.3f}, "
+        f"shift {fa['window_shift_per_s']:.2f} 1/s); in the reverse prediction the window "
+        f"corrections do not help ({rv0:.3f} → {rv1:.3f}).",
         f"5. **Force gain**: weighted least squares gives {cp['force_gain_step2']:.2f} (shaker / "
         f"hammer model), "
         f"the fit of everything {fa['force_gain']:.2f}, the unweighted ratio on H(3,2) "
@@ -1061,6 +1108,18 @@ def report(res: dict) -> str:
         + ".",
         "",
         "![cross prediction](ufsc_beam/ufsc_cross_prediction.png)",
+        "",
+        "The other way round: the shaker-column model, mass-normalised at H(2,2) "
+        f"({res['reverse_prediction']['modes_scalable']} of {res['reverse_prediction']['modes']} modes "
+        "scalable), predicts the hammer row H(3, j) = H(j, 3) (reciprocity of the model):",
+        "",
+        "| model | misfit | gain |",
+        "|---|---|---|",
+        *[
+            f"| {k} | {v['misfit']:.3f} | {v['gain']:.3f} |"
+            for k, v in res["reverse_prediction"].items()
+            if isinstance(v, dict)
+        ],
         "",
         "## 4. Per mode: frequency shifts and the identified damping",
         "",

@@ -7,6 +7,7 @@ Convention: ``exp(+jωt)``, receptance ``H(ω) = (K − ω²M + jωC + jD)⁻¹`
 
 from .dsm import dsm
 from .errors import BayesDSMWarning, ConventionWarning, ConvergenceWarning, IllConditionedWarning
+from .posterior import Identification, identify, load
 from .systems import System, chain, modal_damping, proportional_damping, seed_4dof, seed_6dof
 from .types import DSMResult, MonteCarloResult
 
@@ -14,6 +15,9 @@ __version__ = "0.1.0"
 
 __all__ = [
     "dsm",
+    "identify",
+    "load",
+    "Identification",
     "System",
     "chain",
     "modal_damping",

@@ -1,0 +1,6 @@
+"""Bayesian identification: likelihoods, priors, emcee runner and the result type."""
+
+from .identification import Identification, load
+from .identify import identify
+
+__all__ = ["identify", "load", "Identification"]

@@ -1,0 +1,128 @@
+"""The result of :func:`bayesdsm.identify`: a frozen wrapper of an ArviZ DataTree."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import _validate as v
+
+__all__ = ["Identification", "load"]
+
+_SAMPLE_DIMS = ("chain", "draw")
+
+
+@dataclass(frozen=True, eq=False)
+class Identification:
+    """Posterior distribution of the structural matrices identified from an FRF matrix.
+
+    Attributes
+    ----------
+    idata : xarray.DataTree
+        ArviZ 1.x DataTree with groups ``posterior`` (``"C"``, ``"D"``, ``"L_coef"``,
+        ``"K"``, ``"M"`` where sampled, dims ``("chain", "draw", "row", "col")``;
+        ``L_coef`` has ``("chain", "draw", "order", "row", "col")``; ``"noise_scale"``
+        where the noise was estimated), ``log_likelihood`` (``"H"``, dims
+        ``("chain", "draw", "freq")``: one value per frequency line), ``observed_data``
+        (``"H"``, the receptance, dims ``("freq", "row", "col")``) and ``sample_stats``
+        (``"lp"``). Chains are independent emcee ensembles, each ensemble's walkers
+        pooled walker after walker. Root attributes record the model, likelihood, noise,
+        convergence and sampler settings.
+    """
+
+    idata: object
+
+    # --- convergence -----------------------------------------------------------------
+    @property
+    def converged(self) -> bool:
+        """R-hat ≤ 1.01 and bulk ESS ≥ the requested minimum (400) for every element."""
+        return bool(int(self.idata.attrs["converged"]))
+
+    @property
+    def rhat_max(self) -> float:
+        """Largest rank-normalised R-hat across independent ensembles, over all elements."""
+        return float(self.idata.attrs["rhat_max"])
+
+    @property
+    def ess_min(self) -> float:
+        """Smallest bulk effective sample size over all elements."""
+        return float(self.idata.attrs["ess_min"])
+
+    @property
+    def model(self) -> str:
+        """Damping model (``"viscous"``, ``"structural"``, ``"viscous+structural"``, ``"poly"``)."""
+        return str(self.idata.attrs["model"])
+
+    @property
+    def likelihood(self) -> str:
+        """``"frf"`` or ``"dsm"``."""
+        return str(self.idata.attrs["likelihood"])
+
+    @property
+    def var_names(self) -> list[str]:
+        """Names of the posterior variables."""
+        return list(self.idata["posterior"].data_vars)
+
+    # --- draws and summaries ---------------------------------------------------------
+    def _var(self, name: str):
+        if not isinstance(name, str) or name not in self.idata["posterior"].data_vars:
+            raise ValueError(f"name must be one of {self.var_names}; received {name!r}")
+        return self.idata["posterior"][name]
+
+    def draws(self, name: str) -> np.ndarray:
+        """All posterior draws of a variable, shape ``(n_samples, ...)`` (chains stacked)."""
+        a = self._var(name).values
+        return a.reshape(-1, *a.shape[2:])
+
+    def mean(self, name: str) -> np.ndarray:
+        """Posterior mean, shaped like one draw."""
+        return self.draws(name).mean(axis=0)
+
+    def interval(self, name: str, prob: float = 0.9) -> tuple[np.ndarray, np.ndarray]:
+        """Equal-tailed credible interval ``(lo, hi)`` of probability ``prob``, each like one draw."""
+        p = v.probability(prob)
+        d = self.draws(name)
+        lo, hi = np.quantile(d, [0.5 - 0.5 * p, 0.5 + 0.5 * p], axis=0)
+        return lo, hi
+
+    def summary(self, prob: float = 0.9):
+        """ArviZ summary table (pandas DataFrame): mean, sd, equal-tailed interval, R-hat, ESS."""
+        import arviz as az
+
+        return az.summary(self.idata, ci_prob=v.probability(prob), ci_kind="eti")
+
+    def to_netcdf(self, path: str | Path) -> Path:
+        """Write the DataTree to a netCDF-4 file (h5netcdf engine); returns the path."""
+        path = Path(path)
+        self.idata.to_netcdf(path, engine="h5netcdf")
+        return path
+
+    def __repr__(self) -> str:
+        return (f"Identification(model={self.model!r}, likelihood={self.likelihood!r}, "
+                f"variables={self.var_names}, converged={self.converged}, "
+                f"rhat_max={self.rhat_max:.4f}, ess_min={self.ess_min:.0f})")
+
+
+def load(path: str | Path) -> Identification:
+    """Read an :class:`Identification` written by :meth:`Identification.to_netcdf`.
+
+    Raises
+    ------
+    ValueError
+        If the file does not exist or was not written by ``to_netcdf``.
+    """
+    import xarray as xr
+
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"path must name an existing file; received {str(path)!r}")
+    try:
+        tree = xr.open_datatree(p, engine="h5netcdf").load()
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"path {str(path)!r} is not a netCDF DataTree: {exc}") from exc
+    need = {"converged", "rhat_max", "ess_min", "model", "likelihood"}
+    if not need <= set(tree.attrs) or "posterior" not in tree.children:
+        raise ValueError(f"path {str(path)!r} was not written by Identification.to_netcdf")
+    return Identification(tree)

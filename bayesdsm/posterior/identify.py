@@ -1,0 +1,220 @@
+"""``bayesdsm.identify``: posterior distributions of the damping (and K, M) by emcee."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from .. import _validate as v
+from ..dsm import dsm
+from ..errors import ConvergenceWarning
+from ..types import DAMPING_MODELS
+from .identification import Identification
+from .laplace import dsm_mode, frf_mode
+from .likelihood import DSMLikelihood, FRFLikelihood, dsm_data
+from .params import Layout, damping_blocks
+from .sampler import RHAT_MAX, run_ensembles, sampler_options
+
+__all__ = ["identify"]
+
+LIKELIHOODS = ("frf", "dsm")
+_N_PSD_LINES = 16  # lines on which the poly model's L(ω) must be PSD
+_CHUNK = 256  # parameter sets per batch when computing the pointwise log-likelihood
+
+
+def identify(
+    H: np.ndarray,
+    freqs: np.ndarray,
+    *,
+    kind: str = "receptance",
+    model: str = "viscous",
+    likelihood: str = "frf",
+    noise: object = None,
+    order: int | None = None,
+    seed: object = None,
+    progress: bool = False,
+    **sampler: object,
+) -> Identification:
+    """Posterior distribution of the damping matrix (and K, M) of a measured FRF matrix.
+
+    Parameters
+    ----------
+    H : ndarray, shape (n_freq, n, n), complex
+        Measured FRF matrix, convention ``exp(+jωt)``: ``H = (K − ω²M + jL(ω))⁻¹`` for
+        receptance. A conjugated FRF flips the sign of L and violates the PSD prior.
+    freqs : ndarray, shape (n_freq,)
+        Frequencies in Hz, strictly increasing, > 0.
+    kind : {"receptance", "mobility", "accelerance"}
+        Units of ``H``; converted to receptance by ``(jω)^-p``.
+    model : {"viscous", "structural", "viscous+structural", "poly"}
+        ``L(ω) = ωC``, ``D``, ``ωC + D`` or ``Σ_{p=0}^{order} L_coef[p] ω^p`` (ω in rad/s).
+    likelihood : {"frf", "dsm"}
+        ``"frf"``: complex Gaussian on the measured receptance with ``K``, ``M`` and the
+        damping as parameters (priors: flat on every element of the symmetric matrices,
+        ``M`` positive definite, ``L(ω)`` positive semidefinite on the band).
+        ``"dsm"``: Gaussian on the symmetrised ``Imag H⁻¹`` of every line, variance
+        propagated to first order (``δS = −S δH S``); damping only, flat prior, so the
+        posterior is exactly Gaussian when the noise is known.
+    noise : None, float or array
+        ``None``: the relative noise level ``s`` (std ``s·|H|``) is a parameter (flat
+        prior on ``log s``; ``"noise_scale"`` in the posterior). A float ``r``: complex
+        noise of std ``r·|H|`` per element and line. An array broadcastable to ``H``:
+        absolute standard deviations in the units of ``kind``.
+    order : int, optional
+        Polynomial order; required for, and only for, ``model="poly"``.
+    seed : int or numpy.random.Generator, optional
+        Source of all randomness; the same seed gives bit-identical results.
+    progress : bool
+        Show a progress bar.
+    **sampler
+        ``n_walkers`` (default max(32, 2·n_par + 2)), ``n_ensembles`` (4), ``max_steps``
+        (20000 per ensemble), ``min_ess`` (400), ``max_draws`` (kept per chain, 4000).
+
+    Returns
+    -------
+    Identification
+        Posterior draws in an ArviZ DataTree, with convergence diagnostics.
+
+    Warns
+    -----
+    ConvergenceWarning
+        If R-hat > 1.01 or bulk ESS < ``min_ess`` for some element after ``max_steps``.
+
+    Raises
+    ------
+    ValueError, TypeError
+        For malformed or singular ``H``, a bad frequency grid, unknown options or
+        sampler arguments, before any work.
+    """
+    Hm = v.frf(H)
+    f = v.freqs(freqs, Hm.shape[0])
+    v.choice("kind", kind, v.KINDS)
+    v.choice("model", model, DAMPING_MODELS)
+    v.choice("likelihood", likelihood, LIKELIHOODS)
+    p = v.order(order, model == "poly")
+    if not isinstance(progress, bool):
+        raise TypeError(f"progress must be a bool; received {progress!r}")
+    sig_kind = v.noise_std(noise, Hm)
+    gen = v.rng(seed)
+    n = Hm.shape[-1]
+    blocks = damping_blocks(model, p)
+    if likelihood == "frf":
+        blocks = [("K", 1), ("M", 1), *blocks]
+    layout = Layout(n, tuple(blocks), noise is None)
+    opts = sampler_options(sampler, layout.n_par)
+    n_coef = sum(c for name, c in blocks if name not in ("K", "M"))
+    if f.size < n_coef + 2:
+        raise ValueError(f"freqs has {f.size} lines; the {model!r} model needs at least {n_coef + 2}")
+    Hr = v.to_receptance(Hm, f, kind)
+    v.nonsingular(Hr, f)
+    w = v.omega(f)
+    power = v.KIND_POWER[kind]
+    if sig_kind is None:
+        if np.any(Hr == 0):
+            raise ValueError("H has exactly zero elements: pass noise explicitly (an array)")
+        sigma0 = np.abs(Hr)
+    else:
+        sigma0 = sig_kind / (w**power)[:, None, None]
+
+    start = dsm(Hr, f, damping=model, order=p)
+    if likelihood == "frf":
+        psd = w[[0, -1]] if p is None else np.linspace(w[0], w[-1], _N_PSD_LINES)
+        lik = FRFLikelihood(Hr, w, sigma0, layout, psd)
+        theta0 = layout.pack(_start_matrices(start, blocks))
+        theta_hat, root, _ = frf_mode(lik, theta0)
+    else:
+        y, var = dsm_data(Hr, sigma0)
+        lik = DSMLikelihood(y, var, w, layout, model, p)
+        theta_hat, root, _ = dsm_mode(lik)
+
+    seedseq = np.random.SeedSequence(int(gen.integers(0, 2**63)))
+    run = run_ensembles(lik, theta_hat, root, seedseq, opts, progress)
+    converged = bool(run.rhat.max() <= RHAT_MAX and run.ess.min() >= opts["min_ess"])
+    if not converged:
+        warnings.warn(
+            f"identify did not converge in {run.n_steps} steps per ensemble: R-hat max "
+            f"{run.rhat.max():.4f} (need <= {RHAT_MAX}), bulk ESS min {run.ess.min():.0f} "
+            f"(need >= {opts['min_ess']}); raise max_steps or n_walkers",
+            ConvergenceWarning, stacklevel=2,
+        )
+    tree = _datatree(run, lik, layout, Hr, f, p)
+    tree.attrs.update({
+        "model": model, "likelihood": likelihood, "kind": kind,
+        "noise": _describe_noise(noise), "order": -1 if p is None else p,
+        "converged": int(converged), "rhat_max": float(run.rhat.max()),
+        "ess_min": float(run.ess.min()), "min_ess": opts["min_ess"],
+        "n_steps": run.n_steps, "burn": run.burn, "thin": run.thin, "tau": run.tau,
+        "n_walkers": opts["n_walkers"], "n_ensembles": opts["n_ensembles"],
+        "acceptance": run.acceptance,
+        "convention": "exp(+jwt); H = (K - w^2 M + j L(w))^-1; L = Imag H^-1 PSD; w in rad/s",
+        "chains": "independent emcee ensembles; walkers of one ensemble pooled walker-major",
+    })
+    return Identification(tree)
+
+
+def _sym(a: np.ndarray) -> np.ndarray:
+    return 0.5 * (a + np.swapaxes(a, -1, -2))
+
+
+def _psd(a: np.ndarray) -> np.ndarray:
+    """Nearest positive semidefinite matrix with a small positive floor on the spectrum."""
+    lam, U = np.linalg.eigh(_sym(a))
+    floor = 1e-3 * max(float(np.abs(lam).max()), 1e-300)
+    return (U * np.clip(lam, floor, None)) @ U.T
+
+
+def _start_matrices(start, blocks) -> dict[str, np.ndarray]:
+    """The DSM estimate as a feasible FRF-domain starting point."""
+    names = {b for b, _ in blocks}
+    mats = {"K": _sym(start.K), "M": _psd(start.M)}
+    if "C" in names:
+        mats["C"] = _psd(start.C)
+    if "D" in names:
+        mats["D"] = _psd(start.D)
+    if "L_coef" in names:
+        coef = _sym(start.coef)
+        coef[0] = _psd(coef[0])
+        mats["L_coef"] = coef
+    return mats
+
+
+def _describe_noise(noise: object) -> str:
+    if noise is None:
+        return "estimated: std = noise_scale * |H|"
+    if np.isscalar(noise):
+        return f"relative: std = {float(noise)!r} * |H|"
+    return "absolute standard deviations (array)"
+
+
+def _datatree(run, lik, layout: Layout, Hr: np.ndarray, f: np.ndarray, p: int | None):
+    import arviz as az
+
+    E, N, d = run.theta.shape
+    flat = run.theta.reshape(-1, d)
+    mats = layout.unpack(run.theta)
+    post: dict[str, np.ndarray] = {}
+    dims: dict[str, list[str]] = {}
+    for name, _ in layout.blocks:
+        post[name] = mats[name]
+        dims[name] = ["order", "row", "col"] if name == "L_coef" else ["row", "col"]
+    if layout.log_scale:
+        post["noise_scale"] = np.exp(mats["log_scale"])
+    ll = np.concatenate([lik.pointwise(flat[i:i + _CHUNK]) for i in range(0, flat.shape[0], _CHUNK)])
+    n = Hr.shape[-1]
+    coords = {"row": np.arange(n), "col": np.arange(n), "freq": f}
+    if p is not None:
+        coords["order"] = np.arange(p + 1)
+    dims["H"] = ["freq"]
+    tree = az.from_dict(
+        {
+            "posterior": post,
+            "log_likelihood": {"H": ll.reshape(E, N, -1)},
+            "sample_stats": {"lp": run.lp},
+        },
+        coords=coords, dims=dims,
+    )
+    obs = az.from_dict({"observed_data": {"H": Hr}}, coords=coords,
+                       dims={"H": ["freq", "row", "col"]})
+    tree["observed_data"] = obs["observed_data"]
+    return tree

@@ -1,0 +1,111 @@
+"""Starting point and whitening: least-squares fit and its Laplace covariance.
+
+FRF domain: a Levenberg–Marquardt fit of the whitened residuals (``scipy.optimize``),
+started at the DSM estimate, with a finite-difference Jacobian computed in one batched
+synthesis; the Gauss–Newton covariance ``(JᵀJ)⁻¹`` at the optimum whitens the sampler.
+DSM domain: the exact Gaussian posterior gives both.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .exact import exact_posterior
+from .likelihood import DSMLikelihood, FRFLikelihood
+
+__all__ = ["frf_mode", "dsm_mode", "sqrt_cov"]
+
+_FD_STEP = 1e-7  # relative (to each matrix's scale) forward-difference step
+_CHUNK = 64  # parameter sets per batched synthesis in the Jacobian
+
+
+def sqrt_cov(cov: np.ndarray) -> np.ndarray:
+    """A square root ``L`` with ``L Lᵀ = cov`` (symmetric eigen-decomposition, clipped)."""
+    cov = 0.5 * (cov + cov.T)
+    lam, U = np.linalg.eigh(cov)
+    lam = np.clip(lam, lam.max() * 1e-14, None)
+    return U * np.sqrt(lam)
+
+
+def frf_mode(lik: FRFLikelihood, theta0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Least-squares optimum, its Laplace covariance square root and the parameter scale.
+
+    Parameters
+    ----------
+    lik : FRFLikelihood
+        The likelihood (defines the layout and the whitened residuals).
+    theta0 : ndarray, shape (n_par,)
+        Start (the DSM estimate; ``log s`` entry ignored).
+
+    Returns
+    -------
+    theta_hat : ndarray, shape (n_par,)
+    root : ndarray, shape (n_par, n_par)
+        ``L`` with ``L Lᵀ`` the Laplace covariance of ``θ``.
+    scale : ndarray, shape (n_par,)
+        Typical magnitude of each parameter.
+    """
+    layout = lik.layout
+    extra = int(layout.log_scale)
+    scale = layout.block_scale(theta0)
+    sm = scale[: layout.n_par - extra]
+
+    def full(u: np.ndarray) -> np.ndarray:
+        u = np.atleast_2d(u)
+        return np.concatenate([u * sm, np.zeros((u.shape[0], extra))], axis=1)
+
+    def fun(u: np.ndarray) -> np.ndarray:
+        return lik.residuals(full(u))[0]
+
+    def jac(u: np.ndarray) -> np.ndarray:
+        r0 = fun(u)
+        p = u.size
+        J = np.empty((r0.size, p))
+        for start in range(0, p, _CHUNK):
+            idx = np.arange(start, min(start + _CHUNK, p))
+            U = np.repeat(u[None], idx.size, axis=0)
+            U[np.arange(idx.size), idx] += _FD_STEP
+            J[:, idx] = ((lik.residuals(full(U)) - r0[None]) / _FD_STEP).T
+        return J
+
+    u0 = theta0[: layout.n_par - extra] / sm
+    res = least_squares(fun, u0, jac=jac, method="lm", xtol=1e-12, ftol=1e-12, max_nfev=200)
+    J = jac(res.x)
+    col = np.linalg.norm(J, axis=0)
+    col = np.where(col > 0, col, 1.0)
+    Jn = J / col  # column-normalised: JᵀJ of unit diagonal, well conditioned
+    cov_u = np.linalg.pinv(Jn.T @ Jn, hermitian=True) / np.outer(col, col)
+    theta_hat = np.zeros(layout.n_par)
+    theta_hat[: layout.n_par - extra] = res.x * sm
+    cov = cov_u * np.outer(sm, sm)
+    if extra:
+        n_complex = lik.n_obs
+        s2 = float(np.sum(res.fun**2)) / (2.0 * n_complex)
+        theta_hat[-1] = 0.5 * np.log(s2)
+        cov = np.block([[cov * s2, np.zeros((cov.shape[0], 1))],
+                        [np.zeros((1, cov.shape[0])), np.full((1, 1), 1.0 / (4.0 * n_complex))]])
+    return theta_hat, sqrt_cov_scaled(cov, np.sqrt(np.diag(cov))), scale
+
+
+def sqrt_cov_scaled(cov: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Square root of a covariance whose parameters differ in scale by many decades."""
+    return scale[:, None] * sqrt_cov(cov / np.outer(scale, scale))
+
+
+def dsm_mode(lik: DSMLikelihood) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Posterior mean and covariance root of the DSM likelihood (exact), and the scale."""
+    ex = exact_posterior(lik.X, lik.y, lik.var, known=not lik.layout.log_scale)
+    P, T = ex.mean.shape
+    cov = np.zeros((P * T, P * T))
+    idx = np.arange(T)
+    for p in range(P):
+        for q in range(P):
+            cov[p * T + idx, q * T + idx] = ex.cov[:, p, q]
+    theta = ex.mean.ravel()
+    if lik.layout.log_scale:
+        theta = np.append(theta, np.log(ex.scale_hat))
+        cov = np.block([[cov, np.zeros((P * T, 1))],
+                        [np.zeros((1, P * T)), np.full((1, 1), 1.0 / (2.0 * lik.n_obs))]])
+    scale = np.sqrt(np.diag(cov))
+    return theta, sqrt_cov_scaled(cov, scale), scale

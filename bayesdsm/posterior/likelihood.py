@@ -1,0 +1,180 @@
+"""Log-likelihoods and log-priors, vectorised over parameter sets (walkers) and lines.
+
+``FRFLikelihood``: complex Gaussian on the measured receptance,
+``H_obs = H(θ) + e``, ``E|e|² = σ²`` per element and line (real and imaginary parts
+each ``σ²/2``). ``DSMLikelihood``: Gaussian on the upper triangle of the symmetrised
+``L_obs = Imag H_obs⁻¹`` with the first-order variance of ``δS = −S δH S``. Where the
+noise is unknown, ``σ = s·σ₀`` with ``log s`` a parameter (flat prior on ``log s``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..types import basis
+from .params import Layout
+from .synthesis import receptance
+
+__all__ = ["FRFLikelihood", "DSMLikelihood", "dsm_data"]
+
+_LOG_PI = np.log(np.pi)
+_LOG_2PI = np.log(2.0 * np.pi)
+
+
+class FRFLikelihood:
+    """Complex Gaussian likelihood of the receptance, with physical priors.
+
+    Parameters
+    ----------
+    H : ndarray, shape (n_freq, n, n), complex
+        Measured receptance.
+    w : ndarray, shape (n_freq,)
+        Circular frequencies (rad/s).
+    sigma0 : ndarray, shape (n_freq, n, n)
+        Standard deviation of each element (absolute); multiplied by ``s`` when the
+        layout samples ``log s``.
+    layout : Layout
+        Blocks ``K``, ``M`` and the damping blocks.
+    psd_lines : ndarray, shape (n_check,)
+        Circular frequencies on which ``L(ω)`` must be positive semidefinite (the
+        band's ends for the linear models; a grid for ``poly``).
+
+    Notes
+    -----
+    Priors: flat on every free element, restricted to ``M`` positive definite and
+    ``L(ω)`` positive semidefinite on ``psd_lines`` (hard constraints); flat on
+    ``log s``.
+    """
+
+    def __init__(self, H, w, sigma0, layout: Layout, psd_lines):
+        self.H = H.reshape(H.shape[0], -1)
+        self.w = w
+        self.prec = (1.0 / sigma0**2).reshape(H.shape[0], -1)  # (F, n²)
+        self.log_norm = -np.sum(_LOG_PI + np.log(sigma0**2).reshape(H.shape[0], -1), axis=-1)
+        self.layout = layout
+        self.psd_lines = np.asarray(psd_lines, dtype=float)
+        self.n_obs = self.H.size
+
+    def _damping_L(self, mats: dict, w: np.ndarray) -> np.ndarray:
+        """``L(ω)`` on lines ``w`` for each parameter set: (W, len(w), n, n)."""
+        if "L_coef" in mats:
+            powers = w[:, None] ** np.arange(mats["L_coef"].shape[1])[None, :]
+            return np.einsum("kp,wpij->wkij", powers, mats["L_coef"])
+        ref = mats["C"] if "C" in mats else mats["D"]
+        L = np.zeros((ref.shape[0], w.size, *ref.shape[1:]))
+        if "C" in mats:
+            L = L + w[None, :, None, None] * mats["C"][:, None]
+        if "D" in mats:
+            L = L + mats["D"][:, None]
+        return L
+
+    def feasible(self, mats: dict) -> np.ndarray:
+        """Boolean (W,): M positive definite and L PSD on the checked lines."""
+        ok = np.linalg.eigvalsh(mats["M"])[:, 0] > 0
+        lmin = np.linalg.eigvalsh(self._damping_L(mats, self.psd_lines))[..., 0].min(axis=-1)
+        return ok & (lmin >= 0)
+
+    def model(self, mats: dict) -> np.ndarray:
+        """Model receptance (W, n_freq, n·n) of feasible parameter sets."""
+        H = receptance(self.w, mats["K"], mats["M"], C=mats.get("C"), D=mats.get("D"),
+                       L_coef=mats.get("L_coef"))
+        return H.reshape(H.shape[0], self.w.size, -1)
+
+    def pointwise(self, theta: np.ndarray) -> np.ndarray:
+        """Log-likelihood per line (W, n_freq); ``-inf`` rows where the prior is zero."""
+        theta = np.atleast_2d(theta)
+        mats = self.layout.unpack(theta)
+        ok = self.feasible(mats)
+        out = np.full((theta.shape[0], self.w.size), -np.inf)
+        if not ok.any():
+            return out
+        sub = {k: val[ok] for k, val in mats.items()}
+        r2 = np.einsum("wkm,km->wk", np.abs(self.model(sub) - self.H[None]) ** 2, self.prec)
+        ll = self.log_norm[None] - r2
+        if self.layout.log_scale:
+            s2 = np.exp(2.0 * sub["log_scale"])[:, None]
+            ll = self.log_norm[None] - r2 / s2 - self.H.shape[1] * np.log(s2)
+        out[ok] = ll
+        return out
+
+    def __call__(self, theta: np.ndarray) -> np.ndarray:
+        """Log-posterior (up to a constant) of each parameter set: (W,)."""
+        return self.pointwise(theta).sum(axis=-1)
+
+    def residuals(self, theta: np.ndarray) -> np.ndarray:
+        """Whitened real residual vectors ``√2·[Re e, Im e]/σ₀`` (W, 2·n_freq·n²).
+
+        ``½‖r‖²`` is the negative log-likelihood (s = 1) up to a constant. No prior.
+        """
+        mats = self.layout.unpack(np.atleast_2d(theta))
+        e = (self.model(mats) - self.H[None]) * np.sqrt(2.0 * self.prec)[None]
+        return np.concatenate([e.real, e.imag], axis=-1).reshape(e.shape[0], -1)
+
+
+def dsm_data(H: np.ndarray, sigma0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Upper triangle of the symmetrised ``Imag H⁻¹`` and its first-order variance.
+
+    With ``δS = −S δH S`` and independent circular complex noise ``δH_ab`` of variance
+    ``σ_ab²``, ``½(δS_ij + δS_ji) = −Σ_ab d_ab δH_ab`` with
+    ``d_ab = ½(S_ia S_bj + S_ja S_bi)``, so ``Var(Imag ½(δS_ij + δS_ji)) = ½ Σ_ab |d_ab|² σ_ab²``.
+
+    Returns
+    -------
+    y, var : ndarray, shape (n_freq, n(n+1)/2)
+    """
+    n = H.shape[-1]
+    S = np.linalg.inv(H)
+    iu = np.triu_indices(n)
+    L = 0.5 * (S + np.swapaxes(S, -1, -2)).imag
+    Si, Sj = S[:, iu[0], :], S[:, iu[1], :]  # (F, T, n): rows i and j of S
+    ScT = np.swapaxes(S, -1, -2)  # S_bj = ScT[j, b]
+    Ti, Tj = ScT[:, iu[0], :], ScT[:, iu[1], :]  # (F, T, n): columns i and j of S
+    d = 0.5 * (Si[:, :, :, None] * Tj[:, :, None, :] + Sj[:, :, :, None] * Ti[:, :, None, :])
+    var = 0.5 * np.einsum("ktab,kab->kt", np.abs(d) ** 2, sigma0**2)
+    return L[:, iu[0], iu[1]], var
+
+
+class DSMLikelihood:
+    """Gaussian likelihood of the symmetrised ``L_obs`` for the linear damping models.
+
+    Parameters
+    ----------
+    y, var : ndarray, shape (n_freq, T)
+        Data and first-order variances from :func:`dsm_data`.
+    w : ndarray, shape (n_freq,)
+    layout : Layout
+        Damping blocks only (and ``log s`` where the noise is unknown).
+    model : str
+        Damping model, for the regression basis.
+    order : int or None
+
+    Notes
+    -----
+    The prior is flat on every element (no PSD constraint), so with known noise the
+    posterior is exactly Gaussian (see :mod:`bayesdsm.posterior.exact`).
+    """
+
+    def __init__(self, y, var, w, layout: Layout, model: str, order: int | None):
+        self.y, self.var, self.w, self.layout = y, var, w, layout
+        self.X = basis(w, model, order)  # (F, P)
+        self.log_norm = -0.5 * np.sum(_LOG_2PI + np.log(var), axis=-1)  # (F,)
+        self.n_obs = y.size
+
+    def coefficients(self, theta: np.ndarray) -> np.ndarray:
+        """Regression coefficients (W, P, T) of each parameter set."""
+        T, P = self.y.shape[1], self.X.shape[1]
+        return theta[:, : P * T].reshape(theta.shape[0], P, T)
+
+    def pointwise(self, theta: np.ndarray) -> np.ndarray:
+        """Log-likelihood per line (W, n_freq)."""
+        theta = np.atleast_2d(theta)
+        r2 = (self.y[None] - np.matmul(self.X[None], self.coefficients(theta))) ** 2 / self.var[None]
+        r2 = r2.sum(axis=-1)
+        if not self.layout.log_scale:
+            return self.log_norm[None] - 0.5 * r2
+        s2 = np.exp(2.0 * theta[:, -1])[:, None]
+        return self.log_norm[None] - 0.5 * r2 / s2 - 0.5 * self.y.shape[1] * np.log(s2)
+
+    def __call__(self, theta: np.ndarray) -> np.ndarray:
+        """Log-posterior (up to a constant) of each parameter set: (W,)."""
+        return self.pointwise(theta).sum(axis=-1)

@@ -1,0 +1,189 @@
+"""emcee runner: independent ensembles from dispersed starts, adaptive run length.
+
+Each of ``n_ensembles`` ensembles is an ``emcee.EnsembleSampler`` (vectorised
+log-probability, differential-evolution moves) sampling whitened coordinates ``z`` with
+``θ = θ̂ + L z``. The walkers of one ensemble are not independent, so each ensemble,
+after burn-in and thinning, is pooled into ONE chain (walker after walker). Rank-
+normalised R-hat and bulk ESS are computed across these independent chains. The run is
+extended in chunks until every parameter has R-hat ≤ 1.01 and ESS ≥ ``min_ess`` and
+the run is at least 12 autocorrelation times long, or ``max_steps`` is reached.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import _validate as v
+
+__all__ = ["Run", "SAMPLER_DEFAULTS", "sampler_options", "run_ensembles", "RHAT_MAX"]
+
+RHAT_MAX = 1.01
+SAMPLER_DEFAULTS = {"n_walkers": None, "n_ensembles": 4, "max_steps": 20000, "min_ess": 400,
+                    "max_draws": 4000}
+_DISPERSION = 1.5  # initial walkers: z ~ N(0, 1.5² I), over-dispersed w.r.t. Laplace
+_FIRST_CHUNK = 150
+_MIN_TAUS = 12
+
+
+def sampler_options(kwargs: dict, n_par: int) -> dict:
+    """Validate the ``**sampler`` keyword arguments of :func:`bayesdsm.identify`.
+
+    ``n_walkers`` (even, ≥ n_par + 2; default max(32, 2·n_par + 2)), ``n_ensembles``
+    (≥ 2, default 4), ``max_steps`` (default 20000), ``min_ess`` (default 400),
+    ``max_draws`` (kept draws per chain, default 4000).
+    """
+    unknown = sorted(set(kwargs) - set(SAMPLER_DEFAULTS))
+    if unknown:
+        raise ValueError(
+            f"unknown sampler option(s) {unknown}; accepted: {sorted(SAMPLER_DEFAULTS)}"
+        )
+    opts = {**SAMPLER_DEFAULTS, **kwargs}
+    if opts["n_walkers"] is None:
+        opts["n_walkers"] = max(32, 2 * n_par + 2)
+    w = v.positive_int(opts["n_walkers"], "n_walkers", n_par + 2)
+    if w % 2:
+        raise ValueError(f"n_walkers must be even; received {w}")
+    opts["n_walkers"] = w
+    opts["n_ensembles"] = v.positive_int(opts["n_ensembles"], "n_ensembles", 2)
+    opts["max_steps"] = v.positive_int(opts["max_steps"], "max_steps", 50)
+    opts["min_ess"] = v.positive_int(opts["min_ess"], "min_ess", 1)
+    opts["max_draws"] = v.positive_int(opts["max_draws"], "max_draws", 10)
+    return opts
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """Pooled draws of the independent ensembles and their diagnostics.
+
+    Attributes
+    ----------
+    theta : ndarray, shape (n_ensembles, n_draw, n_par)
+        Kept draws of ``θ``; each ensemble's walkers are concatenated walker after walker.
+    lp : ndarray, shape (n_ensembles, n_draw)
+        Log-posterior of each draw.
+    rhat, ess : ndarray, shape (n_par,)
+        Rank-normalised R-hat and bulk ESS across ensembles.
+    n_steps, burn, thin : int
+    tau : float
+        Largest integrated autocorrelation time (steps) over ensembles and parameters.
+    acceptance : ndarray, shape (n_ensembles,)
+    """
+
+    theta: np.ndarray
+    lp: np.ndarray
+    rhat: np.ndarray
+    ess: np.ndarray
+    n_steps: int
+    burn: int
+    thin: int
+    tau: float
+    acceptance: np.ndarray
+
+
+def _initial(logp, theta_hat, root, n_walkers, gen) -> np.ndarray:
+    """Dispersed starting walkers (whitened) with finite log-posterior."""
+    d = theta_hat.size
+    need, out = n_walkers, []
+    for disp in (_DISPERSION, 1.0, 0.5, 0.25, 0.1):
+        for _ in range(5):
+            z = disp * gen.standard_normal((4 * n_walkers, d))
+            ok = np.isfinite(logp(z))
+            out.append(z[ok][:need])
+            need -= min(int(ok.sum()), need)
+            if need == 0:
+                return np.concatenate(out)[:n_walkers]
+    raise ValueError(
+        "could not place the walkers where the prior is non-zero (M positive definite, "
+        "L(ω) positive semidefinite): the least-squares optimum violates the prior; the "
+        "data may indicate negative damping (see bayesdsm.diagnose)"
+    )
+
+
+def run_ensembles(
+    logp_theta: Callable[[np.ndarray], np.ndarray],
+    theta_hat: np.ndarray,
+    root: np.ndarray,
+    seedseq: np.random.SeedSequence,
+    opts: dict,
+    progress: bool = False,
+) -> Run:
+    """Sample ``logp_theta`` with independent emcee ensembles until converged.
+
+    Parameters
+    ----------
+    logp_theta : callable
+        ``(W, n_par) -> (W,)`` log-posterior, ``-inf`` outside the prior's support.
+    theta_hat : ndarray, shape (n_par,)
+        Centre of the whitening (posterior mode or mean).
+    root : ndarray, shape (n_par, n_par)
+        ``L`` with ``L Lᵀ`` an approximate posterior covariance.
+    seedseq : numpy.random.SeedSequence
+        Source of every random number of the run.
+    opts : dict
+        Validated options (:func:`sampler_options`).
+    progress : bool
+        Show a tqdm progress bar.
+    """
+    import emcee
+    from arviz_stats import ess as az_ess
+    from arviz_stats import rhat as az_rhat
+
+    def logp(z: np.ndarray) -> np.ndarray:
+        return logp_theta(theta_hat[None] + z @ root.T)
+
+    d, W, E = theta_hat.size, opts["n_walkers"], opts["n_ensembles"]
+    children = seedseq.spawn(E)
+    samplers, states = [], []
+    for child in children:
+        init_seq, move_seq = child.spawn(2)
+        z0 = _initial(logp, theta_hat, root, W, np.random.default_rng(init_seq))
+        s = emcee.EnsembleSampler(
+            W, d, logp, vectorize=True,
+            moves=[(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)],
+        )
+        s.random_state = np.random.RandomState(int(move_seq.generate_state(1)[0])).get_state()
+        samplers.append(s)
+        states.append(z0)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=opts["max_steps"], desc="bayesdsm.identify", unit="step")
+    steps, chunk = 0, _FIRST_CHUNK
+    try:
+        while True:
+            chunk = min(chunk, opts["max_steps"] - steps)
+            for i, s in enumerate(samplers):
+                states[i] = s.run_mcmc(states[i], chunk, progress=False)
+            steps += chunk
+            if bar is not None:
+                bar.update(chunk)
+            run = _diagnose(samplers, steps, theta_hat, root, opts, az_rhat, az_ess, emcee)
+            done = (run.rhat.max() <= RHAT_MAX and run.ess.min() >= opts["min_ess"]
+                    and steps >= _MIN_TAUS * run.tau)
+            if done or steps >= opts["max_steps"]:
+                return run
+            chunk = max(_FIRST_CHUNK, steps // 2)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _diagnose(samplers, steps, theta_hat, root, opts, az_rhat, az_ess, emcee) -> Run:
+    """Burn-in, thinning, pooling and R-hat/ESS of the chains so far."""
+    burn = steps // 4
+    chains = np.stack([s.get_chain()[burn:] for s in samplers])  # (E, N, W, d)
+    lps = np.stack([s.get_log_prob()[burn:] for s in samplers])  # (E, N, W)
+    E, N, W, d = chains.shape
+    tau = max(float(np.max(emcee.autocorr.integrated_time(c, tol=0, quiet=True))) for c in chains)
+    thin = max(1, int(0.5 * tau), int(np.ceil(W * N / opts["max_draws"])))
+    z = np.swapaxes(chains[:, ::thin], 1, 2).reshape(E, -1, d)  # walker-major pooling
+    lp = np.swapaxes(lps[:, ::thin], 1, 2).reshape(E, -1)
+    theta = theta_hat[None, None] + z @ root.T
+    rhat = np.asarray(az_rhat(theta, chain_axis=0, draw_axis=1))
+    ess = np.asarray(az_ess(theta, chain_axis=0, draw_axis=1))
+    acc = np.array([np.mean(s.acceptance_fraction) for s in samplers])
+    return Run(theta, lp, rhat, ess, steps, burn, thin, tau, acc)

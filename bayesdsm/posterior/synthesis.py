@@ -1,0 +1,96 @@
+"""Batched FRF synthesis: receptance of many parameter sets on many lines at once.
+
+For the viscous, structural and viscous+structural models the receptance is built from
+one eigen-decomposition per parameter set (a modal sum vectorised over the lines):
+
+* with viscous damping, the first-order form ``A = [[0, I], [−M⁻¹K', −M⁻¹C]]``
+  (``K' = K + jD``), ``A = V Λ V⁻¹``, gives
+  ``H(jω) = Σ_r V[:n, r] (V⁻¹B)[r, :] / (jω − λ_r)`` with ``B = [0; M⁻¹]``;
+* with structural damping only, ``M⁻¹K' = V μ V⁻¹`` gives
+  ``H(ω) = Σ_r V[:, r] (V⁻¹M⁻¹)[r, :] / (μ_r − ω²)``.
+
+These are algebraic identities, exact at every line. The frequency-dependent ``poly``
+model uses one batched ``numpy.linalg.solve`` over (sets × lines).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["receptance", "receptance_direct"]
+
+
+def receptance(
+    w: np.ndarray,
+    K: np.ndarray,
+    M: np.ndarray,
+    C: np.ndarray | None = None,
+    D: np.ndarray | None = None,
+    L_coef: np.ndarray | None = None,
+) -> np.ndarray:
+    """Receptance of a batch of systems.
+
+    Parameters
+    ----------
+    w : ndarray, shape (n_freq,)
+        Circular frequencies (rad/s).
+    K, M : ndarray, shape (W, n, n)
+        Stiffness and (positive definite) mass of each of ``W`` parameter sets.
+    C, D : ndarray, shape (W, n, n), optional
+        Viscous (N s/m) and structural (N/m) damping.
+    L_coef : ndarray, shape (W, P, n, n), optional
+        Coefficients of ``L(ω) = Σ_p L_coef[p] ω^p`` (poly model; excludes C and D).
+
+    Returns
+    -------
+    ndarray, shape (W, n_freq, n, n), complex
+        ``H = (K − ω²M + jL(ω))⁻¹``.
+    """
+    if L_coef is not None:
+        return receptance_direct(w, K, M, L_coef=L_coef)
+    W, n = K.shape[0], K.shape[-1]
+    Kc = K if D is None else K + 1j * D
+    Minv = np.linalg.inv(M)
+    if C is None:
+        mu, V = np.linalg.eig(Minv @ Kc)  # (W, n), (W, n, n)
+        right = np.linalg.solve(V, Minv.astype(V.dtype))  # (W, n, n): V⁻¹ M⁻¹
+        g = 1.0 / (mu[:, None, :] - (w**2)[None, :, None])  # (W, F, n)
+        left = V
+    else:
+        A = np.zeros((W, 2 * n, 2 * n), dtype=np.result_type(Kc, C))
+        A[:, :n, n:] = np.eye(n)
+        A[:, n:, :n] = -Minv @ Kc
+        A[:, n:, n:] = -Minv @ C
+        lam, V = np.linalg.eig(A)  # (W, 2n), (W, 2n, 2n)
+        B = np.zeros((W, 2 * n, n), dtype=V.dtype)
+        B[:, n:, :] = Minv
+        right = np.linalg.solve(V, B)  # (W, 2n, n)
+        left = V[:, :n, :]  # (W, n, 2n)
+        g = 1.0 / (1j * w[None, :, None] - lam[:, None, :])  # (W, F, 2n)
+    # Residue matrices R_r = left[:, r] ⊗ right[r, :], flattened: (W, modes, n·n).
+    R = (np.swapaxes(left, -1, -2)[:, :, :, None] * right[:, :, None, :]).reshape(W, -1, n * n)
+    return np.matmul(g, R).reshape(W, w.size, n, n)
+
+
+def receptance_direct(
+    w: np.ndarray,
+    K: np.ndarray,
+    M: np.ndarray,
+    C: np.ndarray | None = None,
+    D: np.ndarray | None = None,
+    L_coef: np.ndarray | None = None,
+) -> np.ndarray:
+    """Receptance by one batched linear solve over (sets × lines); same signature."""
+    n = K.shape[-1]
+    S = K[:, None] - (w**2)[None, :, None, None] * M[:, None]
+    L = np.zeros_like(S)
+    if C is not None:
+        L = L + w[None, :, None, None] * C[:, None]
+    if D is not None:
+        L = L + D[:, None]
+    if L_coef is not None:
+        powers = w[:, None] ** np.arange(L_coef.shape[1])[None, :]  # (F, P)
+        L = L + np.einsum("kp,wpij->wkij", powers, L_coef)
+    S = S + 1j * L
+    eye = np.broadcast_to(np.eye(n, dtype=complex), S.shape)
+    return np.linalg.solve(S, eye)

@@ -81,7 +81,7 @@ def frf_mode(lik: FRFLikelihood, theta0: np.ndarray) -> tuple[np.ndarray, np.nda
     cov = cov_u * np.outer(sm, sm)
     if extra:
         n_complex = lik.n_obs
-        s2 = float(np.sum(res.fun**2)) / (2.0 * n_complex)
+        s2 = (0.5 * float(np.sum(res.fun**2)) + float(np.sum(lik.misfit0))) / n_complex
         theta_hat[-1] = 0.5 * np.log(s2)
         cov = np.block([[cov * s2, np.zeros((cov.shape[0], 1))],
                         [np.zeros((1, cov.shape[0])), np.full((1, 1), 1.0 / (4.0 * n_complex))]])

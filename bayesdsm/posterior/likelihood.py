@@ -47,13 +47,27 @@ class FRFLikelihood:
     """
 
     def __init__(self, H, w, sigma0, layout: Layout, psd_lines):
-        self.H = H.reshape(H.shape[0], -1)
+        n = H.shape[-1]
+        iu = np.triu_indices(n)
+        prec = 1.0 / sigma0**2  # (F, n, n)
+        # H(θ) is symmetric: the pair (H_ij, H_ji) of observations is one observation of
+        # the upper element with precision p_ij + p_ji at the precision-weighted mean,
+        # plus a θ-independent misfit p_ij p_ji/(p_ij + p_ji)·|H_ij − H_ji|².
+        pt = prec + np.swapaxes(prec, -1, -2)
+        pt[:, np.arange(n), np.arange(n)] *= 0.5
+        c = (prec * H + np.swapaxes(prec * H, -1, -2)) / (prec + np.swapaxes(prec, -1, -2))
+        pair = prec * np.swapaxes(prec, -1, -2) / (prec + np.swapaxes(prec, -1, -2))
+        gap = np.abs(H - np.swapaxes(H, -1, -2)) ** 2
+        self.c = c[:, iu[0], iu[1]]  # (F, T)
+        self.prec = pt[:, iu[0], iu[1]]  # (F, T)
+        self.misfit0 = 0.5 * np.sum(pair * gap, axis=(-2, -1))  # (F,) each pair counted once
+        self.log_norm = -np.sum(_LOG_PI + np.log(sigma0**2), axis=(-2, -1))  # (F,)
+        self.H = H
+        self.n_el = n * n
         self.w = w
-        self.prec = (1.0 / sigma0**2).reshape(H.shape[0], -1)  # (F, n²)
-        self.log_norm = -np.sum(_LOG_PI + np.log(sigma0**2).reshape(H.shape[0], -1), axis=-1)
         self.layout = layout
         self.psd_lines = np.asarray(psd_lines, dtype=float)
-        self.n_obs = self.H.size
+        self.n_obs = H.size
 
     def _damping_L(self, mats: dict, w: np.ndarray) -> np.ndarray:
         """``L(ω)`` on lines ``w`` for each parameter set: (W, len(w), n, n)."""
@@ -74,11 +88,10 @@ class FRFLikelihood:
         lmin = np.linalg.eigvalsh(self._damping_L(mats, self.psd_lines))[..., 0].min(axis=-1)
         return ok & (lmin >= 0)
 
-    def model(self, mats: dict) -> np.ndarray:
-        """Model receptance (W, n_freq, n·n) of feasible parameter sets."""
-        H = receptance(self.w, mats["K"], mats["M"], C=mats.get("C"), D=mats.get("D"),
-                       L_coef=mats.get("L_coef"))
-        return H.reshape(H.shape[0], self.w.size, -1)
+    def model(self, mats: dict, tri: bool = True) -> np.ndarray:
+        """Model receptance: upper triangles (W, n_freq, T), or (W, n_freq, n, n)."""
+        return receptance(self.w, mats["K"], mats["M"], C=mats.get("C"), D=mats.get("D"),
+                          L_coef=mats.get("L_coef"), tri=tri)
 
     def pointwise(self, theta: np.ndarray) -> np.ndarray:
         """Log-likelihood per line (W, n_freq); ``-inf`` rows where the prior is zero."""
@@ -89,11 +102,13 @@ class FRFLikelihood:
         if not ok.any():
             return out
         sub = {k: val[ok] for k, val in mats.items()}
-        r2 = np.einsum("wkm,km->wk", np.abs(self.model(sub) - self.H[None]) ** 2, self.prec)
+        e = self.model(sub) - self.c[None]
+        r2 = np.einsum("wkt,kt->wk", e.real**2 + e.imag**2, self.prec)
+        r2 = r2 + self.misfit0[None]
         ll = self.log_norm[None] - r2
         if self.layout.log_scale:
             s2 = np.exp(2.0 * sub["log_scale"])[:, None]
-            ll = self.log_norm[None] - r2 / s2 - self.H.shape[1] * np.log(s2)
+            ll = self.log_norm[None] - r2 / s2 - self.n_el * np.log(s2)
         out[ok] = ll
         return out
 
@@ -102,12 +117,13 @@ class FRFLikelihood:
         return self.pointwise(theta).sum(axis=-1)
 
     def residuals(self, theta: np.ndarray) -> np.ndarray:
-        """Whitened real residual vectors ``√2·[Re e, Im e]/σ₀`` (W, 2·n_freq·n²).
+        """Whitened real residuals of the upper triangles (W, 2·n_freq·T).
 
-        ``½‖r‖²`` is the negative log-likelihood (s = 1) up to a constant. No prior.
+        ``½‖r‖²`` is the negative log-likelihood (s = 1) up to a θ-independent
+        constant. No prior.
         """
         mats = self.layout.unpack(np.atleast_2d(theta))
-        e = (self.model(mats) - self.H[None]) * np.sqrt(2.0 * self.prec)[None]
+        e = (self.model(mats) - self.c[None]) * np.sqrt(2.0 * self.prec)[None]
         return np.concatenate([e.real, e.imag], axis=-1).reshape(e.shape[0], -1)
 
 

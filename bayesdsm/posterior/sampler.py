@@ -26,6 +26,7 @@ SAMPLER_DEFAULTS = {"n_walkers": None, "n_ensembles": 4, "max_steps": 20000, "mi
 _DISPERSION = 1.5  # initial walkers: z ~ N(0, 1.5² I), over-dispersed w.r.t. Laplace
 _FIRST_CHUNK = 150
 _MIN_TAUS = 12
+_T_DOF = 6.0  # degrees of freedom of the independence proposal
 
 
 def sampler_options(kwargs: dict, n_par: int) -> dict:
@@ -81,6 +82,24 @@ class Run:
     thin: int
     tau: float
     acceptance: np.ndarray
+
+
+def _independence_move(emcee, d: int):
+    """Independence Metropolis–Hastings move: multivariate-t proposals in whitened space.
+
+    Where the Laplace approximation is good (high acceptance) this decorrelates in a
+    few steps; where it is poor the differential-evolution moves still mix.
+    """
+
+    def log_q(z: np.ndarray) -> np.ndarray:
+        return -0.5 * (_T_DOF + d) * np.log1p(np.sum(z**2, axis=-1) / _T_DOF)
+
+    def proposal(z: np.ndarray, random) -> tuple[np.ndarray, np.ndarray]:
+        g = random.standard_normal(z.shape)
+        new = g * np.sqrt(_T_DOF / random.chisquare(_T_DOF, size=(z.shape[0], 1)))
+        return new, log_q(z) - log_q(new)
+
+    return emcee.moves.MHMove(proposal)
 
 
 def _initial(logp, theta_hat, root, n_walkers, gen) -> np.ndarray:
@@ -142,7 +161,8 @@ def run_ensembles(
         z0 = _initial(logp, theta_hat, root, W, np.random.default_rng(init_seq))
         s = emcee.EnsembleSampler(
             W, d, logp, vectorize=True,
-            moves=[(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)],
+            moves=[(emcee.moves.DEMove(), 0.4), (emcee.moves.DESnookerMove(), 0.1),
+                   (_independence_move(emcee, d), 0.5)],
         )
         s.random_state = np.random.RandomState(int(move_seq.generate_state(1)[0])).get_state()
         samplers.append(s)

@@ -27,6 +27,8 @@ def receptance(
     C: np.ndarray | None = None,
     D: np.ndarray | None = None,
     L_coef: np.ndarray | None = None,
+    *,
+    tri: bool = False,
 ) -> np.ndarray:
     """Receptance of a batch of systems.
 
@@ -40,14 +42,21 @@ def receptance(
         Viscous (N s/m) and structural (N/m) damping.
     L_coef : ndarray, shape (W, P, n, n), optional
         Coefficients of ``L(ω) = Σ_p L_coef[p] ω^p`` (poly model; excludes C and D).
+    tri : bool
+        Return only the upper triangle (``numpy.triu_indices`` order): the receptance of
+        symmetric matrices is symmetric.
 
     Returns
     -------
-    ndarray, shape (W, n_freq, n, n), complex
+    ndarray, shape (W, n_freq, n, n) or (W, n_freq, n(n+1)/2), complex
         ``H = (K − ω²M + jL(ω))⁻¹``.
     """
     if L_coef is not None:
-        return receptance_direct(w, K, M, L_coef=L_coef)
+        H = receptance_direct(w, K, M, L_coef=L_coef)
+        if tri:
+            iu = np.triu_indices(K.shape[-1])
+            return H[:, :, iu[0], iu[1]]
+        return H
     W, n = K.shape[0], K.shape[-1]
     Kc = K if D is None else K + 1j * D
     Minv = np.linalg.inv(M)
@@ -67,8 +76,13 @@ def receptance(
         right = np.linalg.solve(V, B)  # (W, 2n, n)
         left = V[:, :n, :]  # (W, n, 2n)
         g = 1.0 / (1j * w[None, :, None] - lam[:, None, :])  # (W, F, 2n)
-    # Residue matrices R_r = left[:, r] ⊗ right[r, :], flattened: (W, modes, n·n).
-    R = (np.swapaxes(left, -1, -2)[:, :, :, None] * right[:, :, None, :]).reshape(W, -1, n * n)
+    # Residue matrices R_r = left[:, r] ⊗ right[r, :]: (W, modes, n, n), flattened.
+    lt = np.swapaxes(left, -1, -2)
+    if tri:
+        iu = np.triu_indices(n)
+        R = lt[:, :, iu[0]] * right[:, :, iu[1]]  # (W, modes, T)
+        return np.matmul(g, R)
+    R = (lt[:, :, :, None] * right[:, :, None, :]).reshape(W, -1, n * n)
     return np.matmul(g, R).reshape(W, w.size, n, n)
 
 

@@ -1,0 +1,319 @@
+"""Tests of bayesdsm.identify: synthesis, likelihoods, exact posterior, sampler, DataTree.
+
+Statistical tolerances: a z-bound of 4.5 on a Gaussian statistic fails with probability
+6.8e-6 per comparison, so ≤ 1e-4 for the ≤ 15 comparisons of one test when the code is
+right; seeds are fixed, so each test is deterministic.
+"""
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import bayesdsm
+from bayesdsm.posterior.exact import exact_posterior
+from bayesdsm.posterior.likelihood import FRFLikelihood, dsm_data
+from bayesdsm.posterior.params import Layout
+from bayesdsm.posterior.synthesis import receptance, receptance_direct
+from bayesdsm.systems import System, random_system, seed_4dof
+
+Z = 4.5
+
+
+def band(system, n_freq):
+    fn = system.natural_frequencies()
+    return np.linspace(0.5 * fn[0], 1.3 * fn[-1], n_freq)
+
+
+def noisy(H, r, rng):
+    """Complex noise of std r·|H| (real and imaginary parts r·|H|/√2)."""
+    e = rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape)
+    return H + r * np.abs(H) / np.sqrt(2) * e
+
+
+# --- synthesis -----------------------------------------------------------------------
+@pytest.mark.parametrize("n", [2, 5])
+@pytest.mark.parametrize("parts", [("C",), ("D",), ("C", "D")])
+def test_modal_synthesis_equals_the_inverse_of_the_dynamic_stiffness(n, parts):
+    s = random_system(n, seed=n)
+    D = 0.03 * s.K
+    f = band(s, 50)
+    truth = System(s.M, s.K, s.C if "C" in parts else None, D if "D" in parts else None).frf(f)
+    kw = {"C": s.C[None] if "C" in parts else None, "D": D[None] if "D" in parts else None}
+    w = 2 * np.pi * f
+    H = receptance(w, s.K[None], s.M[None], **kw)[0]
+    scale = np.abs(truth).max()
+    np.testing.assert_allclose(H, truth, rtol=0, atol=1e-10 * scale)
+    iu = np.triu_indices(n)
+    tri = receptance(w, s.K[None], s.M[None], **kw, tri=True)[0]
+    np.testing.assert_allclose(tri, truth[:, iu[0], iu[1]], rtol=0, atol=1e-10 * scale)
+    np.testing.assert_allclose(receptance_direct(w, s.K[None], s.M[None], **kw)[0], truth,
+                               rtol=0, atol=1e-10 * scale)
+
+
+def test_poly_synthesis_matches_a_system_with_frequency_dependent_loss():
+    s = random_system(3, seed=7)
+    A0, A2 = 0.01 * s.K, 1e-4 * s.C
+    coef = np.stack([A0, s.C, A2])
+    truth = System(s.M, s.K, L_extra=lambda w: A0 + w[:, None, None] * s.C
+                   + (w**2)[:, None, None] * A2).frf(band(s, 40))
+    H = receptance(2 * np.pi * band(s, 40), s.K[None], s.M[None], L_coef=coef[None])[0]
+    np.testing.assert_allclose(H, truth, rtol=0, atol=1e-10 * np.abs(truth).max())
+
+
+def test_layout_pack_unpack_roundtrip_is_symmetric():
+    rng = np.random.default_rng(0)
+    lay = Layout(3, (("K", 1), ("L_coef", 2)), True)
+    theta = rng.standard_normal((5, lay.n_par))
+    mats = lay.unpack(theta)
+    assert mats["K"].shape == (5, 3, 3) and mats["L_coef"].shape == (5, 2, 3, 3)
+    np.testing.assert_array_equal(mats["K"], np.swapaxes(mats["K"], -1, -2))
+    back = lay.pack({k: v[1] for k, v in mats.items()}, mats["log_scale"][1])
+    np.testing.assert_array_equal(back, theta[1])
+
+
+# --- likelihoods -----------------------------------------------------------------------
+@pytest.mark.parametrize("absolute", [False, True])
+def test_dsm_variance_matches_monte_carlo_at_small_noise(rng, absolute):
+    s = random_system(3, seed=11)
+    f = band(s, 4)
+    H = s.frf(f)
+    sigma = 1e-6 * np.abs(H) if not absolute else 1e-6 * np.abs(H).mean() * np.ones(H.shape)
+    y, var = dsm_data(H, sigma)
+    R = 20000
+    e = rng.standard_normal((R, *H.shape)) + 1j * rng.standard_normal((R, *H.shape))
+    S = np.linalg.inv(H[None] + sigma / np.sqrt(2) * e)
+    iu = np.triu_indices(3)
+    Ls = 0.5 * (S + np.swapaxes(S, -1, -2)).imag[..., iu[0], iu[1]]
+    assert np.all(np.abs(Ls.mean(axis=0) - y) <= Z * np.sqrt(var / R))
+    # The sample variance of R Gaussian draws has relative sd √(2/R) = 1 %.
+    assert np.all(np.abs(Ls.var(axis=0) / var - 1.0) <= Z * np.sqrt(2 / R))
+
+
+def test_frf_likelihood_pairing_equals_the_full_complex_gaussian(rng):
+    s = random_system(3, seed=5)
+    f = band(s, 30)
+    H = noisy(s.frf(f), 1e-3, rng)
+    sigma = 1e-3 * np.abs(H)
+    lay = Layout(3, (("K", 1), ("M", 1), ("C", 1)), False)
+    lik = FRFLikelihood(H, 2 * np.pi * f, sigma, lay, 2 * np.pi * f[[0, -1]])
+    theta = lay.pack({"K": s.K, "M": s.M, "C": s.C})
+    direct = (-np.sum(np.abs(s.frf(f) - H) ** 2 / sigma**2, axis=(1, 2))
+              - np.sum(np.log(np.pi * sigma**2), axis=(1, 2)))
+    np.testing.assert_allclose(lik.pointwise(theta[None])[0], direct, rtol=1e-10)
+
+
+def test_frf_prior_rejects_indefinite_mass_and_negative_damping():
+    s = random_system(2, seed=5)
+    f = band(s, 10)
+    lay = Layout(2, (("K", 1), ("M", 1), ("C", 1)), False)
+    lik = FRFLikelihood(s.frf(f), 2 * np.pi * f, np.abs(s.frf(f)) * 1e-3, lay,
+                        2 * np.pi * f[[0, -1]])
+    good = lay.pack({"K": s.K, "M": s.M, "C": s.C})
+    bad_m = lay.pack({"K": s.K, "M": -s.M, "C": s.C})
+    bad_c = lay.pack({"K": s.K, "M": s.M, "C": -s.C})
+    lp = lik(np.stack([good, bad_m, bad_c]))
+    assert np.isfinite(lp[0]) and np.isneginf(lp[1]) and np.isneginf(lp[2])
+
+
+def test_exact_posterior_is_weighted_least_squares(rng):
+    X = np.stack([np.linspace(1, 2, 30), np.ones(30)], axis=1)
+    y = rng.standard_normal((30, 4))
+    var = rng.uniform(0.5, 2.0, (30, 4))
+    ex = exact_posterior(X, y, var, known=True)
+    for t in range(4):
+        Xw = X / np.sqrt(var[:, t:t + 1])
+        beta = np.linalg.lstsq(Xw, y[:, t] / np.sqrt(var[:, t]), rcond=None)[0]
+        np.testing.assert_allclose(ex.mean[:, t], beta, rtol=1e-12)
+        np.testing.assert_allclose(ex.cov[t], np.linalg.inv(Xw.T @ Xw), rtol=1e-12)
+
+
+# --- identify: DSM likelihood against the exact posterior ------------------------------
+def _dsm_case(model, noise, seed):
+    s = random_system(3 if model == "viscous" else 2, seed=seed)
+    f = band(s, 60)
+    H = noisy(s.frf(f), 1e-3, np.random.default_rng(seed))
+    res = bayesdsm.identify(H, f, model=model, likelihood="dsm", noise=noise, seed=seed)
+    y, var = dsm_data(H, 1e-3 * np.abs(H) if noise is not None else np.abs(H))
+    w = 2 * np.pi * f
+    X = w[:, None] if model == "viscous" else np.stack([w, np.ones_like(w)], axis=1)
+    return s, res, exact_posterior(X, y, var, known=noise is not None)
+
+
+@pytest.mark.parametrize(("model", "noise"), [("viscous", 1e-3), ("viscous", None),
+                                              ("viscous+structural", 1e-3)])
+def test_emcee_agrees_with_the_exact_gaussian_posterior(model, noise):
+    import arviz as az
+
+    _, res, ex = _dsm_case(model, noise, seed=3)
+    assert res.converged
+    names = ["C"] if model == "viscous" else ["C", "D"]
+    n = res.draws("C").shape[-1]
+    iu = np.triu_indices(n)
+    ess = az.ess(res.idata, var_names=names)
+    for p, name in enumerate(names):
+        d = res.draws(name)[:, iu[0], iu[1]]
+        e = ess[name].values[iu[0], iu[1]]
+        sd = ex.sd[p]
+        # MC error of a mean: sd/√ESS; of an sd: ≈ sd/√(2·ESS) (Gaussian, ESS of x² ≥ x's).
+        assert np.all(np.abs(d.mean(axis=0) - ex.mean[p]) <= Z * sd / np.sqrt(e)), name
+        assert np.all(np.abs(d.std(axis=0) / sd - 1) <= Z / np.sqrt(2 * e)), name
+
+
+# --- identify: FRF likelihood, 4-dof end to end --------------------------------------------
+@pytest.fixture(scope="module")
+def frf4():
+    s = seed_4dof()
+    f = np.linspace(5.0, 120.0, 240)
+    H = noisy(s.frf(f), 1e-3, np.random.default_rng(42))
+    return s, f, H, bayesdsm.identify(H, f, noise=1e-3, seed=1)
+
+
+def test_frf_4dof_converges_and_covers_the_truth(frf4):
+    s, f, H, res = frf4
+    assert res.converged and res.rhat_max <= 1.01 and res.ess_min >= 400
+    for name, truth in (("C", s.C), ("K", s.K), ("M", s.M)):
+        d = res.draws(name)
+        z = (d.mean(axis=0) - truth) / d.std(axis=0)
+        assert np.all(np.abs(z) <= Z), (name, z)
+    # Theory (the seed's Sec. 3): inverting H amplifies noise; fitting H does not.
+    err_frf = np.linalg.norm(res.mean("C") - s.C)
+    err_dsm = np.linalg.norm(bayesdsm.dsm(H, f).C - s.C)
+    assert err_frf < err_dsm
+
+
+def test_datatree_groups_dims_and_loo(frf4):
+    import arviz as az
+
+    s, f, H, res = frf4
+    tree = res.idata
+    assert {"posterior", "log_likelihood", "observed_data", "sample_stats"} <= set(tree.children)
+    for name in ("C", "K", "M"):
+        assert tree["posterior"][name].dims == ("chain", "draw", "row", "col")
+    assert tree["log_likelihood"]["H"].dims == ("chain", "draw", "freq")
+    assert tree["log_likelihood"]["H"].shape[-1] == f.size
+    np.testing.assert_array_equal(tree["observed_data"]["H"].values, H)
+    np.testing.assert_array_equal(tree["posterior"]["freq"].values if "freq" in tree["posterior"].coords
+                                  else tree["log_likelihood"]["freq"].values, f)
+    assert tree["posterior"].sizes["chain"] == 4
+    loo = az.loo(tree)
+    assert np.isfinite(loo.elpd)
+    d = res.draws("C")
+    assert d.shape == (4 * tree["posterior"].sizes["draw"], 4, 4)
+    lo, hi = res.interval("C", prob=0.9)
+    assert lo.shape == (4, 4) and np.all(lo <= res.mean("C")) and np.all(res.mean("C") <= hi)
+    with pytest.raises(ValueError, match="name"):
+        res.draws("X")
+    with pytest.raises(ValueError, match="prob"):
+        res.interval("C", prob=1.5)
+    table = res.summary()
+    assert len(table) == 3 * 16
+
+
+def test_netcdf_roundtrip_is_lossless(frf4, tmp_path):
+    res = frf4[3]
+    path = res.to_netcdf(tmp_path / "post.nc")
+    back = bayesdsm.load(path)
+    assert isinstance(back, bayesdsm.Identification)
+    assert back.converged == res.converged and back.rhat_max == res.rhat_max
+    for group in res.idata.children:
+        a, b = res.idata[group].to_dataset(), back.idata[group].to_dataset()
+        assert set(a.variables) == set(b.variables)
+        for name in a.variables:
+            assert a[name].dtype == b[name].dtype and a[name].dims == b[name].dims
+            np.testing.assert_array_equal(a[name].values, b[name].values)
+    assert set(res.idata.attrs) == set(back.idata.attrs)
+    for k, val in res.idata.attrs.items():
+        np.testing.assert_array_equal(np.asarray(back.idata.attrs[k]), np.asarray(val))
+    with pytest.raises(ValueError, match="path"):
+        bayesdsm.load(tmp_path / "missing.nc")
+    xr.Dataset({"a": ("x", [1.0])}).to_netcdf(tmp_path / "other.nc", engine="h5netcdf")
+    with pytest.raises(ValueError, match="to_netcdf"):
+        bayesdsm.load(tmp_path / "other.nc")
+
+
+# --- other models, kinds, seeds ------------------------------------------------------
+@pytest.mark.parametrize(("model", "order"), [("structural", None), ("viscous+structural", None),
+                                              ("poly", 1)])
+def test_frf_other_models_recover_the_truth(model, order):
+    s0 = random_system(2, seed=21)
+    D = 0.02 * s0.K if model != "poly" else None
+    s = System(s0.M, s0.K, s0.C if model != "structural" else None, D)
+    f = band(s, 80)
+    H = noisy(s.frf(f), 1e-3, np.random.default_rng(2))
+    res = bayesdsm.identify(H, f, model=model, order=order, noise=1e-3, seed=4)
+    assert res.converged
+    truths = {"structural": {"D": D}, "viscous+structural": {"C": s.C, "D": D},
+              "poly": {"L_coef": np.stack([np.zeros((2, 2)), s.C])}}[model]
+    for name, truth in truths.items():
+        d = res.draws(name)
+        assert np.all(np.abs(d.mean(axis=0) - truth) <= Z * d.std(axis=0)), name
+    if model == "poly":
+        assert res.idata["posterior"]["L_coef"].dims == ("chain", "draw", "order", "row", "col")
+
+
+def test_mobility_input_is_converted_to_receptance():
+    s = random_system(2, seed=8)
+    f = band(s, 60)
+    H = noisy(s.frf(f), 1e-3, np.random.default_rng(8))
+    Hmob = H * (2j * np.pi * f)[:, None, None]
+    res = bayesdsm.identify(Hmob, f, kind="mobility", likelihood="dsm", noise=1e-3, seed=1)
+    np.testing.assert_allclose(res.idata["observed_data"]["H"].values, H, rtol=1e-13)
+    d = res.draws("C")
+    assert np.all(np.abs(d.mean(axis=0) - s.C) <= Z * d.std(axis=0))
+
+
+def test_same_seed_is_bit_identical_and_progress_bar_runs():
+    s = random_system(2, seed=9)
+    f = band(s, 40)
+    H = noisy(s.frf(f), 1e-3, np.random.default_rng(9))
+    a = bayesdsm.identify(H, f, likelihood="dsm", noise=None, seed=5)
+    b = bayesdsm.identify(H, f, likelihood="dsm", noise=None, seed=5, progress=True)
+    c = bayesdsm.identify(H, f, likelihood="dsm", noise=None, seed=6)
+    np.testing.assert_array_equal(a.draws("C"), b.draws("C"))
+    np.testing.assert_array_equal(a.draws("noise_scale"), b.draws("noise_scale"))
+    assert not np.array_equal(a.draws("C"), c.draws("C"))
+
+
+def test_convergence_warning_when_the_budget_is_too_small():
+    s = random_system(2, seed=9)
+    f = band(s, 40)
+    H = noisy(s.frf(f), 1e-3, np.random.default_rng(9))
+    with pytest.warns(bayesdsm.ConvergenceWarning, match="R-hat"):
+        res = bayesdsm.identify(H, f, likelihood="dsm", noise=1e-3, seed=1, max_steps=50,
+                                min_ess=10**6)
+    assert not res.converged
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "exc", "match"),
+    [
+        ({"walkers": 10}, ValueError, "walkers"),
+        ({"n_walkers": 33}, ValueError, "n_walkers"),
+        ({"n_walkers": 4}, ValueError, "n_walkers"),
+        ({"n_ensembles": 1}, ValueError, "n_ensembles"),
+        ({"model": "maxwell"}, ValueError, "model"),
+        ({"likelihood": "psd"}, ValueError, "likelihood"),
+        ({"order": 2}, ValueError, "order"),
+        ({"model": "poly"}, ValueError, "order"),
+        ({"noise": -0.1}, ValueError, "noise"),
+        ({"kind": "velocity"}, ValueError, "kind"),
+        ({"progress": "yes"}, TypeError, "progress"),
+        ({"seed": "x"}, TypeError, "seed"),
+    ],
+)
+def test_bad_input_is_rejected_by_name(kwargs, exc, match):
+    s = random_system(2, seed=1)
+    f = band(s, 20)
+    with pytest.raises(exc, match=match):
+        bayesdsm.identify(s.frf(f), f, **kwargs)
+
+
+def test_bad_arrays_are_rejected():
+    s = random_system(2, seed=1)
+    f = band(s, 20)
+    with pytest.raises(TypeError, match="H"):
+        bayesdsm.identify(s.frf(f).real, f)
+    with pytest.raises(ValueError, match="freqs"):
+        bayesdsm.identify(s.frf(f), f[:-1])
+    with pytest.raises(ValueError, match="singular"):
+        bayesdsm.identify(np.ones((20, 2, 2), dtype=complex), f)

@@ -69,7 +69,7 @@ def identify(
         Show a progress bar.
     **sampler
         ``n_walkers`` (default max(32, 2·n_par + 2)), ``n_ensembles`` (4), ``max_steps``
-        (20000 per ensemble), ``min_ess`` (400), ``max_draws`` (kept per chain, 4000).
+        (20000 per ensemble), ``min_ess`` (400), ``max_draws`` (kept per chain, 1000).
 
     Returns
     -------

@@ -22,11 +22,10 @@ __all__ = ["Run", "SAMPLER_DEFAULTS", "sampler_options", "run_ensembles", "RHAT_
 
 RHAT_MAX = 1.01
 SAMPLER_DEFAULTS = {"n_walkers": None, "n_ensembles": 4, "max_steps": 20000, "min_ess": 400,
-                    "max_draws": 4000}
+                    "max_draws": 1000}
 _DISPERSION = 1.5  # initial walkers: z ~ N(0, 1.5² I), over-dispersed w.r.t. Laplace
-_FIRST_CHUNK = 150
+_FIRST_CHUNK = 60
 _MIN_TAUS = 12
-_T_DOF = 6.0  # degrees of freedom of the independence proposal
 
 
 def sampler_options(kwargs: dict, n_par: int) -> dict:
@@ -34,7 +33,7 @@ def sampler_options(kwargs: dict, n_par: int) -> dict:
 
     ``n_walkers`` (even, ≥ n_par + 2; default max(32, 2·n_par + 2)), ``n_ensembles``
     (≥ 2, default 4), ``max_steps`` (default 20000), ``min_ess`` (default 400),
-    ``max_draws`` (kept draws per chain, default 4000).
+    ``max_draws`` (kept draws per chain, default 1000).
     """
     unknown = sorted(set(kwargs) - set(SAMPLER_DEFAULTS))
     if unknown:
@@ -85,19 +84,17 @@ class Run:
 
 
 def _independence_move(emcee, d: int):
-    """Independence Metropolis–Hastings move: multivariate-t proposals in whitened space.
+    """Independence Metropolis–Hastings move: standard-normal proposals in whitened space.
 
     Where the Laplace approximation is good (high acceptance) this decorrelates in a
-    few steps; where it is poor the differential-evolution moves still mix.
+    few steps; where it is poor the differential-evolution moves still mix. (A
+    multivariate-t proposal was tried: its radial mismatch lowers the acceptance,
+    increasingly with the dimension.)
     """
 
-    def log_q(z: np.ndarray) -> np.ndarray:
-        return -0.5 * (_T_DOF + d) * np.log1p(np.sum(z**2, axis=-1) / _T_DOF)
-
     def proposal(z: np.ndarray, random) -> tuple[np.ndarray, np.ndarray]:
-        g = random.standard_normal(z.shape)
-        new = g * np.sqrt(_T_DOF / random.chisquare(_T_DOF, size=(z.shape[0], 1)))
-        return new, log_q(z) - log_q(new)
+        new = random.standard_normal(z.shape)
+        return new, 0.5 * (np.sum(new**2, axis=-1) - np.sum(z**2, axis=-1))
 
     return emcee.moves.MHMove(proposal)
 

@@ -75,7 +75,13 @@ def receptance(
         B[:, n:, :] = Minv
         right = np.linalg.solve(V, B)  # (W, 2n, n)
         left = V[:, :n, :]  # (W, n, 2n)
-        g = 1.0 / (1j * w[None, :, None] - lam[:, None, :])  # (W, F, 2n)
+        # g = 1/(jω − λ), written out in real arithmetic (complex division is slow).
+        re = np.broadcast_to(-lam.real[:, None, :], (W, w.size, 2 * n))
+        im = w[None, :, None] - lam.imag[:, None, :]
+        den = re**2 + im**2
+        g = np.empty((W, w.size, 2 * n), dtype=complex)
+        g.real = re / den
+        g.imag = -im / den
     # Residue matrices R_r = left[:, r] ⊗ right[r, :]: (W, modes, n, n), flattened.
     lt = np.swapaxes(left, -1, -2)
     if tri:

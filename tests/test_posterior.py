@@ -317,3 +317,26 @@ def test_bad_arrays_are_rejected():
         bayesdsm.identify(s.frf(f), f[:-1])
     with pytest.raises(ValueError, match="singular"):
         bayesdsm.identify(np.ones((20, 2, 2), dtype=complex), f)
+
+
+@pytest.mark.parametrize(("blocks", "order"), [((("C", 1),), None), ((("C", 1), ("D", 1)), None),
+                                               ((("L_coef", 3),), 2)])
+def test_analytic_jacobian_matches_finite_differences(rng, blocks, order):
+    s = random_system(3, seed=13)
+    f = band(s, 25)
+    H = noisy(s.frf(f), 1e-3, rng)
+    lay = Layout(3, (("K", 1), ("M", 1), *blocks), False)
+    lik = FRFLikelihood(H, 2 * np.pi * f, 1e-3 * np.abs(H), lay, 2 * np.pi * f[[0, -1]])
+    mats = {"K": s.K, "M": s.M, "C": s.C, "D": 0.01 * s.K,
+            "L_coef": np.stack([0.01 * s.K, s.C, 1e-5 * s.C])}
+    theta = lay.pack(mats)
+    J = lik.jacobian(theta)
+    h = 1e-6 * lay.block_scale(theta)
+    steps = theta[None] + np.diag(h)
+    fd = ((lik.residuals(steps) - lik.residuals(theta[None] - np.diag(h))) / (2 * h[:, None])).T
+    # Central differences: truncation O(h²) ≈ 1e-12 relative, rounding ≈ 1e-16/1e-6.
+    np.testing.assert_allclose(J, fd, rtol=0, atol=1e-6 * np.abs(J).max())
+    A, g = lik.normal_equations(theta)
+    r = lik.residuals(theta[None])[0]
+    np.testing.assert_allclose(A, J.T @ J, rtol=0, atol=1e-10 * np.abs(A).max())
+    np.testing.assert_allclose(g, J.T @ r, rtol=0, atol=1e-10 * np.abs(J.T @ r).max())

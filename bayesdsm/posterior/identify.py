@@ -68,8 +68,9 @@ def identify(
     progress : bool
         Show a progress bar.
     **sampler
-        ``n_walkers`` (default max(32, 2·n_par + 2)), ``n_ensembles`` (4), ``max_steps``
-        (20000 per ensemble), ``min_ess`` (400), ``max_draws`` (kept per chain, 1000).
+        ``n_walkers`` (even; default max(32, min(2·n_par + 2, n_par + 34))),
+        ``n_ensembles`` (4), ``max_steps`` (20000 per ensemble), ``min_ess`` (400),
+        ``max_draws`` (kept per chain, 1000).
 
     Returns
     -------

@@ -1,23 +1,20 @@
 """Starting point and whitening: least-squares fit and its Laplace covariance.
 
-FRF domain: a Levenberg–Marquardt fit of the whitened residuals (``scipy.optimize``),
-started at the DSM estimate, with a finite-difference Jacobian computed in one batched
-synthesis; the Gauss–Newton covariance ``(JᵀJ)⁻¹`` at the optimum whitens the sampler.
+FRF domain: a Levenberg–Marquardt fit of the whitened residuals (normal equations),
+started at the DSM estimate, with the analytic Jacobian ``∂H = −H ∂S H``; the
+Gauss–Newton covariance ``(JᵀJ)⁻¹`` at the optimum whitens the sampler.
 DSM domain: the exact Gaussian posterior gives both.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from .exact import exact_posterior
 from .likelihood import DSMLikelihood, FRFLikelihood
 
 __all__ = ["frf_mode", "dsm_mode", "sqrt_cov"]
 
-_FD_STEP = 1e-7  # relative (to each matrix's scale) forward-difference step
-_CHUNK = 64  # parameter sets per batched synthesis in the Jacobian
 
 
 def sqrt_cov(cov: np.ndarray) -> np.ndarray:
@@ -58,34 +55,56 @@ def frf_mode(lik: FRFLikelihood, theta0: np.ndarray) -> tuple[np.ndarray, np.nda
     def fun(u: np.ndarray) -> np.ndarray:
         return lik.residuals(full(u))[0]
 
-    def jac(u: np.ndarray) -> np.ndarray:
-        r0 = fun(u)
-        p = u.size
-        J = np.empty((r0.size, p))
-        for start in range(0, p, _CHUNK):
-            idx = np.arange(start, min(start + _CHUNK, p))
-            U = np.repeat(u[None], idx.size, axis=0)
-            U[np.arange(idx.size), idx] += _FD_STEP
-            J[:, idx] = ((lik.residuals(full(U)) - r0[None]) / _FD_STEP).T
-        return J
+    def normal(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        A, g = lik.normal_equations(full(u)[0])
+        return A * np.outer(sm, sm), g * sm
 
     u0 = theta0[: layout.n_par - extra] / sm
-    res = least_squares(fun, u0, jac=jac, method="lm", xtol=1e-12, ftol=1e-12, max_nfev=200)
-    J = jac(res.x)
-    col = np.linalg.norm(J, axis=0)
+    u, r, JtJ = _levenberg_marquardt(fun, normal, u0)
+    col = np.sqrt(np.diag(JtJ))
     col = np.where(col > 0, col, 1.0)
-    Jn = J / col  # column-normalised: JᵀJ of unit diagonal, well conditioned
-    cov_u = np.linalg.pinv(Jn.T @ Jn, hermitian=True) / np.outer(col, col)
+    # Column-normalised normal matrix (unit diagonal, well conditioned) before inverting.
+    cov_u = np.linalg.pinv(JtJ / np.outer(col, col), hermitian=True) / np.outer(col, col)
     theta_hat = np.zeros(layout.n_par)
-    theta_hat[: layout.n_par - extra] = res.x * sm
+    theta_hat[: layout.n_par - extra] = u * sm
     cov = cov_u * np.outer(sm, sm)
     if extra:
         n_complex = lik.n_obs
-        s2 = (0.5 * float(np.sum(res.fun**2)) + float(np.sum(lik.misfit0))) / n_complex
+        s2 = (0.5 * float(np.sum(r**2)) + float(np.sum(lik.misfit0))) / n_complex
         theta_hat[-1] = 0.5 * np.log(s2)
         cov = np.block([[cov * s2, np.zeros((cov.shape[0], 1))],
                         [np.zeros((1, cov.shape[0])), np.full((1, 1), 1.0 / (4.0 * n_complex))]])
     return theta_hat, sqrt_cov_scaled(cov, np.sqrt(np.diag(cov))), scale
+
+
+def _levenberg_marquardt(fun, normal, u0, max_iter: int = 100):
+    """Levenberg–Marquardt on the normal equations (``JᵀJ`` is small: n_par²).
+
+    ``normal(u)`` returns ``(JᵀJ, Jᵀr)``. Returns the optimum, its residual vector and
+    ``JᵀJ`` there.
+    """
+    u, r = u0.copy(), fun(u0)
+    cost, lam = float(r @ r), 1e-3
+    for _ in range(max_iter):
+        A, g = normal(u)
+        dA = np.diag(A).copy()
+        dA[dA == 0] = 1.0
+        improved = False
+        while lam < 1e12:
+            step = -np.linalg.solve(A + lam * np.diag(dA), g)
+            r_new = fun(u + step)
+            c_new = float(r_new @ r_new)
+            if np.isfinite(c_new) and c_new < cost:
+                improved = True
+                break
+            lam *= 10.0
+        if not improved:
+            break
+        u, r, gain = u + step, r_new, cost - c_new
+        cost, lam = c_new, max(lam / 10.0, 1e-12)
+        if gain <= 1e-12 * cost:
+            break
+    return u, r, normal(u)[0]
 
 
 def sqrt_cov_scaled(cov: np.ndarray, scale: np.ndarray) -> np.ndarray:

@@ -19,6 +19,7 @@ __all__ = ["FRFLikelihood", "DSMLikelihood", "dsm_data"]
 
 _LOG_PI = np.log(np.pi)
 _LOG_2PI = np.log(2.0 * np.pi)
+_CHUNK = 64  # parameter sets per synthesis call
 
 
 class FRFLikelihood:
@@ -102,8 +103,11 @@ class FRFLikelihood:
         if not ok.any():
             return out
         sub = {k: val[ok] for k, val in mats.items()}
-        e = self.model(sub) - self.c[None]
-        r2 = np.einsum("wkt,kt->wk", e.real**2 + e.imag**2, self.prec)
+        r2 = np.empty((int(ok.sum()), self.w.size))
+        for start in range(0, r2.shape[0], _CHUNK):  # chunks stay in cache
+            part = {k: val[start:start + _CHUNK] for k, val in sub.items()}
+            e = self.model(part) - self.c[None]
+            r2[start:start + _CHUNK] = np.einsum("wkt,kt->wk", e.real**2 + e.imag**2, self.prec)
         r2 = r2 + self.misfit0[None]
         ll = self.log_norm[None] - r2
         if self.layout.log_scale:
@@ -125,6 +129,70 @@ class FRFLikelihood:
         mats = self.layout.unpack(np.atleast_2d(theta))
         e = (self.model(mats) - self.c[None]) * np.sqrt(2.0 * self.prec)[None]
         return np.concatenate([e.real, e.imag], axis=-1).reshape(e.shape[0], -1)
+
+    def _sensitivities(self, theta: np.ndarray):
+        """Whitened ``G`` (F, T_res, T_par), residuals ẽ (F, T) and factors φ (F, B)."""
+        mats = self.layout.unpack(np.atleast_2d(theta)[:1])
+        H = self.model(mats, tri=False)[0]  # (F, n, n)
+        a, b = np.triu_indices(self.layout.n)  # residual elements
+        i, j = a, b  # parameter elements
+        G = -(H[:, a[:, None], i[None, :]] * H[:, j[None, :], b[:, None]]
+              + H[:, a[:, None], j[None, :]] * H[:, i[None, :], b[:, None]])
+        G *= np.where(i == j, 0.5, 1.0)[None, None, :]
+        root = np.sqrt(2.0 * self.prec)
+        G *= root[:, :, None]
+        e = (H[:, a, b] - self.c) * root
+        w = self.w
+        phis = []
+        for name, count in self.layout.blocks:
+            if name == "K":
+                phis.append(np.ones_like(w, dtype=complex))
+            elif name == "M":
+                phis.append(-(w**2) + 0j)
+            elif name == "C":
+                phis.append(1j * w)
+            elif name == "D":
+                phis.append(1j * np.ones_like(w))
+            else:
+                phis.extend(1j * w**p for p in range(count))
+        return G, e, np.stack(phis, axis=1)
+
+    def jacobian(self, theta: np.ndarray) -> np.ndarray:
+        """Analytic Jacobian of :meth:`residuals` for one parameter set (no ``log s``).
+
+        ``∂H/∂θ = −H (∂S/∂θ) H``; for the symmetric pair ``(i, j)`` of a block with
+        ``S = … + φ(ω)·X``, ``∂H_ab = −φ(ω)(H_ai H_jb + H_aj H_ib)`` (halved for
+        ``i = j``), with ``φ = 1`` (K), ``−ω²`` (M), ``jω`` (C), ``j`` (D), ``jω^p``
+        (``L_coef[p]``).
+
+        Returns
+        -------
+        ndarray, shape (2·n_freq·T, n_par − [log s])
+        """
+        G, _, phi = self._sensitivities(theta)
+        cols = []
+        for c in range(phi.shape[1]):
+            Jb = G * phi[:, c, None, None]
+            cols.append(np.concatenate([Jb.real, Jb.imag], axis=1).reshape(-1, G.shape[-1]))
+        return np.concatenate(cols, axis=1)
+
+    def normal_equations(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``JᵀJ`` and ``Jᵀr`` of :meth:`jacobian` and :meth:`residuals`, without forming J.
+
+        With complex ``J_k = G_k φ(ω_k)`` per line, ``JᵀJ = Re Σ_k J_kᴴ J_k`` and
+        ``Jᵀr = Re Σ_k J_kᴴ ẽ_k``: one (T × T) product per line instead of a
+        (2·n_freq·T × n_par) Jacobian.
+        """
+        G, e, phi = self._sensitivities(theta)
+        Gh = np.conj(np.swapaxes(G, -1, -2))
+        Q = np.matmul(Gh, G)  # (F, T, T)
+        q = np.matmul(Gh, e[:, :, None])[..., 0]  # (F, T)
+        B, T = phi.shape[1], G.shape[-1]
+        pp = np.conj(phi)[:, :, None] * phi[:, None, :]  # (F, B, B)
+        A = np.tensordot(pp, Q, axes=(0, 0)).real  # (B, B, T, T)
+        A = np.transpose(A, (0, 2, 1, 3)).reshape(B * T, B * T)
+        g = np.tensordot(np.conj(phi), q, axes=(0, 0)).real.reshape(B * T)
+        return A, g
 
 
 def dsm_data(H: np.ndarray, sigma0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

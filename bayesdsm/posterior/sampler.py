@@ -24,14 +24,14 @@ RHAT_MAX = 1.01
 SAMPLER_DEFAULTS = {"n_walkers": None, "n_ensembles": 4, "max_steps": 20000, "min_ess": 400,
                     "max_draws": 1000}
 _DISPERSION = 1.5  # initial walkers: z ~ N(0, 1.5² I), over-dispersed w.r.t. Laplace
-_FIRST_CHUNK = 60
+_FIRST_CHUNK = 30
 _MIN_TAUS = 12
 
 
 def sampler_options(kwargs: dict, n_par: int) -> dict:
     """Validate the ``**sampler`` keyword arguments of :func:`bayesdsm.identify`.
 
-    ``n_walkers`` (even, ≥ n_par + 2; default max(32, 2·n_par + 2)), ``n_ensembles``
+    ``n_walkers`` (even, ≥ n_par + 2; default max(32, min(2·n_par + 2, n_par + 34))), ``n_ensembles``
     (≥ 2, default 4), ``max_steps`` (default 20000), ``min_ess`` (default 400),
     ``max_draws`` (kept draws per chain, default 1000).
     """
@@ -42,7 +42,8 @@ def sampler_options(kwargs: dict, n_par: int) -> dict:
         )
     opts = {**SAMPLER_DEFAULTS, **kwargs}
     if opts["n_walkers"] is None:
-        opts["n_walkers"] = max(32, 2 * n_par + 2)
+        w = max(32, min(2 * n_par + 2, n_par + 34))
+        opts["n_walkers"] = w + w % 2
     w = v.positive_int(opts["n_walkers"], "n_walkers", n_par + 2)
     if w % 2:
         raise ValueError(f"n_walkers must be even; received {w}")

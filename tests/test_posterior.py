@@ -5,6 +5,8 @@ Statistical tolerances: a z-bound of 4.5 on a Gaussian statistic fails with prob
 right; seeds are fixed, so each test is deterministic.
 """
 
+import warnings
+
 import numpy as np
 import pytest
 import xarray as xr
@@ -195,8 +197,11 @@ def test_datatree_groups_dims_and_loo(frf4):
     np.testing.assert_array_equal(tree["posterior"]["freq"].values if "freq" in tree["posterior"].coords
                                   else tree["log_likelihood"]["freq"].values, f)
     assert tree["posterior"].sizes["chain"] == 4
-    loo = az.loo(tree)
-    assert np.isfinite(loo.elpd)
+    with warnings.catch_warnings():
+        # Lines at a resonance are influential: PSIS may report Pareto k > 0.7 there.
+        warnings.simplefilter("ignore", UserWarning)
+        loo = az.loo(tree)
+    assert np.isfinite(loo.elpd) and loo.n_data_points == f.size
     d = res.draws("C")
     assert d.shape == (4 * tree["posterior"].sizes["draw"], 4, 4)
     lo, hi = res.interval("C", prob=0.9)

@@ -345,3 +345,20 @@ def test_analytic_jacobian_matches_finite_differences(rng, blocks, order):
     r = lik.residuals(theta[None])[0]
     np.testing.assert_allclose(A, J.T @ J, rtol=0, atol=1e-10 * np.abs(A).max())
     np.testing.assert_allclose(g, J.T @ r, rtol=0, atol=1e-10 * np.abs(J.T @ r).max())
+
+
+def test_absolute_noise_array_equals_the_relative_level():
+    s = random_system(2, seed=14)
+    f = band(s, 40)
+    H = noisy(s.frf(f), 1e-3, np.random.default_rng(14))
+    a = bayesdsm.identify(H, f, likelihood="dsm", noise=1e-3, seed=2)
+    b = bayesdsm.identify(H, f, likelihood="dsm", noise=1e-3 * np.abs(H), seed=2)
+    np.testing.assert_array_equal(a.draws("C"), b.draws("C"))
+
+
+def test_conjugated_frf_violates_the_passivity_prior():
+    s = random_system(2, seed=15)
+    f = band(s, 40)
+    H = noisy(s.frf(f), 1e-3, np.random.default_rng(15))
+    with pytest.raises(ValueError, match="negative damping"):
+        bayesdsm.identify(np.conj(H), f, noise=1e-3, seed=1)

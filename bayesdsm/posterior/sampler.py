@@ -1,7 +1,8 @@
 """emcee runner: independent ensembles from dispersed starts, adaptive run length.
 
 Each of ``n_ensembles`` ensembles is an ``emcee.EnsembleSampler`` (vectorised
-log-probability, differential-evolution moves) sampling whitened coordinates ``z`` with
+log-probability; half independence Metropolis–Hastings from N(0, I), half
+differential-evolution or random-walk moves) sampling whitened coordinates ``z`` with
 ``θ = θ̂ + L z``. The walkers of one ensemble are not independent, so each ensemble,
 after burn-in and thinning, is pooled into ONE chain (walker after walker). Rank-
 normalised R-hat and bulk ESS are computed across these independent chains. The run is
@@ -100,6 +101,19 @@ def _independence_move(emcee, d: int):
     return emcee.moves.MHMove(proposal)
 
 
+def _moves(emcee, n_walkers: int, d: int) -> list:
+    """Move mixture: half independence MH, half local moves.
+
+    The local half is differential evolution where emcee allows it (≥ 2d walkers),
+    else a whitened random-walk Metropolis of scale 2.38/√d.
+    """
+    if n_walkers >= 2 * d:
+        return [(emcee.moves.DEMove(), 0.4), (emcee.moves.DESnookerMove(), 0.1),
+                (_independence_move(emcee, d), 0.5)]
+    rw = emcee.moves.GaussianMove(np.full(d, 2.38**2 / d))
+    return [(rw, 0.5), (_independence_move(emcee, d), 0.5)]
+
+
 def _initial(logp, theta_hat, root, n_walkers, gen) -> np.ndarray:
     """Dispersed starting walkers (whitened) with finite log-posterior."""
     d = theta_hat.size
@@ -157,11 +171,7 @@ def run_ensembles(
     for child in children:
         init_seq, move_seq = child.spawn(2)
         z0 = _initial(logp, theta_hat, root, W, np.random.default_rng(init_seq))
-        s = emcee.EnsembleSampler(
-            W, d, logp, vectorize=True,
-            moves=[(emcee.moves.DEMove(), 0.4), (emcee.moves.DESnookerMove(), 0.1),
-                   (_independence_move(emcee, d), 0.5)],
-        )
+        s = emcee.EnsembleSampler(W, d, logp, vectorize=True, moves=_moves(emcee, W, d))
         s.random_state = np.random.RandomState(int(move_seq.generate_state(1)[0])).get_state()
         samplers.append(s)
         states.append(z0)

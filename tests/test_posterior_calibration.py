@@ -82,17 +82,18 @@ def test_emcee_intervals_cover_the_truth_full(likelihood, known):
 def test_simulation_based_calibration_ranks_are_uniform():
     """SBC (Talts et al. 2018): rank of the truth among L posterior draws is uniform.
 
-    Truths are drawn from the physical prior of ``random_system`` (2-dof chains). The
-    sampler's prior is flat; the likelihood at 0.1 % noise is orders of magnitude
-    narrower than the spread of ``random_system``, so the flat-prior posterior equals the
-    proper one to within far less than the test's resolution.
+    identify's prior is flat (improper), so it cannot be sampled. Truths are drawn
+    instead from the physical distribution of ``random_system`` (2-dof chains). With a
+    flat prior and a near-Gaussian likelihood (0.1 % noise) the posterior quantiles are
+    calibrated for every fixed truth, so the ranks are uniform whatever distribution the
+    truths come from; a sampler or likelihood error shows as non-uniform ranks.
     """
     n_rep, L, n_bins = 100, 99, 10
     iu = np.triu_indices(2)
     ranks = []
     for i in range(n_rep):
-        s, f, H, _ = dataset(5000 + i, 2, r_range=(1e-3, 1.0001e-3))
-        res = bayesdsm.identify(H, f, noise=1e-3, seed=i)
+        s, f, H, r = dataset(5000 + i, 2, r_range=(1e-3, 1.0001e-3))
+        res = bayesdsm.identify(H, f, noise=r, seed=i)
         pick = np.random.default_rng(i).choice(res.draws("C").shape[0], L, replace=False)
         row = []
         for name, truth in (("C", s.C), ("K", s.K), ("M", s.M)):

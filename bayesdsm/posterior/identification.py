@@ -120,6 +120,7 @@ def load(path: str | Path) -> Identification:
         raise ValueError(f"path must name an existing file; received {str(path)!r}")
     try:
         tree = xr.open_datatree(p, engine="h5netcdf").load()
+        tree.close()  # data are in memory; release the file
     except (OSError, ValueError) as exc:
         raise ValueError(f"path {str(path)!r} is not a netCDF DataTree: {exc}") from exc
     need = {"converged", "rhat_max", "ess_min", "model", "likelihood"}

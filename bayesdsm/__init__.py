@@ -11,6 +11,7 @@ from .beam import FEBeam, fe_beam
 from .dsm import dsm
 from .errors import BayesDSMWarning, ConventionWarning, ConvergenceWarning, IllConditionedWarning
 from .noise import add_noise, monte_carlo, noise_std
+from .posterior import Identification, identify, load
 from .systems import System, chain, modal_damping, proportional_damping, seed_4dof, seed_6dof
 from .testsim import FRFEstimate, estimate_frf
 from .types import DSMResult, MonteCarloResult
@@ -24,6 +25,9 @@ __all__ = [
     "noise_std",
     "add_noise",
     "monte_carlo",
+    "identify",
+    "load",
+    "Identification",
     "System",
     "chain",
     "modal_damping",

@@ -693,7 +693,7 @@ def main(argv: list[str] | None = None) -> dict:
     res["dsm_2x2"] = dsm_2x2(ham, sh, sh_raw, model, nodes, w, f)
 
     # ---- 6. the Bayesian chain, where the package has it
-    res["chain"] = bayes_chain(ham, sh, args.quick)
+    res["chain"] = bayes_chain(square_sets(ham, sh, model, nodes, tau, fh["rel_residual"]), args.quick)
 
     plots(out, f, Ah, As, As_lab, nodes, model, p_f, g, htab, res, tau)
     (out / "ufsc_beam.json").write_text(json.dumps(res, indent=2, default=float))
@@ -762,69 +762,152 @@ def dsm_2x2(ham, sh, sh_raw, model, nodes, w, f) -> dict:
     return out
 
 
-def bayes_chain(ham, sh, quick) -> dict:
-    """``advise_dofs``, ``diagnose``, ``identify``, ``criticize`` on the square set, where they exist."""
-    have = {name: hasattr(bd, name) for name in ("advise_dofs", "diagnose", "identify", "criticize")}
-    out: dict = {"available": have, "ran": [], "skipped": [k for k, v in have.items() if not v]}
-    if not any(have.values()):
-        return out
+#: Band of the Bayesian identification on {2, 3}: the first two modes (17, 69 Hz), where a
+#: 2-dof reduced model can hold.
+ID_BAND = (1.0, 100.0)
+
+
+def _idn_summary(idn, name: str = "C") -> dict:
+    lo, hi = idn.interval(name, 0.9)
+    out = {
+        "mean": np.asarray(idn.mean(name)).tolist(),
+        "lo90": np.asarray(lo).tolist(),
+        "hi90": np.asarray(hi).tolist(),
+        "converged": bool(idn.converged),
+        "rhat_max": float(idn.rhat_max),
+        "ess_min": float(idn.ess_min),
+    }
+    try:
+        import arviz as az
+
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            loo = az.loo(idn.idata)
+        if caught:
+            out["elpd_warnings"] = sorted({str(w.message)[:90] for w in caught})
+        out["elpd_loo"] = float(loo.elpd)
+        out["elpd_loo_se"] = float(loo.se)
+    except Exception as exc:  # noqa: BLE001 - ELPD is reported where ArviZ can compute it
+        out["elpd_error"] = f"{type(exc).__name__}: {exc}"
+    return out
+
+
+def square_sets(ham, sh, model, nodes, tau, fit_residual) -> dict:
+    """Square 2 x 2 matrices of points {2, 3} on ``ID_BAND``: (H, freqs, noise, what)."""
+    out = {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bd.BayesDSMWarning)
         sh_fix = _flipped(sh, -1.0, "shaker reference sign -Z (evidence in ufsc_beam.md)")
-        data = bio.assemble(
-            ham + sh_fix,
-            rows=[2, 3],
-            cols=[2, 3],
-            reciprocity=True,
-            duplicates="first",
-            band=(1.0, 100.0),
+        for name, recs in (
+            ("measured mix, labels as written", ham + sh),
+            ("measured mix, shaker reference sign corrected", ham + sh_fix),
+        ):
+            d = bio.assemble(
+                recs, rows=[2, 3], cols=[2, 3], reciprocity=True, duplicates="first", band=ID_BAND
+            )
+            out[name] = (
+                d.H,
+                d.freqs,
+                None,
+                "H(2,2) shaker; H(3,3), H(3,2) hammer; H(2,3) by reciprocity",
+            )
+    f = d.freqs
+    w = 2 * np.pi * f
+    idx = np.array([nodes.index(2), nodes.index(3)])
+    for name, shift in (
+        ("hammer row model (as measured, window in)", 0.0),
+        ("hammer row model, exponential window removed", 1.0 / tau),
+    ):
+        m = dict(model, sigma=model["sigma"] - shift)
+        m["zeta"] = m["sigma"] / (2 * np.pi * m["f"])
+        Hm = -(w**2)[:, None, None] * receptance(m["phi"], m["f"], m["zeta"], w, idx, idx)
+        out[name] = (
+            Hm,
+            f,
+            fit_residual,
+            "all four elements from the mass-normalised hammer-row model; "
+            f"noise: its fit residual, relative {fit_residual:.3f}",
         )
-    H, f = data.H, data.freqs
-    dofs = (0, 1)
-    for name in ("advise_dofs", "diagnose", "identify", "criticize"):
-        if not have[name]:
-            continue
-        try:
-            if name == "advise_dofs":
-                adv = bd.advise_dofs(H, f, kind="accelerance")
-                dofs = tuple(adv.ranking[0].dofs)
-                out[name] = {
-                    "best": list(dofs),
-                    "predicted_error": float(adv.ranking[0].predicted_error),
+    return out
+
+
+#: The chain's steps on each square set: (step, function, likelihood, damping model).
+CHAIN = (
+    ("advise_dofs", "advise_dofs", None, None),
+    ("diagnose", "diagnose", None, None),
+    ("identify dsm viscous", "identify", "dsm", "viscous"),
+    ("identify dsm viscous+structural", "identify", "dsm", "viscous+structural"),
+    ("identify frf viscous", "identify", "frf", "viscous"),
+    ("criticize", "criticize", None, None),
+)
+
+
+def _call(fn: str, lik, model, H, f, noise, dofs, sampler):
+    sub = H[:, dofs][:, :, dofs]
+    if fn == "advise_dofs":
+        return bd.advise_dofs(H, f, kind="accelerance", noise=noise)
+    if fn == "diagnose":
+        return bd.diagnose(sub, f, kind="accelerance", noise=noise)
+    if fn == "identify":
+        return bd.identify(
+            sub, f, kind="accelerance", likelihood=lik, model=model, noise=noise, seed=1, **sampler
+        )
+    return bd.criticize(sub, f, kind="accelerance", noise=noise, seed=1)
+
+
+def bayes_chain(sets: dict, quick: bool) -> dict:
+    """``advise_dofs``, ``diagnose``, ``identify``, ``criticize`` on each square set, where present."""
+    have = {name: hasattr(bd, name) for name in ("advise_dofs", "diagnose", "identify", "criticize")}
+    out: dict = {
+        "available": have,
+        "ran": [],
+        "skipped": [k for k, v in have.items() if not v],
+        "band_hz": list(ID_BAND),
+        "sets": {},
+    }
+    sampler = {"max_steps": 1000 if quick else 4000}
+    for set_name, (H, f, noise, what) in sets.items():
+        rec: dict = {"what": what}
+        dofs = (0, 1)
+        for name, fn, lik, model in CHAIN:
+            if not have[fn]:
+                continue
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", bd.BayesDSMWarning)
+                    r = _call(fn, lik, model, H, f, noise, dofs, sampler)
+            except Exception as exc:  # noqa: BLE001 - a study reports what failed and carries on
+                rec[name] = {"error": f"{type(exc).__name__}: {exc}"}
+                continue
+            if fn == "advise_dofs":
+                dofs = tuple(r.ranking[0].dofs)
+                rec[name] = {
+                    "best": [[2, 3][k] for k in dofs],
+                    "predicted_error": float(r.ranking[0].predicted_error),
                 }
-            sub = H[:, dofs][:, :, dofs]
-            if name == "diagnose":
-                dg = bd.diagnose(sub, f, kind="accelerance")
-                out[name] = {
-                    "ill_conditioned": bool(dg.ill_conditioned),
-                    "limiting_frequency": dg.limiting_frequency,
-                    "flags": [{"kind": x.kind, "message": x.message} for x in dg.flags],
+            elif fn == "diagnose":
+                rec[name] = {
+                    "ill_conditioned": bool(r.ill_conditioned),
+                    "limiting_frequency": r.limiting_frequency,
+                    "flags": [{"kind": x.kind, "message": x.message} for x in r.flags],
                 }
-            if name == "identify":
-                idn = bd.identify(sub, f, kind="accelerance", seed=1)
-                lo, hi = idn.interval("C", 0.9)
-                out[name] = {
-                    "C_mean": np.asarray(idn.mean("C")).tolist(),
-                    "C_90_lo": np.asarray(lo).tolist(),
-                    "C_90_hi": np.asarray(hi).tolist(),
-                    "converged": bool(idn.converged),
-                }
-            if name == "criticize":
-                cr = bd.criticize(sub, f, kind="accelerance", seed=1)
-                out[name] = {
-                    "cause": cr.cause,
+            elif fn == "criticize":
+                rec[name] = {
+                    "cause": r.cause,
                     "findings": [
                         {
                             "effect": x.effect,
                             "delta_elpd": float(x.delta_elpd),
                             "estimate": dict(x.estimate),
                         }
-                        for x in cr.findings
+                        for x in r.findings
                     ],
                 }
-            out["ran"].append(name)
-        except Exception as exc:  # noqa: BLE001 - a study reports what failed and carries on
-            out.setdefault("errors", {})[name] = f"{type(exc).__name__}: {exc}"
+            else:
+                rec[name] = _idn_summary(r)
+            if name not in out["ran"]:
+                out["ran"].append(name)
+        out["sets"][set_name] = rec
     return out
 
 
@@ -931,6 +1014,35 @@ def _fmt(x: object, nd: int = 3) -> str:
     return str(x)
 
 
+def _damping_finding(res: dict) -> list[str]:
+    sets = res["chain"].get("sets", {})
+    mix = sets.get("measured mix, shaker reference sign corrected", {}).get("identify dsm viscous", {})
+    a = sets.get("hammer row model (as measured, window in)", {}).get("identify dsm viscous", {})
+    b = sets.get("hammer row model, exponential window removed", {}).get("identify dsm viscous", {})
+    if not all("mean" in x for x in (mix, a, b)):
+        return [
+            "8. **Identified damping with intervals**: not available in this version of the package "
+            "(see §6)."
+        ]
+
+    def cell(r, i, j):
+        return f"{r['mean'][i][j]:.3g} [{r['lo90'][i][j]:.3g}, {r['hi90'][i][j]:.3g}]"
+
+    return [
+        "8. **Identified damping on {2, 3}** (`identify`, dsm likelihood, 90 % intervals, N s/m, "
+        f"{res['chain']['band_hz'][0]:g}–{res['chain']['band_hz'][1]:g} Hz): the measured square "
+        f"set mixes "
+        f"the tests and is not passive — C(2,2) = {cell(mix, 0, 0)} even with the signs corrected, "
+        f"and the "
+        "FRF likelihood refuses it (the least-squares optimum violates the PSD prior). The hammer-row "
+        f"model's set gives C(3,3) = {cell(a, 1, 1)}, C(2,3) = {cell(a, 0, 1)}; removing the "
+        f"exponential "
+        f"window changes them to {cell(b, 1, 1)} and {cell(b, 0, 1)}. Points 2 and 3 are 5 cm apart "
+        f"near "
+        "the end: the 2 × 2 set is ill-conditioned and the intervals are wide.",
+    ]
+
+
 def findings(res: dict) -> list[str]:
     """The summary: each cause, its evidence and what modelling it gains."""
     cp, s, wp = res["cross_prediction"], res["signs"], res["window_from_poles"]
@@ -999,6 +1111,7 @@ def findings(res: dict) -> list[str]:
         f"{', '.join(f'{x:.0f} Hz' for x in res['shaker_only_modes_hz'])} appear "
         "only in the column (nodes near point 3); below 10 Hz the shaker's FRFs are at their noise "
         "floor.",
+        *_damping_finding(res),
     ]
 
 
@@ -1210,19 +1323,48 @@ def report(res: dict) -> str:
             )
     ch = res["chain"]
     L += ["", "## 6. Bayesian identification, dof advice, diagnosis, criticism", ""]
-    if ch["ran"]:
-        L.append("Ran: " + ", ".join(ch["ran"]) + ".")
-        for k in ch["ran"]:
-            L.append(f"- `{k}`: `{json.dumps(ch[k], default=float)[:600]}`")
     if ch["skipped"]:
         L.append(
-            "Not in this version of the package (skipped, to be rerun when they land): "
+            "Not in this version of the package (skipped; rerun the study when they land): "
             + ", ".join(f"`bayesdsm.{k}`" for k in ch["skipped"])
-            + ". Intervals on the damping, ΔELPD and "
-            "the advised dof set are therefore not reported yet."
+            + "."
         )
-    if ch.get("errors"):
-        L += [f"- `{k}` failed: {v}" for k, v in ch["errors"].items()]
+        L.append("")
+    if ch["ran"]:
+        L += [
+            f"Square 2 × 2 sets of points {{2, 3}} on {ch['band_hz'][0]:g}–{ch['band_hz'][1]:g} Hz "
+            "(the first two modes), accelerance, `bayesdsm.identify(..., seed=1)`; posterior mean of "
+            "C (N s/m) with its "
+            "90 % equal-tailed interval, and the PSIS-LOO ELPD of each fit (ArviZ):",
+            "",
+            "| set | step | C11 | C22 | C23 | converged | ELPD (se) |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for set_name, rec in ch["sets"].items():
+            for step, r in rec.items():
+                if not step.startswith("identify"):
+                    continue
+                if "error" in r:
+                    L.append(f"| {set_name} | {step} | — | — | — | failed: {r['error'][:140]} | — |")
+                    continue
+                cell = [
+                    f"{r['mean'][a][b]:.3g} [{r['lo90'][a][b]:.3g}, {r['hi90'][a][b]:.3g}]"
+                    for a, b in ((0, 0), (1, 1), (0, 1))
+                ]
+                elpd = f"{r['elpd_loo']:.1f} ({r['elpd_loo_se']:.1f})" if "elpd_loo" in r else "—"
+                L.append(f"| {set_name} | {step[9:]} | {' | '.join(cell)} | {r['converged']} | {elpd} |")
+        L.append("")
+        for set_name, rec in ch["sets"].items():
+            v, vs = rec.get("identify dsm viscous", {}), rec.get("identify dsm viscous+structural", {})
+            if "elpd_loo" in v and "elpd_loo" in vs:
+                L.append(
+                    f"- {set_name}: ΔELPD (viscous+structural − viscous, dsm likelihood) = "
+                    f"{vs['elpd_loo'] - v['elpd_loo']:+.1f}."
+                )
+            for step in ("advise_dofs", "diagnose", "criticize"):
+                if step in rec:
+                    L.append(f"- {set_name}, `{step}`: `{json.dumps(rec[step], default=float)[:400]}`")
+        L += ["", "Sets: " + "; ".join(f"**{k}**: {rec['what']}" for k, rec in ch["sets"].items()) + "."]
     return "\n".join(L) + "\n"
 
 

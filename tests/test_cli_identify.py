@@ -118,3 +118,33 @@ def test_identify_missing_file(tmp_path, capsys):
     code, _, err = _run(["identify", str(tmp_path / "none.txt"), "--points", "1", "--out",
                          str(tmp_path / "o"), "--quiet"], capsys)
     assert code == 1 and "error" in err
+
+
+@pytest.mark.skipif(not hasattr(bd, "identify"), reason="bayesdsm.identify not in this version")
+def test_identify_runs_the_posterior(tmp_path, capsys):
+    # a 2-dof chain (both modes below 100 Hz), every element measured, 0.1 % complex noise
+    M, K = bd.chain([1.0, 1.0], [1e5, 1e5])
+    system = bd.System(M, K, bd.modal_damping(M, K, 0.02))
+    f = F_ALL[1:]
+    H = system.frf(f)
+    e = np.random.default_rng(0).standard_normal((2, *H.shape))
+    H = H + 1e-3 * np.abs(H) / np.sqrt(2) * (e[0] + 1j * e[1])
+    A = np.concatenate([np.zeros((1, 2, 2)), -((2 * np.pi * f) ** 2)[:, None, None] * H / G])
+    for i in (1, 2):
+        for j in (1, 2):
+            write(tmp_path / f"FRF {i}-{j}.txt", make_export(F_ALL, A[:, i - 1, j - 1], resp=(i, "+Z"),
+                                                               ref=(j, "+Z")))
+    out = tmp_path / "post"
+    files = [str(p) for p in sorted(tmp_path.glob("*.txt"))]
+    code, _, err = _run(["identify", *files, "--points", "1", "2", "--band", "1", "100", "--out",
+                         str(out), "--quiet", "--skip", "criticize"], capsys)
+    assert code == 0, err
+    s = json.loads((out / "identify.json").read_text())
+    assert "identify" in s["ran"]
+    mean, lo, hi = (np.array(s["identify"][k]) for k in ("mean", "lo90", "hi90"))
+    # the 90 % interval is 3.29 posterior sd wide; the truth within 5 sd of the mean
+    sd = (hi - lo) / 3.29
+    assert np.all(np.abs(mean - system.C) < 5 * sd)
+    idn = bd.load(out / "identification.nc")
+    np.testing.assert_allclose(idn.mean("C"), mean, rtol=1e-12)
+    assert "Posterior of the damping matrix" in (out / "identify.md").read_text()

@@ -20,7 +20,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["spatial_plot", "singular_value_plot", "matrix_plot"]
+__all__ = ["spatial_plot", "singular_value_plot", "matrix_plot", "forest_plot"]
 
 #: Quantities ``spatial_plot`` can draw from each element, and their y-axis labels.
 PARTS = {"abs": "magnitude", "real": "real part", "imag": "imaginary part"}
@@ -236,4 +236,66 @@ def matrix_plot(C: np.ndarray, *, ref: np.ndarray | None = None, ax: Axes | None
     ax.set_ylabel("row")
     if R is not None:
         ax.set_title("value (reference)", fontsize=9)
+    return ax
+
+
+def forest_plot(
+    mean: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    *,
+    truth: np.ndarray | None = None,
+    other: np.ndarray | None = None,
+    other_label: str = "DSM regression",
+    normalize: bool = True,
+    ax: Axes | None = None,
+) -> Axes:
+    """Forest plot of the upper triangle of a matrix: posterior means with intervals.
+
+    Parameters
+    ----------
+    mean, lo, hi : ndarray, shape (n, n), real
+        Posterior mean and interval bounds of a symmetric matrix (e.g. C in N s/m).
+    truth : ndarray, shape (n, n), optional
+        True matrix, drawn as crosses.
+    other : ndarray, shape (n, n), optional
+        Another estimate (e.g. the DSM regression), drawn as open circles.
+    other_label : str
+        Legend label of ``other``.
+    normalize : bool
+        Plot every element relative to ``truth`` (or ``mean``) divided by the largest
+        diagonal element, so that elements of different size share one axis.
+    ax : matplotlib Axes, optional
+        Axes to draw into; a new pyplot figure is made if omitted.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        One row per element ``(i, j)``, ``i <= j``, top to bottom in row-major order.
+    """
+    m = v.numeric_array(mean, "mean", ndim=2, real=True)
+    a = v.numeric_array(lo, "lo", shape=m.shape, real=True)
+    b = v.numeric_array(hi, "hi", shape=m.shape, real=True)
+    t = None if truth is None else v.numeric_array(truth, "truth", shape=m.shape, real=True)
+    o = None if other is None else v.numeric_array(other, "other", shape=m.shape, real=True)
+    iu = np.triu_indices(m.shape[0])
+    centre = (t if t is not None else m)[iu] if normalize else np.zeros(iu[0].size)
+    scale = np.abs(np.diag(t if t is not None else m)).max() if normalize else 1.0
+    y = np.arange(iu[0].size)[::-1]
+    if ax is None:
+        import matplotlib.pyplot as plt
+
+        _, ax = plt.subplots(figsize=(5.5, 0.28 * y.size + 1.2), layout="constrained")
+    f = lambda X: (X[iu] - centre) / scale  # noqa: E731
+    ax.errorbar(f(m), y, xerr=[f(m) - f(a), f(b) - f(m)], fmt="o", ms=3, capsize=2,
+                label="posterior mean, interval")
+    if t is not None:
+        ax.plot(f(t), y, "kx", label="truth")
+    if o is not None:
+        ax.plot(f(o), y, "o", mfc="none", color="C3", ms=5, label=other_label)
+    ax.set_yticks(y, [f"[{i}, {j}]" for i, j in zip(*iu, strict=True)])
+    ax.set_xlabel("(estimate − truth) / max |diag|" if normalize and t is not None
+                  else "value")
+    ax.axvline(0.0, color="0.6", lw=0.8)
+    ax.legend(fontsize=7, loc="best")
     return ax

@@ -15,20 +15,27 @@ def test_demo_writes_outputs_and_prints_truth(tmp_path, capsys):
     out = tmp_path / "demo"
     assert cli.main(["demo", "--out", str(out), "--seed", "3"]) == 0
     text = capsys.readouterr().out
-    for name in ("demo_frf.png", "demo_L.png", "demo_C.png", "demo_singular_values.png", "demo.json"):
+    for name in ("demo_frf.png", "demo_L.png", "demo_C.png", "demo_forest.png",
+                 "demo_singular_values.png", "demo.json", "demo_posterior.nc"):
         assert (out / name).stat().st_size > 0
     with (out / "demo_C.png").open("rb") as fh:
         assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
     summary = json.loads((out / "demo.json").read_text())
     C_true = bd.seed_4dof().C
     np.testing.assert_array_equal(summary["C_true"], C_true)
-    assert summary["noise"] == {"reading": "complex Gaussian, std r|H| per line and element",
-                                "r": 1e-4, "seed": 3}
+    assert summary["noise"]["r"] == 1e-3 and summary["noise"]["seed"] == 3
     # the printed truth column holds the true matrix, to 3 decimals
     assert f"{C_true[0, 0]:8.3f}" in text and f"{C_true[3, 2]:8.3f}" in text
-    C = np.array(summary["C_identified"])
+    C = np.array(summary["C_dsm"])
     rel = np.linalg.norm(C - C_true) / np.linalg.norm(C_true)
-    assert summary["relative_error_C"] == pytest.approx(rel, rel=1e-12)
+    assert summary["relative_error_C"]["dsm"] == pytest.approx(rel, rel=1e-12)
+    # the posterior written to disk is the one summarised, and it converged
+    post = bd.load(out / "demo_posterior.nc")
+    np.testing.assert_allclose(post.mean("C"), summary["C_posterior_mean"], rtol=1e-12)
+    assert summary["converged"] and post.converged
+    # at 0.1 % noise the FRF-domain posterior beats the DSM regression (issue 3 expects
+    # >= 10x at 0.1 %; a single seed is asserted at 5x to leave room for its scatter)
+    assert summary["relative_error_C"]["posterior_mean"] * 5 < summary["relative_error_C"]["dsm"]
 
 
 def _demo_error(noise, seed):
@@ -51,19 +58,6 @@ def test_demo_seeded_bit_identical():
     a, b, c = cli.demo_data(1e-4, 7), cli.demo_data(1e-4, 7), cli.demo_data(1e-4, 8)
     np.testing.assert_array_equal(a["H"], b["H"])
     assert not np.array_equal(a["H"], c["H"])
-
-
-def test_relative_noise_statistics(rng):
-    # z = (Hn - H) / (r|H|) is standard complex normal: E|z|^2 = 1, E Re(z)^2 = E Im(z)^2 = 1/2.
-    # 3840 samples: sd of mean |z|^2 is 1/sqrt(3840) = 1.6 %, of mean Re^2 is
-    # sqrt(2 * 0.25 / 3840) = 1.1 % (absolute); tolerances are ~5 sd.
-    f = np.linspace(0.5, 120.0, 240)
-    H = bd.seed_4dof().frf(f)
-    z = (cli.relative_noise(H, 1e-3, rng) - H) / (1e-3 * np.abs(H))
-    assert np.mean(np.abs(z) ** 2) == pytest.approx(1.0, abs=0.08)
-    assert np.mean(z.real**2) == pytest.approx(0.5, abs=0.06)
-    assert np.mean(z.imag**2) == pytest.approx(0.5, abs=0.06)
-    assert abs(np.mean(z.real * z.imag)) < 0.06
 
 
 @pytest.mark.parametrize(

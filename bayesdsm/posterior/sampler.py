@@ -206,7 +206,11 @@ def _diagnose(samplers, steps, theta_hat, root, opts, az_rhat, az_ess, emcee) ->
     chains = np.stack([s.get_chain()[burn:] for s in samplers])  # (E, N, W, d)
     lps = np.stack([s.get_log_prob()[burn:] for s in samplers])  # (E, N, W)
     E, N, W, d = chains.shape
-    tau = max(float(np.max(emcee.autocorr.integrated_time(c, tol=0, quiet=True))) for c in chains)
+    # A walker that has not moved yet in the kept window has a zero-variance chain and a
+    # NaN autocorrelation: treat that as "not mixed" (tau = kept length) rather than 0.
+    with np.errstate(invalid="ignore", divide="ignore"):
+        taus = np.array([emcee.autocorr.integrated_time(c, tol=0, quiet=True) for c in chains])
+    tau = float(N) if not np.all(np.isfinite(taus)) else float(taus.max())
     thin = max(1, int(0.5 * tau), int(np.ceil(W * N / opts["max_draws"])))
     z = np.swapaxes(chains[:, ::thin], 1, 2).reshape(E, -1, d)  # walker-major pooling
     lp = np.swapaxes(lps[:, ::thin], 1, 2).reshape(E, -1)

@@ -963,6 +963,8 @@ def plots(out, f, Ah, As, As_lab, nodes, model, p_f, g, htab, res, tau) -> None:
         ax.semilogy(f, np.abs(base_lab[:, j]), lw=0.8, label="hammer model (signs, gain)")
         ax.semilogy(f, np.abs(ext[:, j]), lw=0.8, ls="--", label="extended model")
         ax.set_ylabel(f"|A({nodes[j]},2)|", fontsize=8)
+        for lo, hi in ((f[0], CMP_BAND[0]), (CMP_BAND[1], f[-1])):
+            ax.axvspan(lo, hi, color="0.9", zorder=0)
     axes[0].legend(fontsize=7, ncol=3)
     axes[-1].set_xlabel("frequency (Hz)")
     fig.suptitle("shaker column predicted from the hammer row", fontsize=10)
@@ -1014,6 +1016,11 @@ def _fmt(x: object, nd: int = 3) -> str:
     return str(x)
 
 
+def _bounded(x: float) -> str:
+    """A fitted value, or "0 (at its bound)" for one the optimiser pinned at zero."""
+    return "0 (at its bound)" if abs(x) < 1e-9 else f"{x:.3g}"
+
+
 def _damping_finding(res: dict) -> list[str]:
     sets = res["chain"].get("sets", {})
     mix = sets.get("measured mix, shaker reference sign corrected", {}).get("identify dsm viscous", {})
@@ -1049,7 +1056,9 @@ def findings(res: dict) -> list[str]:
     st = list(cp["steps"].values())
     pm = res["per_mode"]
     fa, fv = cp["fit_all"], res["frequency_vs_point"]["modes"]
-    ma = [1000 * m["accelerometer_mass_from_shaker_kg"] for m in fv]
+    good = [m for m in fv if max(m["hammer_row_spread_hz"], m["shaker_column_spread_hz"]) < 0.5]
+    ma = np.array([1000 * m["accelerometer_mass_from_shaker_kg"] for m in good])
+    mh = np.array([1000 * m["same_regression_on_hammer_row_kg"] for m in good])
     low = [m for m in pm if m["f_hammer_hz"] < 100]
     rv = [v["misfit"] for v in res["reverse_prediction"].values() if isinstance(v, dict)]
     rv0, rv1 = rv[0], rv[1]
@@ -1074,7 +1083,7 @@ def findings(res: dict) -> list[str]:
         + ", ".join(f"{m['shift_observed_percent']:+.1f} %" for m in low)
         + f" above the hammer test's below 100 Hz — a stiffening, not a mass loading. Fitted: stiffness "
         f"{fa['shaker_stiffness_N_per_m']:.3g} N/m, mass {1000 * fa['shaker_mass_kg']:.1f} g, damping "
-        f"{fa['shaker_damping_Ns_per_m']:.3g} N s/m at point 2 (5 cm from the end of the beam: a "
+        f"{_bounded(fa['shaker_damping_Ns_per_m'])} N s/m at point 2 (5 cm from the end of the beam: a "
         f"change of the "
         "end condition between the tests would look the same).",
         f"3. **Hanning leakage of the shaker test** (misfit {st[3]:.2f} → {st[4]:.2f}): 1 s records "
@@ -1103,10 +1112,12 @@ def findings(res: dict) -> list[str]:
         "factor 2.02 between the two sensitivity entries of the same force cell — both entries are "
         "plausible.",
         "6. **Roving accelerometer mass**: not resolved. Per-mode regressions of the shaker "
-        "column's frequencies "
-        f"on φ(j)² give {', '.join(f'{x:+.1f}' for x in ma)} g (the hammer row, with nothing roving "
-        f"that has mass, "
-        "scatters as much); the joint fit puts it at its bound 0.",
+        f"column's frequencies on φ(j)² ({len(good)} modes whose local fits scatter < 0.5 Hz) give "
+        f"median {np.median(ma):+.1f} g (range {ma.min():+.1f} … {ma.max():+.1f} g); the same "
+        f"regression "
+        f"on the hammer row, where nothing with mass roves, gives {np.median(mh):+.1f} g "
+        f"({mh.min():+.1f} … {mh.max():+.1f} g). The joint FRF fit puts it at "
+        f"{_bounded(1000 * fa['accelerometer_mass_kg'])} g.",
         f"7. **Modes missing from the row**: "
         f"{', '.join(f'{x:.0f} Hz' for x in res['shaker_only_modes_hz'])} appear "
         "only in the column (nodes near point 3); below 10 Hz the shaker's FRFs are at their noise "
@@ -1194,7 +1205,8 @@ def report(res: dict) -> str:
         f"modes scalable), "
         "predicts every element, hence the shaker's column. Misfit of that prediction (weighted "
         "relative, "
-        "30 elements, 1–800 Hz), step by step as the causes are added:",
+        f"30 elements, {cp['band_hz'][0]:g}–{cp['band_hz'][1]:g} Hz; shaded in the plot: outside that "
+        "band), step by step as the causes are added:",
         "",
         "| model | misfit |",
         "|---|---|",

@@ -1333,6 +1333,14 @@ def report(res: dict) -> str:
                 f"| {name} | {band} | {b['fraction_lines_L_not_psd']:.0%} | "
                 f"{', '.join(f'{x:.3g}' for x in b['C_eigenvalues'])} | {b['median_condition_H']:.3g} |"
             )
+    L += [
+        "",
+        "Mixing the two tests in one square matrix leaves L(ω) indefinite on most lines even with the "
+        "signs corrected: H(2,2) comes from the shaker's state of the structure (stiffened at point 2, "
+        "leakage-smoothed), H(3,3) and H(3,2) from the hammer's. The model's matrix is consistent and "
+        "passive by construction, but two points 5 cm apart near the end make it ill-conditioned "
+        "(median condition number above), so its C is poorly determined.",
+    ]
     ch = res["chain"]
     L += ["", "## 6. Bayesian identification, dof advice, diagnosis, criticism", ""]
     if ch["skipped"]:

@@ -889,7 +889,14 @@ def bayes_chain(sets: dict, quick: bool) -> dict:
                 rec[name] = {
                     "ill_conditioned": bool(r.ill_conditioned),
                     "limiting_frequency": r.limiting_frequency,
-                    "flags": [{"kind": x.kind, "message": x.message} for x in r.flags],
+                    "flags": [
+                        {
+                            "kind": x.kind,
+                            "message": x.message,
+                            "band": None if x.band is None else [float(b) for b in x.band],
+                        }
+                        for x in r.flags
+                    ],
                 }
             elif fn == "criticize":
                 rec[name] = {
@@ -898,7 +905,8 @@ def bayes_chain(sets: dict, quick: bool) -> dict:
                         {
                             "effect": x.effect,
                             "delta_elpd": float(x.delta_elpd),
-                            "estimate": dict(x.estimate),
+                            "delta_elpd_se": float(x.delta_elpd_se),
+                            "estimate": {k: float(v) for k, v in x.estimate.items()},
                         }
                         for x in r.findings
                     ],
@@ -1124,6 +1132,42 @@ def findings(res: dict) -> list[str]:
         "floor.",
         *_damping_finding(res),
     ]
+
+
+def _describe_step(step: str, r: dict) -> str:
+    """One line of markdown for an advise_dofs / diagnose / criticize record."""
+    if "error" in r:
+        return f"failed ({r['error'][:160]})"
+    if step == "advise_dofs":
+        return f"best set {r['best']} (predicted relative error of C {r['predicted_error']:.3g})"
+    if step == "diagnose":
+        kinds: dict = {}
+        for x in r["flags"]:
+            kinds.setdefault(x["kind"], []).append(x["band"])
+        flags = "; ".join(
+            f"{k} ×{len(b)}"
+            + (
+                f" ({', '.join(f'{lo:g}–{hi:g} Hz' for lo, hi in b[:3] if lo)}"
+                f"{'…' if len(b) > 3 else ''})"
+                if any(b)
+                else ""
+            )
+            for k, b in kinds.items()
+        )
+        return (
+            f"ill-conditioned {r['ill_conditioned']}, limiting frequency {r['limiting_frequency']} Hz; "
+            f"flags: {flags or 'none'}"
+        )
+    top = "; ".join(
+        f"{x['effect']} ΔELPD {x['delta_elpd']:+.1f} ± {x['delta_elpd_se']:.1f}"
+        + (
+            f" ({', '.join(f'{k} = {v:.4g}' for k, v in x['estimate'].items())})"
+            if x["estimate"]
+            else ""
+        )
+        for x in r["findings"][:3]
+    )
+    return f"cause **{r['cause']}**; top findings: {top}"
 
 
 def report(res: dict) -> str:
@@ -1381,9 +1425,11 @@ def report(res: dict) -> str:
                     f"- {set_name}: ΔELPD (viscous+structural − viscous, dsm likelihood) = "
                     f"{vs['elpd_loo'] - v['elpd_loo']:+.1f}."
                 )
-            for step in ("advise_dofs", "diagnose", "criticize"):
-                if step in rec:
-                    L.append(f"- {set_name}, `{step}`: `{json.dumps(rec[step], default=float)[:400]}`")
+            L += [
+                f"- {set_name}, `{step}`: {_describe_step(step, rec[step])}"
+                for step in ("advise_dofs", "diagnose", "criticize")
+                if step in rec
+            ]
         L += ["", "Sets: " + "; ".join(f"**{k}**: {rec['what']}" for k, rec in ch["sets"].items()) + "."]
     return "\n".join(L) + "\n"
 

@@ -239,7 +239,7 @@ def run_identify(args: argparse.Namespace, progress: Callable[[str], None] = lam
     summary: dict = {
         "files": [str(f) for f in args.files],
         "points": [str(p) for p in args.points],
-        "ran": [], "skipped": [], "not_requested": list(args.skip), "notes": [],
+        "ran": [], "skipped": [], "failed": {}, "not_requested": list(args.skip), "notes": [],
     }
 
     progress("read")
@@ -276,15 +276,23 @@ def run_identify(args: argparse.Namespace, progress: Callable[[str], None] = lam
             continue
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            if step == "dsm":
-                results[step] = fn(H, f, kind=kind, damping=args.damping)
-            elif step == "diagnose":
-                results[step] = fn(H, f, kind=kind)
-            elif step == "identify":
-                results[step] = fn(H, f, kind=kind, model=args.damping, seed=args.seed)
-            else:
-                results[step] = fn(H, f, kind=kind, seed=args.seed)
-        summary["notes"] += [f"{step}: {w.message}" for w in caught]
+            try:
+                if step == "dsm":
+                    results[step] = fn(H, f, kind=kind, damping=args.damping)
+                elif step == "diagnose":
+                    results[step] = fn(H, f, kind=kind)
+                elif step == "identify":
+                    results[step] = fn(H, f, kind=kind, model=args.damping, seed=args.seed)
+                else:
+                    results[step] = fn(H, f, kind=kind, seed=args.seed)
+            except ValueError as exc:
+                if step == "dsm":
+                    raise
+                # e.g. identify refusing non-passive data: the data's verdict, reported, not fatal
+                summary["failed"][step] = str(exc)
+                continue
+            finally:
+                summary["notes"] += [f"{step}: {w.message}" for w in caught]
         summary["ran"].append(step)
 
     progress("write")
@@ -361,6 +369,7 @@ def _identify_report(s: dict) -> str:
         L.append("Skipped (not in this version of bayesdsm): " + ", ".join(s["skipped"]) + ".")
     if s["not_requested"]:
         L.append("Not run (--skip): " + ", ".join(s["not_requested"]) + ".")
+    L += [f"Failed: {k}: {v}" for k, v in s["failed"].items()]
     d = s["dsm"]
     name, A = ("C (N s/m)", d["C"]) if d["C"] is not None else ("D (N/m)", d["D"])
     L += ["", f"## Deterministic DSM ({d['damping']})", "", f"{name}:", "", "```"]
@@ -412,6 +421,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     n = len(summary["dofs"])
     skipped = ", ".join(summary["skipped"])
     skipped = f"; skipped {skipped} (not in this version)" if skipped else ""
+    for step, why in summary["failed"].items():
+        print(f"bayesdsm identify: {step} failed: {why}")
     print(f"bayesdsm identify: {n} x {n} matrix ({', '.join(summary['dofs'])}), "
           f"{summary['lines']} lines; "
           f"ran {', '.join(summary['ran'])}{skipped}")

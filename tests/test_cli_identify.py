@@ -148,3 +148,19 @@ def test_identify_runs_the_posterior(tmp_path, capsys):
     idn = bd.load(out / "identification.nc")
     np.testing.assert_allclose(idn.mean("C"), mean, rtol=1e-12)
     assert "Posterior of the damping matrix" in (out / "identify.md").read_text()
+
+
+def test_identify_reports_a_failing_step_and_carries_on(exports, tmp_path, capsys, monkeypatch):
+    def refuse(*args, **kwargs):
+        raise ValueError("the data may indicate negative damping")
+
+    monkeypatch.setattr(bd, "identify", refuse, raising=False)
+    out = tmp_path / "fail"
+    code, text, err = _run(["identify", str(exports), "--points", "1", "2", "3", "4", "--reciprocity",
+                            "--out", str(out), "--quiet", "--skip", "diagnose", "criticize"], capsys)
+    assert code == 0, err
+    s = json.loads((out / "identify.json").read_text())
+    assert s["failed"] == {"identify": "the data may indicate negative damping"}
+    assert "identify" not in s["ran"] and "dsm" in s["ran"]
+    assert "identify failed" in text
+    assert "Failed: identify" in (out / "identify.md").read_text()

@@ -362,6 +362,29 @@ def reverse_prediction(f, Ah, fs, nodes, htab, tau, p_f) -> dict:
     return out
 
 
+def h32_peaks(f: np.ndarray, a: np.ndarray, b: np.ndarray, modes: np.ndarray) -> list[dict]:
+    """Peak frequency and height of two measurements of one FRF near each mode (model-free).
+
+    The peak of |A| within ±3 Hz of the mode, refined by a parabola through the largest
+    line and its neighbours.
+    """
+    out = []
+    for fr in modes:
+        k = np.flatnonzero(np.abs(f - fr) <= 3)
+        row = {"mode_hz": float(fr)}
+        for name, x in (("hammer", a), ("shaker", b)):
+            m = np.abs(x[k])
+            i = int(np.clip(np.argmax(m), 1, m.size - 2))
+            y0, y1, y2 = m[i - 1], m[i], m[i + 1]
+            den = y0 - 2 * y1 + y2
+            d = 0.5 * (y0 - y2) / den if den < 0 else 0.0
+            row[f"{name}_peak_hz"] = float(f[k[i]] + d * (f[1] - f[0]))
+            row[f"{name}_peak"] = float(y1 - 0.25 * (y0 - y2) * d)
+        row["amplitude_ratio"] = row["shaker_peak"] / row["hammer_peak"]
+        out.append(row)
+    return out
+
+
 def frequency_vs_point(f, Ah, As, model, fits, nodes) -> dict:
     """Does a mode's frequency depend on the roving point? (roving accelerometer vs roving hammer)."""
     fh = fits["hammer"]
@@ -595,6 +618,7 @@ def main(argv: list[str] | None = None) -> dict:
     }
     j32 = i3
     best = pred(p_f)
+    res["H32_peaks"] = h32_peaks(f, Ah[:, i2], As[:, i3], fh["f"])
     res["cross_prediction"]["H32_misfit"] = {
         "hammer model (signs fixed)": misfit(base[:, [j32]], Asc[:, [j32]])
         * scale
@@ -1070,6 +1094,7 @@ def findings(res: dict) -> list[str]:
     low = [m for m in pm if m["f_hammer_hz"] < 100]
     rv = [v["misfit"] for v in res["reverse_prediction"].values() if isinstance(v, dict)]
     rv0, rv1 = rv[0], rv[1]
+    pk = [m["amplitude_ratio"] for m in res["H32_peaks"] if m["mode_hz"] < CMP_BAND[1]]
     return [
         "## Findings",
         "",
@@ -1098,7 +1123,9 @@ def findings(res: dict) -> list[str]:
         f"and 1 Hz "
         f"lines give an undamped mode an apparent decay rate of {res['hanning_floor_per_s']:.2f} "
         f"1/s; the "
-        "shaker's damping of the lightly damped modes is leakage-limited (table in §4).",
+        "shaker's damping of the lightly damped modes is leakage-limited (table in §4). Model-free: the "
+        f"shaker's H(3,2) peaks are {np.median(pk):.2f} (median) of the hammer's below "
+        f"{CMP_BAND[1]:g} Hz.",
         f"4. **Exponential window of the hammer test**: the header gives τ = "
         f"{cp['window']['tau_s']:g} s, i.e. "
         f"Δσ = {cp['window']['expected_shift_per_s']:.2f} 1/s on every pole (Δζ = 1/(τΩ): "
@@ -1274,7 +1301,16 @@ def report(res: dict) -> str:
         "",
         "H(3,2) alone (weighted relative misfit against the shaker's measurement): "
         + "; ".join(f"{k} {v:.3f}" for k, v in cp["H32_misfit"].items())
-        + ".",
+        + ". Its peaks, measured by both tests (parabolic interpolation of |A| on the 1 Hz lines; "
+        "no model):",
+        "",
+        "| mode (Hz) | peak, hammer (Hz) | peak, shaker (Hz) | shift (Hz) | height, shaker / hammer |",
+        "|---|---|---|---|---|",
+        *[
+            f"| {m['mode_hz']:.1f} | {m['hammer_peak_hz']:.2f} | {m['shaker_peak_hz']:.2f} | "
+            f"{m['shaker_peak_hz'] - m['hammer_peak_hz']:+.2f} | {m['amplitude_ratio']:.2f} |"
+            for m in res["H32_peaks"]
+        ],
         "",
         "![cross prediction](ufsc_beam/ufsc_cross_prediction.png)",
         "",

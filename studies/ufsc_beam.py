@@ -1110,7 +1110,8 @@ def findings(res: dict) -> list[str]:
         f"{s['H32_hammer_over_shaker_labels_lsq'][0]:+.2f}; "
         "the low modes' constants keep the labelled relative sign of H(2,2) and H(3,2). Reading: "
         "the force cell "
-        "is −Z (labelled +Z); the response labels are right.",
+        "is −Z (labelled +Z) and the response labels are right — or, equivalently, every response label "
+        "of the column is reversed: the data fix only the product of the signs.",
         f"2. **Shaker attachment at point 2** (misfit {st[4]:.2f} → {st[5]:.2f}): the shaker test's "
         f"modes sit "
         + ", ".join(f"{m['shift_observed_percent']:+.1f} %" for m in low)

@@ -118,8 +118,8 @@ def identify(
     else:
         sigma0 = sig_kind / (w**power)[:, None, None]
 
-    start = dsm(Hr, f, damping=model, order=p)
     if likelihood == "frf":
+        start = dsm(Hr, f, damping=model, order=p)
         psd = w[[0, -1]] if p is None else np.linspace(w[0], w[-1], _N_PSD_LINES)
         lik = FRFLikelihood(Hr, w, sigma0, layout, psd)
         theta0 = layout.pack(_start_matrices(start, blocks))

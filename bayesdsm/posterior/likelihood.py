@@ -106,8 +106,13 @@ class FRFLikelihood:
         r2 = np.empty((int(ok.sum()), self.w.size))
         for start in range(0, r2.shape[0], _CHUNK):  # chunks stay in cache
             part = {k: val[start:start + _CHUNK] for k, val in sub.items()}
-            e = self.model(part) - self.c[None]
+            try:
+                e = self.model(part) - self.c[None]
+            except np.linalg.LinAlgError:  # a defective or singular set: zero density
+                r2[start:start + _CHUNK] = np.inf
+                continue
             r2[start:start + _CHUNK] = np.einsum("wkt,kt->wk", e.real**2 + e.imag**2, self.prec)
+        r2[~np.isfinite(r2)] = np.inf
         r2 = r2 + self.misfit0[None]
         ll = self.log_norm[None] - r2
         if self.layout.log_scale:

@@ -57,6 +57,18 @@ def receptance(
             iu = np.triu_indices(K.shape[-1])
             return H[:, :, iu[0], iu[1]]
         return H
+    try:
+        return _modal(w, K, M, C, D, tri)
+    except np.linalg.LinAlgError:  # defective eigenvectors: fall back to the solve
+        H = receptance_direct(w, K, M, C=C, D=D)
+        if tri:
+            iu = np.triu_indices(K.shape[-1])
+            return H[:, :, iu[0], iu[1]]
+        return H
+
+
+def _modal(w, K, M, C, D, tri):
+    """Modal synthesis (see the module docstring)."""
     W, n = K.shape[0], K.shape[-1]
     Kc = K if D is None else K + 1j * D
     Minv = np.linalg.inv(M)

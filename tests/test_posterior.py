@@ -130,35 +130,43 @@ def test_exact_posterior_is_weighted_least_squares(rng):
 
 
 # --- identify: DSM likelihood against the exact posterior ------------------------------
-def _dsm_case(model, noise, seed):
+def _dsm_case(model, noise, seed, order=None):
     s = random_system(3 if model == "viscous" else 2, seed=seed)
     f = band(s, 60)
     H = noisy(s.frf(f), 1e-3, np.random.default_rng(seed))
-    res = bayesdsm.identify(H, f, model=model, likelihood="dsm", noise=noise, seed=seed)
+    res = bayesdsm.identify(H, f, model=model, likelihood="dsm", noise=noise, seed=seed,
+                            order=order)
     y, var = dsm_data(H, 1e-3 * np.abs(H) if noise is not None else np.abs(H))
     w = 2 * np.pi * f
-    X = w[:, None] if model == "viscous" else np.stack([w, np.ones_like(w)], axis=1)
+    X = {"viscous": w[:, None], "structural": np.ones((w.size, 1)),
+         "viscous+structural": np.stack([w, np.ones_like(w)], axis=1),
+         "poly": np.stack([np.ones_like(w), w], axis=1)}[model]
     return s, res, exact_posterior(X, y, var, known=noise is not None)
 
 
-@pytest.mark.parametrize(("model", "noise"), [("viscous", 1e-3), ("viscous", None),
-                                              ("viscous+structural", 1e-3)])
-def test_emcee_agrees_with_the_exact_gaussian_posterior(model, noise):
+@pytest.mark.parametrize(("model", "noise", "order"), [
+    ("viscous", 1e-3, None), ("viscous", None, None), ("viscous+structural", 1e-3, None),
+    ("structural", None, None), ("poly", 1e-3, 1)])
+def test_emcee_agrees_with_the_exact_gaussian_posterior(model, noise, order):
     import arviz as az
 
-    _, res, ex = _dsm_case(model, noise, seed=3)
+    _, res, ex = _dsm_case(model, noise, seed=3, order=order)
     assert res.converged
-    names = ["C"] if model == "viscous" else ["C", "D"]
-    n = res.draws("C").shape[-1]
+    names = {"viscous": ["C"], "viscous+structural": ["C", "D"], "structural": ["D"],
+             "poly": ["L_coef"]}[model]
+    n = res.draws(names[0]).shape[-1]
     iu = np.triu_indices(n)
     ess = az.ess(res.idata, var_names=names)
-    for p, name in enumerate(names):
-        d = res.draws(name)[:, iu[0], iu[1]]
-        e = ess[name].values[iu[0], iu[1]]
+    # Draws of each coefficient p as (n_samples, T), with its ESS per element.
+    blocks = ([(res.draws(nm)[:, iu[0], iu[1]], ess[nm].values[iu[0], iu[1]]) for nm in names]
+              if model != "poly" else
+              [(res.draws("L_coef")[:, p][:, iu[0], iu[1]], ess["L_coef"].values[p][iu[0], iu[1]])
+               for p in range(2)])
+    for p, (d, e) in enumerate(blocks):
         sd = ex.sd[p]
         # MC error of a mean: sd/√ESS; of an sd: ≈ sd/√(2·ESS) (Gaussian, ESS of x² ≥ x's).
-        assert np.all(np.abs(d.mean(axis=0) - ex.mean[p]) <= Z * sd / np.sqrt(e)), name
-        assert np.all(np.abs(d.std(axis=0) / sd - 1) <= Z / np.sqrt(2 * e)), name
+        assert np.all(np.abs(d.mean(axis=0) - ex.mean[p]) <= Z * sd / np.sqrt(e)), p
+        assert np.all(np.abs(d.std(axis=0) / sd - 1) <= Z / np.sqrt(2 * e)), p
 
 
 # --- identify: FRF likelihood, 4-dof end to end --------------------------------------------

@@ -218,6 +218,9 @@ def test_datatree_groups_dims_and_loo(frf4):
         res.draws("X")
     with pytest.raises(ValueError, match="prob"):
         res.interval("C", prob=1.5)
+    Ld = res.L()
+    assert Ld.shape == (d.shape[0], f.size, 4, 4)
+    np.testing.assert_allclose(Ld[:, 7], 2 * np.pi * f[7] * d, rtol=1e-14)
     table = res.summary()
     assert len(table) == 3 * 16
 
@@ -260,6 +263,10 @@ def test_frf_other_models_recover_the_truth(model, order):
     for name, truth in truths.items():
         d = res.draws(name)
         assert np.all(np.abs(d.mean(axis=0) - truth) <= Z * d.std(axis=0)), name
+    Ld = res.L(f[:3])
+    L_true = s.L(f[:3])
+    assert Ld.shape == (res.draws(next(iter(truths))).shape[0], 3, 2, 2)
+    assert np.all(np.abs(Ld.mean(axis=0) - L_true) <= Z * Ld.std(axis=0) + 1e-12)
     if model == "poly":
         assert res.idata["posterior"]["L_coef"].dims == ("chain", "draw", "order", "row", "col")
 

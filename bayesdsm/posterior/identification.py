@@ -87,6 +87,32 @@ class Identification:
         lo, hi = np.quantile(d, [0.5 - 0.5 * p, 0.5 + 0.5 * p], axis=0)
         return lo, hi
 
+    def L(self, freqs: np.ndarray | None = None) -> np.ndarray:
+        """Posterior draws of ``L(ω) = Imag S(ω)`` of the damping model (N/m).
+
+        Parameters
+        ----------
+        freqs : ndarray, shape (n_freq,), optional
+            Frequencies in Hz; default the data's lines.
+
+        Returns
+        -------
+        ndarray, shape (n_samples, n_freq, n, n)
+            ``ωC``, ``D``, ``ωC + D`` or ``Σ_p L_coef[p] ω^p`` per draw (ω in rad/s).
+        """
+        f = self.idata["log_likelihood"]["freq"].values if freqs is None else v.freqs(freqs)
+        w = v.omega(np.asarray(f, dtype=float))
+        post = self.idata["posterior"]
+        if "L_coef" in post.data_vars:
+            coef = self.draws("L_coef")
+            return np.einsum("kp,spij->skij", w[:, None] ** np.arange(coef.shape[1]), coef)
+        out = 0.0
+        if "C" in post.data_vars:
+            out = out + w[None, :, None, None] * self.draws("C")[:, None]
+        if "D" in post.data_vars:
+            out = out + self.draws("D")[:, None]
+        return np.broadcast_to(out, (out.shape[0], w.size, *out.shape[2:])).copy()
+
     def summary(self, prob: float = 0.9):
         """ArviZ summary table (pandas DataFrame): mean, sd, equal-tailed interval, R-hat, ESS."""
         import arviz as az

@@ -206,8 +206,14 @@ def _diagnose(samplers, steps, theta_hat, root, opts, az_rhat, az_ess, emcee) ->
     chains = np.stack([s.get_chain()[burn:] for s in samplers])  # (E, N, W, d)
     lps = np.stack([s.get_log_prob()[burn:] for s in samplers])  # (E, N, W)
     E, N, W, d = chains.shape
-    tau = max(float(np.max(emcee.autocorr.integrated_time(c, tol=0, quiet=True))) for c in chains)
-    thin = max(1, int(0.5 * tau), int(np.ceil(W * N / opts["max_draws"])))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tau = max(float(np.max(emcee.autocorr.integrated_time(c, tol=0, quiet=True)))
+                  for c in chains)
+    if not np.isfinite(tau):
+        # A walker that has not moved since burn-in (constant series): no evidence of
+        # mixing; τ = N keeps the run going (12·τ > steps).
+        tau = float(N)
+    thin = max(1, int(min(0.5 * tau, N / 20)), int(np.ceil(W * N / opts["max_draws"])))
     z = np.swapaxes(chains[:, ::thin], 1, 2).reshape(E, -1, d)  # walker-major pooling
     lp = np.swapaxes(lps[:, ::thin], 1, 2).reshape(E, -1)
     theta = theta_hat[None, None] + z @ root.T

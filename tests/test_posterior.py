@@ -377,3 +377,27 @@ def test_conjugated_frf_violates_the_passivity_prior():
     H = noisy(s.frf(f), 1e-3, np.random.default_rng(15))
     with pytest.raises(ValueError, match="negative damping"):
         bayesdsm.identify(np.conj(H), f, noise=1e-3, seed=1)
+
+
+def test_a_walker_stuck_since_burn_in_is_not_converged(rng):
+    import emcee
+    from arviz_stats import ess, rhat
+
+    from bayesdsm.posterior.sampler import _MIN_TAUS, _diagnose
+
+    class Fake:
+        def __init__(self, chain):
+            self.chain = chain
+            self.acceptance_fraction = np.full(chain.shape[1], 0.5)
+
+        def get_chain(self):
+            return self.chain
+
+        def get_log_prob(self):
+            return -0.5 * np.sum(self.chain**2, axis=-1)
+
+    chains = rng.standard_normal((4, 200, 8, 2))
+    chains[0, 20:, 3] = chains[0, 20, 3]  # one walker never moves after step 20
+    opts = {"max_draws": 1000}
+    run = _diagnose([Fake(c) for c in chains], 200, np.zeros(2), np.eye(2), opts, rhat, ess, emcee)
+    assert run.n_steps < _MIN_TAUS * run.tau  # the runner keeps sampling

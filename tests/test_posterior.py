@@ -401,3 +401,13 @@ def test_a_walker_stuck_since_burn_in_is_not_converged(rng):
     opts = {"max_draws": 1000}
     run = _diagnose([Fake(c) for c in chains], 200, np.zeros(2), np.eye(2), opts, rhat, ess, emcee)
     assert run.n_steps < _MIN_TAUS * run.tau  # the runner keeps sampling
+
+
+def test_modal_synthesis_of_a_free_free_chain_with_rigid_body_mode():
+    # The double zero pole makes the eigenvector matrix ill-conditioned (cond ~ 1e5 here);
+    # the synthesis must stay far below any realistic noise level (1e-5 relative).
+    s = bayesdsm.seed_6dof()
+    f = np.linspace(1.0, 150.0, 240)
+    truth = s.frf(f)
+    H = receptance(2 * np.pi * f, s.K[None], s.M[None], C=s.C[None])[0]
+    assert np.abs(H - truth).max() <= 1e-7 * np.abs(truth).max()

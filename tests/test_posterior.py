@@ -130,35 +130,43 @@ def test_exact_posterior_is_weighted_least_squares(rng):
 
 
 # --- identify: DSM likelihood against the exact posterior ------------------------------
-def _dsm_case(model, noise, seed):
+def _dsm_case(model, noise, seed, order=None):
     s = random_system(3 if model == "viscous" else 2, seed=seed)
     f = band(s, 60)
     H = noisy(s.frf(f), 1e-3, np.random.default_rng(seed))
-    res = bayesdsm.identify(H, f, model=model, likelihood="dsm", noise=noise, seed=seed)
+    res = bayesdsm.identify(H, f, model=model, likelihood="dsm", noise=noise, seed=seed,
+                            order=order)
     y, var = dsm_data(H, 1e-3 * np.abs(H) if noise is not None else np.abs(H))
     w = 2 * np.pi * f
-    X = w[:, None] if model == "viscous" else np.stack([w, np.ones_like(w)], axis=1)
+    X = {"viscous": w[:, None], "structural": np.ones((w.size, 1)),
+         "viscous+structural": np.stack([w, np.ones_like(w)], axis=1),
+         "poly": np.stack([np.ones_like(w), w], axis=1)}[model]
     return s, res, exact_posterior(X, y, var, known=noise is not None)
 
 
-@pytest.mark.parametrize(("model", "noise"), [("viscous", 1e-3), ("viscous", None),
-                                              ("viscous+structural", 1e-3)])
-def test_emcee_agrees_with_the_exact_gaussian_posterior(model, noise):
+@pytest.mark.parametrize(("model", "noise", "order"), [
+    ("viscous", 1e-3, None), ("viscous", None, None), ("viscous+structural", 1e-3, None),
+    ("structural", None, None), ("poly", 1e-3, 1)])
+def test_emcee_agrees_with_the_exact_gaussian_posterior(model, noise, order):
     import arviz as az
 
-    _, res, ex = _dsm_case(model, noise, seed=3)
+    _, res, ex = _dsm_case(model, noise, seed=3, order=order)
     assert res.converged
-    names = ["C"] if model == "viscous" else ["C", "D"]
-    n = res.draws("C").shape[-1]
+    names = {"viscous": ["C"], "viscous+structural": ["C", "D"], "structural": ["D"],
+             "poly": ["L_coef"]}[model]
+    n = res.draws(names[0]).shape[-1]
     iu = np.triu_indices(n)
     ess = az.ess(res.idata, var_names=names)
-    for p, name in enumerate(names):
-        d = res.draws(name)[:, iu[0], iu[1]]
-        e = ess[name].values[iu[0], iu[1]]
+    # Draws of each coefficient p as (n_samples, T), with its ESS per element.
+    blocks = ([(res.draws(nm)[:, iu[0], iu[1]], ess[nm].values[iu[0], iu[1]]) for nm in names]
+              if model != "poly" else
+              [(res.draws("L_coef")[:, p][:, iu[0], iu[1]], ess["L_coef"].values[p][iu[0], iu[1]])
+               for p in range(2)])
+    for p, (d, e) in enumerate(blocks):
         sd = ex.sd[p]
         # MC error of a mean: sd/√ESS; of an sd: ≈ sd/√(2·ESS) (Gaussian, ESS of x² ≥ x's).
-        assert np.all(np.abs(d.mean(axis=0) - ex.mean[p]) <= Z * sd / np.sqrt(e)), name
-        assert np.all(np.abs(d.std(axis=0) / sd - 1) <= Z / np.sqrt(2 * e)), name
+        assert np.all(np.abs(d.mean(axis=0) - ex.mean[p]) <= Z * sd / np.sqrt(e)), p
+        assert np.all(np.abs(d.std(axis=0) / sd - 1) <= Z / np.sqrt(2 * e)), p
 
 
 # --- identify: FRF likelihood, 4-dof end to end --------------------------------------------
@@ -210,6 +218,9 @@ def test_datatree_groups_dims_and_loo(frf4):
         res.draws("X")
     with pytest.raises(ValueError, match="prob"):
         res.interval("C", prob=1.5)
+    Ld = res.L()
+    assert Ld.shape == (d.shape[0], f.size, 4, 4)
+    np.testing.assert_allclose(Ld[:, 7], 2 * np.pi * f[7] * d, rtol=1e-14)
     table = res.summary()
     assert len(table) == 3 * 16
 
@@ -252,6 +263,10 @@ def test_frf_other_models_recover_the_truth(model, order):
     for name, truth in truths.items():
         d = res.draws(name)
         assert np.all(np.abs(d.mean(axis=0) - truth) <= Z * d.std(axis=0)), name
+    Ld = res.L(f[:3])
+    L_true = s.L(f[:3])
+    assert Ld.shape == (res.draws(next(iter(truths))).shape[0], 3, 2, 2)
+    assert np.all(np.abs(Ld.mean(axis=0) - L_true) <= Z * Ld.std(axis=0) + 1e-12)
     if model == "poly":
         assert res.idata["posterior"]["L_coef"].dims == ("chain", "draw", "order", "row", "col")
 
@@ -362,3 +377,37 @@ def test_conjugated_frf_violates_the_passivity_prior():
     H = noisy(s.frf(f), 1e-3, np.random.default_rng(15))
     with pytest.raises(ValueError, match="negative damping"):
         bayesdsm.identify(np.conj(H), f, noise=1e-3, seed=1)
+
+
+def test_a_walker_stuck_since_burn_in_is_not_converged(rng):
+    import emcee
+    from arviz_stats import ess, rhat
+
+    from bayesdsm.posterior.sampler import _MIN_TAUS, _diagnose
+
+    class Fake:
+        def __init__(self, chain):
+            self.chain = chain
+            self.acceptance_fraction = np.full(chain.shape[1], 0.5)
+
+        def get_chain(self):
+            return self.chain
+
+        def get_log_prob(self):
+            return -0.5 * np.sum(self.chain**2, axis=-1)
+
+    chains = rng.standard_normal((4, 200, 8, 2))
+    chains[0, 20:, 3] = chains[0, 20, 3]  # one walker never moves after step 20
+    opts = {"max_draws": 1000}
+    run = _diagnose([Fake(c) for c in chains], 200, np.zeros(2), np.eye(2), opts, rhat, ess, emcee)
+    assert run.n_steps < _MIN_TAUS * run.tau  # the runner keeps sampling
+
+
+def test_modal_synthesis_of_a_free_free_chain_with_rigid_body_mode():
+    # The double zero pole makes the eigenvector matrix ill-conditioned (cond ~ 1e5 here);
+    # the synthesis must stay far below any realistic noise level (1e-5 relative).
+    s = bayesdsm.seed_6dof()
+    f = np.linspace(1.0, 150.0, 240)
+    truth = s.frf(f)
+    H = receptance(2 * np.pi * f, s.K[None], s.M[None], C=s.C[None])[0]
+    assert np.abs(H - truth).max() <= 1e-7 * np.abs(truth).max()

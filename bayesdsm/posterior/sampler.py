@@ -207,11 +207,12 @@ def _diagnose(samplers, steps, theta_hat, root, opts, az_rhat, az_ess, emcee) ->
     lps = np.stack([s.get_log_prob()[burn:] for s in samplers])  # (E, N, W)
     E, N, W, d = chains.shape
     # A walker that has not moved yet in the kept window has a zero-variance chain and a
-    # NaN autocorrelation: treat that as "not mixed" (tau = kept length) rather than 0.
+    # NaN autocorrelation: no evidence of mixing, so tau = N keeps the run going
+    # (12·tau > steps). (Python's max() would silently drop a NaN that is not first.)
     with np.errstate(invalid="ignore", divide="ignore"):
         taus = np.array([emcee.autocorr.integrated_time(c, tol=0, quiet=True) for c in chains])
     tau = float(N) if not np.all(np.isfinite(taus)) else float(taus.max())
-    thin = max(1, int(0.5 * tau), int(np.ceil(W * N / opts["max_draws"])))
+    thin = max(1, int(min(0.5 * tau, N / 20)), int(np.ceil(W * N / opts["max_draws"])))
     z = np.swapaxes(chains[:, ::thin], 1, 2).reshape(E, -1, d)  # walker-major pooling
     lp = np.swapaxes(lps[:, ::thin], 1, 2).reshape(E, -1)
     theta = theta_hat[None, None] + z @ root.T

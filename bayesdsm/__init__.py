@@ -5,6 +5,8 @@ Convention: ``exp(+jωt)``, receptance ``H(ω) = (K − ω²M + jωC + jD)⁻¹`
 ``(n_freq, n_out, n_in)``; frequencies are in Hz.
 """
 
+from .advisor import Advice, Candidate, advise_dofs
+from .diagnostics import Diagnosis, Flag, diagnose
 from .dsm import dsm
 from .errors import BayesDSMWarning, ConventionWarning, ConvergenceWarning, IllConditionedWarning
 from .systems import System, chain, modal_damping, proportional_damping, seed_4dof, seed_6dof
@@ -14,6 +16,12 @@ __version__ = "0.1.0"
 
 __all__ = [
     "dsm",
+    "diagnose",
+    "Diagnosis",
+    "Flag",
+    "advise_dofs",
+    "Advice",
+    "Candidate",
     "System",
     "chain",
     "modal_damping",

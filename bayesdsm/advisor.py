@@ -25,8 +25,10 @@ __all__ = ["Advice", "Candidate", "advise_dofs", "plot_advice", "MAX_EXHAUSTIVE"
 MAX_EXHAUSTIVE = 5000
 #: Complex elements per batch of subsets (memory bound of the vectorised evaluation).
 _CHUNK = 2_000_000
-#: Exchange search: at most this many improving exchanges.
+#: Exchange search: at most this many improving exchanges per start, and forward starts
+#: from this many of the best single dofs (plus one backward start from all dofs).
 _MAX_EXCHANGES = 100
+_STARTS = 8
 
 
 @dataclass(frozen=True)
@@ -195,11 +197,13 @@ def advise_dofs(
     holds where the smallest singular value of ``H_a`` stays well above the noise
     floor across the band; nearer the floor the error grows faster than predicted.
 
-    *Search.* A size with at most ``MAX_EXHAUSTIVE`` subsets is enumerated. Otherwise:
-    greedy forward selection (add the dof that keeps the predicted error smallest),
-    then single exchanges (swap one kept dof for one left out, best improvement first)
-    until no exchange improves; the result is a local optimum under exchanges, as in
-    Fedorov's algorithm for optimal designs.
+    *Search.* A size with at most ``MAX_EXHAUSTIVE`` subsets is enumerated. Otherwise
+    greedy paths, forward selection (add the dof that keeps the predicted error smallest)
+    from each of the 8 best single dofs and backward elimination (drop the dof whose
+    removal helps most) from all dofs, are each refined by single exchanges (swap one
+    kept dof for one left out, best improvement first) until no exchange improves, as
+    in Fedorov's exchange algorithm for optimal designs. The result is a local optimum
+    under exchanges, not a guaranteed global one; every subset evaluated is ranked.
     """
     Hm = v.frf(H)
     f = v.freqs(freqs, Hm.shape[0])
@@ -344,21 +348,34 @@ class _Evaluator:
 
 
 def _exchange_search(ev: _Evaluator, n: int, s: int) -> list[Candidate]:
-    """Greedy forward selection to size ``s``, then best-improvement single exchanges."""
-    current: tuple[int, ...] = ()
-    for _ in range(s):
-        trials = [tuple(sorted(current + (j,))) for j in range(n) if j not in current]
-        scores = ev.evaluate(trials)
-        current = min(scores, key=_key).dofs
-    best = ev.evaluate([current])[0]
-    for _ in range(_MAX_EXCHANGES):
-        out_set = [j for j in range(n) if j not in best.dofs]
-        trials = [tuple(sorted(set(best.dofs) - {i} | {j})) for i in best.dofs for j in out_set]
-        cand = min(ev.evaluate(trials), key=_key)
-        if _key(cand) >= _key(best):
-            break
-        best = cand
+    """Greedy paths to size ``s``, each refined by single exchanges; all evaluated subsets."""
+    singles = sorted(ev.evaluate([(j,) for j in range(n)]), key=_key)[:_STARTS]
+    starts = {_greedy(ev, n, s, c.dofs) for c in singles} | {_greedy(ev, n, s, tuple(range(n)))}
+    for start in sorted(starts):
+        best = ev.evaluate([start])[0]
+        for _ in range(_MAX_EXCHANGES):
+            out_set = [j for j in range(n) if j not in best.dofs]
+            trials = [tuple(sorted(set(best.dofs) - {i} | {j})) for i in best.dofs for j in out_set]
+            if not trials:
+                break
+            cand = min(ev.evaluate(trials), key=_key)
+            if _key(cand) >= _key(best):
+                break
+            best = cand
     return [c for t, c in ev.cache.items() if len(t) == s]
+
+
+def _greedy(ev: _Evaluator, n: int, s: int, start: tuple[int, ...]) -> tuple[int, ...]:
+    """From ``start``, add (if smaller than s) or drop (if larger) the best dof until size s."""
+    current = start
+    forward = len(start) < s
+    while len(current) != s:
+        if forward:
+            trials = [tuple(sorted(current + (j,))) for j in range(n) if j not in current]
+        else:
+            trials = [tuple(j for j in current if j != i) for i in current]
+        current = min(ev.evaluate(trials), key=_key).dofs
+    return current
 
 
 def plot_advice(advice: Advice, ax: object = None) -> object:

@@ -207,7 +207,10 @@ def diagnose(
 
     *Conjugation.* A passive receptance has ``−Imag H = H L Hᴴ`` PSD, so its driving-point
     imaginary parts are negative. The sign ``Σ Imag H_ii / Σ |Imag H_ii|`` is ≈ −1 for
-    good data and ≈ +1 for conjugated data (or accelerance labelled as receptance).
+    good data and ≈ +1 for a conjugated receptance or accelerance (or accelerance
+    labelled as receptance). A conjugated mobility becomes ``−conj H`` as receptance:
+    ``Imag`` keeps its sign but the mass of ``Real H⁻¹ ≈ K − ω²M`` turns negative,
+    which is checked too (trace of the M fitted below half the limiting frequency).
     """
     Hm = v.frf(H)
     f = v.freqs(freqs, Hm.shape[0])
@@ -234,7 +237,7 @@ def diagnose(
     if f_lim is not None:
         flags.append(_incompleteness_flag(f_lim, f, Vh))
     flags += _weak_modes(sv, U, f, floor)
-    flags += _conjugated(Hr, kind)
+    flags += _conjugated(Hr, S, ok, f, kind, f_lim)
     flags.sort(key=lambda fl: FLAG_KINDS.index(fl.kind))
     ill = bool(floor is not None and np.any(sv[:, -1] < floor))
     return Diagnosis(
@@ -447,7 +450,9 @@ def _non_reciprocal(Hr: np.ndarray, sigma: np.ndarray, f: np.ndarray) -> list[Fl
     if len(carriers) == 1 and n > 2:
         c = carriers[0]
         others = [j for j in range(n) if j != c]
-        ratio = np.median(np.abs(Hr[:, c, others]) / np.maximum(np.abs(Hr[:, others, c]), 1e-300))
+        den = Hr[:, others, c]
+        den = np.where(den == 0, np.finfo(float).tiny, den)
+        ratio = float(np.median((Hr[:, c, others] / den).real))
         detail = f" (row {c} is {ratio:.3g} times column {c}: a channel gain error?)"
     pairs = int(bad.sum())
     return [Flag(
@@ -524,21 +529,42 @@ def _weak_modes(sv: np.ndarray, U: np.ndarray, f: np.ndarray, floor: np.ndarray 
     return out
 
 
-def _conjugated(Hr: np.ndarray, kind: str) -> list[Flag]:
+def _conjugated(
+    Hr: np.ndarray, S: np.ndarray, ok: np.ndarray, f: np.ndarray, kind: str, f_lim: float | None
+) -> list[Flag]:
+    """Sign checks of the receptance: Imag H_ii < 0 (damping) and a positive mass.
+
+    Conjugating a receptance or accelerance flips ``Imag H_r``; conjugating a mobility
+    gives ``H_r → −conj H_r``, which keeps ``Imag H_r`` but flips ``Real S``: a negative
+    mass in ``Real S ≈ K − ω²M``.
+    """
     d = np.diagonal(Hr, axis1=1, axis2=2).imag
     total = np.sum(np.abs(d))
-    if total == 0:
+    sign = float(np.sum(d) / total) if total > 0 else -1.0
+    mass = 1.0
+    # constant M and K only describe the lines well below an incompleteness limit
+    use = ok if f_lim is None else ok & (f < 0.5 * f_lim)
+    if np.count_nonzero(use) >= 3:
+        w2 = v.omega(f[use]) ** 2
+        X = np.stack([np.ones_like(w2), -w2], axis=1)
+        rs = np.diagonal(S[use].real, axis1=1, axis2=2)
+        coef, *_ = np.linalg.lstsq(X / np.linalg.norm(X, axis=0), rs, rcond=None)
+        mass = float(np.sum(coef[1]))
+    if sign > 0:
+        dofs = tuple(int(i) for i in np.flatnonzero(np.sum(d, axis=0) > 0))
+        what = (f"the driving-point FRFs have mostly positive imaginary parts (sign index "
+                f"{sign:+.2f}, −1 expected for a passive structure in exp(+jωt))")
+    elif mass < 0:
+        dofs = tuple(range(Hr.shape[1]))
+        what = ("Real H⁻¹ rises with ω² (negative mass), as a conjugated mobility gives once "
+                "converted to receptance")
+    else:
         return []
-    sign = float(np.sum(d) / total)
-    if sign <= 0:
-        return []
-    dofs = tuple(int(i) for i in np.flatnonzero(np.sum(d, axis=0) > 0))
     return [Flag(
         "conjugated",
-        f"The driving-point FRFs have mostly positive imaginary parts (sign index "
-        f"{sign:+.2f}, −1 expected for a passive {kind} in exp(+jωt)): the data look "
-        f"conjugated (exp(−jωt) convention or a conjugated cross-spectrum) or are of another "
-        f"kind; use H.conj() or the right kind=, otherwise the damping comes out negative.",
+        f"As {kind}, {what}: the data look conjugated (exp(−jωt) convention or a conjugated "
+        f"cross-spectrum) or are of another kind; use H.conj() or the right kind=, "
+        f"otherwise damping or mass come out negative.",
         None, dofs,
     )]
 

@@ -1,0 +1,163 @@
+"""advise_dofs: the first-order predicted error of C against Monte Carlo, and the search."""
+
+import itertools
+
+import numpy as np
+import pytest
+from scipy.stats import spearmanr
+
+import bayesdsm as bd
+import bayesdsm.advisor as advisor
+from bayesdsm.systems import random_system
+
+F = np.linspace(0.5, 110.0, 240)
+#: Monte Carlo realisations: the relative sd of an RMS error from R draws of a nearly
+#: Gaussian δC is ~1/sqrt(2R) = 5 % at R = 200, small next to the factor 1.5 of issue 5.
+R = 200
+FACTOR = 1.5
+
+
+def cnoise(rng, shape):
+    return (rng.standard_normal(shape) + 1j * rng.standard_normal(shape)) / np.sqrt(2)
+
+
+def measured_errors(H, sd, subsets, band, rng):
+    """RMS relative Frobenius error of C from the seed's Eq. 4 over R noisy copies of H.
+
+    The reference is C of the noise-free sub-matrix over the same band, which is what the
+    predicted (variance) error is about. Vectorised over realisations and lines.
+    """
+    sel = (F >= band[0]) & (F <= band[1])
+    w = 2 * np.pi * F[sel]
+    Hn = (H + sd * cnoise(rng, (R, *H.shape)))[:, sel]
+    out = {}
+    for sub in subsets:
+        ix = np.asarray(sub)
+        C0 = np.einsum("k,kij->ij", w, np.linalg.inv(H[sel][:, ix][:, :, ix]).imag) / np.sum(w**2)
+        Cr = np.einsum("k,rkij->rij", w, np.linalg.inv(Hn[:, :, ix][:, :, :, ix]).imag) / np.sum(w**2)
+        err2 = np.sum((Cr - C0) ** 2, axis=(1, 2))
+        out[sub] = np.sqrt(err2.mean()) / np.linalg.norm(C0)
+    return out
+
+
+CASES = {
+    # system, band (Hz), noise model: "rel" = sd r|H| (contract float), "abs" = r·max|H|
+    # (the seed's "% of the dynamic range")
+    "seed4-rel": (bd.seed_4dof, (0.5, 25.0), "rel", 1e-4),
+    "seed4-abs": (bd.seed_4dof, (0.5, 25.0), "abs", 1e-5),
+    "seed4-full-band": (bd.seed_4dof, (0.5, 110.0), "rel", 1e-4),
+    "seed6-rel": (bd.seed_6dof, (2.0, 110.0), "rel", 1e-4),
+}
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_predicted_error_ranks_and_matches_monte_carlo(case, rng):
+    make, band, model, r = CASES[case]
+    H = make().frf(F)
+    sd = r * np.abs(H) if model == "rel" else np.full(H.shape, r * np.abs(H).max())
+    Hn = H + sd * cnoise(rng, H.shape)  # the one measurement the advisor sees
+    noise = r if model == "rel" else sd
+    n = H.shape[1]
+    adv = bd.advise_dofs(Hn, F, noise=noise, band=band, top=1000)
+    measured = measured_errors(H, sd, [c.dofs for c in adv.ranking], band, rng)
+    for size in range(2, n + 1):
+        cands = adv.by_size[size]
+        assert len(cands) == len(list(itertools.combinations(range(n), size)))
+        pred = np.array([c.predicted_error for c in cands])
+        meas = np.array([measured[c.dofs] for c in cands])
+        ratio = pred / meas
+        assert np.all((ratio > 1 / FACTOR) & (ratio < FACTOR)), (size, ratio)
+        if len(cands) >= 3:
+            assert spearmanr(pred, meas).statistic >= 0.8, size
+
+
+def test_estimated_noise_gives_the_same_prediction_within_the_factor(rng):
+    # With noise=None the relative level is estimated from the one measurement (biased up
+    # by <= 30 % on this coarse grid): the prediction stays within the factor 1.5.
+    H = bd.seed_4dof().frf(F)
+    sd = 1e-4 * np.abs(H)
+    Hn = H + sd * cnoise(rng, H.shape)
+    adv = bd.advise_dofs(Hn, F, band=(0.5, 25.0))
+    assert adv.noise_estimated and adv.noise_level == pytest.approx(1e-4, rel=0.3)
+    measured = measured_errors(H, sd, [c.dofs for c in adv.ranking], (0.5, 25.0), rng)
+    for c in adv.ranking:
+        assert 1 / FACTOR < c.predicted_error / measured[c.dofs] < FACTOR
+
+
+def test_prediction_is_linear_in_the_noise_level():
+    # First order: the predicted error is proportional to the noise sd.
+    H = bd.seed_4dof().frf(F)
+    a1 = bd.advise_dofs(H, F, noise=1e-6, top=100)
+    a2 = bd.advise_dofs(H, F, noise=2e-6, top=100)
+    for c1 in a1.ranking:
+        c2 = next(c for c in a2.ranking if c.dofs == c1.dofs)
+        assert c2.predicted_error == pytest.approx(2 * c1.predicted_error, rel=1e-6)
+
+
+def test_seed_4_to_2_dof_improvement():
+    # Seed Figs. 9-10: the 2-dof model of dofs 2 and 4 (0-based 1, 3) identifies the damping
+    # far better than the 4-dof model below 25 Hz, and is complete there (limit ~71 Hz).
+    H = bd.seed_4dof().frf(F)
+    sd = np.full(H.shape, 1e-5 * np.abs(H).max())
+    adv = bd.advise_dofs(H, F, noise=sd, band=(0.5, 25.0), top=100)
+    c24 = next(c for c in adv.by_size[2] if c.dofs == (1, 3))
+    full = adv.best(4)
+    assert c24.predicted_error < 0.5 * full.predicted_error
+    assert c24.complete_in_band and c24.limiting_frequency == pytest.approx(71.18, abs=1.0)
+    assert full.limiting_frequency is None and full.coverage == 1.0
+    # over the whole range the same 2 dofs are incomplete in the band
+    adv_full = bd.advise_dofs(H, F, noise=sd, top=100)
+    c24 = next(c for c in adv_full.by_size[2] if c.dofs == (1, 3))
+    assert not c24.complete_in_band
+    assert adv_full.ranking[0].dofs == (0, 1, 2, 3)
+
+
+@pytest.mark.parametrize("seed", [4, 6])
+def test_exchange_search_finds_the_exhaustive_optimum(seed, monkeypatch):
+    # On random 8-dof chains the greedy + exchange search must reach the same best
+    # subset as the enumeration, for every size.
+    H = random_system(8, seed=seed).frf(F)
+    exhaustive = bd.advise_dofs(H, F, noise=1e-5, band=(0.5, 60.0))
+    monkeypatch.setattr(advisor, "MAX_EXHAUSTIVE", 0)
+    searched = bd.advise_dofs(H, F, noise=1e-5, band=(0.5, 60.0))
+    assert set(searched.search.values()) == {"exchange"}
+    assert set(exhaustive.search.values()) == {"exhaustive"}
+    for size in range(2, 9):
+        assert searched.best(size).dofs == exhaustive.best(size).dofs, size
+
+
+def test_ranking_fields_and_helpers():
+    H = bd.seed_6dof().frf(F)
+    adv = bd.advise_dofs(H, F, noise=1e-4, band=(2.0, 30.0), sizes=[2, 4], top=3)
+    assert sorted(adv.by_size) == [2, 4]
+    assert all(len(cs) == 3 for cs in adv.by_size.values())
+    keys = [(not c.complete_in_band, c.predicted_error) for c in adv.ranking]
+    assert keys == sorted(keys)
+    assert adv.best(4) == adv.by_size[4][0]
+    sizes, err = adv.tradeoff()
+    assert list(sizes) == [2, 4] and err.shape == (2,)
+    for c in adv.ranking:
+        assert 0.0 <= c.coverage <= 1.0 and c.margin > 0
+        assert c.dofs == tuple(sorted(c.dofs))
+    rec = adv.recommend(max_error=1.0)
+    assert rec is not None and rec.size == 4
+    assert adv.recommend(max_error=1e-12) is None
+    assert "recommended" in adv.report()
+
+
+def test_bad_input_is_rejected():
+    H = bd.seed_4dof().frf(F)
+    with pytest.raises(ValueError, match="sizes"):
+        bd.advise_dofs(H, F, noise=1e-4, sizes=[0, 2])
+    with pytest.raises(ValueError, match="sizes"):
+        bd.advise_dofs(H, F, noise=1e-4, sizes=[5])
+    with pytest.raises(ValueError, match="band"):
+        bd.advise_dofs(H, F, noise=1e-4, band=(200.0, 300.0))
+    with pytest.raises(ValueError, match="band"):
+        bd.advise_dofs(H, F, noise=1e-4, band=(30.0, 10.0))
+    with pytest.raises(ValueError, match="top"):
+        bd.advise_dofs(H, F, noise=1e-4, top=0)
+    with pytest.raises(ValueError, match="size must be one of"):
+        bd.advise_dofs(H, F, noise=1e-4).best(1)
+    with pytest.raises(ValueError, match="too few"):
+        bd.advise_dofs(H[:8], F[:8])

@@ -53,8 +53,10 @@ class Candidate:
         The limiting frequency is above the band (or absent).
     margin : float
         Smallest ratio, over the band, of the sub-matrix's smallest singular value to its
-        noise floor. The first-order prediction holds for margins of about 3 and more;
-        below 1 the inversion is noise-dominated and the prediction only says "bad".
+        noise floor. With a margin of a few or more the first-order prediction holds
+        (tests: within 10 % of Monte Carlo). Below 1 some lines are noise-dominated: the
+        error of C then has a heavy tail (near-singular noisy sub-matrices) and the
+        prediction is no longer reliable in either direction.
     """
 
     dofs: tuple[int, ...]

@@ -237,7 +237,8 @@ def diagnose(
     if f_lim is not None:
         flags.append(_incompleteness_flag(f_lim, f, Vh))
     flags += _weak_modes(sv, U, f, floor)
-    flags += _conjugated(Hr, S, ok, f, kind, f_lim)
+    reliable = np.ones(f.size, dtype=bool) if floor is None else sv[:, -1] >= RELIABLE * floor
+    flags += _conjugated(Hr, S, ok, reliable, f, kind, f_lim)
     flags.sort(key=lambda fl: FLAG_KINDS.index(fl.kind))
     ill = bool(floor is not None and np.any(sv[:, -1] < floor))
     return Diagnosis(
@@ -530,7 +531,8 @@ def _weak_modes(sv: np.ndarray, U: np.ndarray, f: np.ndarray, floor: np.ndarray 
 
 
 def _conjugated(
-    Hr: np.ndarray, S: np.ndarray, ok: np.ndarray, f: np.ndarray, kind: str, f_lim: float | None
+    Hr: np.ndarray, S: np.ndarray, ok: np.ndarray, reliable: np.ndarray, f: np.ndarray, kind: str,
+    f_lim: float | None,
 ) -> list[Flag]:
     """Sign checks of the receptance: Imag H_ii < 0 (damping) and a positive mass.
 
@@ -542,8 +544,9 @@ def _conjugated(
     total = np.sum(np.abs(d))
     sign = float(np.sum(d) / total) if total > 0 else -1.0
     mass = 1.0
-    # constant M and K only describe the lines well below an incompleteness limit
-    use = ok if f_lim is None else ok & (f < 0.5 * f_lim)
+    # constant M and K only describe the lines well below an incompleteness limit, and
+    # only lines that are not noise-dominated say anything about the sign
+    use = ok & reliable if f_lim is None else ok & reliable & (f < 0.5 * f_lim)
     if np.count_nonzero(use) >= 3:
         w2 = v.omega(f[use]) ** 2
         X = np.stack([np.ones_like(w2), -w2], axis=1)

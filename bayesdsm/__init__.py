@@ -5,6 +5,7 @@ Convention: ``exp(+jωt)``, receptance ``H(ω) = (K − ω²M + jωC + jD)⁻¹`
 ``(n_freq, n_out, n_in)``; frequencies are in Hz.
 """
 
+from . import plotting as plotting  # matplotlib is imported lazily, inside its functions
 from .advisor import Advice, Candidate, advise_dofs
 from .diagnostics import Diagnosis, Flag, diagnose
 from .dsm import dsm

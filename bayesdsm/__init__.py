@@ -7,6 +7,7 @@ Convention: ``exp(+jωt)``, receptance ``H(ω) = (K − ω²M + jωC + jD)⁻¹`
 
 from . import plotting as plotting  # matplotlib is imported lazily, inside its functions
 from .advisor import Advice, Candidate, advise_dofs
+from .beam import FEBeam, fe_beam
 from .diagnostics import Diagnosis, Flag, diagnose
 from .dsm import dsm
 from .errors import BayesDSMWarning, ConventionWarning, ConvergenceWarning, IllConditionedWarning
@@ -29,6 +30,8 @@ __all__ = [
     "proportional_damping",
     "seed_4dof",
     "seed_6dof",
+    "fe_beam",
+    "FEBeam",
     "DSMResult",
     "MonteCarloResult",
     "BayesDSMWarning",

@@ -2,10 +2,9 @@
 
 Part A reproduces Ozgen & Kim, Sec. 2.2.3 (Figs. 7-10): the 4-dof chain with 0.01 %
 noise, reduced to its dofs 2 and 4, compared below 25 Hz. Part B is the analog of the
-damped beam (Figs. 18-21): 12 equally spaced points reduced to 6. The FE beam of
-``bayesdsm`` is used if the installed version has one (``bayesdsm.beam``); otherwise a
-lumped finite-difference free-free beam on soft suspension springs, tuned to the seed's
-first three flexible modes (70.6, 191.6, 370.7 Hz), and the output says so.
+damped beam (Figs. 18-21): the free-free FE beam with a constrained-layer treatment
+(``bayesdsm.fe_beam``), measured at 12 equally spaced points, reduced to 6: the seed's
+every other point against the advisor's choice.
 
 For every subset the advisor's predicted error (from one noisy measurement) is put next
 to the error measured by Monte Carlo over repeated noisy measurements.
@@ -182,41 +181,16 @@ def _tradeoff_plot(ax, adv, measured, title):
 # ----------------------------------------------------------------------------- part B
 
 
-def beam_system():
-    """The FE beam if bayesdsm has one, else a lumped finite-difference beam (12 dofs)."""
-    try:
-        from bayesdsm import beam  # noqa: F401  (written on another branch)
-    except ImportError:
-        pass
-    else:  # pragma: no cover - depends on the merged package
-        return None, "bayesdsm.beam is available but not wired into this study yet"
-    n = 12
-    B = np.zeros((n - 2, n))
-    for i in range(n - 2):
-        B[i, i : i + 3] = [1.0, -2.0, 1.0]
-    M = 0.06 * np.eye(n)  # 0.72 kg beam, like an aluminium bar with damping layers
-    K0 = B.T @ B
-    lam = np.sort(np.linalg.eigvals(np.linalg.solve(M, K0)).real)
-    K = (2 * np.pi * 70.6) ** 2 / lam[2] * K0
-    K[1, 1] += 200.0  # soft suspension (bungee) springs near the ends
-    K[-2, -2] += 200.0
-    C = bd.modal_damping(M, K, 0.013)
-    desc = ("lumped finite-difference free-free beam, 12 equally spaced points, "
-            "EI/h^3 scaled to the seed's first flexible mode 70.6 Hz, soft suspension "
-            "springs at points 2 and 11, 1.3 % modal damping (FE beam not available)")
-    return bd.System(M, K, C, name="12-point beam"), desc
-
-
 def part_b(out_dir, quick, rng):
     import matplotlib.pyplot as plt
 
-    s, desc = beam_system()
-    if s is None:  # pragma: no cover
-        return {"skipped": desc}
-    F = np.linspace(2.0, 400.0, 400 if quick else 800)
-    band = (2.0, 400.0)  # the first three flexible modes, as in the seed's test
-    H = s.frf(F)
-    level = 2e-3
+    beam = bd.fe_beam(points=12, damping="cld")
+    desc = (f"bayesdsm.fe_beam(points=12, damping='cld'): {beam.system.name}, 12 equally "
+            f"spaced measured translations; params {beam.params}")
+    F = np.linspace(5.0, 420.0, 400 if quick else 800)
+    band = (5.0, 420.0)  # the first three flexible modes, as in the seed's test
+    H = beam.frf(F)
+    level = 1e-3
     sd = level * np.abs(H)
     Hn = H + sd * cnoise(rng, H.shape)
     d12 = bd.diagnose(Hn, F)
@@ -232,7 +206,7 @@ def part_b(out_dir, quick, rng):
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     plot_diagnosis(d12, ax=axes[0])
-    axes[0].set_title("12-point beam, 0.2 % noise (seed Fig. 19 analog)", fontsize=9)
+    axes[0].set_title("FE beam, 12 points, 0.1 % noise (seed Fig. 19 analog)", fontsize=9)
     plot_diagnosis(d6, ax=axes[1])
     axes[1].set_title("6 dofs, every other point (seed Fig. 20)", fontsize=9)
     for ax in axes:
@@ -245,11 +219,16 @@ def part_b(out_dir, quick, rng):
     L12 = np.linalg.inv(Hn).imag[:, 10, 10]
     L6 = np.linalg.inv(Hn[:, every_other][:, :, every_other]).imag[:, 5, 5]
     L6_true = np.linalg.inv(H[:, every_other][:, :, every_other]).imag[:, 5, 5]
+    L12_true = np.linalg.inv(H).imag[:, 10, 10]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     axes[0].plot(F, L12, "b-", lw=0.8, label="12 dofs, with noise")
-    axes[0].plot(F, 2 * np.pi * F * s.C[10, 10], "k:", label="noise-free")
+    axes[0].plot(F, L12_true, "k:", label="noise-free")
     axes[1].plot(F, L6, "b-", lw=0.8, label="6 dofs, with noise")
     axes[1].plot(F, L6_true, "k:", label="noise-free reduced model")
+    lo = F <= 300.0  # below the reduced model's steep rise towards the 4th flexible mode
+    for ax, ref in ((axes[0], L12_true), (axes[1], L6_true)):
+        top = 3.0 * np.abs(ref[lo]).max()
+        ax.set_ylim(-top, top)
     for ax, t in zip(axes, ("12-dof model (Fig. 18 analog)", "6-dof model (Fig. 21 analog)"),
                      strict=True):
         ax.set_title(f"L of point 11: {t}", fontsize=9)
@@ -261,14 +240,14 @@ def part_b(out_dir, quick, rng):
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    _tradeoff_plot(ax, adv, measured, "12-point beam, 2-400 Hz")
+    _tradeoff_plot(ax, adv, measured, "FE beam, 12 points, 5-420 Hz")
     fig.tight_layout()
     fig.savefig(out_dir / "dof_selection_beam_tradeoff.png", dpi=120)
     plt.close(fig)
 
     return {
         "system": desc,
-        "natural_frequencies_hz": [float(x) for x in s.natural_frequencies()[:6]],
+        "natural_frequencies_hz": [float(x) for x in beam.system.natural_frequencies()[:6]],
         "noise": f"relative, sd = {level:g} x |H| (contract float); estimated from the data "
                  f"by the advisor: {adv.noise_level:.3g}",
         "freqs_hz": [float(F[0]), float(F[-1]), int(F.size)],

@@ -21,7 +21,7 @@ def cnoise(rng, shape):
     return (rng.standard_normal(shape) + 1j * rng.standard_normal(shape)) / np.sqrt(2)
 
 
-def measured_errors(H, sd, subsets, band, rng):
+def measured_errors(H, sd, subsets, band, rng, F=F):
     """RMS relative Frobenius error of C from the seed's Eq. 4 over R noisy copies of H.
 
     The reference is C of the noise-free sub-matrix over the same band, which is what the
@@ -40,26 +40,32 @@ def measured_errors(H, sd, subsets, band, rng):
     return out
 
 
+F_BEAM = np.linspace(5.0, 420.0, 240)  # the FE beam's first three flexible modes
+
 CASES = {
-    # system, band (Hz), noise model: "rel" = sd r|H| (contract float), "abs" = r·max|H|
-    # (the seed's "% of the dynamic range")
-    "seed4-rel": (bd.seed_4dof, (0.5, 25.0), "rel", 1e-4),
-    "seed4-abs": (bd.seed_4dof, (0.5, 25.0), "abs", 1e-5),
-    "seed4-full-band": (bd.seed_4dof, (0.5, 110.0), "rel", 1e-4),
-    "seed6-rel": (bd.seed_6dof, (2.0, 110.0), "rel", 1e-4),
+    # system, grid, band (Hz), noise model: "rel" = sd r|H| (contract float), "abs" =
+    # r·max|H| (the seed's "% of the dynamic range"). All have margins >= ~0.5 (the
+    # smallest singular value stays near or above the noise floor), where first order holds.
+    "seed4-rel": (bd.seed_4dof, F, (0.5, 25.0), "rel", 1e-4),
+    "seed4-abs": (bd.seed_4dof, F, (0.5, 25.0), "abs", 1e-5),
+    "seed4-full-band": (bd.seed_4dof, F, (0.5, 110.0), "rel", 1e-4),
+    "seed6-rel": (bd.seed_6dof, F, (2.0, 110.0), "rel", 1e-4),
+    # the FE beam measured at 6 points (Hylok's beam), constrained-layer damping
+    "fe-beam6-rel": (lambda: bd.fe_beam(points=6, damping="cld"), F_BEAM, (5.0, 420.0), "rel",
+                     1e-4),
 }
 
 
 @pytest.mark.parametrize("case", CASES)
 def test_predicted_error_ranks_and_matches_monte_carlo(case, rng):
-    make, band, model, r = CASES[case]
+    make, F, band, model, r = CASES[case]
     H = make().frf(F)
     sd = r * np.abs(H) if model == "rel" else np.full(H.shape, r * np.abs(H).max())
     Hn = H + sd * cnoise(rng, H.shape)  # the one measurement the advisor sees
     noise = r if model == "rel" else sd
     n = H.shape[1]
     adv = bd.advise_dofs(Hn, F, noise=noise, band=band, top=1000)
-    measured = measured_errors(H, sd, [c.dofs for c in adv.ranking], band, rng)
+    measured = measured_errors(H, sd, [c.dofs for c in adv.ranking], band, rng, F)
     for size in range(2, n + 1):
         cands = adv.by_size[size]
         assert len(cands) == len(list(itertools.combinations(range(n), size)))

@@ -149,10 +149,170 @@ def _save(fig: object, path: Path) -> Path:
     return path
 
 
+# --------------------------------------------------------------------------- diagnose / advise
+
+
+def load_frf_file(path: Path) -> tuple[np.ndarray, np.ndarray, str]:
+    """Read ``H``, ``freqs`` and the optional ``kind`` from an ``.npz`` file.
+
+    The arrays are named ``H`` (complex, (n_freq, n_out, n_in)) and ``freqs`` (Hz); ``kind``
+    (a string: receptance, mobility or accelerance) defaults to receptance. Other formats
+    (Testlab, UFF, netCDF) are read by ``bayesdsm.io`` where available.
+    """
+    if not path.is_file():
+        raise ValueError(f"FILE must be an existing .npz file; received {str(path)!r}")
+    if path.suffix.lower() != ".npz":
+        raise ValueError(f"FILE must be an .npz file with arrays H and freqs; received {path.name!r}")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            missing = [k for k in ("H", "freqs") if k not in data.files]
+            if missing:
+                raise ValueError(f"{path.name} has no array(s) {missing}; found {data.files}")
+            H, f = np.asarray(data["H"]), np.asarray(data["freqs"])
+            kind = str(data["kind"]) if "kind" in data.files else "receptance"
+    except (OSError, EOFError) as exc:
+        raise ValueError(f"FILE {path.name!r} is not a readable .npz file: {exc}") from exc
+    return H, f, kind
+
+
+def _noise_arg(text: str) -> float:
+    return _positive_float(text)
+
+
+def _common_file_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", type=Path, metavar="FILE", help=".npz with arrays H, freqs (, kind)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output directory (default: <FILE stem>_<command> in the current one)")
+    p.add_argument("--kind", choices=v.KINDS, default=None,
+                   help="override the kind stored in FILE (default: receptance)")
+    p.add_argument("--noise", type=_noise_arg, default=None,
+                   help="relative noise r (sd r|H|); default: estimated from the data")
+
+
+def _diagnose_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "diagnose",
+        help="singular values, noise floor and flags of a measured FRF matrix",
+        description=("Diagnose a square FRF matrix before DSM damping identification "
+                     "(bayesdsm.diagnose): print a short report, write plots and JSON."),
+    )
+    _common_file_args(p)
+    p.set_defaults(func=cmd_diagnose)
+
+
+def _advise_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "advise",
+        help="rank subsets of the measured dofs by the predicted error of C",
+        description=("Which dofs to keep for DSM identification (bayesdsm.advise_dofs): "
+                     "print the trade-off and a recommendation, write a plot and JSON."),
+    )
+    _common_file_args(p)
+    p.add_argument("--band", type=_positive_float, nargs=2, metavar=("F_LO", "F_HI"),
+                   default=None, help="regression band in Hz (default: all lines)")
+    p.add_argument("--sizes", type=_nonnegative_int, nargs="+", default=None,
+                   help="subset sizes to consider (default: 2 .. n)")
+    p.add_argument("--top", type=_nonnegative_int, default=10, help="candidates kept per size")
+    p.add_argument("--max-error", type=_positive_float, default=0.1,
+                   help="largest predicted relative error of C accepted (default 0.1)")
+    p.set_defaults(func=cmd_advise)
+
+
+def _open(args: argparse.Namespace, command: str) -> tuple[np.ndarray, np.ndarray, str, Path]:
+    H, f, kind = load_frf_file(args.file)
+    out = args.out if args.out is not None else Path(f"{args.file.stem}_{command}")
+    out.mkdir(parents=True, exist_ok=True)
+    return H, f, args.kind or kind, out
+
+
+def _fail(command: str, exc: Exception) -> int:
+    import sys
+
+    print(f"bayesdsm {command}: error: {exc}", file=sys.stderr)
+    return 2
+
+
+def cmd_diagnose(args: argparse.Namespace) -> int:
+    """Run :func:`bayesdsm.diagnose` on FILE; print the report, write plots and JSON."""
+    from matplotlib.figure import Figure
+
+    from .diagnostics import diagnose, plot_diagnosis
+
+    try:
+        H, f, kind, out = _open(args, "diagnose")
+        d = diagnose(H, f, kind=kind, noise=args.noise)
+    except (ValueError, TypeError) as exc:
+        return _fail("diagnose", exc)
+    print(f"bayesdsm diagnose: {args.file.name} ({kind})")
+    print(d.report())
+    fig = Figure(figsize=(11, 4.2), layout="constrained")
+    ax_h, ax_s = fig.subplots(1, 2)
+    plot_diagnosis(d, ax=ax_h)
+    ax_h.set_title("singular values of H, noise floor and flagged bands", fontsize=9)
+    ax_s.semilogy(d.freqs, d.dsm_singular_values, lw=1)
+    ax_s.set_xlabel("frequency (Hz)")
+    ax_s.set_ylabel("singular values of S = H⁻¹ (N/m)")
+    ax_s.set_title("dynamic stiffness: dominated by the weakest singular values of H", fontsize=9)
+    png = _save(fig, out / "diagnose_singular_values.png")
+    summary = {
+        "file": str(args.file), "kind": kind, "n_dofs": int(d.singular_values.shape[1]),
+        "freqs_hz": [float(f[0]), float(f[-1]), int(f.size)],
+        "noise_level": d.noise_level, "noise_estimated": d.noise_estimated,
+        "limiting_frequency_hz": d.limiting_frequency, "ill_conditioned": d.ill_conditioned,
+        "condition_max": float(np.max(d.condition)),
+        "flags": [{"kind": fl.kind, "message": fl.message, "band_hz": fl.band,
+                   "dofs": list(fl.dofs)} for fl in d.flags],
+        "files": {"singular_values": png.name},
+    }
+    (out / "diagnose.json").write_text(json.dumps(summary, indent=2))
+    print(f"wrote {png.name} and diagnose.json to {out}")
+    return 0
+
+
+def cmd_advise(args: argparse.Namespace) -> int:
+    """Run :func:`bayesdsm.advise_dofs` on FILE; print the trade-off, write a plot and JSON."""
+    from matplotlib.figure import Figure
+
+    from .advisor import advise_dofs, plot_advice
+
+    try:
+        H, f, kind, out = _open(args, "advise")
+        adv = advise_dofs(H, f, kind=kind, noise=args.noise, sizes=args.sizes,
+                          band=None if args.band is None else tuple(args.band), top=args.top)
+    except (ValueError, TypeError) as exc:
+        return _fail("advise", exc)
+    print(f"bayesdsm advise: {args.file.name} ({kind})")
+    print(adv.report(args.max_error))
+    fig = Figure(figsize=(6.4, 4.4), layout="constrained")
+    plot_advice(adv, ax=fig.subplots())
+    png = _save(fig, out / "advise_tradeoff.png")
+    rec = adv.recommend(args.max_error)
+
+    def cand(c: object) -> dict[str, object]:
+        return {"dofs": list(c.dofs), "predicted_error": c.predicted_error,
+                "limiting_frequency_hz": c.limiting_frequency, "coverage": c.coverage,
+                "complete_in_band": c.complete_in_band, "margin": c.margin}
+
+    summary = {
+        "file": str(args.file), "kind": kind, "band_hz": list(adv.band),
+        "noise_level": adv.noise_level, "noise_estimated": adv.noise_estimated,
+        "search": {str(k): s for k, s in adv.search.items()},
+        "max_error": args.max_error, "recommended": None if rec is None else cand(rec),
+        "best_by_size": {str(k): cand(adv.best(k)) for k in sorted(adv.by_size)},
+        "ranking": [cand(c) for c in adv.ranking],
+        "files": {"tradeoff": png.name},
+    }
+    (out / "advise.json").write_text(json.dumps(summary, indent=2))
+    print(f"wrote {png.name} and advise.json to {out}")
+    return 0
+
+
 # --------------------------------------------------------------------------- main
 
 #: Parser registrars, one per subcommand.
-SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (_demo_parser,)
+SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
+    _demo_parser, _diagnose_parser, _advise_parser,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -167,3 +167,26 @@ def test_bad_input_is_rejected():
         bd.advise_dofs(H, F, noise=1e-4).best(1)
     with pytest.raises(ValueError, match="too few"):
         bd.advise_dofs(H[:8], F[:8])
+
+
+def test_cli_advise_reports_and_writes(tmp_path, capsys, rng):
+    import json
+
+    from bayesdsm import cli
+
+    H = bd.seed_4dof().frf(F)
+    Hn = H + 1e-4 * np.abs(H) * cnoise(rng, H.shape)
+    path = tmp_path / "frf.npz"
+    np.savez(path, H=Hn, freqs=F)
+    out = tmp_path / "adv"
+    argv = ["advise", str(path), "--out", str(out), "--band", "0.5", "25", "--noise", "1e-4",
+            "--max-error", "0.03"]
+    assert cli.main(argv) == 0
+    text = capsys.readouterr().out
+    assert "recommended" in text
+    summary = json.loads((out / "advise.json").read_text())
+    adv = bd.advise_dofs(Hn, F, noise=1e-4, band=(0.5, 25.0))
+    assert summary["recommended"]["dofs"] == list(adv.recommend(0.03).dofs)
+    assert summary["best_by_size"]["2"]["predicted_error"] == adv.best(2).predicted_error
+    assert (out / "advise_tradeoff.png").read_bytes()[:4] == b"\x89PNG"
+    assert cli.main(["advise", str(path), "--out", str(out), "--sizes", "9"]) == 2

@@ -229,3 +229,35 @@ def test_accelerance_labelled_receptance_looks_conjugated():
     # -ω²H has Imag > 0 on the diagonal: the convention check catches the wrong kind too.
     Ha = bd.seed_4dof().frf(F, "accelerance")
     assert of_kind(bd.diagnose(Ha, F, noise=1e-4), "conjugated")
+
+
+# ----------------------------------------------------------------------------- CLI
+
+
+def test_cli_diagnose_reports_and_writes(tmp_path, capsys, rng):
+    import json
+
+    from bayesdsm import cli
+
+    H = noisy(bd.seed_4dof().frf(F, "mobility"), 1e-4, rng)
+    H[:, 1, :] *= 1.1
+    path = tmp_path / "frf.npz"
+    np.savez(path, H=H, freqs=F, kind="mobility")
+    out = tmp_path / "diag"
+    assert cli.main(["diagnose", str(path), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "non_reciprocal" in text and "(mobility)" in text
+    summary = json.loads((out / "diagnose.json").read_text())
+    assert [fl["kind"] for fl in summary["flags"]] == ["non_reciprocal"]
+    assert summary["flags"][0]["dofs"] == [1]
+    assert (out / "diagnose_singular_values.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_cli_diagnose_rejects_a_bad_file(tmp_path, capsys):
+    from bayesdsm import cli
+
+    path = tmp_path / "frf.npz"
+    np.savez(path, H=np.ones((4, 2, 2), complex))
+    assert cli.main(["diagnose", str(path), "--out", str(tmp_path / "o")]) == 2
+    assert "freqs" in capsys.readouterr().err
+    assert cli.main(["diagnose", str(tmp_path / "missing.npz")]) == 2

@@ -15,7 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import find_peaks
+from scipy.signal import find_peaks, peak_widths
 
 from . import _validate as v
 
@@ -41,9 +41,11 @@ DIP_PROMINENCE = np.log(2.0)
 DIP_NOISE = 2.0
 #: Weak modes: peaks of a lower singular value between 3 % and a factor 2 in height ...
 WEAK_PROMINENCE = (np.log(1.03), np.log(2.0))
-#: ... well separated from the singular value above it (sorted singular values that
-#: nearly touch make crossing artefacts, not modes: their ratio is > 0.9 at the peak).
-WEAK_GAP = 0.8
+#: ... well separated from the singular value above it: sorted singular values that
+#: (nearly) cross make peaks that are not modes; their ratio at the peak was > 0.9 for
+#: proportional and 0.7-0.8 for non-proportional damping on random chains, against
+#: 0.19-0.64 for the weak modes of unmeasured absorbers.
+WEAK_GAP = 0.5
 #: A diagonal of L counts as negative where it is below −2 first-order standard
 #: deviations on at least 5 consecutive lines (by chance: 0.023⁵ ≈ 6e-9 per start), on
 #: lines whose smallest singular value is at least ``RELIABLE`` noise floors.
@@ -218,7 +220,7 @@ def diagnose(
     sigma, level, estimated = _noise_receptance(noise, Hm, f, kind)
     Hr = v.to_receptance(Hm, f, kind)
 
-    U, sv, Vh = np.linalg.svd(Hr)
+    _, sv, Vh = np.linalg.svd(Hr)
     ok = sv[:, -1] > v.SINGULAR_RCOND * sv[:, 0]
     with np.errstate(divide="ignore"):
         dsm_sv = np.where(ok[:, None], 1.0 / sv[:, ::-1], np.inf)
@@ -236,7 +238,7 @@ def diagnose(
     f_lim = limiting_frequency(sv[:, -1], f, floor)
     if f_lim is not None:
         flags.append(_incompleteness_flag(f_lim, f, Vh))
-    flags += _weak_modes(sv, U, f, floor)
+    flags += _weak_modes(Hr, sv, f, floor)
     reliable = np.ones(f.size, dtype=bool) if floor is None else sv[:, -1] >= RELIABLE * floor
     flags += _conjugated(Hr, S, ok, reliable, f, kind, f_lim)
     flags.sort(key=lambda fl: FLAG_KINDS.index(fl.kind))
@@ -503,13 +505,16 @@ def _incompleteness_flag(f_lim: float, f: np.ndarray, Vh: np.ndarray) -> Flag:
     )
 
 
-def _weak_modes(sv: np.ndarray, U: np.ndarray, f: np.ndarray, floor: np.ndarray | None) -> list[Flag]:
+def _weak_modes(
+    H: np.ndarray, sv: np.ndarray, f: np.ndarray, floor: np.ndarray | None
+) -> list[Flag]:
     out = []
     n = sv.shape[1]
     lo, hi = WEAK_PROMINENCE
     for i in range(1, n):
         y = np.log(np.maximum(sv[:, i], np.finfo(float).tiny))
         pk, props = find_peaks(y, prominence=lo)
+        widths = peak_widths(y, pk, rel_height=0.5)[0] if pk.size else np.zeros(0)
         for p, prom in zip(pk, props["prominences"], strict=True):
             if prom > hi or sv[p, i] / sv[p, i - 1] > WEAK_GAP:
                 continue
@@ -517,8 +522,12 @@ def _weak_modes(sv: np.ndarray, U: np.ndarray, f: np.ndarray, floor: np.ndarray 
                 # above the noise, and a peak much larger than the noise's jitter
                 if sv[p, i] < 3 * floor[p] or prom < 3 * floor[p] / sv[p, i]:
                     continue
-            w = np.abs(U[p, :, i]) ** 2
-            dofs = _major(w)
+            # the mode's own shape: the local bump of H over its background, rank-1 part
+            k = max(2, int(np.ceil(widths[pk == p][0])))
+            a, b = max(p - k, 0), min(p + k, f.size - 1)
+            bump = H[p] - 0.5 * (H[a] + H[b])
+            u = np.linalg.svd(bump)[0][:, 0]
+            dofs = _major(np.abs(u) ** 2)
             out.append(Flag(
                 "weak_mode",
                 f"Singular value {i + 1} has a small peak at {f[p]:.4g} Hz: a mode the measured "

@@ -5,6 +5,7 @@ import pytest
 
 import bayesdsm as bd
 from bayesdsm.diagnostics import FLAG_KINDS, estimate_noise, noise_floor
+from bayesdsm.systems import random_system
 
 F = np.linspace(0.5, 110.0, 240)
 F_FINE = np.linspace(0.5, 110.0, 1000)
@@ -211,7 +212,18 @@ def test_weak_mode_of_an_unmeasured_part(rng):
     weak = of_kind(d, "weak_mode")
     assert weak, d.report()
     assert all(abs(0.5 * sum(fl.band) - 53.0) < 1.5 for fl in weak)
-    assert any(1 in fl.dofs for fl in weak)
+    # it couples into the chain's 50.3 Hz mode, so the measured dofs see it with that
+    # mode's shape, (1, 1, 0, -1) for this chain of equal masses: dofs 0, 1 and 3
+    assert all(fl.dofs == (0, 1, 3) for fl in weak)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_chains_raise_no_weak_mode(seed, rng):
+    # Sorted singular values of non-proportionally damped chains cross with ratios of
+    # 0.7-0.9 at the crossing peaks: none may be taken for a weak mode.
+    s = random_system(3 + seed, seed=seed)
+    d = bd.diagnose(noisy(s.frf(F), 1e-4, rng), F)
+    assert "weak_mode" not in d.kinds() and "incompleteness" not in d.kinds()
 
 
 @pytest.mark.parametrize("kind", ["receptance", "mobility", "accelerance"])

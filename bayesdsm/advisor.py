@@ -72,8 +72,9 @@ class Candidate:
         return len(self.dofs)
 
 
-def _key(c: Candidate) -> tuple[bool, float, tuple[int, ...]]:
-    return (not c.complete_in_band, c.predicted_error, c.dofs)
+def _key(c: Candidate) -> tuple[bool, bool, float, tuple[int, ...]]:
+    """Ranking: finite errors first, then complete in band, then by predicted error."""
+    return (not np.isfinite(c.predicted_error), not c.complete_in_band, c.predicted_error, c.dofs)
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,8 +85,9 @@ class Advice:
     ----------
     ranking : list of Candidate
         The ``top`` best candidates of every size, merged, best first: candidates whose
-        limiting frequency lies inside the band come after the others, and each group
-        is sorted by predicted error.
+        limiting frequency lies inside the band come after the others (and singular
+        sub-matrices, with infinite error, last); each group is sorted by predicted
+        error.
     by_size : dict of int to list of Candidate
         The ``top`` best candidates of each size, best first.
     search : dict of int to str

@@ -217,6 +217,8 @@ def diagnose(
     Hm = v.frf(H)
     f = v.freqs(freqs, Hm.shape[0])
     v.choice("kind", kind, v.KINDS)
+    if not np.any(Hm):
+        raise ValueError(f"H is identically zero (shape {Hm.shape}): nothing to diagnose")
     sigma, level, estimated = _noise_receptance(noise, Hm, f, kind)
     Hr = v.to_receptance(Hm, f, kind)
 

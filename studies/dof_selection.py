@@ -41,17 +41,23 @@ def c_of(H, F, band):
     return np.einsum("k,...kij->...ij", w, L) / np.sum(w**2)
 
 
-def measured_errors(H, sd, F, subsets, band, n_real, rng):
-    """RMS relative Frobenius error of C against the noise-free reduced model's C."""
-    Hn = H + sd * cnoise(rng, (n_real, *H.shape))
-    out = {}
-    for sub in subsets:
-        ix = np.asarray(sub)
-        C0 = c_of(H[:, ix][:, :, ix], F, band)
-        Cr = c_of(Hn[:, :, ix][:, :, :, ix], F, band)
-        out[tuple(sub)] = float(np.sqrt(np.mean(np.sum((Cr - C0) ** 2, axis=(1, 2))))
-                                / np.linalg.norm(C0))
-    return out
+def measured_errors(H, sd, F, subsets, band, n_real, rng, chunk=25):
+    """RMS relative Frobenius error of C against the noise-free reduced model's C.
+
+    Vectorised over realisations and lines; realisations in chunks to bound memory.
+    """
+    sel = (F >= band[0]) & (F <= band[1])
+    H, sd, F = H[sel], sd[sel], F[sel]
+    C0 = {tuple(s): c_of(H[:, np.asarray(s)][:, :, np.asarray(s)], F, (F[0], F[-1]))
+          for s in subsets}
+    sq = {k: 0.0 for k in C0}
+    for start in range(0, n_real, chunk):
+        Hn = H + sd * cnoise(rng, (min(chunk, n_real - start), *H.shape))
+        for k in C0:
+            ix = np.asarray(k)
+            Cr = c_of(Hn[:, :, ix][:, :, :, ix], F, (F[0], F[-1]))
+            sq[k] += float(np.sum((Cr - C0[k]) ** 2))
+    return {k: float(np.sqrt(sq[k] / n_real) / np.linalg.norm(C0[k])) for k in C0}
 
 
 def compare(adv, measured):

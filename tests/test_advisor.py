@@ -139,6 +139,7 @@ def test_ranking_fields_and_helpers():
     assert all(len(cs) == 3 for cs in adv.by_size.values())
     keys = [(not c.complete_in_band, c.predicted_error) for c in adv.ranking]
     assert keys == sorted(keys)
+    assert all(np.isfinite(keys[i][1]) for i in range(len(keys)))
     assert adv.best(4) == adv.by_size[4][0]
     sizes, err = adv.tradeoff()
     assert list(sizes) == [2, 4] and err.shape == (2,)
@@ -149,6 +150,16 @@ def test_ranking_fields_and_helpers():
     assert rec is not None and rec.size == 4
     assert adv.recommend(max_error=1e-12) is None
     assert "recommended" in adv.report()
+
+
+def test_singular_subsets_rank_last():
+    # A dead channel on lines 100-109 makes every subset holding dof 2 singular there.
+    H = bd.seed_4dof().frf(F)
+    H[100:110, 2, :] = 0
+    adv = bd.advise_dofs(H, F, noise=1e-4, sizes=[2, 3], top=100)
+    bad = [c for c in adv.ranking if 2 in c.dofs]
+    assert all(c.predicted_error == np.inf for c in bad)
+    assert adv.ranking[-len(bad):] == bad and 2 not in adv.best(2).dofs
 
 
 def test_bad_input_is_rejected():

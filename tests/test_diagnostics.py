@@ -63,6 +63,8 @@ def test_bad_input_is_rejected():
         bd.diagnose(H, F[:-1])
     with pytest.raises(TypeError, match="complex"):
         bd.diagnose(H.real, F)
+    with pytest.raises(ValueError, match="zero"):
+        bd.diagnose(np.zeros_like(H), F)
     with pytest.raises(ValueError, match="16"):
         estimate_noise(H[:10], F[:10])
 

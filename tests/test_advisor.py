@@ -201,3 +201,33 @@ def test_cli_advise_reports_and_writes(tmp_path, capsys, rng):
     assert summary["best_by_size"]["2"]["predicted_error"] == adv.best(2).predicted_error
     assert (out / "advise_tradeoff.png").read_bytes()[:4] == b"\x89PNG"
     assert cli.main(["advise", str(path), "--out", str(out), "--sizes", "9"]) == 2
+
+
+def test_candidate_limits_agree_with_diagnose(rng):
+    # The advisor's limiting frequency of a subset is diagnose's on that sub-matrix.
+    H = bd.seed_4dof().frf(F)
+    Hn = H + 1e-4 * np.abs(H) * cnoise(rng, H.shape)
+    adv = bd.advise_dofs(Hn, F, noise=1e-4, top=100)
+    for c in adv.ranking:
+        ix = np.asarray(c.dofs)
+        d = bd.diagnose(Hn[:, ix][:, :, ix], F, noise=1e-4)
+        assert c.limiting_frequency == d.limiting_frequency, c.dofs
+
+
+@pytest.mark.slow
+def test_dof_selection_study_quick(tmp_path):
+    # The study's headline claims, from its own JSON (python studies/dof_selection.py).
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "studies" / "dof_selection.py"
+    subprocess.run([sys.executable, str(script), "--out", str(tmp_path), "--quick"], check=True,
+                   env={"PYTHONPATH": str(script.parents[1]), "PATH": ""})
+    res = json.loads((tmp_path / "dof_selection.json").read_text())
+    a, b = res["part_a_seed_4_to_2"], res["part_b_beam_12_to_6"]
+    assert a["measured_error_dofs_2_4"] < 0.5 * a["measured_error_4dof"]
+    assert a["limiting_frequency_2dof_hz"] == pytest.approx(71.18, abs=0.5)
+    assert b["advisor_best_6"]["measured_error"] < b["measured_error_every_other_6"]
+    assert b["measured_error_every_other_6"] < 0.2 * b["measured_error_12dof"]

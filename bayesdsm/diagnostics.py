@@ -577,8 +577,9 @@ def _conjugated(
     return [Flag(
         "conjugated",
         f"As {kind}, {what}: the data look conjugated (exp(−jωt) convention or a conjugated "
-        f"cross-spectrum) or are of another kind; use H.conj() or the right kind=, "
-        f"otherwise damping or mass come out negative.",
+        f"cross-spectrum) or are of another kind (a rigid-body drift cut by a short record "
+        f"also does this); use H.conj() or the right kind=, otherwise damping or mass come "
+        f"out negative.",
         None, dofs,
     )]
 

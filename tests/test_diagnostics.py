@@ -164,6 +164,27 @@ def test_negative_damping_band_and_dof():
     assert "leakage" in fl.message
 
 
+def test_negative_damping_from_simulated_leakage():
+    # The seed's Sec. 2.3.1 procedure: an impulse test of the 4-dof chain simulated on a
+    # long record (4096 samples at 512 Hz, where the response has decayed), then the
+    # record cut to 800 samples (1.6 s; the 17.5 Hz mode with 2 % damping decays by
+    # exp(-2π·17.5·0.02·1.6) = 0.03 only): H1 of the cut record carries leakage.
+    fs, n_long, n_cut = 512.0, 4096, 800
+    s = bd.seed_4dof()
+    f_long = np.fft.rfftfreq(n_long, 1 / fs)[1:]
+    x = np.fft.irfft(np.concatenate([np.zeros((1, 4, 4)), s.frf(f_long)]), n=n_long, axis=0)
+    f_cut = np.fft.rfftfreq(n_cut, 1 / fs)[1:]
+    keep = f_cut <= 120.0
+    H = np.fft.rfft(x[:n_cut], axis=0)[1:][keep]  # the unit impulse at t = 0 is inside
+    d = bd.diagnose(H, f_cut[keep], noise=1e-4)
+    neg = of_kind(d, "negative_damping")
+    assert neg and max(fl.band[1] - fl.band[0] for fl in neg) > 30.0  # a wide band
+    assert "conjugated" not in d.kinds()
+    # without the cut, no leakage and no flag
+    H_long = np.fft.rfft(x, axis=0)[1:][f_long <= 120.0]
+    assert "negative_damping" not in bd.diagnose(H_long, f_long[f_long <= 120.0], noise=1e-4).kinds()
+
+
 @pytest.mark.parametrize("gain", [1.05, -1.0])
 def test_non_reciprocal_channel_is_named(gain, rng):
     # A gain error on response channel 2 scales row 2: pairs (2, j) lose symmetry.

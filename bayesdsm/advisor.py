@@ -143,8 +143,12 @@ class Advice:
         for s in sorted(self.by_size):
             c = self.best(s)
             fl = "-" if c.limiting_frequency is None else f"{c.limiting_frequency:.4g}"
+            mark = "*" if c.margin < 1 else " "
             lines.append(f"{s:4d}  {str(list(c.dofs)):27s}  {c.predicted_error:11.3g}  "
-                         f"{fl:>10s}  {c.coverage:8.3f}  {c.margin:6.3g}  {self.search[s]}")
+                         f"{fl:>10s}  {c.coverage:8.3f}  {c.margin:6.3g}{mark} {self.search[s]}")
+        if any(self.best(k).margin < 1 for k in self.by_size):
+            lines.append("* margin < 1: some lines are noise-dominated; the error there has a heavy "
+                         "tail and the prediction is rough")
         rec = self.recommend(max_error)
         lines.append(
             f"recommended (largest set with predicted error <= {max_error:g}, complete in band): "

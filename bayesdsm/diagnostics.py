@@ -387,7 +387,8 @@ def _major(weights: np.ndarray) -> tuple[int, ...]:
 def _below_floor(sv: np.ndarray, Vh: np.ndarray, floor: np.ndarray, f: np.ndarray) -> list[Flag]:
     below = sv < floor[:, None]
     out = []
-    for a, b in _runs(below[:, -1]):
+    # one flag per band: runs closer than 1 % of the record (at least 2 lines) are merged
+    for a, b in _runs(below[:, -1], max_gap=max(2, f.size // 100)):
         m = int(below[a : b + 1].sum(axis=1).max())
         # dofs that make up the right singular vectors lost in the noise
         w = np.sum(np.abs(Vh[a : b + 1, -m:, :]) ** 2, axis=(0, 1))

@@ -77,6 +77,26 @@ def test_predicted_error_ranks_and_matches_monte_carlo(case, rng):
             assert spearmanr(pred, meas).statistic >= 0.8, size
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("size", [3, 6])
+def test_fe_beam_12_points_all_subsets_match_monte_carlo(size, rng):
+    # The seed's 12-point damped beam (FE model), all 220 / 924 subsets of a size, 0.001 %
+    # noise (margins >= 0.35). At 9 points and more, or at 0.01 % noise, some subsets
+    # have noise-dominated lines and the measured error has a heavy tail the first-order
+    # prediction misses (studies/dof_selection.py reports those cases).
+    H = bd.fe_beam(points=12, damping="cld").frf(F_BEAM)
+    sd = 1e-5 * np.abs(H)
+    Hn = H + sd * cnoise(rng, H.shape)
+    adv = bd.advise_dofs(Hn, F_BEAM, noise=1e-5, sizes=[size], band=(5.0, 420.0), top=5000)
+    cands = adv.by_size[size]
+    assert len(cands) == len(list(itertools.combinations(range(12), size)))
+    measured = measured_errors(H, sd, [c.dofs for c in cands], (5.0, 420.0), rng, F_BEAM)
+    pred = np.array([c.predicted_error for c in cands])
+    meas = np.array([measured[c.dofs] for c in cands])
+    assert spearmanr(pred, meas).statistic >= 0.8
+    assert np.all((pred / meas > 1 / FACTOR) & (pred / meas < FACTOR))
+
+
 def test_estimated_noise_gives_the_same_prediction_within_the_factor(rng):
     # With noise=None the relative level is estimated from the one measurement (biased up
     # by <= 30 % on this coarse grid): the prediction stays within the factor 1.5.

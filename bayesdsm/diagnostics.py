@@ -189,6 +189,9 @@ def diagnose(
 
     Notes
     -----
+    *Noise.* With ``noise=None`` a relative level ``r`` is estimated from the line-to-line
+    roughness of H (:func:`estimate_noise`); the absolute sds are then ``r·|H|``.
+
     *Noise floor.* For a noise matrix ``E`` with independent complex entries of standard
     deviations ``σ_ij``, ``E‖E‖₂ ≲ max_i ‖σ_i·‖ + max_j ‖σ_·j‖`` (the leading term of the
     Bandeira–van Handel bound; for i.i.d. entries ``2σ√n``, the Bai–Yin limit, and an
@@ -206,6 +209,16 @@ def diagnose(
     (σ_ij² + σ_ji²)`` is 1 ± 1/√n_freq for noise alone; it is flagged when > 2 with a
     z-score > 5. A dof carrying more than half of its pairs is named (a channel gain
     error makes its whole row non-reciprocal).
+
+    *Incompleteness.* The limiting frequency is the lowest dip of ``σ_min(H)`` at least a
+    factor 2 deep that noise cannot make (:func:`limiting_frequency`): there the reduced
+    DSM has a pole (a resonance of the unmeasured dofs with the measured ones held), as
+    in the seed's Sec. 2.2.3. Flag band: from it to the last line.
+
+    *Weak modes* (the seed's Fig. 23): peaks of a lower singular value ``σ_i`` (i ≥ 2),
+    3 % to a factor 2 high, where ``σ_i / σ_{i−1} < 0.5`` (sorted singular values that
+    cross make peaks with ratios near 1) and ``σ_i`` is above 3 noise floors. The dofs
+    named are those of the largest singular vector of the mode's local bump in H.
 
     *Conjugation.* A passive receptance has ``−Imag H = H L Hᴴ`` PSD, so its driving-point
     imaginary parts are negative. The sign ``Σ Imag H_ii / Σ |Imag H_ii|`` is ≈ −1 for

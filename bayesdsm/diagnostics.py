@@ -467,12 +467,7 @@ def _non_reciprocal(Hr: np.ndarray, sigma: np.ndarray, f: np.ndarray) -> list[Fl
         carriers = tuple(sorted({int(i) for i in np.concatenate([iu[bad], ju[bad]])}))
     detail = ""
     if len(carriers) == 1 and n > 2:
-        c = carriers[0]
-        others = [j for j in range(n) if j != c]
-        den = Hr[:, others, c]
-        den = np.where(den == 0, np.finfo(float).tiny, den)
-        ratio = float(np.median((Hr[:, c, others] / den).real))
-        detail = f" (row {c} is {ratio:.3g} times column {c}: a channel gain error?)"
+        detail = _row_ratio(Hr, carriers[0], f)
     pairs = int(bad.sum())
     return [Flag(
         "non_reciprocal",
@@ -481,6 +476,27 @@ def _non_reciprocal(Hr: np.ndarray, sigma: np.ndarray, f: np.ndarray) -> list[Fl
         f"those channels and any exciter attachment before identifying damping.",
         None, carriers,
     )]
+
+
+def _row_ratio(Hr: np.ndarray, c: int, f: np.ndarray) -> str:
+    """Describe row ``c`` against column ``c`` as a gain (and a delay where there is one).
+
+    ``ρ(f) = median_j H_cj / H_jc``; gain ``g = ±median |ρ|`` (sign of the median real
+    part: −1 is a reversed polarity); delay ``τ`` from the least-squares slope of the
+    phase of ``±ρ``, ``arg = −2πfτ``, reported when it reaches 0.05 rad in the band.
+    """
+    others = [j for j in range(Hr.shape[1]) if j != c]
+    den = Hr[:, others, c]
+    den = np.where(den == 0, np.finfo(float).tiny, den)
+    q = Hr[:, c, others] / den
+    rho = np.median(q.real, axis=1) + 1j * np.median(q.imag, axis=1)
+    sign = 1.0 if np.median(rho.real) >= 0 else -1.0
+    g = sign * float(np.median(np.abs(rho)))
+    tau = -float(np.sum(f * np.angle(sign * rho)) / (2 * np.pi * np.sum(f**2)))
+    out = f" (row {c} is {g:.3g} times column {c}"
+    if abs(2 * np.pi * f[-1] * tau) >= 0.05:
+        out += f" and delayed by {tau * 1e3:.3g} ms"
+    return out + ": a channel gain, polarity or timing error?)"
 
 
 def limiting_frequency(

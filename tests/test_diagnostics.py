@@ -194,7 +194,16 @@ def test_non_reciprocal_channel_is_named(gain, rng):
         d = bd.diagnose(H, F, noise=noise)
         (fl,) = of_kind(d, "non_reciprocal")
         assert fl.dofs == (2,) and fl.band is None
-        assert f"{gain:.3g} times" in fl.message
+        assert f"{gain:.3g} times" in fl.message and "delayed" not in fl.message
+
+
+def test_channel_delay_is_named(rng):
+    # A 1 ms delay on channel 3: row 3 = exp(-j 2π f τ) × column 3 (0.69 rad at 110 Hz).
+    H = noisy(bd.seed_4dof().frf(F), 1e-4, rng)
+    H[:, 3, :] *= np.exp(-2j * np.pi * F * 1e-3)[:, None]
+    (fl,) = of_kind(bd.diagnose(H, F), "non_reciprocal")
+    assert fl.dofs == (3,)
+    assert "1 times column 3 and delayed by 1 ms" in fl.message
 
 
 @pytest.mark.parametrize("dofs,f_expected", [((1, 3), 71.18), ((0, 1), 31.10)])

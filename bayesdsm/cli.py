@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -273,10 +274,14 @@ def cmd_advise(args: argparse.Namespace) -> int:
     """Run :func:`bayesdsm.advise_dofs` on FILE; print the trade-off, write a plot and JSON."""
     from matplotlib.figure import Figure
 
-    from .advisor import advise_dofs, plot_advice
+    from .advisor import MAX_EXHAUSTIVE, advise_dofs, plot_advice
 
     try:
         H, f, kind, out = _open(args, "advise")
+        n = int(np.shape(H)[-1]) if np.ndim(H) == 3 else 0
+        sizes = args.sizes if args.sizes is not None else range(2, n + 1)
+        count = sum(min(math.comb(n, k), MAX_EXHAUSTIVE) for k in sizes if 0 < k <= n)
+        print(f"bayesdsm advise: scoring up to {count} subsets of {n} dofs ...", flush=True)
         adv = advise_dofs(H, f, kind=kind, noise=args.noise, sizes=args.sizes,
                           band=None if args.band is None else tuple(args.band), top=args.top)
     except (ValueError, TypeError) as exc:

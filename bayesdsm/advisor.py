@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate as v
-from .diagnostics import _noise_receptance, limiting_frequency, noise_floor
+from .diagnostics import _noise_line, _noise_receptance, limiting_frequency, noise_floor
 
 __all__ = ["Advice", "Candidate", "advise_dofs", "plot_advice", "MAX_EXHAUSTIVE"]
 
@@ -98,7 +98,11 @@ class Advice:
         Number of measured dofs.
     noise_level : float or None
         Relative noise level used (given or estimated), if the relative model was used.
-    noise_estimated : bool
+    noise_model : str
+        ``"given"``, ``"relative"`` or ``"absolute"`` (estimated; see
+        :func:`bayesdsm.diagnostics.estimate_noise`).
+    noise_std : ndarray, shape (n_freq, n, n)
+        Absolute complex sd of the receptance's elements used.
     """
 
     ranking: list[Candidate]
@@ -107,7 +111,8 @@ class Advice:
     band: tuple[float, float]
     n_dofs: int
     noise_level: float | None
-    noise_estimated: bool
+    noise_model: str
+    noise_std: np.ndarray
 
     def best(self, size: int) -> Candidate:
         """The best candidate with ``size`` dofs."""
@@ -135,9 +140,7 @@ class Advice:
         """A short plain-text report: the trade-off and the recommendation."""
         lines = [f"{self.n_dofs} measured dofs; regression band {self.band[0]:.4g}-"
                  f"{self.band[1]:.4g} Hz"]
-        if self.noise_level is not None:
-            how = "estimated" if self.noise_estimated else "given"
-            lines.append(f"noise level ({how}): {100 * self.noise_level:.3g} % of |H|")
+        lines.append(_noise_line(self.noise_model, self.noise_level, self.noise_std))
         lines.append("size  best dofs                    pred. error  f_lim (Hz)  coverage  margin"
                      "  search")
         for s in sorted(self.by_size):
@@ -178,8 +181,8 @@ def advise_dofs(
     kind : {"receptance", "mobility", "accelerance"}
         Units of ``H``.
     noise : None, float or ndarray
-        As in :func:`bayesdsm.diagnose`: ``None`` estimates a relative level from the
-        data; a float ``r`` means sd ``r·|H|``; an array gives absolute sds.
+        As in :func:`bayesdsm.diagnose`: ``None`` estimates it from the data (relative
+        or absolute model); a float ``r`` means sd ``r·|H|``; an array gives absolute sds.
     sizes : iterable of int, optional
         Subset sizes to consider (default ``2 … n``).
     band : (float, float), optional
@@ -220,7 +223,7 @@ def advise_dofs(
     size_list = _sizes(sizes, n)
     top = v.positive_int(top, "top")
     sel, band_t = _band(band, f)
-    sigma, level, estimated = _noise_receptance(noise, Hm, f, kind)
+    sigma, level, model = _noise_receptance(noise, Hm, f, kind)
     if sigma is None:
         raise ValueError(
             f"H has {f.size} lines: too few to estimate the noise; pass noise= explicitly"
@@ -238,7 +241,7 @@ def advise_dofs(
         by_size[s] = sorted(cands, key=_key)[:top]
     ranking = sorted((c for cs in by_size.values() for c in cs), key=_key)
     return Advice(ranking=ranking, by_size=by_size, search=search, band=band_t, n_dofs=n,
-                  noise_level=level, noise_estimated=estimated)
+                  noise_level=level, noise_model=model, noise_std=sigma)
 
 
 def _sizes(sizes: object, n: int) -> list[int]:

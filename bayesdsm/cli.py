@@ -258,7 +258,7 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     summary = {
         "file": str(args.file), "kind": kind, "n_dofs": int(d.singular_values.shape[1]),
         "freqs_hz": [float(f[0]), float(f[-1]), int(f.size)],
-        "noise_level": d.noise_level, "noise_estimated": d.noise_estimated,
+        "noise_level": d.noise_level, "noise_model": d.noise_model,
         "limiting_frequency_hz": d.limiting_frequency, "ill_conditioned": d.ill_conditioned,
         "condition_max": float(np.max(d.condition)),
         "flags": [{"kind": fl.kind, "message": fl.message, "band_hz": fl.band,
@@ -300,7 +300,7 @@ def cmd_advise(args: argparse.Namespace) -> int:
 
     summary = {
         "file": str(args.file), "kind": kind, "band_hz": list(adv.band),
-        "noise_level": adv.noise_level, "noise_estimated": adv.noise_estimated,
+        "noise_level": adv.noise_level, "noise_model": adv.noise_model,
         "search": {str(k): s for k, s in adv.search.items()},
         "max_error": args.max_error, "recommended": None if rec is None else cand(rec),
         "best_by_size": {str(k): cand(adv.best(k)) for k in sorted(adv.by_size)},

@@ -19,7 +19,9 @@ from scipy.signal import find_peaks, peak_widths
 
 from . import _validate as v
 
-__all__ = ["Diagnosis", "Flag", "FLAG_KINDS", "diagnose", "estimate_noise", "plot_diagnosis"]
+__all__ = [
+    "Diagnosis", "Flag", "FLAG_KINDS", "NoiseEstimate", "diagnose", "estimate_noise", "plot_diagnosis",
+]
 
 #: Every flag kind :func:`diagnose` can raise.
 FLAG_KINDS = (
@@ -110,8 +112,9 @@ class Diagnosis:
         Absolute complex standard deviation of each element of the receptance used.
     noise_level : float or None
         Relative noise level ``r`` (given or estimated) when the relative model was used.
-    noise_estimated : bool
-        Whether the noise was estimated from the data.
+    noise_model : str
+        ``"given"``, or the model estimated from the data: ``"relative"`` or
+        ``"absolute"`` (see :func:`estimate_noise`).
     limiting_frequency : float or None
         Lowest anti-resonance of the smallest singular value (Hz): above it the measured
         dofs cannot represent the structure with constant M and K. ``None`` if none.
@@ -128,7 +131,7 @@ class Diagnosis:
     noise_floor: np.ndarray | None
     noise_std: np.ndarray | None
     noise_level: float | None
-    noise_estimated: bool
+    noise_model: str
     limiting_frequency: float | None
     ill_conditioned: bool
     flags: list[Flag]
@@ -146,9 +149,7 @@ class Diagnosis:
             f"condition number: median {np.median(self.condition):.3g}, "
             f"max {np.max(self.condition):.3g}",
         ]
-        if self.noise_level is not None:
-            how = "estimated from the data" if self.noise_estimated else "given"
-            lines.append(f"noise level ({how}): {100 * self.noise_level:.3g} % of |H|")
+        lines.append(_noise_line(self.noise_model, self.noise_level, self.noise_std))
         if self.limiting_frequency is not None:
             lines.append(f"limiting frequency (incomplete model): {self.limiting_frequency:.4g} Hz")
         lines.append(f"ill-conditioned: {'yes' if self.ill_conditioned else 'no'}")
@@ -159,6 +160,16 @@ class Diagnosis:
             dofs = f" dofs {list(fl.dofs)}" if fl.dofs else ""
             lines.append(f"- {fl.kind}{band}{dofs}: {fl.message}")
         return "\n".join(lines)
+
+
+def _noise_line(model: str, level: float | None, std: np.ndarray | None) -> str:
+    """One report line describing the noise used."""
+    how = "given" if model == "given" else f"estimated from the data, {model} model"
+    if level is not None:
+        return f"noise ({how}): {100 * level:.3g} % of |H|"
+    if std is None:
+        return "noise: too few lines to estimate it"
+    return f"noise ({how}): absolute, median sd {np.median(std):.3g} (receptance units)"
 
 
 def diagnose(
@@ -179,7 +190,7 @@ def diagnose(
     kind : {"receptance", "mobility", "accelerance"}
         Units of ``H``; everything is evaluated on the receptance ``H / (jω)^p``.
     noise : None, float or ndarray
-        ``None``: estimated by :func:`estimate_noise` (relative model). A float ``r``:
+        ``None``: estimated by :func:`estimate_noise`. A float ``r``:
         complex standard deviation ``r·|H|``. An array broadcastable to ``H``: absolute
         complex standard deviations in the units of ``kind``.
 
@@ -189,8 +200,9 @@ def diagnose(
 
     Notes
     -----
-    *Noise.* With ``noise=None`` a relative level ``r`` is estimated from the line-to-line
-    roughness of H (:func:`estimate_noise`); the absolute sds are then ``r·|H|``.
+    *Noise.* With ``noise=None`` the noise is estimated from the line-to-line roughness
+    of H (:func:`estimate_noise`), choosing between a relative (``r·|H|``) and an
+    absolute (constant per element) model.
 
     *Noise floor.* For a noise matrix ``E`` with independent complex entries of standard
     deviations ``σ_ij``, ``E‖E‖₂ ≲ max_i ‖σ_i·‖ + max_j ‖σ_·j‖`` (the leading term of the
@@ -232,7 +244,7 @@ def diagnose(
     v.choice("kind", kind, v.KINDS)
     if not np.any(Hm):
         raise ValueError(f"H is identically zero (shape {Hm.shape}): nothing to diagnose")
-    sigma, level, estimated = _noise_receptance(noise, Hm, f, kind)
+    sigma, level, model = _noise_receptance(noise, Hm, f, kind)
     Hr = v.to_receptance(Hm, f, kind)
 
     _, sv, Vh = np.linalg.svd(Hr)
@@ -260,7 +272,7 @@ def diagnose(
     ill = bool(floor is not None and np.any(sv[:, -1] < floor))
     return Diagnosis(
         freqs=f, singular_values=sv, dsm_singular_values=dsm_sv, condition=cond,
-        noise_floor=floor, noise_std=sigma, noise_level=level, noise_estimated=estimated,
+        noise_floor=floor, noise_std=sigma, noise_level=level, noise_model=model,
         limiting_frequency=f_lim, ill_conditioned=ill, flags=flags,
     )
 
@@ -268,36 +280,69 @@ def diagnose(
 # ----------------------------------------------------------------------------- noise
 
 
-def estimate_noise(H: np.ndarray, freqs: np.ndarray, *, kind: str = "receptance") -> float:
-    """Estimate the relative noise level ``r`` (complex sd ``r·|H|``) from the data.
+@dataclass(frozen=True, eq=False)
+class NoiseEstimate:
+    """Noise estimated from an FRF matrix by :func:`estimate_noise`.
+
+    Attributes
+    ----------
+    model : str
+        ``"relative"`` (sd ``r·|H|``, the contract's float reading) or ``"absolute"``
+        (a constant sd per element, e.g. "a % of the dynamic range").
+    level : float or None
+        ``r`` for the relative model, else ``None``.
+    std : ndarray, shape (n_freq, n_out, n_in)
+        Absolute complex standard deviation of every element, in the units of ``H``.
+    quartile_ratio : dict of str to float
+        ``Q75/Q25`` of the normalised squared differences under each model; ``4.82``
+        (that of ``Exp(1)``) for the right one.
+    """
+
+    model: str
+    level: float | None
+    std: np.ndarray
+    quartile_ratio: dict[str, float]
+
+
+#: Q75/Q25 of an Exp(1) variable: ln 4 / ln(4/3).
+_EXP_QUARTILE_RATIO = np.log(4.0) / np.log(4.0 / 3.0)
+
+
+def estimate_noise(H: np.ndarray, freqs: np.ndarray, *, kind: str = "receptance") -> NoiseEstimate:
+    """Estimate the noise of an FRF matrix from its line-to-line roughness.
 
     Parameters
     ----------
     H : ndarray, shape (n_freq, n_out, n_in), complex
-        FRF matrix (need not be square). The relative level is the same for every
-        ``kind``.
+        FRF matrix (need not be square), in the units of ``kind``; lines evenly spaced.
     freqs : ndarray, shape (n_freq,)
-        Lines in Hz (used for validation only: the lines are assumed evenly spaced).
+        Lines in Hz (validated).
     kind : {"receptance", "mobility", "accelerance"}
-        Units of ``H`` (validated; ``r`` does not depend on it).
+        Units of ``H`` (validated; the estimate is in the units of ``H``).
 
     Returns
     -------
-    float
-        The estimated ``r``.
+    NoiseEstimate
 
     Notes
     -----
     The FRF is smooth from line to line where the grid resolves it; the noise is not.
     The ``p``-th finite difference ``Δᵖ H_k = Σ_m a_m H_{k+m}`` (binomial ``a_m``)
-    removes a local polynomial of degree ``p − 1``; for noise of sd ``r|H|`` it has
-    variance ``r² Σ_m a_m² |H_{k+m}|²``. The normalised ``z = Δᵖ H / √(Σ a_m² |H|²)`` is
-    circular complex with ``|z|² ~ r²·Exp(1)``, whose ``q``-quantile is
-    ``−r² ln(1 − q)``; taking the lower quartile (``q = 0.25``) over all lines and
-    elements makes resonances and anti-resonances (where the FRF is not smooth on the
-    grid) outliers. The smallest estimate over ``p = 2…8`` is kept. Where the grid does
-    not resolve the resonances the estimate is biased up (an upper bound: +10 to +30 %
-    was seen with 2 lines per half-power bandwidth, < 3 % with 8).
+    removes a local polynomial of degree ``p − 1``. Two noise models are fitted:
+
+    - relative, sd ``r|H|``: ``z = Δᵖ H / √(Σ a_m² |H_{k+m}|²)`` is circular complex with
+      ``|z|² ~ r²·Exp(1)``, pooled over lines and elements;
+    - absolute, a constant sd ``σ_ij`` per element: ``|Δᵖ H_ij|² / Σ a_m² ~ σ_ij² Exp(1)``
+      over the lines of each element.
+
+    Each scale comes from the lower quartile (``q = 0.25``, ``−ln(1 − q)`` times the scale
+    for Exp(1)), so that resonances and anti-resonances the grid does not resolve sit in
+    the upper tail; the smallest estimate over ``p = 2…8`` is kept. The model whose
+    normalised ``|z|²`` has the quartile ratio closest to Exp(1)'s (4.82) is chosen:
+    under the wrong model ``|z|²`` is a scale mixture with a much larger ratio (30–150
+    seen on the seed's chains, against 4.8–7 under the right one). Where the grid does
+    not resolve the resonances the estimate is biased up (+10 to +30 % seen with 2 lines
+    per half-power bandwidth, < 3 % with 8).
     """
     Hm = v.frf(H, square=False)
     v.freqs(freqs, Hm.shape[0])
@@ -307,28 +352,44 @@ def estimate_noise(H: np.ndarray, freqs: np.ndarray, *, kind: str = "receptance"
             f"H has {Hm.shape[0]} lines; estimating the noise needs at least "
             f"{MIN_LINES_FOR_NOISE} (pass noise= instead)"
         )
-    return _relative_noise(Hm)
+    return _estimate(Hm)
 
 
-def _relative_noise(H: np.ndarray) -> float:
+def _estimate(H: np.ndarray) -> NoiseEstimate:
+    tiny = 10 * np.finfo(float).eps
     mag2 = np.abs(H) ** 2
-    best = np.inf
+    q = NOISE_QUANTILE
+    scale = -np.log1p(-q)
+    rel = (np.inf, np.inf)  # (r², quartile ratio)
+    ab = (np.inf, np.inf, None)  # (mean σ², quartile ratio, σ² per element)
     n_freq = H.shape[0]
     for p in DIFF_ORDERS:
         if n_freq <= p + 8:
             break
         a = np.array([(-1.0) ** m * _binom(p, m) for m in range(p + 1)])
         m_len = n_freq - p
-        D = sum(a[m] * H[m : m + m_len] for m in range(p + 1))
+        D2 = np.abs(sum(a[m] * H[m : m + m_len] for m in range(p + 1))) ** 2
         V = sum(a[m] ** 2 * mag2[m : m + m_len] for m in range(p + 1))
         good = V > 0
-        if not np.any(good):
-            continue
-        z2 = np.abs(D[good]) ** 2 / V[good]
-        q = float(np.quantile(z2, NOISE_QUANTILE)) / -np.log1p(-NOISE_QUANTILE)
-        best = min(best, q)
-    tiny = 10 * np.finfo(float).eps
-    return float(np.sqrt(max(best, tiny**2))) if np.isfinite(best) else tiny
+        if np.any(good):
+            z = D2[good] / V[good]
+            q25, q75 = np.quantile(z, [q, 0.75])
+            if q25 > 0 and q25 / scale < rel[0]:
+                rel = (q25 / scale, q75 / q25)
+        za = D2 / np.sum(a**2)
+        s2 = np.quantile(za, q, axis=0) / scale
+        if np.all(s2 > 0):
+            zn = za / s2
+            q25, q75 = np.quantile(zn, [q, 0.75])
+            if np.mean(s2) < ab[0]:
+                ab = (float(np.mean(s2)), q75 / q25, s2)
+    ratios = {"relative": float(rel[1]), "absolute": float(ab[1])}
+    if ab[2] is not None and abs(np.log(ab[1] / _EXP_QUARTILE_RATIO)) < abs(
+            np.log(rel[1] / _EXP_QUARTILE_RATIO)):
+        std = np.broadcast_to(np.sqrt(ab[2]), H.shape).copy()
+        return NoiseEstimate("absolute", None, std, ratios)
+    r = float(np.sqrt(max(rel[0], tiny**2))) if np.isfinite(rel[0]) else tiny
+    return NoiseEstimate("relative", r, r * np.abs(H), ratios)
 
 
 def _binom(p: int, m: int) -> float:
@@ -340,18 +401,23 @@ def _binom(p: int, m: int) -> float:
 
 def _noise_receptance(
     noise: object, Hm: np.ndarray, f: np.ndarray, kind: str
-) -> tuple[np.ndarray | None, float | None, bool]:
-    """Absolute sd of the receptance's elements, the relative level, and whether estimated."""
+) -> tuple[np.ndarray | None, float | None, str]:
+    """Absolute sd of the receptance's elements, the relative level, and the noise model.
+
+    The model is ``"given"``, or the estimated ``"relative"`` / ``"absolute"`` (``None``
+    sd when there are too few lines to estimate it).
+    """
     if noise is None:
         if Hm.shape[0] < MIN_LINES_FOR_NOISE:
-            return None, None, True
-        r = _relative_noise(Hm)
-        return r * np.abs(v.to_receptance(Hm, f, kind)), r, True
-    sd = v.noise_std(noise, Hm)
+            return None, None, "relative"
+        est = _estimate(Hm)
+        sd, level, model = est.std, est.level, est.model
+    else:
+        sd = v.noise_std(noise, Hm)
+        level = float(noise) if np.isscalar(noise) else None
+        model = "given"
     p = v.KIND_POWER[kind]
-    sd_r = sd / (v.omega(f) ** p)[:, None, None]
-    level = float(noise) if np.isscalar(noise) else None
-    return sd_r, level, False
+    return sd / (v.omega(f) ** p)[:, None, None], level, model
 
 
 def noise_floor(sigma: np.ndarray) -> np.ndarray:

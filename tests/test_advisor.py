@@ -97,14 +97,20 @@ def test_fe_beam_12_points_all_subsets_match_monte_carlo(size, rng):
     assert np.all((pred / meas > 1 / FACTOR) & (pred / meas < FACTOR))
 
 
-def test_estimated_noise_gives_the_same_prediction_within_the_factor(rng):
-    # With noise=None the relative level is estimated from the one measurement (biased up
-    # by <= 30 % on this coarse grid): the prediction stays within the factor 1.5.
+@pytest.mark.parametrize("model", ["relative", "absolute"])
+def test_estimated_noise_gives_the_same_prediction_within_the_factor(model, rng):
+    # With noise=None the noise model and level are estimated from the one measurement
+    # (biased up by <= 30 % on this coarse grid): the prediction stays within the factor.
     H = bd.seed_4dof().frf(F)
-    sd = 1e-4 * np.abs(H)
+    if model == "relative":
+        sd = 1e-4 * np.abs(H)
+    else:
+        sd = 1e-5 * np.abs(H).max(axis=0, keepdims=True) * np.ones(H.shape)
     Hn = H + sd * cnoise(rng, H.shape)
     adv = bd.advise_dofs(Hn, F, band=(0.5, 25.0))
-    assert adv.noise_estimated and adv.noise_level == pytest.approx(1e-4, rel=0.3)
+    assert adv.noise_model == model
+    if model == "relative":
+        assert adv.noise_level == pytest.approx(1e-4, rel=0.3)
     measured = measured_errors(H, sd, [c.dofs for c in adv.ranking], (0.5, 25.0), rng)
     for c in adv.ranking:
         assert 1 / FACTOR < c.predicted_error / measured[c.dofs] < FACTOR

@@ -38,7 +38,7 @@ def test_fields_shapes_and_singular_values():
     np.testing.assert_allclose(d.dsm_singular_values, sv_S, rtol=1e-9)
     np.testing.assert_allclose(d.condition, d.singular_values[:, 0] / d.singular_values[:, -1])
     assert d.noise_floor.shape == (F.size,)
-    assert d.noise_level == 1e-4 and not d.noise_estimated
+    assert d.noise_level == 1e-4 and d.noise_model == "given"
     assert all(fl.kind in FLAG_KINDS for fl in d.flags)
     assert isinstance(d.report(), str)
 
@@ -91,9 +91,11 @@ def test_noise_estimate_recovers_a_known_level(system, r, rng):
     # correlated samples has a relative sd of ~2 %, so r is within 6 % (> 3 sd).
     s = bd.seed_4dof() if system == "seed4" else bd.seed_6dof()
     H = noisy(s.frf(F_FINE), r, rng)
-    assert estimate_noise(H, F_FINE) == pytest.approx(r, rel=0.06)
+    est = estimate_noise(H, F_FINE)
+    assert est.model == "relative" and est.level == pytest.approx(r, rel=0.06)
+    np.testing.assert_allclose(est.std, est.level * np.abs(H))
     d = bd.diagnose(H, F_FINE)
-    assert d.noise_estimated and d.noise_level == pytest.approx(r, rel=0.06)
+    assert d.noise_model == "relative" and d.noise_level == pytest.approx(r, rel=0.06)
 
 
 def test_noise_estimate_is_an_upper_bound_on_a_coarse_grid(rng):
@@ -101,7 +103,7 @@ def test_noise_estimate_is_an_upper_bound_on_a_coarse_grid(rng):
     # the differences, so the estimate can only be biased up (to within its 2 % sd).
     r = 1e-4
     H = noisy(bd.seed_4dof().frf(F), r, rng)
-    assert 0.95 * r < estimate_noise(H, F) < 1.5 * r
+    assert 0.95 * r < estimate_noise(H, F).level < 1.5 * r
 
 
 def test_noise_estimate_does_not_depend_on_kind(rng):
@@ -109,8 +111,29 @@ def test_noise_estimate_does_not_depend_on_kind(rng):
     e = 1e-3 * cnoise(rng, (F_FINE.size, 4, 4))
     Hr = s.frf(F_FINE) * (1 + e)
     Ha = s.frf(F_FINE, "accelerance") * (1 + e)
-    assert estimate_noise(Ha, F_FINE, kind="accelerance") == pytest.approx(
-        estimate_noise(Hr, F_FINE), rel=0.03)
+    assert estimate_noise(Ha, F_FINE, kind="accelerance").level == pytest.approx(
+        estimate_noise(Hr, F_FINE).level, rel=0.03)
+
+
+@pytest.mark.parametrize("grid", [F, F_FINE])
+@pytest.mark.parametrize("system", ["seed4", "seed6"])
+def test_noise_estimate_recognises_absolute_noise(system, grid, rng):
+    # "0.01 % of the dynamic range" per FRF: a constant sd per element. The absolute model
+    # must be chosen, and each element's sd recovered: the lower-quartile estimate of σ²
+    # from ~230 (coarse) to ~990 (fine) overlapping differences has a relative sd of
+    # ~20-10 %, i.e. ~10-5 % on σ: every element within 35 % (> 3 sd over 16-36
+    # elements), their median within 12 % (the coarse grid biases it up a little).
+    s = bd.seed_4dof() if system == "seed4" else bd.seed_6dof()
+    H = s.frf(grid)
+    sd = 1e-4 * np.abs(H).max(axis=0, keepdims=True) * np.ones(H.shape)
+    est = estimate_noise(H + sd * cnoise(rng, H.shape), grid)
+    assert est.model == "absolute" and est.level is None
+    assert est.quartile_ratio["relative"] > 2 * est.quartile_ratio["absolute"]
+    ratio = est.std[0] / sd[0]
+    assert np.all(np.abs(ratio - 1) < 0.35) and abs(np.median(ratio) - 1) < 0.12
+    d = bd.diagnose(H + sd * cnoise(rng, H.shape), grid)
+    assert d.noise_model == "absolute" and d.noise_level is None
+    np.testing.assert_allclose(d.noise_floor, noise_floor(sd), rtol=0.2)
 
 
 # ----------------------------------------------------------------------------- flags

@@ -104,6 +104,7 @@ def part_a(out_dir, quick, rng):
     sub = (1, 3)  # the seed's dofs 2 and 4
     d2 = bd.diagnose(Hn[:, sub][:, :, sub], F, noise=sd[:, sub][:, :, sub])
     adv = bd.advise_dofs(Hn, F, noise=sd, band=band, top=100)
+    adv_est = bd.advise_dofs(Hn, F, band=band, top=100)  # noise estimated from the data
     n_real = 100 if quick else 400
     measured = measured_errors(H, sd, F, [c.dofs for c in adv.ranking], band, n_real, rng)
 
@@ -162,6 +163,14 @@ def part_a(out_dir, quick, rng):
         "measured_error_dofs_2_4": measured[sub],
         "rank_of_dofs_2_4_among_2dof_subsets": rank24,
         "advisor_best_2dof": list(adv.best(2).dofs),
+        "noise_estimated_from_data": {
+            "model": adv_est.noise_model,
+            "median_sd_over_true": float(np.median(adv_est.noise_std / sd)),
+            "best_2dof": list(adv_est.best(2).dofs),
+            "predicted_error_4dof": adv_est.best(4).predicted_error,
+            "predicted_error_dofs_2_4": next(c.predicted_error for c in adv_est.by_size[2]
+                                             if c.dofs == sub),
+        },
         "recommended_max_error_0.05": _rec(adv, 0.05),
         "validation_by_size": compare(adv, measured),
         "candidates": [cand_json(c, measured) for c in adv.ranking],

@@ -205,8 +205,10 @@ def advise_dofs(
     as ``‖Ĉ‖²_F − Σ var C_ij`` (floored at 1 % of ``‖Ĉ‖²_F``). It is the variance
     error against the noise-free reduced model's C; it does not include the bias of an
     incomplete model (see ``limiting_frequency`` and ``complete_in_band``). First order
-    holds where the smallest singular value of ``H_a`` stays well above the noise
-    floor across the band; nearer the floor the error grows faster than predicted.
+    holds where the smallest singular value of ``H_a`` stays above the noise floor across
+    the band (``margin``); on noise-dominated lines the true error has a heavy tail and
+    the prediction fails either way (ratios of 0.3 to 45 to Monte Carlo were seen on the
+    12-point FE beam at margins below 0.1).
 
     *Search.* A size with at most ``MAX_EXHAUSTIVE`` subsets is enumerated. Otherwise
     greedy paths, forward selection (add the dof that keeps the predicted error smallest)

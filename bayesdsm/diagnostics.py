@@ -562,7 +562,8 @@ def _row_ratio(Hr: np.ndarray, c: int, f: np.ndarray) -> str:
     out = f" (row {c} is {g:.3g} times column {c}"
     if abs(2 * np.pi * f[-1] * tau) >= 0.05:
         out += f" and delayed by {tau * 1e3:.3g} ms"
-    return out + ": a channel gain, polarity or timing error?)"
+    return out + ": a gain, polarity or timing error of that channel, or an exciter loading "\
+        "that dof?)"
 
 
 def limiting_frequency(

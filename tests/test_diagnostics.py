@@ -328,3 +328,21 @@ def test_cli_diagnose_rejects_a_bad_file(tmp_path, capsys):
     assert cli.main(["diagnose", str(path), "--out", str(tmp_path / "o")]) == 2
     assert "freqs" in capsys.readouterr().err
     assert cli.main(["diagnose", str(tmp_path / "missing.npz")]) == 2
+
+
+# ----------------------------------------------------------------------------- effects
+
+
+def test_flags_of_the_testsim_effects(rng):
+    # The measurement effects simulated by bayesdsm.testsim raise the flag of their cause.
+    from bayesdsm import testsim
+
+    H = bd.seed_4dof().frf(F)
+    roving = testsim.mass_loading(H, F, [0.0, 0.0, 0.05, 0.0])  # 50 g shaker head at dof 2
+    (fl,) = of_kind(bd.diagnose(noisy(roving, 1e-4, rng), F), "non_reciprocal")
+    assert fl.dofs == (2,)
+    mimo = testsim.mass_loading(H, F, 0.05, test="mimo")  # one heavier, reciprocal structure
+    assert bd.diagnose(noisy(mimo, 1e-4, rng), F).flags == []
+    hidden = testsim.unmeasured_mode(bd.seed_4dof().frf(F_FINE), F_FINE, 30.0, dof=1, mass=0.02)
+    weak = of_kind(bd.diagnose(noisy(hidden, 1e-5, rng), F_FINE), "weak_mode")
+    assert weak and all(abs(0.5 * sum(fl.band) - 30.0) < 1.5 for fl in weak)

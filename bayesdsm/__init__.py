@@ -7,7 +7,9 @@ Convention: ``exp(+jωt)``, receptance ``H(ω) = (K − ω²M + jωC + jD)⁻¹`
 
 from . import io
 from . import plotting as plotting  # matplotlib is imported lazily, inside its functions
+from .advisor import Advice, Candidate, advise_dofs
 from .beam import FEBeam, fe_beam
+from .diagnostics import Diagnosis, Flag, diagnose
 from .dsm import dsm
 from .errors import BayesDSMWarning, ConventionWarning, ConvergenceWarning, IllConditionedWarning
 from .noise import add_noise, monte_carlo, noise_std
@@ -28,6 +30,12 @@ __all__ = [
     "identify",
     "load",
     "Identification",
+    "diagnose",
+    "Diagnosis",
+    "Flag",
+    "advise_dofs",
+    "Advice",
+    "Candidate",
     "System",
     "chain",
     "modal_damping",

@@ -789,6 +789,9 @@ def dsm_2x2(ham, sh, sh_raw, model, nodes, w, f) -> dict:
 #: Band of the Bayesian identification on {2, 3}: the first two modes (17, 69 Hz), where a
 #: 2-dof reduced model can hold.
 ID_BAND = (1.0, 100.0)
+#: ``identify`` is run below ``diagnose``'s limiting frequency when that keeps at least the
+#: first mode (17 Hz) and a few lines above it.
+MIN_ID_BAND_HZ = 25.0
 
 
 def _idn_summary(idn, name: str = "C") -> dict:
@@ -893,13 +896,17 @@ def bayes_chain(sets: dict, quick: bool) -> dict:
     for set_name, (H, f, noise, what) in sets.items():
         rec: dict = {"what": what}
         dofs = (0, 1)
+        keep = np.ones(f.size, dtype=bool)
         for name, fn, lik, model in CHAIN:
             if not have[fn]:
                 continue
             try:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", bd.BayesDSMWarning)
-                    r = _call(fn, lik, model, H, f, noise, dofs, sampler)
+                    if fn in ("advise_dofs", "diagnose"):
+                        r = _call(fn, lik, model, H, f, noise, dofs, sampler)
+                    else:
+                        r = _call(fn, lik, model, H[keep], f[keep], noise, dofs, sampler)
             except Exception as exc:  # noqa: BLE001 - a study reports what failed and carries on
                 rec[name] = {"error": f"{type(exc).__name__}: {exc}"}
                 continue
@@ -910,6 +917,10 @@ def bayes_chain(sets: dict, quick: bool) -> dict:
                     "predicted_error": float(r.ranking[0].predicted_error),
                 }
             elif fn == "diagnose":
+                lim = r.limiting_frequency
+                if lim is not None and lim >= MIN_ID_BAND_HZ:
+                    keep = f <= lim  # the DSM model holds below the limiting frequency
+                rec["identify_band_hz"] = [float(f[keep][0]), float(f[keep][-1])]
                 rec[name] = {
                     "ill_conditioned": bool(r.ill_conditioned),
                     "limiting_frequency": r.limiting_frequency,
@@ -1068,17 +1079,14 @@ def _damping_finding(res: dict) -> list[str]:
         return f"{r['mean'][i][j]:.3g} [{r['lo90'][i][j]:.3g}, {r['hi90'][i][j]:.3g}]"
 
     return [
-        "8. **Identified damping on {2, 3}** (`identify`, dsm likelihood, 90 % intervals, N s/m, "
-        f"{res['chain']['band_hz'][0]:g}–{res['chain']['band_hz'][1]:g} Hz): the measured square "
-        f"set mixes "
-        f"the tests and is not passive — C(2,2) = {cell(mix, 0, 0)} even with the signs corrected, "
-        f"and the "
-        "FRF likelihood refuses it (the least-squares optimum violates the PSD prior). The hammer-row "
-        f"model's set gives C(3,3) = {cell(a, 1, 1)}, C(2,3) = {cell(a, 0, 1)}; removing the "
-        f"exponential "
-        f"window changes them to {cell(b, 1, 1)} and {cell(b, 0, 1)}. Points 2 and 3 are 5 cm apart "
-        f"near "
-        "the end: the 2 × 2 set is ill-conditioned and the intervals are wide.",
+        "8. **Identified damping on {2, 3}** (`identify`, dsm likelihood, 90 % intervals, N s/m; "
+        "bands in §6): the measured square set mixes the tests and is not passive — "
+        f"C(2,2) = {cell(mix, 0, 0)} even with the signs corrected. The FRF likelihood refuses every "
+        "set (its least-squares optimum violates the PSD prior: a 2-dof M, K, C cannot represent two "
+        "points of the beam over these modes). The hammer-row model's set gives "
+        f"C(3,3) = {cell(a, 1, 1)}, C(2,3) = {cell(a, 0, 1)}; removing the exponential window changes "
+        f"them to {cell(b, 1, 1)} and {cell(b, 0, 1)}. Points 2 and 3 are 5 cm apart near the end: "
+        "the 2 × 2 set is ill-conditioned (`diagnose`) and the intervals are wide.",
     ]
 
 
@@ -1434,26 +1442,35 @@ def report(res: dict) -> str:
     if ch["ran"]:
         L += [
             f"Square 2 × 2 sets of points {{2, 3}} on {ch['band_hz'][0]:g}–{ch['band_hz'][1]:g} Hz "
-            "(the first two modes), accelerance, `bayesdsm.identify(..., seed=1)`; posterior mean of "
+            "(below `diagnose`'s limiting frequency where it has one), accelerance, "
+            "`bayesdsm.identify(..., seed=1)`; posterior mean of "
             "C (N s/m) with its "
             "90 % equal-tailed interval, and the PSIS-LOO ELPD of each fit (ArviZ):",
             "",
-            "| set | step | C11 | C22 | C23 | converged | ELPD (se) |",
-            "|---|---|---|---|---|---|---|",
+            "| set | step | band (Hz) | C(2,2) | C(3,3) | C(2,3) | converged | ELPD (se) |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         for set_name, rec in ch["sets"].items():
+            bb = rec.get("identify_band_hz", ch["band_hz"])
+            band = f"{bb[0]:g}–{bb[1]:g}"
             for step, r in rec.items():
-                if not step.startswith("identify"):
+                if not step.startswith("identify ") or not isinstance(r, dict):
                     continue
                 if "error" in r:
-                    L.append(f"| {set_name} | {step} | — | — | — | failed: {r['error'][:140]} | — |")
+                    L.append(
+                        f"| {set_name} | {step[9:]} | {band} | — | — | — | "
+                        f"failed: {r['error'][:140]} | — |"
+                    )
                     continue
                 cell = [
                     f"{r['mean'][a][b]:.3g} [{r['lo90'][a][b]:.3g}, {r['hi90'][a][b]:.3g}]"
                     for a, b in ((0, 0), (1, 1), (0, 1))
                 ]
                 elpd = f"{r['elpd_loo']:.1f} ({r['elpd_loo_se']:.1f})" if "elpd_loo" in r else "—"
-                L.append(f"| {set_name} | {step[9:]} | {' | '.join(cell)} | {r['converged']} | {elpd} |")
+                L.append(
+                    f"| {set_name} | {step[9:]} | {band} | {' | '.join(cell)} | "
+                    f"{r['converged']} | {elpd} |"
+                )
         L.append("")
         for set_name, rec in ch["sets"].items():
             v, vs = rec.get("identify dsm viscous", {}), rec.get("identify dsm viscous+structural", {})

@@ -148,16 +148,8 @@ def noise_std(noise: object, H: np.ndarray, name: str = "noise") -> np.ndarray |
         if not np.isfinite(r) or r <= 0:
             raise ValueError(f"{name} as a relative level must be finite and > 0; received {r}")
         return r * np.abs(H)
-    arr = np.asarray(noise)
-    if not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
-        raise TypeError(f"{name} must be a real array of standard deviations; received {arr.dtype}")
-    try:
-        arr = np.broadcast_to(arr.astype(float), H.shape)
-    except ValueError as exc:
-        raise ValueError(
-            f"{name} must broadcast to H's shape {H.shape}; received shape {arr.shape}"
-        ) from exc
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+    arr = std_array(noise, H.shape, name)
+    if np.any(arr == 0):
         raise ValueError(f"{name} standard deviations must be finite and > 0")
     return arr
 
@@ -263,7 +255,9 @@ def real(value: object, name: str, *, minimum: float | None = None, strict: bool
     if not np.isfinite(val):
         raise ValueError(f"{name} must be finite; received {val}")
     if minimum is not None and (val < minimum or (strict and val == minimum)):
-        raise ValueError(f"{name} must be {'>' if strict else '>='} {minimum}; received {val}")
+        raise ValueError(
+            f"{name} must be finite and {'>' if strict else '>='} {minimum:g}; received {val}"
+        )
     return val
 
 
@@ -295,31 +289,6 @@ def index(value: object, n: int, name: str) -> int:
     return int(value)
 
 
-def positive_float(value: object, name: str) -> float:
-    """Check a finite float ``> 0`` (bools rejected)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a float > 0; received {value!r}")
-    val = float(value)
-    if not np.isfinite(val) or val <= 0:
-        raise ValueError(f"{name} must be finite and > 0; received {val}")
-    return val
-
-
-def real_array(x: object, name: str, ndim: int) -> np.ndarray:
-    """Check a finite, real, non-empty array of ``ndim`` dimensions; return it as float."""
-    try:
-        arr = np.asarray(x)
-    except Exception as exc:  # noqa: BLE001 - report any conversion failure uniformly
-        raise TypeError(f"{name} must be a real array; received {type(x).__name__}") from exc
-    if arr.dtype == object or not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
-        raise TypeError(f"{name} must be a real numeric array; received dtype {arr.dtype}")
-    if arr.ndim != ndim:
-        raise ValueError(f"{name} must be {ndim}-D; received shape {arr.shape}")
-    if arr.size == 0:
-        raise ValueError(f"{name} must not be empty; received shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite; received non-finite values")
-    return arr.astype(float, copy=False)
 
 
 def std_array(std: object, shape: tuple[int, ...], name: str = "std") -> np.ndarray:

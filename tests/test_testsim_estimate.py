@@ -207,7 +207,7 @@ def test_validation_errors(rng):
         bd.estimate_frf(x, x, 10.0, nperseg=1)
     with pytest.raises(ValueError, match="fs must be finite"):
         bd.estimate_frf(x, x, 0.0)
-    with pytest.raises(TypeError, match="responses must be a real"):
+    with pytest.raises(TypeError, match="responses must be real"):
         bd.estimate_frf(x, x + 1j, 10.0)
     two = rng.standard_normal((1, 64, 2))
     with pytest.raises(ValueError, match="singular"):

@@ -183,7 +183,7 @@ def test_blocks_and_validation():
         simulate(s, np.ones((10, 2)), 100.0, hold="cubic")
     with pytest.raises(ValueError, match="fs must be finite"):
         simulate(s, np.ones((10, 2)), -1.0)
-    with pytest.raises(TypeError, match="forces must be a real"):
+    with pytest.raises(TypeError, match="forces must be real"):
         simulate(s, np.ones((10, 2)) * 1j, 100.0)
     with pytest.raises(ValueError, match="forces must be finite"):
         simulate(s, np.full((10, 2), np.nan), 100.0)

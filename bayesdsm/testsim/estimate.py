@@ -76,8 +76,8 @@ def _segments(x: np.ndarray, nperseg: int, step: int, cyclic: int) -> np.ndarray
 
 
 def _check(forces: object, responses: object) -> tuple[np.ndarray, np.ndarray]:
-    x = v.real_array(forces, "forces", 3)
-    y = v.real_array(responses, "responses", 3)
+    x = v.numeric_array(forces, "forces", ndim=3, real=True)
+    y = v.numeric_array(responses, "responses", ndim=3, real=True)
     if x.shape[:2] != y.shape[:2]:
         raise ValueError(
             "forces and responses must share (n_blocks, n_samples); received shapes "
@@ -143,7 +143,7 @@ def estimate_frf(
         input spectrum (fewer independent averages or excitations than inputs).
     """
     x, y = _check(forces, responses)
-    fs = v.positive_float(fs, "fs")
+    fs = v.real(fs, "fs", minimum=0.0, strict=True)
     method = v.choice("method", method, METHODS)
     cyc = v.positive_int(cyclic, "cyclic")
     n_samples, n_in, n_out = x.shape[1], x.shape[2], y.shape[2]

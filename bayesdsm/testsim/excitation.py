@@ -56,12 +56,12 @@ def impact(
         Force in N; block ``j`` is zero except in column ``j``.
     """
     n = v.positive_int(n_samples, "n_samples")
-    fs = v.positive_float(fs, "fs")
+    fs = v.real(fs, "fs", minimum=0.0, strict=True)
     n_in = v.positive_int(n_in, "n_in")
-    amplitude = v.positive_float(amplitude, "amplitude")
+    amplitude = v.real(amplitude, "amplitude", minimum=0.0, strict=True)
     if duration is None:
         duration = TIPS[v.choice("tip", tip, TIPS)]
-    duration = v.positive_float(duration, "duration")
+    duration = v.real(duration, "duration", minimum=0.0, strict=True)
     if isinstance(delay, bool) or not isinstance(delay, (int, float, np.integer, np.floating)):
         raise TypeError(f"delay must be a float >= 0 s; received {delay!r}")
     if not np.isfinite(delay) or delay < 0:
@@ -120,10 +120,10 @@ def random(
         Force in N with expected RMS ``rms``.
     """
     n = v.positive_int(n_samples, "n_samples")
-    fs = v.positive_float(fs, "fs")
+    fs = v.real(fs, "fs", minimum=0.0, strict=True)
     n_in = v.positive_int(n_in, "n_in")
     n_blocks = v.positive_int(n_blocks, "n_blocks")
-    rms = v.positive_float(rms, "rms")
+    rms = v.real(rms, "rms", minimum=0.0, strict=True)
     mask = _band_mask(n, fs, band)
     gen = v.rng(seed)
     x = gen.standard_normal((n_blocks, n, n_in))
@@ -158,7 +158,7 @@ def burst_random(
     ndarray, shape (n_blocks, n_samples, n_in)
         Force in N; RMS ``rms`` during the burst.
     """
-    b = v.positive_float(burst, "burst")
+    b = v.real(burst, "burst", minimum=0.0, strict=True)
     if b > 1:
         raise ValueError(f"burst must be a fraction in (0, 1]; received {burst}")
     x = random(n_samples, fs, n_in=n_in, n_blocks=n_blocks, band=band, rms=rms, seed=seed)
@@ -191,10 +191,10 @@ def pseudo_random(
         One period per block, in N, with RMS exactly ``rms``.
     """
     n = v.positive_int(n_samples, "n_samples", minimum=4)
-    fs = v.positive_float(fs, "fs")
+    fs = v.real(fs, "fs", minimum=0.0, strict=True)
     n_in = v.positive_int(n_in, "n_in")
     n_blocks = v.positive_int(n_blocks, "n_blocks")
-    rms = v.positive_float(rms, "rms")
+    rms = v.real(rms, "rms", minimum=0.0, strict=True)
     mask = _band_mask(n, fs, band)
     mask[0] = False
     if n % 2 == 0:

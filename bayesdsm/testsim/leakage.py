@@ -134,7 +134,7 @@ def seed_leakage(
     """
     if not isinstance(system, System):
         raise TypeError(f"system must be a bayesdsm.System; received {type(system).__name__}")
-    fs = v.positive_float(fs, "fs")
+    fs = v.real(fs, "fs", minimum=0.0, strict=True)
     n = v.positive_int(n_samples, "n_samples", 4)
     nt = v.positive_int(n_truncated, "n_truncated", 4)
     if nt > n:
@@ -202,7 +202,7 @@ def truncated_frf(
     H : ndarray, shape (n_freq, n, n), complex
         As ``kind``, converted from the measured ``output`` by powers of ``jω``.
     """
-    fs = v.positive_float(fs, "fs")
+    fs = v.real(fs, "fs", minimum=0.0, strict=True)
     n = v.positive_int(n_samples, "n_samples", 2)
     h = impulse_response(system, np.arange(n) / fs, output=output)
     p = _modal.KIND_OF_OUTPUT[output]
@@ -254,12 +254,12 @@ def leakage_model(
     """
     _modal.viscous_only(system, "leakage_model")
     f = v.freqs(freqs)
-    T = v.positive_float(record_length, "record_length")
+    T = v.real(record_length, "record_length", minimum=0.0, strict=True)
     p = _modal.KIND_OF_OUTPUT[v.choice("output", output, _modal.KIND_OF_OUTPUT)]
     mod = _modal.modal(system)
     G = mod.residues * (mod.poles**p)[:, None, None]
     if period is not None:
-        T0 = v.positive_float(period, "period")
+        T0 = v.real(period, "period", minimum=0.0, strict=True)
         if T0 < T * (1 - 1e-12):
             raise ValueError(f"period must be >= record_length = {T}; received {T0}")
         if mod.n_rigid and p < 2:
@@ -270,7 +270,7 @@ def leakage_model(
     if fs is None:
         term = (1.0 - np.exp((lam - s) * T)) / (s - lam)
     else:
-        dt = 1.0 / v.positive_float(fs, "fs")
+        dt = 1.0 / v.real(fs, "fs", minimum=0.0, strict=True)
         N = int(np.round(T / dt))
         if abs(N * dt - T) > 1e-9 * T:
             raise ValueError(f"record_length · fs must be an integer; received {T} s at {fs} Hz")

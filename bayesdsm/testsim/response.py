@@ -87,8 +87,8 @@ def _check(system: object, forces: object, fs: object, output: str) -> tuple[np.
     u = np.asarray(forces)
     if u.ndim < 2:
         raise ValueError(f"forces must have shape (..., n_samples, n_in); received shape {u.shape}")
-    u = v.real_array(u, "forces", u.ndim)
-    fs = v.positive_float(fs, "fs")
+    u = v.numeric_array(u, "forces", ndim=u.ndim, real=True)
+    fs = v.real(fs, "fs", minimum=0.0, strict=True)
     p = _modal.KIND_OF_OUTPUT[v.choice("output", output, OUTPUTS)]
     return u, fs, p
 
@@ -204,7 +204,7 @@ def discrete_frf(
     if not isinstance(system, System):
         raise TypeError(f"system must be a bayesdsm.System; received {type(system).__name__}")
     f = v.freqs(freqs)
-    fs = v.positive_float(fs, "fs")
+    fs = v.real(fs, "fs", minimum=0.0, strict=True)
     p = _modal.KIND_OF_OUTPUT[v.choice("output", output, OUTPUTS)]
     v.choice("hold", hold, HOLDS)
     mod = _modal.modal(system)
@@ -302,7 +302,7 @@ def blocks(signal: np.ndarray, n_samples: int, *, discard: int = 0) -> np.ndarra
     x = np.asarray(signal)
     if x.ndim < 2:
         raise ValueError(f"signal must have shape (..., n_total, n_ch); received {x.shape}")
-    x = v.real_array(x, "signal", x.ndim)
+    x = v.numeric_array(x, "signal", ndim=x.ndim, real=True)
     n = v.positive_int(n_samples, "n_samples")
     d = v.positive_int(discard, "discard", minimum=0)
     nb = (x.shape[-2] - d) // n

@@ -74,7 +74,7 @@ def window(spec: object, n_samples: int, fs: float) -> np.ndarray:
     """
     kind, param = parse(spec)
     n = v.positive_int(n_samples, "n_samples")
-    fs = v.positive_float(fs, "fs")
+    fs = v.real(fs, "fs", minimum=0.0, strict=True)
     t = np.arange(n) / fs
     if kind == "rect":
         return np.ones(n)
@@ -108,7 +108,7 @@ def exponential_window_damping(
     """
     f = np.asarray(freqs_hz, dtype=float)
     z = np.asarray(zeta, dtype=float)
-    tau = v.positive_float(tau, "tau")
+    tau = v.real(tau, "tau", minimum=0.0, strict=True)
     if np.any(f <= 0) or np.any((z < 0) | (z >= 1)):
         raise ValueError("freqs_hz must be > 0 and zeta in [0, 1)")
     w = 2 * np.pi * f

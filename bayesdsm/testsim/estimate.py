@@ -174,7 +174,7 @@ def estimate_frf(
     bad = sv[:, -1] <= 1e-12 * sv[:, 0]
     if np.any(bad):
         raise ValueError(
-            f"the input spectrum G_xx is singular on {int(bad.sum())} of {bad.size} lines: "
+            f"forces: the input spectrum G_xx is singular on {int(bad.sum())} of {bad.size} lines: "
             f"{n_in} input(s) need at least {n_in} independent averages with independent "
             "(or, for impact, separately excited) inputs on every line"
         )

@@ -6,6 +6,7 @@ same bad input with the same message, before any work is done.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable
 
 import numpy as np
@@ -67,6 +68,8 @@ def frf(H: object, name: str = "H", *, square: bool = True) -> np.ndarray:
 
 def freqs(f: object, n_freq: int | None = None, name: str = "freqs") -> np.ndarray:
     """Check a frequency vector in Hz: 1-D, finite, > 0, strictly increasing."""
+    if np.iscomplexobj(f):
+        raise TypeError(f"{name} must be a real 1-D array in Hz; received complex values")
     try:
         arr = np.asarray(f, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -92,6 +95,15 @@ def freqs(f: object, n_freq: int | None = None, name: str = "freqs") -> np.ndarr
             f"frequencies for {n_freq} lines"
         )
     return arr
+
+
+def path(value: object, name: str = "path") -> str:
+    """Check a file-system path (``str`` or ``os.PathLike``); return it as ``str``."""
+    if isinstance(value, os.PathLike) or isinstance(value, str):
+        out = os.fspath(value)
+        if isinstance(out, str):
+            return out
+    raise TypeError(f"{name} must be a str or os.PathLike; received {value!r:.80}")
 
 
 def omega(f: np.ndarray) -> np.ndarray:

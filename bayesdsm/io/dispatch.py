@@ -7,9 +7,10 @@ import re
 from collections.abc import Iterable
 from pathlib import Path
 
+from .. import _validate as v
 from .netcdf import is_netcdf, read_netcdf
 from .records import FRFRecord
-from .testlab import is_testlab, read_testlab
+from .testlab import DIRECTIONS, is_testlab, read_testlab
 from .uff import is_uff, read_uff
 
 __all__ = ["read"]
@@ -70,12 +71,20 @@ def read(
     ValueError
         For a missing path, an empty directory or an unrecognised format.
     """
-    items = [paths] if isinstance(paths, (str, os.PathLike)) else list(paths)
+    if kind is not None:
+        v.choice("kind", kind, v.KINDS)
+    v.choice("directions", directions, DIRECTIONS)
+    if isinstance(paths, (str, os.PathLike)):
+        items = [paths]
+    elif isinstance(paths, Iterable):
+        items = list(paths)
+    else:
+        raise TypeError(f"paths must be a path or an iterable of paths; received {paths!r:.80}")
     if not items:
         raise ValueError("paths must name at least one file")
     files: list[Path] = []
     for item in items:
-        p = Path(item)
+        p = Path(v.path(item, "paths"))
         if p.is_dir():
             found = sorted(
                 (

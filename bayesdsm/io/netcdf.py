@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _validate as v
 from .records import Dof, FRFData
 
 __all__ = ["write_netcdf", "read_netcdf", "is_netcdf", "FORMAT"]
@@ -88,7 +89,7 @@ def read_netcdf(path: str | os.PathLike) -> FRFData:
     """
     import xarray as xr
 
-    path = os.fspath(path)
+    path = v.path(path)
     if not Path(path).is_file():
         raise ValueError(f"path: no such file {path!r}")
     try:

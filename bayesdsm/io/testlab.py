@@ -194,7 +194,7 @@ def read_testlab(
     v.choice("directions", directions, DIRECTIONS)
     if kind is not None:
         v.choice("kind", kind, v.KINDS)
-    path = os.fspath(path)
+    path = v.path(path)
     try:
         raw = Path(path).read_bytes()
     except OSError as exc:

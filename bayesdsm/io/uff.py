@@ -71,7 +71,7 @@ def read_uff(path: str | os.PathLike) -> list[FRFRecord]:
     """
     import pyuff
 
-    path = os.fspath(path)
+    path = v.path(path)
     if not Path(path).is_file():
         raise ValueError(f"path: no such file {path!r}")
     try:

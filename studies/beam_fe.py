@@ -10,11 +10,13 @@ negative, and the relative error of the identified viscous damping matrix.
 
 Leakage model: an ideal unit impulse at t = 0 and a rectangular record of length ``T``
 of the acceleration response (a transient from rest); DFT lines ``f_k = k/T``; H1 = A/F
-with F = 1. Where the package has ``bayesdsm.testsim.leakage_model`` (the test-simulation
-work), the headline short record uses it (continuous-time form, full model, then the
-measured rows and columns) and the JSON reports its agreement with the closed form
-written here; the other cases use the closed form written here, which evaluates only the
-measured rows and columns and is ~20x faster on the 98-dof beam (measured under load).
+with F = 1. The headline short record uses the package's
+``bayesdsm.testsim.leakage_model`` (continuous-time form, full model, then the measured
+rows and columns) and the JSON reports its agreement with the closed form written here;
+the other cases use the closed form written here, which evaluates only the measured rows
+and columns: the package's form synthesises all 98x98 elements from all 196 poles, and
+was 7x slower on the short record and 16x slower (9 s against 0.6 s) on the long one
+(measured under load), so the study keeps its own form for speed.
 The record drops the tail of each mode's impulse response beyond ``T``, which at the
 DFT lines (``e^{−jω_k T} = 1``) is exactly
 
@@ -40,11 +42,7 @@ import numpy as np
 import scipy.linalg as sla
 
 import bayesdsm as bd
-
-try:  # the test-simulation work's closed form, where the package has it
-    from bayesdsm.testsim import leakage_model
-except ImportError:  # pragma: no cover - depends on the package version
-    leakage_model = None
+from bayesdsm.testsim import leakage_model
 
 F_MAX = 720.0  # Hz: rigid-body modes and the first four flexible modes (631 Hz); the
 # measured 6x6 H of this incomplete model is near-singular around 790 Hz (its two smallest
@@ -97,19 +95,25 @@ def leakage_quadrature_check(beam: bd.FEBeam, T: float, lines: np.ndarray) -> fl
     return float(np.max(np.abs(closed - tail) / np.abs(closed)))
 
 
-def add_noise(H: np.ndarray, r: float, rng: np.random.Generator, n_real: int) -> np.ndarray:
-    """``n_real`` noisy copies of ``H``: complex Gaussian, std ``r|H|`` (each part r|H|/√2)."""
-    z = rng.standard_normal((n_real, *H.shape)) + 1j * rng.standard_normal((n_real, *H.shape))
-    return H + r * np.abs(H) * z / np.sqrt(2)
-
-
 def negative_fraction(L: np.ndarray) -> np.ndarray:
     """Fraction of lines where each diagonal element of L is negative, shape (..., n)."""
     return np.mean(np.diagonal(L, axis1=-2, axis2=-1) < 0, axis=-2)
 
 
-def c_error(C: np.ndarray, C_ref: np.ndarray) -> float:
-    return float(np.linalg.norm(C - C_ref) / np.linalg.norm(C_ref))
+def c_error(C: np.ndarray, C_ref: np.ndarray) -> np.ndarray:
+    """Relative Frobenius error of ``C`` (..., n, n) against ``C_ref``, shape (...)."""
+    return np.linalg.norm(C - C_ref, axis=(-2, -1)) / np.linalg.norm(C_ref)
+
+
+def case_summary(neg: np.ndarray, err: np.ndarray) -> dict:
+    """JSON record of one case: ``neg`` (n_real, n) negative fractions, ``err`` (n_real,)."""
+    return {
+        "negative_diag_fraction": neg.mean(axis=0).tolist(),
+        "negative_diag_fraction_mean": float(neg.mean()),
+        "C_rel_error_mean": float(err.mean()),
+        "C_rel_error_sd": float(err.std(ddof=1)) if err.size > 1 else 0.0,
+        "n_realisations": int(err.size),
+    }
 
 
 def analyse(beam: bd.FEBeam, T: float, n_real: int, rng: np.random.Generator,
@@ -119,33 +123,32 @@ def analyse(beam: bd.FEBeam, T: float, n_real: int, rng: np.random.Generator,
     HL = leaky_frf(beam, f, T)
     source = "closed form written in this study"
     agreement = None
-    if use_testsim and leakage_model is not None:
+    if use_testsim:
         m = beam.measured
         HT = leakage_model(beam.system, f, T)[:, m][:, :, m]
         agreement = float(np.max(np.abs(HT - HL)) / np.max(np.abs(HL)))
         HL, source = HT, "bayesdsm.testsim.leakage_model (continuous-time, transient record)"
     ref = bd.dsm(H, f)
-    cases = {"exact": H[None], "leakage": HL[None],
-             "noise": add_noise(H, NOISE, rng, n_real),
-             "leakage+noise": add_noise(HL, NOISE, rng, n_real)}
     out: dict = {"record_length_s": T, "n_lines": int(f.size), "df_hz": 1 / T,
                  "leakage_source": source,
                  "testsim_vs_study_closed_form_max_rel": agreement,
                  # incompleteness: how far the exact measured L(ω) is from any ωC
                  "exact_viscous_fit_rel_residual": float(
-                     np.linalg.norm(ref.L - ref.L_fit()) / np.linalg.norm(ref.L))}
-    for name, Hs in cases.items():
-        fits = [bd.dsm(h, f) for h in Hs]  # a handful of realisations (<= 32)
-        neg = np.array([negative_fraction(r.L) for r in fits])
-        err = np.array([c_error(r.C, ref.C) for r in fits])
-        out[name] = {
-            "negative_diag_fraction": neg.mean(axis=0).tolist(),
-            "negative_diag_fraction_mean": float(neg.mean()),
-            "C_rel_error_mean": float(err.mean()),
-            "C_rel_error_sd": float(err.std(ddof=1)) if err.size > 1 else 0.0,
-            "n_realisations": int(Hs.shape[0]),
-        }
-    out["_arrays"] = {"f": f, "H": H, "HL": HL, "HLn": cases["leakage+noise"][0],
+                     np.linalg.norm(ref.L - ref.L_fit()) / np.linalg.norm(ref.L)),
+                 "noise_realisations": "negative fractions from bayesdsm.add_noise batches; "
+                                       "C errors from bayesdsm.monte_carlo (same noise model, "
+                                       "independent realisations)"}
+    for name, H0 in (("exact", H), ("leakage", HL)):
+        r = bd.dsm(H0, f)
+        out[name] = case_summary(negative_fraction(r.L)[None], c_error(r.C, ref.C)[None])
+    noisy = {}
+    for name, H0 in (("noise", H), ("leakage+noise", HL)):
+        # the contract's noise: std NOISE·|H0| per line and element (each part /√2)
+        noisy[name] = bd.add_noise(H0, bd.noise_std(H0, NOISE), seed=rng, size=n_real)
+        mc = bd.monte_carlo(H0, f, level=NOISE, n_real=n_real, seed=rng)
+        out[name] = case_summary(negative_fraction(np.linalg.inv(noisy[name]).imag),
+                                 c_error(mc.C, ref.C))
+    out["_arrays"] = {"f": f, "H": H, "HL": HL, "HLn": noisy["leakage+noise"][0],
                       "C_ref": ref.C}
     return out
 

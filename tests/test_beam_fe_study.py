@@ -29,7 +29,7 @@ def test_beam_fe_quick(tmp_path):
     # a more damped beam decays within the same record: less leakage
     damped = res["damped_short_record"]
     assert damped["leakage"]["C_rel_error_mean"] < short["leakage"]["C_rel_error_mean"]
-    # where the package has testsim.leakage_model, two independent implementations of the
+    # two independent implementations (testsim.leakage_model and the study's) of the
     # same truncation agree (both exact; the difference is eigen-solver round-off)
     agreement = short["testsim_vs_study_closed_form_max_rel"]
-    assert agreement is None or agreement < 1e-6
+    assert agreement < 1e-6

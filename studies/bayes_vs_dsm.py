@@ -19,12 +19,10 @@ Error: relative Frobenius error ‖Ĉ − C‖/‖C‖. Also the mean 90 % inter
     python studies/bayes_vs_dsm.py --out DIR [--quick]
 """
 
-import argparse
-import json
 import time
-from pathlib import Path
 
 import numpy as np
+from _common import study_args, write_json
 
 import bayesdsm
 
@@ -87,13 +85,9 @@ def one(system, f, r, seed):
     return out
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--quick", action="store_true")
-    args = ap.parse_args()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+def main(argv: list[str] | None = None) -> None:
+    args = study_args(__doc__, argv)
+    out = args.out
     n_seeds = 3 if args.quick else 50
     system = bayesdsm.seed_4dof()
     f = 0.5 * np.arange(1, 241)
@@ -130,7 +124,7 @@ def main():
               + f"; DSM/FRF-posterior {lvl['dsm_over_post_frf_median']:.0f}x"
               + f" [{time.perf_counter() - t0:.0f} s]")
     report["seconds"] = time.perf_counter() - t0
-    (out / "bayes_vs_dsm.json").write_text(json.dumps(report, indent=2))
+    write_json(out / "bayes_vs_dsm.json", report)
     plot(report, out / "bayes_vs_dsm.png")
 
 

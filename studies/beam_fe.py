@@ -33,13 +33,12 @@ Usage: ``python studies/beam_fe.py --out DIR [--quick]``.
 
 from __future__ import annotations
 
-import argparse
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 import scipy.linalg as sla
+from _common import study_args, write_json
 
 import bayesdsm as bd
 from bayesdsm.testsim import leakage_model
@@ -238,12 +237,7 @@ def plot_singular_values(res: dict, path: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", required=True, type=Path)
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--seed", type=int, default=2026)
-    args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    args = study_args(__doc__, argv, seed=2026)
     t0 = time.perf_counter()
     rng = np.random.default_rng(args.seed)
     n_real = 4 if args.quick else 32
@@ -300,7 +294,7 @@ def main(argv: list[str] | None = None) -> None:
         "points_comparison_short_record": points,
         "runtime_s": time.perf_counter() - t0,
     }
-    (args.out / "beam_fe.json").write_text(json.dumps(result, indent=2))
+    write_json(args.out / "beam_fe.json", result)
     s, lg = short, long_
     print(f"short record T={SHORT_T}s: negative diag fraction exact "
           f"{s['exact']['negative_diag_fraction_mean']:.3f}, leakage "

@@ -24,12 +24,11 @@ deviation 1e-3 × that channel's RMS over the test (60 dB SNR), generated in the
 
 from __future__ import annotations
 
-import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 import scipy.linalg as sla
+from _common import study_args, write_json
 from matplotlib.figure import Figure
 
 import bayesdsm as bd
@@ -104,11 +103,7 @@ def damping_errors(system, f, H) -> dict:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--quick", action="store_true", help="30 random averages instead of 120")
-    args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    args = study_args(__doc__, argv, quick_help="30 random averages instead of 120")
     n_avg = 30 if args.quick else 120
     gen = np.random.default_rng(SEED)
     res: dict = {
@@ -143,7 +138,7 @@ def main(argv: list[str] | None = None) -> dict:
                     keep[(sname, noise, lines, test)] = (e.pop("_f"), e.pop("_L"), e.pop("_C"))
                     rs[f"noise={noise:g} lines={lines} {test}"] = {"n_averages": int(na), **e}
         res["results"][sname] = rs
-    (args.out / "impact_vs_random.json").write_text(json.dumps(res, indent=2))
+    write_json(args.out / "impact_vs_random.json", res)
     plot(args.out, res, keep)
     return res
 

@@ -13,11 +13,10 @@ much the singular values of H change (Fig. 14).
 
 from __future__ import annotations
 
-import argparse
-import json
 from pathlib import Path
 
 import numpy as np
+from _common import study_args, write_json
 from matplotlib.figure import Figure
 
 import bayesdsm as bd
@@ -51,11 +50,7 @@ def sv_change(f: np.ndarray, H: np.ndarray, H0: np.ndarray) -> dict:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--quick", action="store_true", help="fewer record lengths in the scan")
-    args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    args = study_args(__doc__, argv, quick_help="fewer record lengths in the scan")
     system = bd.seed_6dof()
     fn, zeta = system.modes()
     res: dict = {
@@ -123,7 +118,7 @@ def main(argv: list[str] | None = None) -> dict:
         "dependence on T. The fraction oscillates with T: the bias of each mode carries the "
         "factor 1 - exp(lambda_r T), whose phase is that of the mode at the cut; its envelope "
         "decays like exp(-T/1.5 s).")
-    (args.out / "leakage.json").write_text(json.dumps(res, indent=2))
+    write_json(args.out / "leakage.json", res)
     plot(args.out, frfs, scan, res)
     return res
 

@@ -13,11 +13,10 @@ value of the reduced FRF matrix).
 
 from __future__ import annotations
 
-import argparse
-import json
 from pathlib import Path
 
 import numpy as np
+from _common import study_args, write_json
 from matplotlib.figure import Figure
 
 import bayesdsm as bd
@@ -71,11 +70,7 @@ def limiting_frequency(system: bd.System, f: np.ndarray) -> tuple[float | None, 
 
 
 def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--quick", action="store_true", help="same run (this study is fast)")
-    args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    args = study_args(__doc__, argv, quick_help="same run (this study is fast)")
 
     f = np.linspace(0.01, 200.0, 40_000)  # fine grid: 5 mHz, for the anti-resonance
     res: dict = {"table1": TABLE1.tolist(), "rounding_tolerance": ROUNDING,
@@ -143,7 +138,7 @@ def main(argv: list[str] | None = None) -> dict:
     res["convention"] = ("C = M Phi diag(2 zeta Omega) Phi^T M, mass-normalised undamped modes; "
                          "reduced model = 2x2 sub-matrix of the full H (0-based dofs 1, 3)")
 
-    (args.out / "table1.json").write_text(json.dumps(res, indent=2))
+    write_json(args.out / "table1.json", res)
     _plots(args.out, f, svs, res)
     print(res["conclusion"])
     return res

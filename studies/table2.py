@@ -23,12 +23,10 @@ paper's matrix, and how the error scales with the level. Truth: ``bayesdsm.seed_
 
 from __future__ import annotations
 
-import argparse
-import json
 import time
-from pathlib import Path
 
 import numpy as np
+from _common import study_args, write_json
 from matplotlib.figure import Figure
 from scipy.stats import chi2
 
@@ -92,11 +90,7 @@ def summarise(res, C_true, level):
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--quick", action="store_true")
-    args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    args = study_args(__doc__, argv)
     t0 = time.perf_counter()
 
     n_real = 200 if args.quick else 1000
@@ -184,7 +178,7 @@ def main(argv: list[str] | None = None) -> None:
     plot_elements(best, C_true, args.out / "table2_best_elements.png")
     plot_percentiles(best, args.out / "table2_best_percentiles.png")
     out["seconds"] = time.perf_counter() - t0
-    (args.out / "table2.json").write_text(json.dumps(out, indent=1))
+    write_json(args.out / "table2.json", out, indent=1)
     print("reading  band  lines  scale-mismatch  equiv.lines  pattern-z2  consistent")
     for c in ranked:
         print(f"{c['reading']:7s} {c['band_hz']:5.0f} {c['n_lines']:6d} "

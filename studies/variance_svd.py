@@ -22,11 +22,8 @@ Noise (generated here with numpy, seeded): complex Gaussian with standard deviat
 
 from __future__ import annotations
 
-import argparse
-import json
-from pathlib import Path
-
 import numpy as np
+from _common import study_args, write_json
 from matplotlib.figure import Figure
 
 import bayesdsm as bd
@@ -70,11 +67,7 @@ def pearson(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--quick", action="store_true", help="200 realisations instead of 1000")
-    args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    args = study_args(__doc__, argv, quick_help="200 realisations instead of 1000")
     n_real = 200 if args.quick else 1000
     gen = np.random.default_rng(SEED)
 
@@ -250,7 +243,7 @@ def main(argv: list[str] | None = None) -> dict:
         f"(closed form sqrt(2k/m)/2pi = {rm['limiting_frequency_closed_form_hz']:.2f} Hz undamped); the "
         "seed says ~70 Hz.",
     ]
-    (args.out / "variance_svd.json").write_text(json.dumps(res, indent=2))
+    write_json(args.out / "variance_svd.json", res)
     _plots(args.out, system, H, S, sv_H, sv_Hn[0], floor, noisy, e_line, bound,
            (band, Lr0, Lrn, Ln_main, L0, truth44, sv_r, sv_rn[0], f_fine[mins[0]]))
     print("\n".join(res["findings"]))

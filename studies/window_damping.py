@@ -22,11 +22,10 @@ Part B: the seed's 6-dof free-free chain measured in acceleration (as in the see
 
 from __future__ import annotations
 
-import argparse
-import json
 from pathlib import Path
 
 import numpy as np
+from _common import study_args, write_json
 from matplotlib.figure import Figure
 
 import bayesdsm as bd
@@ -116,11 +115,7 @@ def run_part(system, output, lengths):
 
 
 def main(argv: list[str] | None = None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--quick", action="store_true", help="two record lengths per part, not four")
-    args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    args = study_args(__doc__, argv, quick_help="two record lengths per part, not four")
     res: dict = {
         "fs_hz": FS, "band_hz": list(BAND), "window_end_values": list(END_VALUES),
         "pulse": "half-sine, 4 ms, roving over all dofs",
@@ -138,7 +133,7 @@ def main(argv: list[str] | None = None) -> dict:
         part, curves, fn, zeta = run_part(system, output, quick_T if args.quick else full_T)
         res["parts"][name] = {"system": system.name, "measured": output, **part}
         figs[name] = (curves, fn, zeta, part)
-    (args.out / "window_damping.json").write_text(json.dumps(res, indent=2))
+    write_json(args.out / "window_damping.json", res)
     plot(args.out, figs)
     return res
 

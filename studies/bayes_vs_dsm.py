@@ -32,8 +32,8 @@ TIKH_GRID = np.logspace(-7, -1, 25)  # λ = α σ_1
 
 
 def noisy(H, r, rng):
-    e = rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape)
-    return H + r * np.abs(H) / np.sqrt(2) * e
+    """One noisy copy of ``H``: the contract's noise, std ``r|H|`` (each part r|H|/√2)."""
+    return bayesdsm.add_noise(H, bayesdsm.noise_std(H, r), seed=rng)
 
 
 def regress_c(S, w):

@@ -39,9 +39,8 @@ SEED = 20261214
 
 
 def add_noise(H: np.ndarray, r: float, n_real: int, gen: np.random.Generator) -> np.ndarray:
-    """``n_real`` noisy copies of ``H``: ``H + r|H|/√2 (e₁ + j e₂)``, shape (n_real, *H.shape)."""
-    e = gen.standard_normal((2, n_real, *H.shape))
-    return H + (r * np.abs(H) / np.sqrt(2.0)) * (e[0] + 1j * e[1])
+    """``n_real`` noisy copies of ``H``, std ``r|H|`` (each part r|H|/√2): (n_real, *H.shape)."""
+    return bd.add_noise(H, bd.noise_std(H, r), seed=gen, size=n_real)
 
 
 def sub(A: np.ndarray, idx: list[int]) -> np.ndarray:

@@ -55,20 +55,31 @@ def dsm(
         For a malformed or singular ``H``, a bad frequency grid, an unknown option, or too
         few lines for the number of regression coefficients.
     """
+    _, Hr, f, p = checked_inputs(H, freqs, kind, damping, order)
+    return _fit(inv(Hr), f, damping, p)
+
+
+def checked_inputs(
+    H: object, freqs: object, kind: object, damping: object, order: object
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int | None]:
+    """The checks shared by :func:`dsm` and :func:`bayesdsm.monte_carlo`.
+
+    Returns ``H`` (complex, ``kind`` units), its receptance (non-singular on every line),
+    ``freqs`` and the polynomial order (``None`` unless ``damping="poly"``).
+    """
     Hm = v.frf(H)
     f = v.freqs(freqs, Hm.shape[0])
     v.choice("kind", kind, v.KINDS)
     v.choice("damping", damping, DAMPING_MODELS)
     p = v.order(order, damping == "poly")
-    n_coef = 1 if damping in ("viscous", "structural") else 2 if p is None else p + 1
-    if f.size < max(n_coef, 2):
+    need = max(basis(f[:1], damping, p).shape[1], 2)  # damping coefficients; K and M
+    if f.size < need:
         raise ValueError(
-            f"freqs has {f.size} line(s); the {damping!r} model with K and M needs at least "
-            f"{max(n_coef, 2)}"
+            f"freqs has {f.size} line(s); the {damping!r} model with K and M needs at least {need}"
         )
     Hr = v.to_receptance(Hm, f, kind)
     v.nonsingular(Hr, f)
-    return _fit(inv(Hr), f, damping, p)
+    return Hm, Hr, f, p
 
 
 def _fit(S: np.ndarray, f: np.ndarray, damping: str, order: int | None) -> DSMResult:

@@ -36,7 +36,8 @@ import numpy as np
 
 from . import _validate as v
 from ._linalg import inv
-from .types import DAMPING_MODELS, MonteCarloResult, basis
+from .dsm import checked_inputs
+from .types import MonteCarloResult, basis
 
 __all__ = ["READINGS", "noise_std", "add_noise", "monte_carlo"]
 
@@ -193,24 +194,13 @@ def monte_carlo(
         For malformed input (before any work), or a ``perturb`` returning an array of
         the wrong shape, dtype or with non-finite values.
     """
-    Hm = v.frf(H)
-    f = v.freqs(freqs, Hm.shape[0])
-    v.choice("kind", kind, v.KINDS)
-    v.choice("damping", damping, DAMPING_MODELS)
-    p = v.order(order, damping == "poly")
+    Hm, _, f, p = checked_inputs(H, freqs, kind, damping, order)
     v.choice("reading", reading, READINGS)
     n_real = v.positive_int(n_real, "n_real")
     if perturb is not None and not callable(perturb):
         raise TypeError(f"perturb must be a callable (H_batch, rng) -> H_batch; received {perturb!r}")
     n_workers = v.positive_int(min(2, os.cpu_count() or 1) if workers is None else workers, "workers")
-    n_coef = 1 if damping in ("viscous", "structural") else 2 if p is None else p + 1
-    if f.size < max(n_coef, 2):
-        raise ValueError(
-            f"freqs has {f.size} line(s); the {damping!r} model with K and M needs at least "
-            f"{max(n_coef, 2)}"
-        )
     sd = noise_std(Hm, level, reading=reading)
-    v.nonsingular(v.to_receptance(Hm, f, kind), f)
     root = np.random.SeedSequence(v.rng(seed).integers(0, 2**63, size=4).tolist())
 
     plan = _Plan(Hm, f, kind, damping, p, sd, n_real, perturb, root)

@@ -80,6 +80,15 @@ def impact(
     return out
 
 
+def _sizes(
+    n_samples: object, fs: object, n_in: object, n_blocks: object, rms: object, min_samples: int
+) -> tuple[int, float, int, int, float]:
+    """The checked record sizes, sampling rate (Hz) and RMS (N) of the random signals."""
+    return (v.positive_int(n_samples, "n_samples", minimum=min_samples),
+            v.real(fs, "fs", minimum=0.0, strict=True), v.positive_int(n_in, "n_in"),
+            v.positive_int(n_blocks, "n_blocks"), v.real(rms, "rms", minimum=0.0, strict=True))
+
+
 def _band_mask(n: int, fs: float, band: object) -> np.ndarray:
     """Boolean mask of the rfft lines of an ``n``-sample record inside ``band`` (Hz)."""
     f = np.fft.rfftfreq(n, 1.0 / fs)
@@ -119,11 +128,7 @@ def random(
     ndarray, shape (n_blocks, n_samples, n_in)
         Force in N with expected RMS ``rms``.
     """
-    n = v.positive_int(n_samples, "n_samples")
-    fs = v.real(fs, "fs", minimum=0.0, strict=True)
-    n_in = v.positive_int(n_in, "n_in")
-    n_blocks = v.positive_int(n_blocks, "n_blocks")
-    rms = v.real(rms, "rms", minimum=0.0, strict=True)
+    n, fs, n_in, n_blocks, rms = _sizes(n_samples, fs, n_in, n_blocks, rms, 1)
     mask = _band_mask(n, fs, band)
     gen = v.rng(seed)
     x = gen.standard_normal((n_blocks, n, n_in))
@@ -190,11 +195,7 @@ def pseudo_random(
     ndarray, shape (n_blocks, n_samples, n_in)
         One period per block, in N, with RMS exactly ``rms``.
     """
-    n = v.positive_int(n_samples, "n_samples", minimum=4)
-    fs = v.real(fs, "fs", minimum=0.0, strict=True)
-    n_in = v.positive_int(n_in, "n_in")
-    n_blocks = v.positive_int(n_blocks, "n_blocks")
-    rms = v.real(rms, "rms", minimum=0.0, strict=True)
+    n, fs, n_in, n_blocks, rms = _sizes(n_samples, fs, n_in, n_blocks, rms, 4)
     mask = _band_mask(n, fs, band)
     mask[0] = False
     if n % 2 == 0:

@@ -364,3 +364,21 @@ def test_reader_rejects_an_unknown_kind_before_reading(tmp_path):
         bd.io.read_testlab(path, directions="local")
     with pytest.raises(ValueError, match="directions must be one of"):
         bd.io.read(path, directions="local")
+
+
+def test_identification_and_load_reject_bad_arguments(ident, tmp_path):
+    for call, arg in [
+        (lambda: ident.draws("X"), "name"),
+        (lambda: ident.mean(3), "name"),
+        (lambda: ident.interval("C", prob=1.5), "prob"),
+        (lambda: ident.interval("C", prob="wide"), "prob"),
+        (lambda: ident.L(F[::-1]), "freqs"),
+        (lambda: bd.load(42), "path"),
+        (lambda: bd.load(tmp_path / "missing.nc"), "path"),
+    ]:
+        with pytest.raises((ValueError, TypeError), match=arg):
+            call()
+    garbage = tmp_path / "garbage.nc"
+    garbage.write_bytes(b"not a netCDF file" * 10)
+    with pytest.raises(ValueError, match="path"):
+        bd.load(garbage)

@@ -141,7 +141,7 @@ def load(path: str | Path) -> Identification:
     """
     import xarray as xr
 
-    p = Path(path)
+    p = Path(v.path(path))
     if not p.is_file():
         raise ValueError(f"path must name an existing file; received {str(path)!r}")
     try:

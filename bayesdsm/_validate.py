@@ -6,6 +6,7 @@ same bad input with the same message, before any work is done.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable
 
 import numpy as np
@@ -67,6 +68,8 @@ def frf(H: object, name: str = "H", *, square: bool = True) -> np.ndarray:
 
 def freqs(f: object, n_freq: int | None = None, name: str = "freqs") -> np.ndarray:
     """Check a frequency vector in Hz: 1-D, finite, > 0, strictly increasing."""
+    if np.iscomplexobj(f):
+        raise TypeError(f"{name} must be a real 1-D array in Hz; received complex values")
     try:
         arr = np.asarray(f, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -92,6 +95,15 @@ def freqs(f: object, n_freq: int | None = None, name: str = "freqs") -> np.ndarr
             f"frequencies for {n_freq} lines"
         )
     return arr
+
+
+def path(value: object, name: str = "path") -> str:
+    """Check a file-system path (``str`` or ``os.PathLike``); return it as ``str``."""
+    if isinstance(value, os.PathLike) or isinstance(value, str):
+        out = os.fspath(value)
+        if isinstance(out, str):
+            return out
+    raise TypeError(f"{name} must be a str or os.PathLike; received {value!r:.80}")
 
 
 def omega(f: np.ndarray) -> np.ndarray:
@@ -148,16 +160,8 @@ def noise_std(noise: object, H: np.ndarray, name: str = "noise") -> np.ndarray |
         if not np.isfinite(r) or r <= 0:
             raise ValueError(f"{name} as a relative level must be finite and > 0; received {r}")
         return r * np.abs(H)
-    arr = np.asarray(noise)
-    if not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
-        raise TypeError(f"{name} must be a real array of standard deviations; received {arr.dtype}")
-    try:
-        arr = np.broadcast_to(arr.astype(float), H.shape)
-    except ValueError as exc:
-        raise ValueError(
-            f"{name} must broadcast to H's shape {H.shape}; received shape {arr.shape}"
-        ) from exc
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+    arr = std_array(noise, H.shape, name)
+    if np.any(arr == 0):
         raise ValueError(f"{name} standard deviations must be finite and > 0")
     return arr
 
@@ -263,7 +267,9 @@ def real(value: object, name: str, *, minimum: float | None = None, strict: bool
     if not np.isfinite(val):
         raise ValueError(f"{name} must be finite; received {val}")
     if minimum is not None and (val < minimum or (strict and val == minimum)):
-        raise ValueError(f"{name} must be {'>' if strict else '>='} {minimum}; received {val}")
+        raise ValueError(
+            f"{name} must be finite and {'>' if strict else '>='} {minimum:g}; received {val}"
+        )
     return val
 
 
@@ -295,31 +301,6 @@ def index(value: object, n: int, name: str) -> int:
     return int(value)
 
 
-def positive_float(value: object, name: str) -> float:
-    """Check a finite float ``> 0`` (bools rejected)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a float > 0; received {value!r}")
-    val = float(value)
-    if not np.isfinite(val) or val <= 0:
-        raise ValueError(f"{name} must be finite and > 0; received {val}")
-    return val
-
-
-def real_array(x: object, name: str, ndim: int) -> np.ndarray:
-    """Check a finite, real, non-empty array of ``ndim`` dimensions; return it as float."""
-    try:
-        arr = np.asarray(x)
-    except Exception as exc:  # noqa: BLE001 - report any conversion failure uniformly
-        raise TypeError(f"{name} must be a real array; received {type(x).__name__}") from exc
-    if arr.dtype == object or not np.issubdtype(arr.dtype, np.number) or np.iscomplexobj(arr):
-        raise TypeError(f"{name} must be a real numeric array; received dtype {arr.dtype}")
-    if arr.ndim != ndim:
-        raise ValueError(f"{name} must be {ndim}-D; received shape {arr.shape}")
-    if arr.size == 0:
-        raise ValueError(f"{name} must not be empty; received shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite; received non-finite values")
-    return arr.astype(float, copy=False)
 
 
 def std_array(std: object, shape: tuple[int, ...], name: str = "std") -> np.ndarray:

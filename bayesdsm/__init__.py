@@ -5,6 +5,7 @@ Convention: ``exp(+jωt)``, receptance ``H(ω) = (K − ω²M + jωC + jD)⁻¹`
 ``(n_freq, n_out, n_in)``; frequencies are in Hz.
 """
 
+from .criticism import Critique, criticize
 from .dsm import dsm
 from .errors import BayesDSMWarning, ConventionWarning, ConvergenceWarning, IllConditionedWarning
 from .systems import System, chain, modal_damping, proportional_damping, seed_4dof, seed_6dof
@@ -14,6 +15,8 @@ __version__ = "0.1.0"
 
 __all__ = [
     "dsm",
+    "criticize",
+    "Critique",
     "System",
     "chain",
     "modal_damping",

@@ -8,7 +8,7 @@ generator of hidden-effect test cases (``simulate``).
 """
 
 from .critique import EFFECTS, SETTINGS, Critique, Finding, criticize
-from .simulate import SIMULATED_EFFECTS, HiddenCase, hidden_case
+from .simulate import SIMULATED_EFFECTS, HiddenCase, case_list, hidden_case, score
 
 __all__ = ["criticize", "Critique", "Finding", "EFFECTS", "SETTINGS",
-           "hidden_case", "HiddenCase", "SIMULATED_EFFECTS"]
+           "hidden_case", "HiddenCase", "SIMULATED_EFFECTS", "case_list", "score"]

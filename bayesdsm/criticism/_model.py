@@ -19,6 +19,8 @@ from .._linalg import inv
 
 #: Central-difference step on the order-one scaled parameters.
 FD_STEP = 1e-6
+#: Prior standard deviation of every scaled parameter (see :func:`fit`).
+PRIOR_SD = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -190,13 +192,20 @@ def _resid(effect: Effect, X: np.ndarray) -> np.ndarray:
     return np.concatenate([z.real, z.imag], axis=1)
 
 
+def _finite(e: np.ndarray) -> np.ndarray:
+    """Residuals with non-finite values (a wild trial step) replaced by a large value."""
+    return np.where(np.isfinite(e), e, 1e150)
+
+
 def jacobian(effect: Effect, x: np.ndarray) -> np.ndarray:
     """Central-difference Jacobian ``(2N, P)`` of the whitened residual, one batched call."""
     P = x.size
     h = FD_STEP * np.maximum(1.0, np.abs(x))
     X = np.concatenate([x + np.diag(h), x - np.diag(h)])
-    R = _resid(effect, X)
-    return ((R[:P] - R[P:]) / (2 * h[:, None])).T
+    with np.errstate(all="ignore"):
+        R = _resid(effect, X)
+        J = ((R[:P] - R[P:]) / (2 * h[:, None])).T
+    return np.where(np.isfinite(J), J, 0.0)
 
 
 def sumsq(effect: Effect, X: np.ndarray) -> np.ndarray:
@@ -204,20 +213,26 @@ def sumsq(effect: Effect, X: np.ndarray) -> np.ndarray:
     return np.sum(_resid(effect, X) ** 2, axis=1)
 
 
-def fit(effect: Effect, starts: list[np.ndarray], max_nfev: int = 100) -> Fit:
-    """Least squares from each start (Levenberg–Marquardt); keep the best.
+def fit(effect: Effect, starts: list[np.ndarray], max_nfev: int = 100, screen: int = 8) -> Fit:
+    """Least squares (Levenberg–Marquardt) from the best of several starts.
 
-    The Laplace covariance uses the Gauss–Newton Hessian at the optimum with a
-    pseudo-inverse, so that a direction the data do not inform gets a wide (finite)
-    spread instead of a failure.
+    With more than one start, each is first run for ``screen`` evaluations and only the
+    best is carried to convergence. The Laplace covariance uses the Gauss–Newton
+    Hessian at the optimum (see below).
     """
-    best = None
-    for x0 in starts:
-        res = least_squares(lambda x: _resid(effect, x[None])[0],
-                            x0, jac=lambda x: jacobian(effect, x), method="lm",
-                            xtol=1e-10, ftol=1e-10, max_nfev=max_nfev)
-        if best is None or res.cost < best.cost:
-            best = res
+    finite = [x0 for x0 in starts if np.all(np.isfinite(_resid(effect, x0[None])))]
+    starts = finite or starts[:1]
+
+    def run(x0: np.ndarray, nfev: int):
+        with np.errstate(all="ignore"):
+            return least_squares(lambda x: _finite(_resid(effect, x[None])[0]), x0,
+                                 jac=lambda x: jacobian(effect, x), method="lm",
+                                 xtol=1e-10, ftol=1e-10, max_nfev=nfev)
+
+    if len(starts) > 1:
+        trial = [run(x0, screen) for x0 in starts]
+        starts = [min(trial, key=lambda r: r.cost).x]
+    best = run(starts[0], max_nfev)
     x = best.x
     J = jacobian(effect, x)
     e2 = float(2.0 * best.cost)
@@ -227,10 +242,12 @@ def fit(effect: Effect, starts: list[np.ndarray], max_nfev: int = 100) -> Fit:
         r2 = 1.0
     else:
         r2 = e2 / max(n_obs / 2.0 - P / 2.0, 1.0)
-    JtJ = J.T @ J
-    lam, V = np.linalg.eigh(JtJ)
-    floor = lam.max() * 1e-12
-    cov = (V / np.maximum(lam, floor)) @ V.T * (r2 / 2.0)
+    # Posterior precision: the Gauss–Newton Hessian 2JᵀJ/r² plus a unit-variance
+    # Gaussian prior on the order-one scaled parameters (centred at the optimum, so it
+    # leaves the fit alone), which keeps directions the data do not inform finite.
+    prec = 2.0 * (J.T @ J) / r2 + np.eye(P) / PRIOR_SD**2
+    lam, V = np.linalg.eigh(0.5 * (prec + prec.T))
+    cov = (V / lam) @ V.T
     return Fit(x=x, cov=0.5 * (cov + cov.T), r2=r2, sumsq=e2, n_obs=n_obs,
                success=bool(best.success))
 
@@ -264,18 +281,27 @@ def pointwise_loglik(effect: Effect, X: np.ndarray, r2: np.ndarray, chunk: int =
     out = np.empty((X.shape[0], data.freqs.size))
     for a in range(0, X.shape[0], chunk):
         sl = slice(a, a + chunk)
-        z = (effect.forward(X[sl]) - data.H[None]) * data.w[None]
-        q = np.sum(z.real**2 + z.imag**2, axis=(2, 3))
+        with np.errstate(all="ignore"):
+            z = (effect.forward(X[sl]) - data.H[None]) * data.w[None]
+            q = np.sum(z.real**2 + z.imag**2, axis=(2, 3))
         out[sl] = const[None] - nel * np.log(r2[sl])[:, None] - q / r2[sl][:, None]
+    # A draw whose model overflows (an unstable trial) explains nothing: give it a
+    # finite, very poor log-likelihood instead of NaN so that PSIS still runs.
+    bad = ~np.isfinite(out)
+    if bad.any():
+        floor = np.min(out[~bad]) if (~bad).any() else -1e12
+        out[bad] = floor - 1e6
     return out
 
 
-def dsm_starts(effect: Effect, H_corr: np.ndarray, extra: np.ndarray, keep: int = 2) -> list[np.ndarray]:
+def dsm_starts(effect: Effect, H_corr: np.ndarray, extra: np.ndarray,
+               keep: int = 2) -> list[np.ndarray]:
     """Starts from the DSM fit of corrected data, for a grid of effect parameters.
 
     Parameters
     ----------
     effect : Effect
+        The model whose full residual ranks the candidates.
     H_corr : ndarray, shape (G, n_freq, n, n)
         The data with the effect undone for each of ``G`` candidate parameter values.
     extra : ndarray, shape (G, n_extra)

@@ -40,7 +40,7 @@ def loo_pointwise(ll: np.ndarray) -> tuple[np.ndarray, float]:
 
     tree = az.from_dict({"posterior": {"_": np.zeros(ll.shape[:2])},
                          "log_likelihood": {"H": ll}}, dims={"H": ["freq"]})
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.filterwarnings("ignore", message="Estimated shape parameter of Pareto")
         res = az.loo(tree, pointwise=True, var_name="H")
     return np.asarray(res.elpd_i).ravel(), float(np.max(np.asarray(res.pareto_k)))

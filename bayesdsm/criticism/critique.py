@@ -14,17 +14,25 @@ from . import _model as m
 from ._identification import build
 from .checks import base_checks, channel_candidates
 from .compare import clear, delta, loo_pointwise
+from .delay import ChannelDelay
+from .freqdep import FrequencyDependentDamping
 from .gain import ChannelGain
+from .leakage import Leakage
 from .mass_loading import MassLoading
 from .structural import StructuralDamping
+from .unmeasured import UnmeasuredMode
 
 __all__ = ["criticize", "Critique", "Finding", "EFFECTS", "SETTINGS"]
 
 #: Effect models by contract name; channel effects are fitted at candidate channels.
 _MODELS = {
     "structural_damping": StructuralDamping,
+    "frequency_dependent_damping": FrequencyDependentDamping,
+    "leakage": Leakage,
     "mass_loading": MassLoading,
     "channel_gain": ChannelGain,
+    "channel_delay": ChannelDelay,
+    "unmeasured_mode": UnmeasuredMode,
 }
 _CHANNEL = {"channel_gain", "channel_delay"}
 
@@ -130,7 +138,8 @@ def _effects(effects: Iterable[str] | None) -> tuple[str, ...]:
     try:
         out = tuple(effects)
     except TypeError as exc:
-        raise TypeError(f"effects must be None or an iterable of effect names; received {effects!r}") from exc
+        raise TypeError(f"effects must be None or an iterable of effect names; "
+                        f"received {effects!r}") from exc
     for e in out:
         v.choice("effects", e, EFFECTS)
     if not out:
@@ -244,6 +253,7 @@ def criticize(
     freqs : ndarray, shape (n_freq,)
         Lines in Hz.
     kind : {"receptance", "mobility", "accelerance"}
+        Units of ``H`` (converted to receptance by powers of ``jω``).
     noise : None, float or array
         ``None``: relative noise ``r·|H|`` with ``r`` unknown (estimated); else as in the
         contract (a known relative level or absolute standard deviations).

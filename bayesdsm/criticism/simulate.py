@@ -20,7 +20,7 @@ import scipy.linalg as sla
 from .. import _validate as v
 from ..systems import System, random_system
 
-__all__ = ["HiddenCase", "hidden_case", "SIMULATED_EFFECTS"]
+__all__ = ["HiddenCase", "hidden_case", "SIMULATED_EFFECTS", "case_list", "score"]
 
 SIMULATED_EFFECTS = ("none", "structural_damping", "frequency_dependent_damping", "leakage",
                      "mass_loading", "channel_gain", "channel_delay", "unmeasured_mode")
@@ -95,6 +95,7 @@ def hidden_case(effect: str, seed: object = None, *, n_freq: int = 200,
     effect : str
         One of :data:`SIMULATED_EFFECTS`.
     seed : int or numpy.random.Generator, optional
+        Seeds everything drawn.
     n_freq : int
         Number of lines, evenly spaced from 0.6× the first to 1.25× the last natural
         frequency.
@@ -177,3 +178,34 @@ def hidden_case(effect: str, seed: object = None, *, n_freq: int = 200,
                                            + 1j * gen.standard_normal(H.shape))
     return HiddenCase(H=H + noise, freqs=f, effect=effect, location=loc, truth=truth,
                       noise=r, system=sys)
+
+
+def case_list(n_per_effect: int, n_null: int) -> list[tuple[str, int]]:
+    """The (effect, seed) pairs of a validation set: ``n_per_effect`` of every effect.
+
+    Seeds are ``1000·i + k``, fixed so that every run of the set sees the same cases.
+    """
+    out = [("none", 1000 * 0 + k) for k in range(n_null)]
+    for i, e in enumerate(SIMULATED_EFFECTS[1:], start=1):
+        out += [(e, 1000 * i + k) for k in range(n_per_effect)]
+    return out
+
+
+def score(case: HiddenCase, critique) -> dict:
+    """Whether ``critique`` names the hidden cause (and channel), and covers the truth.
+
+    Returns a dict with ``correct`` (cause and, for a channel effect, the channel),
+    ``covered`` (every true estimate inside the stated interval; ``None`` when the
+    effect has no estimate or the cause is wrong), ``estimate`` and ``truth``.
+    """
+    correct = critique.cause == case.effect
+    top = next((f for f in critique.findings if f.effect == critique.cause), None)
+    if correct and case.location:
+        correct = top is not None and tuple(top.location) == tuple(case.location)
+    covered = None
+    if correct and case.truth:
+        covered = all(top.interval[k][0] <= t <= top.interval[k][1] for k, t in case.truth.items())
+    return {"effect": case.effect, "cause": critique.cause, "tied": list(critique.tied),
+            "correct": bool(correct), "covered": covered,
+            "estimate": dict(top.estimate) if top is not None else {},
+            "truth": dict(case.truth), "location": list(case.location)}

@@ -1,0 +1,57 @@
+"""Frequency-dependent damping: ``L(ω) = ωC + A₀ + ω̄ (ω/ω̄)² A₂``, ``A₀, A₂`` symmetric.
+
+A quadratic law of ``L(ω)`` about the band's mean line ω̄: it contains structural
+damping (``A₂ = 0``), so a tie with it goes to structural damping.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._linalg import inv
+from ..dsm import fit_arrays
+from ._model import Effect, base_mats, base_x, stiffness, sym, tri
+
+
+class FrequencyDependentDamping(Effect):
+    """Base model plus constant and quadratic terms of ``L(ω)``."""
+
+    name = "frequency_dependent_damping"
+    nests = ("structural_damping",)
+
+    @property
+    def n_extra(self) -> int:  # noqa: D102
+        return 2 * self.data.nt
+
+    def _wbar(self) -> float:
+        return float(np.mean(self.data.omega))
+
+    def extra_L(self, X: np.ndarray) -> np.ndarray:
+        """``A₀ + ω̄(ω/ω̄)²A₂`` of each draw, shape ``(B, n_freq, n, n)``."""
+        d, nt, wb = self.data, self.data.nt, self._wbar()
+        sc = d.scales["C"] * wb
+        A0 = sym(self.extra(X)[:, :nt] * sc, d.n)
+        A2 = sym(self.extra(X)[:, nt:] * sc, d.n)
+        q = (d.omega / wb) ** 2
+        return A0[:, None] + q[None, :, None, None] * A2[:, None]
+
+    def forward(self, X: np.ndarray) -> np.ndarray:  # noqa: D102
+        M, K, C = base_mats(X, self.data)
+        return inv(stiffness(M, K, C, self.data.s) + 1j * self.extra_L(X))
+
+    def initial(self, xb: np.ndarray) -> list[np.ndarray]:  # noqa: D102
+        d, wb = self.data, self._wbar()
+        p = fit_arrays(inv(d.H), d.omega, "poly", 2)
+        A0, C, A2 = p["coef"]
+        sc = d.scales["C"] * wb
+        x = np.concatenate([base_x(p["M"], p["K"], C, d), tri(A0) / sc, tri(A2) * wb / sc])
+        return [np.concatenate([xb, np.zeros(self.n_extra)]), x]
+
+    def posterior_vars(self, X: np.ndarray) -> dict[str, np.ndarray]:  # noqa: D102
+        nt, wb = self.data.nt, self._wbar()
+        sc = self.data.scales["C"] * wb
+        return {"A0": sym(self.extra(X)[:, :nt] * sc, self.data.n),
+                "A2": sym(self.extra(X)[:, nt:] * sc / wb, self.data.n)}
+
+    def L(self, X: np.ndarray) -> np.ndarray:  # noqa: D102
+        return super().L(X) + self.extra_L(X)

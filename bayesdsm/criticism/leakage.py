@@ -1,0 +1,120 @@
+"""Leakage: the FRF of the impulse response truncated at the record length ``T``.
+
+In modal terms, with poles ``λ_r`` and residue matrices ``R_r`` of the first-order form
+(``h(t) = Σ_r R_r e^{λ_r t}``, all ``2n`` poles),
+
+    H_T(s) = ∫₀ᵀ h(t) e^{−st} dt = Σ_r R_r (1 − e^{−(s − λ_r)T}) / (s − λ_r),
+
+``s = jω`` (or ``σ + jω`` under a known exponential window). On the DFT lines of the
+record, ``f_k = k/T``, ``e^{−jωT} = 1`` and this is ``Σ_r R_r (1 − e^{λ_r T})/(jω − λ_r)``:
+the DFT-line form of ``bayesdsm.testsim.leakage`` (to reconcile when both land).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+from .._linalg import inv
+from ..systems import modal_damping
+from ._model import Effect, base_mats, base_x, stiffness
+
+
+def modal(M: np.ndarray, K: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Poles ``(B, 2n)`` and residue matrices ``(B, 2n, n, n)`` of ``(s²M + sC + K)⁻¹``."""
+    B, n = M.shape[0], M.shape[-1]
+    Minv = inv(M)
+    A = np.zeros((B, 2 * n, 2 * n))
+    A[:, :n, n:] = np.eye(n)
+    A[:, n:, :n] = -Minv @ K
+    A[:, n:, n:] = -Minv @ C
+    lam, V = np.linalg.eig(A)
+    W = inv(V)
+    left = W[:, :, n:] @ Minv  # (B, 2n, n): row r is w_rᵀ B
+    R = V[:, :n, :].transpose(0, 2, 1)[:, :, :, None] * left[:, :, None, :]
+    return lam, R
+
+
+class Leakage(Effect):
+    """Base model seen through a record of length ``T`` (parameter ``ln T``, T in s)."""
+
+    name = "leakage"
+
+    @property
+    def n_extra(self) -> int:  # noqa: D102
+        return 1
+
+    def T(self, X: np.ndarray) -> np.ndarray:
+        """Record length of each draw, shape ``(B,)`` (s)."""
+        return np.exp(np.clip(self.extra(X)[:, 0], -50, 50))
+
+    def forward(self, X: np.ndarray) -> np.ndarray:  # noqa: D102
+        M, K, C = base_mats(X, self.data)
+        lam, R = modal(M, K, C)
+        den = self.data.s[None, :, None] - lam[:, None, :]  # (B, F, 2n)
+        ex = -den * self.T(X)[:, None, None]
+        # An unstable pole of a trial parameter vector must not overflow the exponential.
+        ex = np.minimum(ex.real, 50.0) + 1j * ex.imag
+        fac = -np.expm1(ex) / den
+        return np.einsum("bfr,brij->bfij", fac, R)
+
+    def initial(self, xb: np.ndarray) -> list[np.ndarray]:  # noqa: D102
+        # The truncation leaves in the base fit's residual a term e^{−jωT} G(ω) with G
+        # smooth: the residual's "time profile" |Σ_k z_k e^{jω_k t}|² peaks at t = T.
+        # Its resolution is ~1/bandwidth; beyond 1/Δf the lines alias it.
+        d = self.data
+        z = (_base_H(self, xb) - d.H) * d.w
+        f = d.freqs
+        bw = f[-1] - f[0]
+        t = np.arange(2.0 / bw, 1.0 / np.max(np.diff(f)), 0.25 / bw)
+        prof = np.zeros(t.size)
+        zf = z.reshape(f.size, -1)
+        for a in range(0, t.size, 256):
+            E = np.exp(1j * np.outer(t[a:a + 256], d.omega))  # (T, F)
+            prof[a:a + 256] = np.sum(np.abs(E @ zf) ** 2, axis=1)
+        peaks = np.flatnonzero((prof[1:-1] >= prof[:-2]) & (prof[1:-1] >= prof[2:])) + 1
+        cand = list(t[peaks[np.argsort(-prof[peaks])][:3]])
+        df = np.diff(f)
+        if np.ptp(df) < 1e-6 * df.mean():
+            cand.append(1.0 / df.mean())
+        if not cand:
+            return [np.concatenate([xb, [0.0]])]
+        # Strong truncation can wreck the base fit of the slowest mode (lost to a real
+        # pole pair). Restart from the base M, K with lost modes put back at the data's
+        # unexplained peaks, and light modal damping.
+        starts = []
+        M, K, _ = base_mats(xb[None], d)
+        for Mk, Kk in ((M[0], K[0]), _repaired(M[0], K[0], d)):
+            for zeta in (0.01, 0.03):
+                xm = base_x(Mk, Kk, modal_damping(Mk, Kk, zeta), d)
+                starts += [np.concatenate([xm, [np.log(T)]]) for T in cand[:2]]
+        return [np.concatenate([xb, [np.log(T)]]) for T in cand] + starts
+
+    def estimate(self, X: np.ndarray) -> dict[str, np.ndarray]:  # noqa: D102
+        return {"record_length_s": self.T(X)}
+
+
+def _base_H(effect: Effect, xb: np.ndarray) -> np.ndarray:
+    """Receptance of the base parameters ``xb`` alone, ``(n_freq, n, n)``."""
+    M, K, C = base_mats(xb[None], effect.data)
+    return inv(stiffness(M, K, C, effect.data.s))[0]
+
+
+def _repaired(M: np.ndarray, K: np.ndarray, d) -> tuple[np.ndarray, np.ndarray]:
+    """``M, K`` with modes below the band (or unstable) moved to unexplained data peaks."""
+    Ms = 0.5 * (M + M.T)
+    lamM = np.linalg.eigvalsh(Ms)
+    if lamM.min() <= 0:
+        Ms = Ms + (1e-3 * lamM.max() - lamM.min()) * np.eye(M.shape[0])
+    lam, phi = sla.eigh(0.5 * (K + K.T), Ms)
+    f_mode = np.sqrt(np.clip(lam, 0, None)) / (2 * np.pi)
+    bad = f_mode < 0.5 * d.freqs[0]
+    amp = np.sum(np.abs(d.H), axis=(1, 2))
+    pk = np.flatnonzero((amp[1:-1] >= amp[:-2]) & (amp[1:-1] >= amp[2:])) + 1
+    good = f_mode[~bad]
+    free = [d.freqs[k] for k in pk[np.argsort(-amp[pk])]
+            if good.size == 0 or np.min(np.abs(good - d.freqs[k])) > 0.05 * d.freqs[k]]
+    for i, fi in zip(np.flatnonzero(bad), free, strict=False):
+        lam[i] = (2 * np.pi * fi) ** 2
+    Kr = Ms @ phi @ np.diag(lam) @ phi.T @ Ms
+    return Ms, 0.5 * (Kr + Kr.T)

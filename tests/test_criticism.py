@@ -1,0 +1,117 @@
+"""criticize: input validation, determinism, known settings, and hidden effects found."""
+
+import numpy as np
+import pytest
+
+import bayesdsm as bd
+from bayesdsm.criticism import EFFECTS, case_list, criticize, hidden_case, score
+from bayesdsm.systems import System, random_system
+
+
+@pytest.fixture(scope="module")
+def gain_case():
+    return hidden_case("channel_gain", 7, n=3, n_freq=120)
+
+
+def test_validation(gain_case):
+    c = gain_case
+    with pytest.raises(ValueError, match="effects"):
+        criticize(c.H, c.freqs, effects=["viscosity"])
+    with pytest.raises(ValueError, match="effects"):
+        criticize(c.H, c.freqs, effects=[])
+    with pytest.raises(ValueError, match="settings key"):
+        criticize(c.H, c.freqs, settings={"window": 1.0})
+    with pytest.raises(ValueError, match="settings"):
+        criticize(c.H, c.freqs, settings={"exponential_window_tau_s": -1.0})
+    with pytest.raises(TypeError, match="settings"):
+        criticize(c.H, c.freqs, settings=[1.0])
+    with pytest.raises(ValueError, match="kind"):
+        criticize(c.H, c.freqs, kind="velocity")
+    with pytest.raises(TypeError, match="H"):
+        criticize(c.H.real, c.freqs)
+    with pytest.raises(ValueError, match="freqs"):
+        criticize(c.H, c.freqs[:-1])
+    with pytest.raises(ValueError, match="too few"):
+        criticize(c.H[:3], c.freqs[:3])
+    with pytest.raises(TypeError, match="seed"):
+        criticize(c.H, c.freqs, seed="a")
+
+
+def test_same_seed_same_result(gain_case):
+    c = gain_case
+    a = criticize(c.H, c.freqs, seed=3, effects=["channel_gain"])
+    b = criticize(c.H, c.freqs, seed=3, effects=["channel_gain"])
+    assert a.cause == b.cause == "channel_gain"
+    assert a.findings[0].delta_elpd == b.findings[0].delta_elpd
+    assert np.array_equal(a.extended.draws("C"), b.extended.draws("C"))
+
+
+def test_result_shapes_and_report(gain_case):
+    c = gain_case
+    r = criticize(c.H, c.freqs, seed=0, effects=["channel_gain", "mass_loading"])
+    assert r.cause == "channel_gain"
+    f = r.findings[0]
+    assert f.location == c.location
+    assert set(f.estimate) == {"gain"} and set(f.interval) == {"gain"}
+    assert {"residual_ratio", "C_change", "L_change"} <= set(f.gain)
+    ll = r.base.idata["log_likelihood"]["H"]
+    assert ll.dims == ("chain", "draw", "freq") and ll.shape[-1] == c.freqs.size
+    assert r.extended.draws("C").shape[1:] == (3, 3)
+    lo, hi = r.extended.interval("gain")
+    assert lo <= f.estimate["gain"] <= hi
+    md = r.report()
+    assert "channel_gain" in md and "exponential window" in md
+
+
+def test_mobility_input_gives_the_same_answer(gain_case):
+    c = gain_case
+    Hm = c.H * (2j * np.pi * c.freqs)[:, None, None]
+    a = criticize(c.H, c.freqs, seed=0, effects=["channel_gain"])
+    b = criticize(Hm, c.freqs, kind="mobility", seed=0, effects=["channel_gain"])
+    assert a.findings[0].estimate["gain"] == pytest.approx(b.findings[0].estimate["gain"], rel=1e-6)
+
+
+def test_known_exponential_window_recovers_the_unwindowed_damping(rng):
+    # Records windowed by exp(-t/τ): H_w(ω) = H(jω + 1/τ). Without the setting the base
+    # model's C absorbs 2M/τ; with it, C is the structure's own. Noise 0.3 %: the
+    # relative error of C is then a few 1e-3 (Laplace sd), so 3e-2 is a wide bound,
+    # while 2M/τ is ~50 % of C here.
+    sys = random_system(3, seed=5)
+    fn = sys.natural_frequencies()
+    f = np.linspace(0.6 * fn[0], 1.25 * fn[-1], 150)
+    tau = 0.5
+    s = 1 / tau + 2j * np.pi * f
+    H = np.linalg.inv(sys.K + s[:, None, None] ** 2 * sys.M + s[:, None, None] * sys.C)
+    H = H + 0.003 * np.abs(H) / np.sqrt(2) * (rng.standard_normal(H.shape)
+                                               + 1j * rng.standard_normal(H.shape))
+    r = criticize(H, f, seed=0, effects=["structural_damping"],
+                  settings={"exponential_window_tau_s": tau})
+    C = r.base.mean("C")
+    assert np.linalg.norm(C - sys.C) / np.linalg.norm(sys.C) < 3e-2
+    plain = criticize(H, f, seed=0, effects=["structural_damping"])
+    Cw = plain.base.mean("C")
+    assert np.linalg.norm(Cw - (sys.C + 2 * sys.M / tau)) / np.linalg.norm(sys.C) < 3e-2
+    assert r.cause == plain.cause == "none"
+
+
+def test_effects_are_all_the_contract_names():
+    assert set(EFFECTS) == {"structural_damping", "frequency_dependent_damping", "leakage",
+                            "mass_loading", "channel_gain", "channel_delay", "unmeasured_mode"}
+
+
+#: The fast subset: the first seeded case of every effect and two null cases, smaller
+#: (3 dofs, 150 lines) than the full set. Each must be named right; coverage of the
+#: estimates is a rate, checked on the full set only.
+FAST = [(e, s) for e, s in case_list(1, 2)]
+
+
+@pytest.mark.parametrize(("effect", "seed"), FAST)
+def test_hidden_effect_named(effect, seed):
+    case = hidden_case(effect, seed, n=3, n_freq=150)
+    res = score(case, criticize(case.H, case.freqs, seed=seed))
+    assert res["correct"], res
+
+
+def test_public_names():
+    assert bd.criticize is criticize
+    assert isinstance(hidden_case("none", 0).system, System)

@@ -115,3 +115,31 @@ def test_hidden_effect_named(effect, seed):
 def test_public_names():
     assert bd.criticize is criticize
     assert isinstance(hidden_case("none", 0).system, System)
+
+
+@pytest.mark.slow
+def test_hidden_effect_rates():
+    # The acceptance: >= 60 effect cases (9 x 7) and >= 20 null cases; named right
+    # >= 90 %, truth inside the 90 % interval >= 80 %, "none" on null cases >= 90 %.
+    rows = []
+    for effect, seed in case_list(9, 20):
+        case = hidden_case(effect, seed)
+        rows.append(score(case, criticize(case.H, case.freqs, seed=seed)))
+    eff = [r for r in rows if r["effect"] != "none"]
+    null = [r for r in rows if r["effect"] == "none"]
+    cov = [r["covered"] for r in eff if r["covered"] is not None]
+    assert len(eff) >= 60 and len(null) >= 20
+    assert np.mean([r["correct"] for r in eff]) >= 0.9
+    assert np.mean(cov) >= 0.8
+    assert np.mean([r["correct"] for r in null]) >= 0.9
+
+
+def test_identifications_roundtrip(gain_case, tmp_path):
+    c = gain_case
+    r = criticize(c.H, c.freqs, seed=0, effects=["channel_gain"])
+    assert isinstance(r.base, bd.Identification) and isinstance(r.extended, bd.Identification)
+    assert r.extended.idata.attrs["effect"] == "channel_gain"
+    # Independent draws: bulk ESS ~ the 400 draws (min over 18 elements above 200).
+    assert r.base.converged and r.base.ess_min > 200
+    back = bd.load(r.extended.to_netcdf(tmp_path / "ext.nc"))
+    assert np.array_equal(back.draws("gain"), r.extended.draws("gain"))

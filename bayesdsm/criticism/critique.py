@@ -209,10 +209,13 @@ def _run(effect: m.Effect, starts: list[np.ndarray], gen: np.random.Generator) -
 def _identification(run: _Run):
     e, d = run.effect, run.effect.data
     M, K, C = m.base_mats(run.X, d)
-    post = {"M": M, "K": K, "C": C, "noise": np.sqrt(run.r2)}
+    post = {"M": M, "K": K, "C": C}
+    if not d.noise_known:
+        post["noise_scale"] = np.sqrt(run.r2)
     post.update(e.posterior_vars(run.X))
     ll = m.pointwise_loglik(e, run.X, run.r2)
-    return build(e.name, post, ll, d.freqs, d.n)
+    noise = "known" if d.noise_known else "relative, level estimated"
+    return build(e.name, post, ll, d.freqs, d.n, noise)
 
 
 def _finding(run: _Run, base: _Run) -> Finding:

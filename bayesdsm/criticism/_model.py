@@ -144,6 +144,10 @@ class Effect:
         """Starting vectors for the fit, given the fitted base parameters ``xb``."""
         return [np.concatenate([xb, np.zeros(self.n_extra)])]
 
+    def refine(self, x: np.ndarray) -> np.ndarray:
+        """Improve a screened start before the final fit (default: unchanged)."""
+        return x
+
     def estimate(self, X: np.ndarray) -> dict[str, np.ndarray]:
         """Physical estimates of the contract's keys, each ``(B,)``, from draws ``X``."""
         return {}
@@ -232,7 +236,7 @@ def fit(effect: Effect, starts: list[np.ndarray], max_nfev: int = 100, screen: i
     if len(starts) > 1:
         trial = [run(x0, screen) for x0 in starts]
         starts = [min(trial, key=lambda r: r.cost).x]
-    best = run(starts[0], max_nfev)
+    best = run(effect.refine(starts[0]), max_nfev)
     x = best.x
     J = jacobian(effect, x)
     e2 = float(2.0 * best.cost)

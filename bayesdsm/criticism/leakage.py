@@ -17,7 +17,7 @@ import scipy.linalg as sla
 
 from .._linalg import inv
 from ..systems import modal_damping
-from ._model import Effect, base_mats, base_x, stiffness
+from ._model import Effect, base_mats, base_x, stiffness, sumsq
 
 
 def modal(M: np.ndarray, K: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -89,6 +89,52 @@ class Leakage(Effect):
                 xm = base_x(Mk, Kk, modal_damping(Mk, Kk, zeta), d)
                 starts += [np.concatenate([xm, [np.log(T)]]) for T in cand[:2]]
         return [np.concatenate([xb, [np.log(T)]]) for T in cand] + starts
+
+    def refine(self, x: np.ndarray) -> np.ndarray:  # noqa: D102
+        # The truncation phase e^{−(s−λ_r)T} makes the cost ripple in each mode's
+        # frequency with period ~1/T: grid each mode's frequency (±3 %, 0.1 % steps) and
+        # damping ratio (0.3–15 %) in turn, others fixed, before the final fit.
+        d = self.data
+        x = self._grid_T(x)
+        M, K, C = (a[0] for a in base_mats(x[None], d))
+        lam, phi = sla.eigh(0.5 * (K + K.T), M)
+        if np.any(lam <= 0):
+            return x
+        Cm = phi.T @ C @ phi
+        fac = np.linspace(0.97, 1.03, 61)
+        zeta = np.geomspace(0.003, 0.15, 12)
+        for r in range(lam.size):
+            om = np.sqrt(lam[r]) * fac[:, None] * np.ones_like(zeta)[None]
+            X = []
+            for o, z in zip(om.ravel(), (np.ones_like(fac)[:, None] * zeta[None]).ravel(),
+                            strict=True):
+                lr, cr = lam.copy(), Cm.copy()
+                lr[r], cr[r, r] = o**2, 2 * z * o
+                Kr = M @ phi @ np.diag(lr) @ phi.T @ M
+                Cr = M @ phi @ cr @ phi.T @ M
+                X.append(np.concatenate([base_x(M, Kr, Cr, d), x[3 * d.nt:]]))
+            X = np.array(X)
+            with np.errstate(all="ignore"):
+                cost = sumsq(self, X)
+            cost[~np.isfinite(cost)] = np.inf
+            i = int(np.argmin(cost))
+            if cost[i] < sumsq(self, x[None])[0]:
+                x = X[i]
+                lam[r] = om.ravel()[i] ** 2
+                Cm[r, r] = 2 * (np.ones_like(fac)[:, None] * zeta[None]).ravel()[i] * om.ravel()[i]
+        return self._grid_T(x)
+
+    def _grid_T(self, x: np.ndarray) -> np.ndarray:
+        """Best ``ln T`` on a grid of ±2 % (phase steps < 0.1 rad at the top line)."""
+        T = float(np.exp(x[-1]))
+        step = 0.1 / self.data.omega[-1]
+        grid = np.log(T + np.arange(-0.02 * T, 0.02 * T + step / 2, step))
+        X = np.repeat(x[None], grid.size, axis=0)
+        X[:, -1] = grid
+        with np.errstate(all="ignore"):
+            cost = sumsq(self, X)
+        cost[~np.isfinite(cost)] = np.inf
+        return X[int(np.argmin(cost))]
 
     def estimate(self, X: np.ndarray) -> dict[str, np.ndarray]:  # noqa: D102
         return {"record_length_s": self.T(X)}

@@ -16,6 +16,9 @@ Each statistic is scaled so that it is about 1 (or 0) when the base model is rig
 - ``negative_L_diag``: fraction of lines with a negative diagonal element of
   ``L = Imag H⁻¹`` (0 for a passive structure; a conjugated FRF gives 1; a delay or
   leakage gives bands of negative values).
+- ``truncation``: peak-to-median ratio of the residual's time profile
+  ``|Σ_k z_k e^{jω_k t}|²`` and the time ``t`` (s) of its peak: a few for white
+  residuals, large when a record was truncated at ``t`` (leakage).
 - ``noise``: the relative noise level ``r`` fitted by the base model.
 """
 
@@ -26,6 +29,7 @@ import numpy as np
 from .._linalg import inv
 from ..dsm import fit_arrays
 from ._model import Data
+from .leakage import time_profile
 
 
 def base_checks(data: Data, H_fit: np.ndarray, r2: float) -> dict:
@@ -44,6 +48,9 @@ def base_checks(data: Data, H_fit: np.ndarray, r2: float) -> dict:
     wb = float(np.mean(data.omega))
     a1 = np.linalg.norm(p["coef"][1]) * wb
     neg = np.any(np.diagonal(L, axis1=1, axis2=2) < 0, axis=1)
+    t, prof = time_profile(z, data.freqs)
+    trunc = ({"ratio": float(prof.max() / np.median(prof)), "t_s": float(t[np.argmax(prof)])}
+             if prof.size else {"ratio": float("nan"), "t_s": float("nan")})
     return {
         "noise": float(np.sqrt(r2)),
         "row_residual": a2.mean(axis=(0, 2)),
@@ -53,6 +60,7 @@ def base_checks(data: Data, H_fit: np.ndarray, r2: float) -> dict:
         "L_terms": {"constant": float(np.linalg.norm(p["coef"][0]) / a1),
                     "quadratic": float(np.linalg.norm(p["coef"][2]) * wb**2 / a1)},
         "negative_L_diag": float(np.mean(neg)),
+        "truncation": trunc,
     }
 
 

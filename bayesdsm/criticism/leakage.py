@@ -35,6 +35,31 @@ def modal(M: np.ndarray, K: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.n
     return lam, R
 
 
+#: Peak-to-median ratio of the residual's time profile below which no truncation
+#: signature is seen. For white residuals each value is a sum of ~2n² squared
+#: Gaussians (relative spread ~1/n), so the largest of ~10³ values stays within a few
+#: times the median; a truncated record gives a peak of 10²–10⁴ times the median.
+PEAK_RATIO = 10.0
+
+
+def time_profile(z: np.ndarray, freqs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``|Σ_k z_k e^{jω_k t}|²`` summed over elements, for ``t`` from 2/bandwidth to 1/Δf.
+
+    The residual of a truncated record holds ``e^{−jωT} G(ω)`` with ``G`` smooth, so the
+    profile peaks at ``t = T`` (resolution ~1/bandwidth; beyond 1/Δf the lines alias).
+    Returns ``t`` (s) and the profile.
+    """
+    w = 2 * np.pi * freqs
+    bw = freqs[-1] - freqs[0]
+    t = np.arange(2.0 / bw, 1.0 / np.max(np.diff(freqs)), 0.25 / bw)
+    prof = np.zeros(t.size)
+    zf = z.reshape(freqs.size, -1)
+    for a in range(0, t.size, 256):
+        E = np.exp(1j * np.outer(t[a:a + 256], w))
+        prof[a:a + 256] = np.sum(np.abs(E @ zf) ** 2, axis=1)
+    return t, prof
+
+
 class Leakage(Effect):
     """Base model seen through a record of length ``T`` (parameter ``ln T``, T in s)."""
 
@@ -64,21 +89,21 @@ class Leakage(Effect):
         # Its resolution is ~1/bandwidth; beyond 1/Δf the lines alias it.
         d = self.data
         z = (_base_H(self, xb) - d.H) * d.w
-        f = d.freqs
-        bw = f[-1] - f[0]
-        t = np.arange(2.0 / bw, 1.0 / np.max(np.diff(f)), 0.25 / bw)
-        prof = np.zeros(t.size)
-        zf = z.reshape(f.size, -1)
-        for a in range(0, t.size, 256):
-            E = np.exp(1j * np.outer(t[a:a + 256], d.omega))  # (T, F)
-            prof[a:a + 256] = np.sum(np.abs(E @ zf) ** 2, axis=1)
+        t, prof = time_profile(z, d.freqs)
         peaks = np.flatnonzero((prof[1:-1] >= prof[:-2]) & (prof[1:-1] >= prof[2:])) + 1
         cand = list(t[peaks[np.argsort(-prof[peaks])][:3]])
-        df = np.diff(f)
-        if np.ptp(df) < 1e-6 * df.mean():
-            cand.append(1.0 / df.mean())
-        if not cand:
+        # On DFT lines of the record itself (f_k = k/T) the ripple e^{−jωT} is 1 on
+        # every line and the profile shows nothing: T = 1/Δf is then the candidate.
+        dft = _dft_record_length(d.freqs)
+        if not cand and dft is None:
             return [np.concatenate([xb, [0.0]])]
+        if not cand or prof.max() < PEAK_RATIO * np.median(prof):
+            # No truncation ripple in the residual: cheap starts, no refinement.
+            self._refine = False
+            return [np.concatenate([xb, [np.log(T)]]) for T in (*cand[:1], dft) if T]
+        if dft is not None:
+            cand.append(dft)
+        self._refine = True
         # Strong truncation can wreck the base fit of the slowest mode (lost to a real
         # pole pair). Restart from the base M, K with lost modes put back at the data's
         # unexplained peaks, and light modal damping.
@@ -94,6 +119,8 @@ class Leakage(Effect):
         # The truncation phase e^{−(s−λ_r)T} makes the cost ripple in each mode's
         # frequency with period ~1/T: grid each mode's frequency (±3 %, 0.1 % steps) and
         # damping ratio (0.3–15 %) in turn, others fixed, before the final fit.
+        if not getattr(self, "_refine", True):
+            return x
         d = self.data
         x = self._grid_T(x)
         M, K, C = (a[0] for a in base_mats(x[None], d))
@@ -144,6 +171,15 @@ def _base_H(effect: Effect, xb: np.ndarray) -> np.ndarray:
     """Receptance of the base parameters ``xb`` alone, ``(n_freq, n, n)``."""
     M, K, C = base_mats(xb[None], effect.data)
     return inv(stiffness(M, K, C, effect.data.s))[0]
+
+
+def _dft_record_length(freqs: np.ndarray) -> float | None:
+    """``1/Δf`` if the lines are evenly spaced multiples of ``Δf``, else ``None``."""
+    df = np.diff(freqs)
+    if np.ptp(df) > 1e-6 * df.mean():
+        return None
+    k = freqs / df.mean()
+    return float(1.0 / df.mean()) if np.allclose(k, np.round(k), atol=1e-6) else None
 
 
 def _repaired(M: np.ndarray, K: np.ndarray, d) -> tuple[np.ndarray, np.ndarray]:

@@ -50,6 +50,9 @@ def markdown(c) -> str:
               f"- DSM fit of L(ω): constant part {ch['L_terms']['constant']:.3f}, quadratic "
               f"part {ch['L_terms']['quadratic']:.3f} (relative to the viscous part)",
               f"- lines with a negative diagonal of L(ω): {100 * ch['negative_L_diag']:.0f} %",
+              f"- residual time profile: peak {ch['truncation']['ratio']:.1f}× its median at "
+              f"t = {ch['truncation']['t_s']:.4g} s (a few if white; large for a truncated "
+              "record)",
               "", "## What H alone cannot tell apart", ""]
     lines += [f"- {t}" for t in c.limits]
     lines.append("")

@@ -108,8 +108,9 @@ def hidden_case(effect: str, seed: object = None, *, n_freq: int = 200,
     ``structural_damping`` ``D = ηK``, η ∈ [0.01, 0.03]; ``frequency_dependent_damping``
     ``L += a ω₀ (ω/ω₀)^p C_x`` with a random PSD ``C_x`` of the size of ``C``, a ∈ [0.3, 1],
     p ∈ [2, 3]; ``leakage`` record length ``T = κ/σ_min``, κ ∈ [1.5, 4] decay times of the
-    slowest mode; ``mass_loading`` m_a ∈ [2, 10] % of the mean mass; ``channel_gain``
-    ``|log g|`` ∈ [0.05, 0.25] with random sign, or ``g = −1`` (one case in five);
+    slowest mode, on the DFT lines ``k/(pT)`` of the record (zero-padding factor ``p``
+    chosen for about ``n_freq`` lines); ``mass_loading`` m_a ∈ [2, 10] % of the mean mass;
+    ``channel_gain`` ``|log g|`` ∈ [0.05, 0.25] with random sign, or ``g = −1`` (one case in five);
     ``channel_delay`` τ ∈ [0.1, 1] ms; ``unmeasured_mode`` one dof of an ``n+1``-dof chain
     left unmeasured, ``frequency_hz = √(K_hh/M_hh)/2π`` (its frequency with the measured
     dofs held fixed, the pole of the Schur complement).
@@ -152,6 +153,11 @@ def hidden_case(effect: str, seed: object = None, *, n_freq: int = 200,
                 np.block([[np.zeros((n, n)), np.eye(n)],
                           [-np.linalg.solve(sys.M, sys.K), -np.linalg.solve(sys.M, sys.C)]])).real)
             T = gen.uniform(1.5, 4.0) / sig
+            # An FRF estimated from a record of length T sits on the DFT lines k/(pT)
+            # (p-fold zero padding; p = 1 without): p is chosen for about n_freq lines.
+            pad = max(1, int(round(n_freq / ((f[-1] - f[0]) * T))))
+            df = 1.0 / (pad * T)
+            f = np.arange(np.ceil(f[0] / df), np.floor(f[-1] / df) + 1) * df
             H = _truncated(sys, f, T)
             truth["record_length_s"] = float(T)
         elif effect == "mass_loading":

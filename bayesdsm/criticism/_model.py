@@ -190,8 +190,18 @@ class Fit:
 
 
 def _resid(effect: Effect, X: np.ndarray) -> np.ndarray:
-    """Whitened residuals ``(B, 2N)`` (real parts then imaginary parts)."""
-    z = (effect.forward(X) - effect.data.H[None]) * effect.data.w[None]
+    """Whitened residuals ``(B, 2N)`` (real parts then imaginary parts).
+
+    A parameter vector whose model cannot be evaluated (a singular matrix on the way)
+    gets residuals of 1e150.
+    """
+    try:
+        Hm = effect.forward(X)
+    except (ValueError, np.linalg.LinAlgError):
+        if X.shape[0] == 1:
+            return np.full((1, 2 * effect.data.H.size), 1e150)
+        return np.concatenate([_resid(effect, X[i:i + 1]) for i in range(X.shape[0])])
+    z = (Hm - effect.data.H[None]) * effect.data.w[None]
     z = z.reshape(z.shape[0], -1)
     return np.concatenate([z.real, z.imag], axis=1)
 
@@ -286,8 +296,10 @@ def pointwise_loglik(effect: Effect, X: np.ndarray, r2: np.ndarray, chunk: int =
     for a in range(0, X.shape[0], chunk):
         sl = slice(a, a + chunk)
         with np.errstate(all="ignore"):
-            z = (effect.forward(X[sl]) - data.H[None]) * data.w[None]
-            q = np.sum(z.real**2 + z.imag**2, axis=(2, 3))
+            e = _resid(effect, X[sl])
+            half = e.shape[1] // 2  # real parts, then imaginary parts, line-major
+            q = np.sum((e[:, :half] ** 2 + e[:, half:] ** 2).reshape(e.shape[0], data.freqs.size, -1),
+                       axis=2)
         out[sl] = const[None] - nel * np.log(r2[sl])[:, None] - q / r2[sl][:, None]
     # A draw whose model overflows (an unstable trial) explains nothing: give it a
     # finite, very poor log-likelihood instead of NaN so that PSIS still runs.

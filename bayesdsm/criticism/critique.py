@@ -303,17 +303,26 @@ def criticize(
     chk = base_checks(data, H_fit, base.fit.r2 if not data.noise_known else 1.0)
 
     runs: list[_Run] = []
+    failed: list[str] = []
     k = 1
     for name in names:
         locs = [(c,) for c in channel_candidates(chk)] if name in _CHANNEL else [()]
         best = None
         for loc in locs:
             eff = _MODELS[name](data, loc)
-            r = _run(eff, eff.initial(base.fit.x), gens[k])
-            k += 1
+            try:
+                r = _run(eff, eff.initial(base.fit.x), gens[k])
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                # A model that cannot be fitted explains nothing; say so in the report.
+                failed.append(f"{name}{loc if loc else ''}: {exc}")
+                continue
+            finally:
+                k += 1
             if best is None or r.elpd_i.sum() > best.elpd_i.sum():
                 best = r
-        runs.append(best)
+        if best is not None:
+            runs.append(best)
+    chk["failed_models"] = failed
     findings = [_finding(r, base) for r in runs]
     order = np.argsort([-fd.delta_elpd for fd in findings], kind="stable")
     runs = [runs[i] for i in order]

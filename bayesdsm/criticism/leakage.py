@@ -109,7 +109,8 @@ class Leakage(Effect):
         # unexplained peaks, and light modal damping.
         starts = []
         M, K, _ = base_mats(xb[None], d)
-        for Mk, Kk in ((M[0], K[0]), _repaired(M[0], K[0], d)):
+        Mp = _pd(M[0])
+        for Mk, Kk in ((Mp, K[0]), _repaired(Mp, K[0], d)):
             for zeta in (0.01, 0.03):
                 xm = base_x(Mk, Kk, modal_damping(Mk, Kk, zeta), d)
                 starts += [np.concatenate([xm, [np.log(T)]]) for T in cand[:2]]
@@ -124,6 +125,8 @@ class Leakage(Effect):
         d = self.data
         x = self._grid_T(x)
         M, K, C = (a[0] for a in base_mats(x[None], d))
+        if np.linalg.eigvalsh(M).min() <= 0:
+            return x
         lam, phi = sla.eigh(0.5 * (K + K.T), M)
         if np.any(lam <= 0):
             return x
@@ -182,12 +185,16 @@ def _dft_record_length(freqs: np.ndarray) -> float | None:
     return float(1.0 / df.mean()) if np.allclose(k, np.round(k), atol=1e-6) else None
 
 
+def _pd(M: np.ndarray) -> np.ndarray:
+    """Symmetric positive definite matrix nearest ``M`` with a floor of 1e-3 of its norm."""
+    lam, U = np.linalg.eigh(0.5 * (M + M.T))
+    floor = 1e-3 * max(float(np.abs(lam).max()), 1e-300)
+    return (U * np.clip(lam, floor, None)) @ U.T
+
+
 def _repaired(M: np.ndarray, K: np.ndarray, d) -> tuple[np.ndarray, np.ndarray]:
     """``M, K`` with modes below the band (or unstable) moved to unexplained data peaks."""
-    Ms = 0.5 * (M + M.T)
-    lamM = np.linalg.eigvalsh(Ms)
-    if lamM.min() <= 0:
-        Ms = Ms + (1e-3 * lamM.max() - lamM.min()) * np.eye(M.shape[0])
+    Ms = _pd(M)
     lam, phi = sla.eigh(0.5 * (K + K.T), Ms)
     f_mode = np.sqrt(np.clip(lam, 0, None)) / (2 * np.pi)
     bad = f_mode < 0.5 * d.freqs[0]

@@ -53,6 +53,7 @@ def markdown(c) -> str:
               f"- residual time profile: peak {ch['truncation']['ratio']:.1f}× its median at "
               f"t = {ch['truncation']['t_s']:.4g} s (a few if white; large for a truncated "
               "record)",
+              *(f"- model not fitted: {t}" for t in ch.get("failed_models", [])),
               "", "## What H alone cannot tell apart", ""]
     lines += [f"- {t}" for t in c.limits]
     lines.append("")

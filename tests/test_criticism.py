@@ -143,3 +143,13 @@ def test_identifications_roundtrip(gain_case, tmp_path):
     assert r.base.converged and r.base.ess_min > 200
     back = bd.load(r.extended.to_netcdf(tmp_path / "ext.nc"))
     assert np.array_equal(back.draws("gain"), r.extended.draws("gain"))
+
+
+def test_save_writes_report_and_plots(gain_case, tmp_path):
+    c = gain_case
+    r = criticize(c.H, c.freqs, seed=0, effects=["channel_gain", "structural_damping"])
+    paths = r.save(tmp_path)
+    assert [p.name for p in paths] == ["criticism.md", "criticism_elpd.png", "criticism_L.png"]
+    assert all(p.stat().st_size > 0 for p in paths)
+    assert "Cause: channel_gain" in paths[0].read_text()
+    assert r.curves["elpd_gain"]["channel_gain"].shape == c.freqs.shape

@@ -112,6 +112,11 @@ class Critique:
         Known test settings used.
     limits : tuple of str
         Effects that cannot be told apart from H alone.
+    curves : dict
+        What the plots show: ``freqs`` (Hz), ``elpd_gain`` (effect name → per-line
+        ELPD of its model minus the base's, ``(n_freq,)``), ``L_data`` (diagonal of
+        ``Imag H⁻¹``, ``(n_freq, n)``), ``L_base`` and ``L_extended`` (the fitted
+        structures' ``L(ω)`` diagonals).
     """
 
     cause: str
@@ -122,12 +127,19 @@ class Critique:
     checks: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
     limits: tuple = LIMITS
+    curves: dict = field(default_factory=dict)
 
     def report(self) -> str:
         """Markdown report: cause, findings table, checks, limits."""
         from .report import markdown
 
         return markdown(self)
+
+    def save(self, directory) -> list:
+        """Write ``criticism.md`` and its plots (PNG) to ``directory``; return the paths."""
+        from .report import save
+
+        return save(self, directory)
 
 
 def _effects(effects: Iterable[str] | None) -> tuple[str, ...]:
@@ -339,5 +351,13 @@ def criticize(
             top = simpler[0]
         cause, ext = top.effect.name, top
         tied = tuple(r.effect.name for r in [runs[0], *tie] if r is not top)
+    curves = {
+        "freqs": f,
+        "elpd_gain": {r.effect.name: r.elpd_i - base.elpd_i for r in runs},
+        "L_data": np.diagonal(inv(Hr).imag, axis1=1, axis2=2).copy(),
+        "L_base": np.diagonal(base.effect.L(base.fit.x[None])[0], axis1=1, axis2=2).copy(),
+        "L_extended": np.diagonal(ext.effect.L(ext.fit.x[None])[0], axis1=1, axis2=2).copy(),
+    }
     return Critique(cause=cause, findings=findings, base=_identification(base),
-                    extended=_identification(ext), tied=tied, checks=chk, settings=sets)
+                    extended=_identification(ext), tied=tied, checks=chk, settings=sets,
+                    curves=curves)

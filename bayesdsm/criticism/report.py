@@ -57,5 +57,72 @@ def markdown(c) -> str:
               "", "## What H alone cannot tell apart", ""]
     lines += [f"- {t}" for t in c.limits]
     lines.append("")
-    _ = np
     return "\n".join(lines)
+
+
+def plot_elpd_gain(c, ax=None, top: int = 3):
+    """Per-line ELPD gain over the base model of the ``top`` best findings; returns the Axes."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7, 3.5))
+    f = c.curves["freqs"]
+    for fd in c.findings[:top]:
+        ax.plot(f, c.curves["elpd_gain"][fd.effect], lw=1,
+                label=f"{fd.effect} (ΔELPD {fd.delta_elpd:.0f} ± {fd.delta_elpd_se:.0f})")
+    ax.axhline(0, color="k", lw=0.6)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("ELPD gain per line")
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.legend(fontsize=7)
+    ax.set_title(f"Where each extended model gains (cause: {c.cause})", fontsize=9)
+    return ax
+
+
+def plot_L_diagonal(c, ax=None):
+    """Diagonal of ``L(ω)``: data (DSM), base fit and extended fit; returns the Axes."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7, 3.5))
+    f = c.curves["freqs"]
+    n = c.curves["L_data"].shape[1]
+    for i in range(n):
+        col = f"C{i}"
+        ax.plot(f, c.curves["L_data"][:, i], ".", ms=2, color=col, alpha=0.5)
+        ax.plot(f, c.curves["L_base"][:, i], "--", lw=1, color=col)
+        ax.plot(f, c.curves["L_extended"][:, i], "-", lw=1, color=col, label=f"L[{i},{i}]")
+    # Near-singular lines of the data scatter far: show the central 96 % and the fits.
+    vals = np.concatenate([np.percentile(c.curves["L_data"], [2, 98]),
+                           c.curves["L_base"].ravel(), c.curves["L_extended"].ravel()])
+    pad = 0.1 * (vals.max() - vals.min())
+    ax.set_ylim(vals.min() - pad, vals.max() + pad)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("L_ii (N/m)")
+    ax.set_title("L(ω) = Imag H⁻¹: data (dots), base (dashed), extended (solid)", fontsize=9)
+    ax.legend(fontsize=7)
+    return ax
+
+
+def save(c, directory) -> list:
+    """Write ``criticism.md`` with two PNG plots into ``directory``; return the paths."""
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    out = []
+    for name, fn in (("criticism_elpd.png", plot_elpd_gain), ("criticism_L.png", plot_L_diagonal)):
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        fn(c, ax=ax)
+        fig.tight_layout()
+        fig.savefig(d / name, dpi=110)
+        plt.close(fig)
+        out.append(d / name)
+    md = markdown(c) + "\n## Plots\n\n![ELPD gain](criticism_elpd.png)\n\n![L(ω)](criticism_L.png)\n"
+    (d / "criticism.md").write_text(md)
+    return [d / "criticism.md", *out]

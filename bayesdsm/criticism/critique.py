@@ -53,6 +53,9 @@ LIMITS = (
     "roving exciter (one column per attachment) is seen.",
     "Structural and viscous damping are told apart only by the frequency dependence of "
     "L(w) over the band: a band narrower than about an octave leaves them tied.",
+    "A hidden dof whose frequency (measured dofs held fixed) lies far above the band is a "
+    "quasi-static stiffness correction absorbed by K and M; it is found only in or near "
+    "the band.",
 )
 
 N_DRAWS = 400

@@ -116,4 +116,6 @@ def test_jacobian_matches_an_analytic_derivative(sys4, band):
     E[0, 1] = E[1, 0] = 1.0
     dH = -(H @ E @ H) * data.scales["K"] * data.w
     col = np.concatenate([dH.real.ravel(), dH.imag.ravel()])
-    assert rel(J[:, k01], col) < 1e-5  # central difference, step 1e-6: O(h²) truncation
+    # Forward difference, step 1.5e-8 (≈√ε): truncation and round-off each ~1e-7 relative
+    # for a resonant H (curvature ~1e2 per unit scaled K); 1e-5 leaves a wide margin.
+    assert rel(J[:, k01], col) < 1e-5

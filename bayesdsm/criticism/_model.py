@@ -17,8 +17,8 @@ from scipy.optimize import least_squares
 
 from .._linalg import inv
 
-#: Central-difference step on the order-one scaled parameters.
-FD_STEP = 1e-6
+#: Forward-difference step on the order-one scaled parameters (≈ √ε).
+FD_STEP = 1.5e-8
 #: Prior standard deviation of every scaled parameter (see :func:`fit`).
 PRIOR_SD = 1.0
 
@@ -211,14 +211,19 @@ def _finite(e: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(e), e, 1e150)
 
 
-def jacobian(effect: Effect, x: np.ndarray) -> np.ndarray:
-    """Central-difference Jacobian ``(2N, P)`` of the whitened residual, one batched call."""
-    P = x.size
+def jacobian(effect: Effect, x: np.ndarray, r0: np.ndarray | None = None) -> np.ndarray:
+    """Forward-difference Jacobian ``(2N, P)`` of the whitened residual, one batched call.
+
+    Step ``FD_STEP·max(1, |x|)`` on the order-one scaled parameters (``√ε``-sized, so the
+    truncation and round-off errors are both ~1e-8 relative).
+    """
     h = FD_STEP * np.maximum(1.0, np.abs(x))
-    X = np.concatenate([x + np.diag(h), x - np.diag(h)])
+    X = np.concatenate([x[None], x + np.diag(h)]) if r0 is None else x + np.diag(h)
     with np.errstate(all="ignore"):
         R = _resid(effect, X)
-        J = ((R[:P] - R[P:]) / (2 * h[:, None])).T
+        if r0 is None:
+            r0, R = R[0], R[1:]
+        J = ((R - r0[None]) / h[:, None]).T
     return np.where(np.isfinite(J), J, 0.0)
 
 
@@ -241,7 +246,7 @@ def fit(effect: Effect, starts: list[np.ndarray], max_nfev: int = 100, screen: i
         with np.errstate(all="ignore"):
             return least_squares(lambda x: _finite(_resid(effect, x[None])[0]), x0,
                                  jac=lambda x: jacobian(effect, x), method="lm",
-                                 xtol=1e-10, ftol=1e-10, max_nfev=nfev)
+                                 xtol=1e-9, ftol=1e-9, max_nfev=nfev)
 
     if len(starts) > 1:
         trial = [run(x0, screen) for x0 in starts]

@@ -17,7 +17,7 @@ import scipy.linalg as sla
 
 from .._linalg import inv
 from ..systems import modal_damping
-from ._model import Effect, base_mats, base_x, stiffness, sumsq
+from ._model import Effect, base_mats, base_x, stiffness, sumsq, tri
 
 
 def modal(M: np.ndarray, K: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -133,25 +133,25 @@ class Leakage(Effect):
         Cm = phi.T @ C @ phi
         fac = np.linspace(0.97, 1.03, 61)
         zeta = np.geomspace(0.003, 0.15, 12)
+        zz = np.repeat(zeta[None], fac.size, 0).ravel()
         for r in range(lam.size):
-            om = np.sqrt(lam[r]) * fac[:, None] * np.ones_like(zeta)[None]
-            X = []
-            for o, z in zip(om.ravel(), (np.ones_like(fac)[:, None] * zeta[None]).ravel(),
-                            strict=True):
-                lr, cr = lam.copy(), Cm.copy()
-                lr[r], cr[r, r] = o**2, 2 * z * o
-                Kr = M @ phi @ np.diag(lr) @ phi.T @ M
-                Cr = M @ phi @ cr @ phi.T @ M
-                X.append(np.concatenate([base_x(M, Kr, Cr, d), x[3 * d.nt:]]))
-            X = np.array(X)
+            om = (np.sqrt(lam[r]) * fac[:, None] * np.ones_like(zeta)[None]).ravel()
+            # Mode r alone moves: rank-one updates of K and C along M φ_r.
+            u = M @ phi[:, r]
+            uu = np.outer(u, u)
+            Kg = K[None] + (om**2 - lam[r])[:, None, None] * uu
+            Cg = C[None] + (2 * zz * om - Cm[r, r])[:, None, None] * uu
+            X = np.concatenate([np.repeat(m_base(M, d)[None], om.size, 0),
+                                tri(Kg) / d.scales["K"], tri(Cg) / d.scales["C"],
+                                np.repeat(x[None, 3 * d.nt:], om.size, 0)], axis=1)
             with np.errstate(all="ignore"):
                 cost = sumsq(self, X)
             cost[~np.isfinite(cost)] = np.inf
             i = int(np.argmin(cost))
             if cost[i] < sumsq(self, x[None])[0]:
                 x = X[i]
-                lam[r] = om.ravel()[i] ** 2
-                Cm[r, r] = 2 * (np.ones_like(fac)[:, None] * zeta[None]).ravel()[i] * om.ravel()[i]
+                K, C = Kg[i], Cg[i]
+                lam[r], Cm[r, r] = om[i] ** 2, 2 * zz[i] * om[i]
         return self._grid_T(x)
 
     def _grid_T(self, x: np.ndarray) -> np.ndarray:
@@ -174,6 +174,11 @@ def _base_H(effect: Effect, xb: np.ndarray) -> np.ndarray:
     """Receptance of the base parameters ``xb`` alone, ``(n_freq, n, n)``."""
     M, K, C = base_mats(xb[None], effect.data)
     return inv(stiffness(M, K, C, effect.data.s))[0]
+
+
+def m_base(M: np.ndarray, d) -> np.ndarray:
+    """Scaled upper triangle of ``M``."""
+    return tri(M) / d.scales["M"]
 
 
 def _dft_record_length(freqs: np.ndarray) -> float | None:

@@ -153,3 +153,19 @@ def test_save_writes_report_and_plots(gain_case, tmp_path):
     assert all(p.stat().st_size > 0 for p in paths)
     assert "Cause: channel_gain" in paths[0].read_text()
     assert r.curves["elpd_gain"]["channel_gain"].shape == c.freqs.shape
+
+
+def test_laplace_base_posterior_matches_emcee_identify():
+    # criticize's base model is the viscous FRF-likelihood model of bd.identify with the
+    # noise level estimated; its Laplace draws must match emcee's posterior. Monte Carlo
+    # error of a mean: sd/√400 (Laplace) and sd/√ESS (emcee, ESS >= 400), ~0.07 sd
+    # combined, so 0.3 sd is > 4 of those over 18 elements; an sd from 400 draws has
+    # ~3.5 % error, so the ratio must lie in [0.8, 1.25].
+    c = hidden_case("none", 11, n=3, n_freq=150)
+    r = criticize(c.H, c.freqs, seed=0, effects=["channel_gain"])
+    idn = bd.identify(c.H, c.freqs, seed=0)
+    for name in ("C", "K", "M"):
+        a, b = r.base.draws(name), idn.draws(name)
+        assert np.max(np.abs(a.mean(0) - b.mean(0)) / b.std(0)) < 0.3, name
+        ratio = a.std(0) / b.std(0)
+        assert 0.8 < ratio.min() and ratio.max() < 1.25, name

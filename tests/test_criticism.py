@@ -169,3 +169,20 @@ def test_laplace_base_posterior_matches_emcee_identify():
         assert np.max(np.abs(a.mean(0) - b.mean(0)) / b.std(0)) < 0.3, name
         ratio = a.std(0) / b.std(0)
         assert 0.8 < ratio.min() and ratio.max() < 1.25, name
+
+
+def test_known_noise_matches_estimated(gain_case):
+    # With the true relative level given, the gain estimate and its interval are those of
+    # the estimated-level fit up to the level's own uncertainty (a few %, 120x9 lines).
+    c = gain_case
+    a = criticize(c.H, c.freqs, seed=0, effects=["channel_gain"])
+    b = criticize(c.H, c.freqs, seed=0, effects=["channel_gain"], noise=c.noise)
+    assert b.cause == a.cause == "channel_gain"
+    assert "noise_scale" not in b.base.var_names
+    ga, gb = a.findings[0], b.findings[0]
+    assert gb.estimate["gain"] == pytest.approx(ga.estimate["gain"], rel=1e-3)
+    wa = ga.interval["gain"][1] - ga.interval["gain"][0]
+    wb = gb.interval["gain"][1] - gb.interval["gain"][0]
+    assert 0.7 < wb / wa < 1.4
+    with pytest.raises(ValueError, match="noise"):
+        criticize(c.H, c.freqs, noise=-1.0)

@@ -180,8 +180,9 @@ def _settings(settings: Mapping | None) -> dict:
     return out
 
 
-def _data(H: np.ndarray, f: np.ndarray, noise: object, settings: dict) -> tuple[m.Data, np.ndarray]:
-    """Data container and the base model's DSM start."""
+def _data(H: np.ndarray, f: np.ndarray, std: np.ndarray | None,
+          settings: dict) -> tuple[m.Data, np.ndarray]:
+    """Data container and the base model's DSM start (``std``: receptance noise or None)."""
     w = v.omega(f)
     sig = 1.0 / settings["exponential_window_tau_s"] if "exponential_window_tau_s" in settings else 0.0
     p = fit_arrays(inv(H), w, "viscous", None)
@@ -193,7 +194,6 @@ def _data(H: np.ndarray, f: np.ndarray, noise: object, settings: dict) -> tuple[
     sM = float(np.mean(np.abs(np.diag(M0)))) or 1.0
     sK = float(np.mean(np.abs(np.diag(K0)))) or 1.0
     sC = max(float(np.mean(np.abs(np.diag(C0)))), 1e-4 * np.sqrt(sK * sM))
-    std = v.noise_std(noise, H)
     wts = 1.0 / np.abs(H) if std is None else 1.0 / std
     if not np.all(np.isfinite(wts)):
         raise ValueError("H has exactly zero elements: relative noise weights 1/|H| do not exist; "
@@ -303,13 +303,16 @@ def criticize(
     names = _effects(effects)
     sets = _settings(settings)
     gen = v.rng(seed)
+    std = v.noise_std(noise, Hm)
+    if std is not None:  # standard deviations of the measured kind, to receptance
+        std = std / v.omega(f)[:, None, None] ** v.KIND_POWER[kind]
     Hr = v.to_receptance(Hm, f, kind)
     v.nonsingular(Hr, f)
     n = Hr.shape[-1]
     if f.size * n * n < 4 * 3 * n * (n + 1):
         raise ValueError(f"freqs has {f.size} lines: too few for the {3 * n * (n + 1) // 2} "
                          f"parameters of a {n}-dof model")
-    data, x0 = _data(Hr, f, noise, sets)
+    data, x0 = _data(Hr, f, std, sets)
 
     gens = gen.spawn(64)
     base_eff = m.Effect(data)

@@ -5,7 +5,7 @@ python studies/criticism.py --out DIR [--quick]
 Writes DIR/criticism.json (every case and the rates) and DIR/criticism.png (per-effect
 rate of correct naming and of coverage of the truth by the 90 % interval).
 Full run: 9 cases of each of the 7 effects (63) and 20 null cases, 200 lines, 3–4 dofs
-(the issue asks for >= 60 and >= 20). --quick: 1 case each and 1 null case, 120 lines.
+(the issue asks for >= 60 and >= 20). --quick: 1 case each and 1 null case, 100 lines.
 Convention: receptance, exp(+jωt); noise relative complex Gaussian, level unknown to
 criticize.
 """
@@ -87,11 +87,14 @@ def plot(summary, path):
     ax.axhline(0.9, color="k", lw=0.8, ls="--")
     ax.axhline(0.8, color="grey", lw=0.8, ls=":")
     ax.set_xticks(x, [k.replace("_", "\n") for k in names], fontsize=8)
-    ax.set_ylim(0, 1.05)
+    for i, k in enumerate(names):
+        if per[k]["covered"] is None:
+            ax.text(x[i] + 0.2, 0.02, "no estimate", rotation=90, fontsize=7, ha="center")
+    ax.set_ylim(0, 1.3)
     ax.set_ylabel("rate")
     ax.set_title("criticize on hidden-effect cases (n per effect: "
                  + ", ".join(str(per[k]["n"]) for k in names) + ")", fontsize=9)
-    ax.legend(fontsize=8, loc="lower left")
+    ax.legend(fontsize=8, loc="upper center", ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -105,7 +108,7 @@ def main(argv=None):
     a.out.mkdir(parents=True, exist_ok=True)
     cases = case_list(1, 1) if a.quick else case_list(9, 20)
     t = time.perf_counter()
-    rows = run(cases, 120 if a.quick else 200)
+    rows = run(cases, 100 if a.quick else 200)
     summary = rates(rows)
     summary["seconds"] = time.perf_counter() - t
     summary["quick"] = a.quick

@@ -186,3 +186,13 @@ def test_known_noise_matches_estimated(gain_case):
     assert 0.7 < wb / wa < 1.4
     with pytest.raises(ValueError, match="noise"):
         criticize(c.H, c.freqs, noise=-1.0)
+
+
+def test_one_dof_skips_what_needs_reciprocity(rng):
+    sys = System([[1.0]], [[1e5]], [[20.0]])
+    f = np.linspace(20, 90, 80)
+    H = sys.frf(f)
+    H = H + 0.003 * np.abs(H) * (rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape))
+    r = criticize(H, f, seed=0, effects=["channel_gain", "structural_damping"])
+    assert [fd.effect for fd in r.findings] == ["structural_damping"]
+    assert any("channel_gain" in t for t in r.checks["failed_models"])

@@ -35,6 +35,8 @@ _MODELS = {
     "unmeasured_mode": UnmeasuredMode,
 }
 _CHANNEL = {"channel_gain", "channel_delay"}
+#: Effects seen only through the (broken) reciprocity of a matrix with n >= 2.
+_NEEDS_RECIPROCITY = {"channel_gain", "channel_delay", "mass_loading"}
 
 #: Names accepted in ``effects``.
 EFFECTS = tuple(_MODELS)
@@ -324,6 +326,9 @@ def criticize(
     failed: list[str] = []
     k = 1
     for name in names:
+        if n == 1 and name in _NEEDS_RECIPROCITY:
+            failed.append(f"{name}: a 1-dof FRF has no reciprocity to reveal it")
+            continue
         locs = [(c,) for c in channel_candidates(chk)] if name in _CHANNEL else [()]
         best = None
         for loc in locs:

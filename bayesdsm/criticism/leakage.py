@@ -97,24 +97,29 @@ class Leakage(Effect):
         dft = _dft_record_length(d.freqs)
         if not cand and dft is None:
             return [np.concatenate([xb, [0.0]])]
+        # The base model itself (a record long enough for every mode to die out) is
+        # always a start, so the fit is never worse than the base model's.
+        M, K, C = base_mats(xb[None], d)
+        rate = -modal(M, K, C)[0].real
+        slow = float(rate[rate > 0].min()) if np.any(rate > 0) else float(d.omega[0])
+        null = [np.concatenate([xb, [np.log(60.0 / slow)]])]
         if not cand or prof.max() < PEAK_RATIO * np.median(prof):
             # No truncation ripple in the residual: cheap starts, no refinement.
             self._refine = False
-            return [np.concatenate([xb, [np.log(T)]]) for T in (*cand[:1], dft) if T]
-        if dft is not None:
-            cand.append(dft)
+            return null + [np.concatenate([xb, [np.log(T)]]) for T in (dft, *cand[:1]) if T]
         self._refine = True
+        if dft is not None:
+            cand.insert(0, dft)
         # Strong truncation can wreck the base fit of the slowest mode (lost to a real
         # pole pair). Restart from the base M, K with lost modes put back at the data's
         # unexplained peaks, and light modal damping.
         starts = []
-        M, K, _ = base_mats(xb[None], d)
         Mp = _pd(M[0])
         for Mk, Kk in ((Mp, K[0]), _repaired(Mp, K[0], d)):
             for zeta in (0.01, 0.03):
                 xm = base_x(Mk, Kk, modal_damping(Mk, Kk, zeta), d)
                 starts += [np.concatenate([xm, [np.log(T)]]) for T in cand[:2]]
-        return [np.concatenate([xb, [np.log(T)]]) for T in cand] + starts
+        return null + [np.concatenate([xb, [np.log(T)]]) for T in cand] + starts
 
     def refine(self, x: np.ndarray) -> np.ndarray:  # noqa: D102
         # The truncation phase e^{−(s−λ_r)T} makes the cost ripple in each mode's

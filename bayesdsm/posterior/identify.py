@@ -68,8 +68,9 @@ def identify(
     progress : bool
         Show a progress bar.
     **sampler
-        ``n_walkers`` (default max(32, 2·n_par + 2)), ``n_ensembles`` (4), ``max_steps``
-        (20000 per ensemble), ``min_ess`` (400), ``max_draws`` (kept per chain, 1000).
+        ``n_walkers`` (even; default max(32, min(2·n_par + 2, n_par + 34))),
+        ``n_ensembles`` (4), ``max_steps`` (20000 per ensemble), ``min_ess`` (400),
+        ``max_draws`` (kept per chain, 1000).
 
     Returns
     -------
@@ -117,8 +118,8 @@ def identify(
     else:
         sigma0 = sig_kind / (w**power)[:, None, None]
 
-    start = dsm(Hr, f, damping=model, order=p)
     if likelihood == "frf":
+        start = dsm(Hr, f, damping=model, order=p)
         psd = w[[0, -1]] if p is None else np.linspace(w[0], w[-1], _N_PSD_LINES)
         lik = FRFLikelihood(Hr, w, sigma0, layout, psd)
         theta0 = layout.pack(_start_matrices(start, blocks))

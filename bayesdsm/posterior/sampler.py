@@ -1,7 +1,8 @@
 """emcee runner: independent ensembles from dispersed starts, adaptive run length.
 
 Each of ``n_ensembles`` ensembles is an ``emcee.EnsembleSampler`` (vectorised
-log-probability, differential-evolution moves) sampling whitened coordinates ``z`` with
+log-probability; half independence Metropolis–Hastings from N(0, I), half
+differential-evolution or random-walk moves) sampling whitened coordinates ``z`` with
 ``θ = θ̂ + L z``. The walkers of one ensemble are not independent, so each ensemble,
 after burn-in and thinning, is pooled into ONE chain (walker after walker). Rank-
 normalised R-hat and bulk ESS are computed across these independent chains. The run is
@@ -24,14 +25,14 @@ RHAT_MAX = 1.01
 SAMPLER_DEFAULTS = {"n_walkers": None, "n_ensembles": 4, "max_steps": 20000, "min_ess": 400,
                     "max_draws": 1000}
 _DISPERSION = 1.5  # initial walkers: z ~ N(0, 1.5² I), over-dispersed w.r.t. Laplace
-_FIRST_CHUNK = 60
+_FIRST_CHUNK = 30
 _MIN_TAUS = 12
 
 
 def sampler_options(kwargs: dict, n_par: int) -> dict:
     """Validate the ``**sampler`` keyword arguments of :func:`bayesdsm.identify`.
 
-    ``n_walkers`` (even, ≥ n_par + 2; default max(32, 2·n_par + 2)), ``n_ensembles``
+    ``n_walkers`` (even, ≥ n_par + 2; default max(32, min(2·n_par + 2, n_par + 34))), ``n_ensembles``
     (≥ 2, default 4), ``max_steps`` (default 20000), ``min_ess`` (default 400),
     ``max_draws`` (kept draws per chain, default 1000).
     """
@@ -42,7 +43,8 @@ def sampler_options(kwargs: dict, n_par: int) -> dict:
         )
     opts = {**SAMPLER_DEFAULTS, **kwargs}
     if opts["n_walkers"] is None:
-        opts["n_walkers"] = max(32, 2 * n_par + 2)
+        w = max(32, min(2 * n_par + 2, n_par + 34))
+        opts["n_walkers"] = w + w % 2
     w = v.positive_int(opts["n_walkers"], "n_walkers", n_par + 2)
     if w % 2:
         raise ValueError(f"n_walkers must be even; received {w}")
@@ -97,6 +99,19 @@ def _independence_move(emcee, d: int):
         return new, 0.5 * (np.sum(new**2, axis=-1) - np.sum(z**2, axis=-1))
 
     return emcee.moves.MHMove(proposal)
+
+
+def _moves(emcee, n_walkers: int, d: int) -> list:
+    """Move mixture: half independence MH, half local moves.
+
+    The local half is differential evolution where emcee allows it (≥ 2d walkers),
+    else a whitened random-walk Metropolis of scale 2.38/√d.
+    """
+    if n_walkers >= 2 * d:
+        return [(emcee.moves.DEMove(), 0.4), (emcee.moves.DESnookerMove(), 0.1),
+                (_independence_move(emcee, d), 0.5)]
+    rw = emcee.moves.GaussianMove(np.full(d, 2.38**2 / d))
+    return [(rw, 0.5), (_independence_move(emcee, d), 0.5)]
 
 
 def _initial(logp, theta_hat, root, n_walkers, gen) -> np.ndarray:
@@ -156,11 +171,7 @@ def run_ensembles(
     for child in children:
         init_seq, move_seq = child.spawn(2)
         z0 = _initial(logp, theta_hat, root, W, np.random.default_rng(init_seq))
-        s = emcee.EnsembleSampler(
-            W, d, logp, vectorize=True,
-            moves=[(emcee.moves.DEMove(), 0.4), (emcee.moves.DESnookerMove(), 0.1),
-                   (_independence_move(emcee, d), 0.5)],
-        )
+        s = emcee.EnsembleSampler(W, d, logp, vectorize=True, moves=_moves(emcee, W, d))
         s.random_state = np.random.RandomState(int(move_seq.generate_state(1)[0])).get_state()
         samplers.append(s)
         states.append(z0)
@@ -195,8 +206,14 @@ def _diagnose(samplers, steps, theta_hat, root, opts, az_rhat, az_ess, emcee) ->
     chains = np.stack([s.get_chain()[burn:] for s in samplers])  # (E, N, W, d)
     lps = np.stack([s.get_log_prob()[burn:] for s in samplers])  # (E, N, W)
     E, N, W, d = chains.shape
-    tau = max(float(np.max(emcee.autocorr.integrated_time(c, tol=0, quiet=True))) for c in chains)
-    thin = max(1, int(0.5 * tau), int(np.ceil(W * N / opts["max_draws"])))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tau = max(float(np.max(emcee.autocorr.integrated_time(c, tol=0, quiet=True)))
+                  for c in chains)
+    if not np.isfinite(tau):
+        # A walker that has not moved since burn-in (constant series): no evidence of
+        # mixing; τ = N keeps the run going (12·τ > steps).
+        tau = float(N)
+    thin = max(1, int(min(0.5 * tau, N / 20)), int(np.ceil(W * N / opts["max_draws"])))
     z = np.swapaxes(chains[:, ::thin], 1, 2).reshape(E, -1, d)  # walker-major pooling
     lp = np.swapaxes(lps[:, ::thin], 1, 2).reshape(E, -1)
     theta = theta_hat[None, None] + z @ root.T

@@ -119,3 +119,36 @@ def test_jacobian_matches_an_analytic_derivative(sys4, band):
     # Forward difference, step 1.5e-8 (≈√ε): truncation and round-off each ~1e-7 relative
     # for a resonant H (curvature ~1e2 per unit scaled K); 1e-5 leaves a wide margin.
     assert rel(J[:, k01], col) < 1e-5
+
+
+def test_identification_L_matches_each_model(band):
+    # Identification.L (posterior branch) must give the structure's L(ω) of each model.
+    from bayesdsm.criticism import criticize, hidden_case
+
+    case = hidden_case("frequency_dependent_damping", 2000, n=3, n_freq=100)
+    r = criticize(case.H, case.freqs, seed=0,
+                  effects=["frequency_dependent_damping", "structural_damping"])
+    for fd in r.findings:
+        assert fd.effect in ("frequency_dependent_damping", "structural_damping")
+    ext = r.extended
+    assert r.cause == "frequency_dependent_damping"
+    L = ext.L().mean(axis=0)
+    Lc = r.curves["L_extended"]
+    assert rel(np.diagonal(L, axis1=1, axis2=2), Lc) < 1e-2  # posterior mean vs MAP
+
+
+def test_freqdep_start_is_exact_on_noise_free_quadratic_damping(sys4, band):
+    # L(ω) = ωC + A0 + ω²A2 exactly: the DSM start of the model must reproduce H.
+    from bayesdsm.criticism.freqdep import FrequencyDependentDamping
+
+    A0 = 0.3 * sys4.C * 2 * np.pi * band.mean()
+    A2 = 0.2 * sys4.C / (2 * np.pi * band.mean())
+    w = 2 * np.pi * band
+    S = sys4.S(band) + 1j * (A0[None] + (w**2)[:, None, None] * A2[None])
+    H = np.linalg.inv(S)
+    data, _ = cr._data(H, band, None, {})
+    eff = FrequencyDependentDamping(data)
+    x = eff.initial(m.base_x(sys4.M, sys4.K, sys4.C, data))[1]
+    assert rel(eff.forward(x[None])[0], H) < 1e-6
+    L = eff.L(x[None])[0]
+    assert rel(L, w[:, None, None] * sys4.C + A0 + (w**2)[:, None, None] * A2) < 1e-6

@@ -31,9 +31,11 @@ def build(effect: str, posterior: dict[str, np.ndarray], ll: np.ndarray, freqs: 
     post = {k: shape(a) for k, a in posterior.items()}
     dims = {k: ["row", "col"] for k, a in posterior.items() if np.ndim(a) == 3}
     dims.update({k: ["row"] for k, a in posterior.items() if np.ndim(a) == 2})
+    dims.update({k: ["order", "row", "col"] for k, a in posterior.items() if np.ndim(a) == 4})
     dims["H"] = ["freq"]
     tree = az.from_dict({"posterior": post, "log_likelihood": {"H": shape(ll)}},
-                        coords={"freq": freqs, "row": np.arange(n), "col": np.arange(n)},
+                        coords={"freq": freqs, "row": np.arange(n), "col": np.arange(n),
+                                "order": np.arange(3)},
                         dims=dims)
     mats = ["M", "K", "C"]
     rhat = az.rhat(tree["posterior"].to_dataset()[mats])

@@ -44,14 +44,17 @@ class FrequencyDependentDamping(Effect):
         p = fit_arrays(inv(d.H), d.omega, "poly", 2)
         A0, C, A2 = p["coef"]
         sc = d.scales["C"] * wb
-        x = np.concatenate([base_x(p["M"], p["K"], C, d), tri(A0) / sc, tri(A2) * wb / sc])
+        x = np.concatenate([base_x(p["M"], p["K"], C, d), tri(A0) / sc, tri(A2) * wb**2 / sc])
         return [np.concatenate([xb, np.zeros(self.n_extra)]), x]
 
     def posterior_vars(self, X: np.ndarray) -> dict[str, np.ndarray]:  # noqa: D102
         nt, wb = self.data.nt, self._wbar()
         sc = self.data.scales["C"] * wb
-        return {"A0": sym(self.extra(X)[:, :nt] * sc, self.data.n),
-                "A2": sym(self.extra(X)[:, nt:] * sc / wb, self.data.n)}
+        A0 = sym(self.extra(X)[:, :nt] * sc, self.data.n)
+        A2 = sym(self.extra(X)[:, nt:] * sc / wb**2, self.data.n)  # coefficient of ω²
+        C = base_mats(X, self.data)[2]
+        # identify's "poly" layout: L(ω) = Σ_p L_coef[p] ω^p, p = 0, 1, 2.
+        return {"L_coef": np.stack([A0, C, A2], axis=1)}
 
     def L(self, X: np.ndarray) -> np.ndarray:  # noqa: D102
         return super().L(X) + self.extra_L(X)

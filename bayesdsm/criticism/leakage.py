@@ -1,0 +1,219 @@
+"""Leakage: the FRF of the impulse response truncated at the record length ``T``.
+
+In modal terms, with poles ``λ_r`` and residue matrices ``R_r`` of the first-order form
+(``h(t) = Σ_r R_r e^{λ_r t}``, all ``2n`` poles),
+
+    H_T(s) = ∫₀ᵀ h(t) e^{−st} dt = Σ_r R_r (1 − e^{−(s − λ_r)T}) / (s − λ_r),
+
+``s = jω`` (or ``σ + jω`` under a known exponential window). On the DFT lines of the
+record, ``f_k = k/T``, ``e^{−jωT} = 1`` and this is ``Σ_r R_r (1 − e^{λ_r T})/(jω − λ_r)``:
+the DFT-line form of ``bayesdsm.testsim.leakage`` (to reconcile when both land).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+from .._linalg import inv
+from ..systems import modal_damping
+from ._model import Effect, base_mats, base_x, stiffness, sumsq, tri
+
+
+def modal(M: np.ndarray, K: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Poles ``(B, 2n)`` and residue matrices ``(B, 2n, n, n)`` of ``(s²M + sC + K)⁻¹``."""
+    B, n = M.shape[0], M.shape[-1]
+    Minv = inv(M)
+    A = np.zeros((B, 2 * n, 2 * n))
+    A[:, :n, n:] = np.eye(n)
+    A[:, n:, :n] = -Minv @ K
+    A[:, n:, n:] = -Minv @ C
+    lam, V = np.linalg.eig(A)
+    W = inv(V)
+    left = W[:, :, n:] @ Minv  # (B, 2n, n): row r is w_rᵀ B
+    R = V[:, :n, :].transpose(0, 2, 1)[:, :, :, None] * left[:, :, None, :]
+    return lam, R
+
+
+#: Peak-to-median ratio of the residual's time profile below which no truncation
+#: signature is seen. For white residuals each value is a sum of ~2n² squared
+#: Gaussians (relative spread ~1/n), so the largest of ~10³ values stays within a few
+#: times the median; a truncated record gives a peak of 10²–10⁴ times the median.
+PEAK_RATIO = 10.0
+
+
+def time_profile(z: np.ndarray, freqs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``|Σ_k z_k e^{jω_k t}|²`` summed over elements, for ``t`` from 2/bandwidth to 1/Δf.
+
+    The residual of a truncated record holds ``e^{−jωT} G(ω)`` with ``G`` smooth, so the
+    profile peaks at ``t = T`` (resolution ~1/bandwidth; beyond 1/Δf the lines alias).
+    Returns ``t`` (s) and the profile.
+    """
+    w = 2 * np.pi * freqs
+    bw = freqs[-1] - freqs[0]
+    t = np.arange(2.0 / bw, 1.0 / np.max(np.diff(freqs)), 0.25 / bw)
+    prof = np.zeros(t.size)
+    zf = z.reshape(freqs.size, -1)
+    for a in range(0, t.size, 256):
+        E = np.exp(1j * np.outer(t[a:a + 256], w))
+        prof[a:a + 256] = np.sum(np.abs(E @ zf) ** 2, axis=1)
+    return t, prof
+
+
+class Leakage(Effect):
+    """Base model seen through a record of length ``T`` (parameter ``ln T``, T in s)."""
+
+    name = "leakage"
+
+    @property
+    def n_extra(self) -> int:  # noqa: D102
+        return 1
+
+    def T(self, X: np.ndarray) -> np.ndarray:
+        """Record length of each draw, shape ``(B,)`` (s)."""
+        return np.exp(np.clip(self.extra(X)[:, 0], -50, 50))
+
+    def forward(self, X: np.ndarray) -> np.ndarray:  # noqa: D102
+        M, K, C = base_mats(X, self.data)
+        lam, R = modal(M, K, C)
+        den = self.data.s[None, :, None] - lam[:, None, :]  # (B, F, 2n)
+        ex = -den * self.T(X)[:, None, None]
+        # An unstable pole of a trial parameter vector must not overflow the exponential.
+        ex = np.minimum(ex.real, 50.0) + 1j * ex.imag
+        fac = -np.expm1(ex) / den
+        return np.einsum("bfr,brij->bfij", fac, R)
+
+    def initial(self, xb: np.ndarray) -> list[np.ndarray]:  # noqa: D102
+        # The truncation leaves in the base fit's residual a term e^{−jωT} G(ω) with G
+        # smooth: the residual's "time profile" |Σ_k z_k e^{jω_k t}|² peaks at t = T.
+        # Its resolution is ~1/bandwidth; beyond 1/Δf the lines alias it.
+        d = self.data
+        z = (_base_H(self, xb) - d.H) * d.w
+        t, prof = time_profile(z, d.freqs)
+        peaks = np.flatnonzero((prof[1:-1] >= prof[:-2]) & (prof[1:-1] >= prof[2:])) + 1
+        cand = list(t[peaks[np.argsort(-prof[peaks])][:3]])
+        # On DFT lines of the record itself (f_k = k/T) the ripple e^{−jωT} is 1 on
+        # every line and the profile shows nothing: T = 1/Δf is then the candidate.
+        dft = _dft_record_length(d.freqs)
+        if not cand and dft is None:
+            return [np.concatenate([xb, [0.0]])]
+        # The base model itself (a record long enough for every mode to die out) is
+        # always a start, so the fit is never worse than the base model's.
+        M, K, C = base_mats(xb[None], d)
+        rate = -modal(M, K, C)[0].real
+        slow = float(rate[rate > 0].min()) if np.any(rate > 0) else float(d.omega[0])
+        null = [np.concatenate([xb, [np.log(60.0 / slow)]])]
+        if not cand or prof.max() < PEAK_RATIO * np.median(prof):
+            # No truncation ripple in the residual: cheap starts, no refinement.
+            self._refine = False
+            return null + [np.concatenate([xb, [np.log(T)]]) for T in (dft, *cand[:1]) if T]
+        self._refine = True
+        if dft is not None:
+            cand.insert(0, dft)
+        # Strong truncation can wreck the base fit of the slowest mode (lost to a real
+        # pole pair). Restart from the base M, K with lost modes put back at the data's
+        # unexplained peaks, and light modal damping.
+        starts = []
+        Mp = _pd(M[0])
+        for Mk, Kk in ((Mp, K[0]), _repaired(Mp, K[0], d)):
+            for zeta in (0.01, 0.03):
+                xm = base_x(Mk, Kk, modal_damping(Mk, Kk, zeta), d)
+                starts += [np.concatenate([xm, [np.log(T)]]) for T in cand[:2]]
+        return null + [np.concatenate([xb, [np.log(T)]]) for T in cand] + starts
+
+    def refine(self, x: np.ndarray) -> np.ndarray:  # noqa: D102
+        # The truncation phase e^{−(s−λ_r)T} makes the cost ripple in each mode's
+        # frequency with period ~1/T: grid each mode's frequency (±3 %, 0.1 % steps) and
+        # damping ratio (0.3–15 %) in turn, others fixed, before the final fit.
+        if not getattr(self, "_refine", True):
+            return x
+        d = self.data
+        x = self._grid_T(x)
+        M, K, C = (a[0] for a in base_mats(x[None], d))
+        if np.linalg.eigvalsh(M).min() <= 0:
+            return x
+        lam, phi = sla.eigh(0.5 * (K + K.T), M)
+        if np.any(lam <= 0):
+            return x
+        Cm = phi.T @ C @ phi
+        fac = np.linspace(0.97, 1.03, 61)
+        zeta = np.geomspace(0.003, 0.15, 12)
+        zz = np.repeat(zeta[None], fac.size, 0).ravel()
+        for r in range(lam.size):
+            om = (np.sqrt(lam[r]) * fac[:, None] * np.ones_like(zeta)[None]).ravel()
+            # Mode r alone moves: rank-one updates of K and C along M φ_r.
+            u = M @ phi[:, r]
+            uu = np.outer(u, u)
+            Kg = K[None] + (om**2 - lam[r])[:, None, None] * uu
+            Cg = C[None] + (2 * zz * om - Cm[r, r])[:, None, None] * uu
+            X = np.concatenate([np.repeat(m_base(M, d)[None], om.size, 0),
+                                tri(Kg) / d.scales["K"], tri(Cg) / d.scales["C"],
+                                np.repeat(x[None, 3 * d.nt:], om.size, 0)], axis=1)
+            with np.errstate(all="ignore"):
+                cost = sumsq(self, X)
+            cost[~np.isfinite(cost)] = np.inf
+            i = int(np.argmin(cost))
+            if cost[i] < sumsq(self, x[None])[0]:
+                x = X[i]
+                K, C = Kg[i], Cg[i]
+                lam[r], Cm[r, r] = om[i] ** 2, 2 * zz[i] * om[i]
+        return self._grid_T(x)
+
+    def _grid_T(self, x: np.ndarray) -> np.ndarray:
+        """Best ``ln T`` on a grid of ±2 % (phase steps < 0.1 rad at the top line)."""
+        T = float(np.exp(x[-1]))
+        step = 0.1 / self.data.omega[-1]
+        grid = np.log(T + np.arange(-0.02 * T, 0.02 * T + step / 2, step))
+        X = np.repeat(x[None], grid.size, axis=0)
+        X[:, -1] = grid
+        with np.errstate(all="ignore"):
+            cost = sumsq(self, X)
+        cost[~np.isfinite(cost)] = np.inf
+        return X[int(np.argmin(cost))]
+
+    def estimate(self, X: np.ndarray) -> dict[str, np.ndarray]:  # noqa: D102
+        return {"record_length_s": self.T(X)}
+
+
+def _base_H(effect: Effect, xb: np.ndarray) -> np.ndarray:
+    """Receptance of the base parameters ``xb`` alone, ``(n_freq, n, n)``."""
+    M, K, C = base_mats(xb[None], effect.data)
+    return inv(stiffness(M, K, C, effect.data.s))[0]
+
+
+def m_base(M: np.ndarray, d) -> np.ndarray:
+    """Scaled upper triangle of ``M``."""
+    return tri(M) / d.scales["M"]
+
+
+def _dft_record_length(freqs: np.ndarray) -> float | None:
+    """``1/Δf`` if the lines are evenly spaced multiples of ``Δf``, else ``None``."""
+    df = np.diff(freqs)
+    if np.ptp(df) > 1e-6 * df.mean():
+        return None
+    k = freqs / df.mean()
+    return float(1.0 / df.mean()) if np.allclose(k, np.round(k), atol=1e-6) else None
+
+
+def _pd(M: np.ndarray) -> np.ndarray:
+    """Symmetric positive definite matrix nearest ``M`` with a floor of 1e-3 of its norm."""
+    lam, U = np.linalg.eigh(0.5 * (M + M.T))
+    floor = 1e-3 * max(float(np.abs(lam).max()), 1e-300)
+    return (U * np.clip(lam, floor, None)) @ U.T
+
+
+def _repaired(M: np.ndarray, K: np.ndarray, d) -> tuple[np.ndarray, np.ndarray]:
+    """``M, K`` with modes below the band (or unstable) moved to unexplained data peaks."""
+    Ms = _pd(M)
+    lam, phi = sla.eigh(0.5 * (K + K.T), Ms)
+    f_mode = np.sqrt(np.clip(lam, 0, None)) / (2 * np.pi)
+    bad = f_mode < 0.5 * d.freqs[0]
+    amp = np.sum(np.abs(d.H), axis=(1, 2))
+    pk = np.flatnonzero((amp[1:-1] >= amp[:-2]) & (amp[1:-1] >= amp[2:])) + 1
+    good = f_mode[~bad]
+    free = [d.freqs[k] for k in pk[np.argsort(-amp[pk])]
+            if good.size == 0 or np.min(np.abs(good - d.freqs[k])) > 0.05 * d.freqs[k]]
+    for i, fi in zip(np.flatnonzero(bad), free, strict=False):
+        lam[i] = (2 * np.pi * fi) ** 2
+    Kr = Ms @ phi @ np.diag(lam) @ phi.T @ Ms
+    return Ms, 0.5 * (Kr + Kr.T)

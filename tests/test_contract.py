@@ -24,8 +24,8 @@ F4 = np.linspace(1.0, 100.0, 40)
 H4 = SYS3.frf(F4)
 
 CONTRACT_NAMES = ("dsm", "identify", "load", "estimate_frf", "noise_std", "add_noise",
-                  "monte_carlo", "BayesDSMWarning")
-LATER_NAMES = ("diagnose", "advise_dofs", "criticize")  # contract names still being built
+                  "monte_carlo", "diagnose", "advise_dofs", "BayesDSMWarning")
+LATER_NAMES = ("criticize",)  # contract names still being built
 
 
 # --- names --------------------------------------------------------------------------------
@@ -201,6 +201,109 @@ def test_identify_poly_coef_dims():
     assert res.draws("L_coef").shape[1:] == (2, 2, 2)
 
 
+# --- diagnose ----------------------------------------------------------------------------------
+FLAG_KINDS = ("below_noise_floor", "negative_damping", "non_reciprocal", "incompleteness",
+              "weak_mode", "conjugated")
+
+
+def _check_diagnosis(d, H, f):
+    n_freq, n = H.shape[:2]
+    assert isinstance(d, bd.Diagnosis)
+    sv = d.singular_values
+    assert sv.shape == (n_freq, n) and sv.dtype == float
+    assert np.all(np.diff(sv, axis=1) <= 0), "singular values must descend on every line"
+    np.testing.assert_allclose(sv, np.linalg.svd(H, compute_uv=False), rtol=1e-10)
+    dsv = d.dsm_singular_values
+    assert dsv.shape == (n_freq, n) and np.all(np.diff(dsv, axis=1) <= 0)
+    # S = H⁻¹ (receptance, non-singular here): its singular values are 1/σ of H reversed
+    np.testing.assert_allclose(dsv, 1.0 / sv[:, ::-1], rtol=1e-10)
+    assert d.condition.shape == (n_freq,)
+    np.testing.assert_allclose(d.condition, sv[:, 0] / sv[:, -1], rtol=1e-12)
+    assert d.noise_floor is None or (d.noise_floor.shape == (n_freq,)
+                                     and np.all(d.noise_floor > 0))
+    lim = d.limiting_frequency
+    assert lim is None or (isinstance(lim, float) and f[0] <= lim <= f[-1])
+    assert isinstance(d.ill_conditioned, bool)
+    assert isinstance(d.flags, list)
+    for fl in d.flags:
+        assert fl.kind in FLAG_KINDS
+        assert isinstance(fl.message, str) and fl.message
+        assert fl.band is None or (
+            isinstance(fl.band, tuple) and len(fl.band) == 2
+            and all(isinstance(x, float) for x in fl.band) and f[0] <= fl.band[0] <= fl.band[1])
+        assert isinstance(fl.dofs, tuple) and all(type(i) is int and 0 <= i < n for i in fl.dofs)
+
+
+@pytest.mark.parametrize("noise", [1e-4, "array", None])
+def test_diagnose_fields_and_shapes(noise):
+    nz = bd.noise_std(H4, 1e-4) if noise == "array" else noise
+    Hn = bd.add_noise(H4, bd.noise_std(H4, 1e-4), seed=2)
+    d = bd.diagnose(Hn, F4, noise=nz)
+    _check_diagnosis(d, Hn, F4)
+    assert d.noise_floor is not None  # given, or estimated from 40 lines
+    # ill_conditioned means: σ_min below the floor somewhere
+    assert d.ill_conditioned == bool(np.any(d.singular_values[:, -1] < d.noise_floor))
+
+
+def test_diagnose_without_enough_lines_has_no_noise_floor():
+    d = bd.diagnose(H4[:10], F4[:10])
+    _check_diagnosis(d, H4[:10], F4[:10])
+    assert d.noise_floor is None and d.ill_conditioned is False
+
+
+@pytest.mark.parametrize("kind", ["mobility", "accelerance"])
+def test_diagnose_works_on_the_receptance_of_any_kind(kind):
+    p = {"mobility": 1, "accelerance": 2}[kind]
+    conv = ((2j * np.pi * F4) ** p)[:, None, None]
+    d = bd.diagnose(H4 * conv, F4, kind=kind, noise=1e-4 * np.abs(H4 * conv))
+    ref = bd.diagnose(H4, F4, noise=1e-4)
+    _check_diagnosis(d, H4, F4)
+    np.testing.assert_allclose(d.singular_values, ref.singular_values, rtol=1e-10)
+    # the same relative noise in any units is the same noise on the receptance
+    np.testing.assert_allclose(d.noise_floor, ref.noise_floor, rtol=1e-10)
+
+
+def test_diagnose_flags_a_conjugated_receptance():
+    d = bd.diagnose(np.conj(H4), F4, noise=1e-4)
+    assert "conjugated" in {fl.kind for fl in d.flags}
+    assert "conjugated" not in {fl.kind for fl in bd.diagnose(H4, F4, noise=1e-4).flags}
+
+
+# --- advise_dofs -------------------------------------------------------------------------------
+def test_advise_dofs_fields_and_ranking():
+    n = H4.shape[1]
+    adv = bd.advise_dofs(H4, F4, noise=1e-4, top=3)
+    assert isinstance(adv, bd.Advice)
+    assert isinstance(adv.ranking, list) and adv.ranking
+    for c in adv.ranking:
+        assert isinstance(c, bd.Candidate)
+        assert isinstance(c.dofs, tuple) and all(type(i) is int and 0 <= i < n for i in c.dofs)
+        assert len(set(c.dofs)) == len(c.dofs)
+        assert isinstance(c.predicted_error, float) and c.predicted_error > 0
+        assert c.limiting_frequency is None or isinstance(c.limiting_frequency, float)
+    # best first: every candidate's predicted error is no smaller than the best's, among
+    # those complete in the band (the contract ranks by predicted error)
+    complete = [c.predicted_error for c in adv.ranking if c.complete_in_band]
+    assert complete == sorted(complete)
+    for size in range(2, n + 1):
+        b = adv.best(size)
+        assert isinstance(b, bd.Candidate) and len(b.dofs) == size
+        assert b == next(c for c in adv.ranking if len(c.dofs) == size)
+    assert adv.best(n).dofs == tuple(range(n))
+    with pytest.raises(ValueError, match="size"):
+        adv.best(n + 1)
+    with pytest.raises(ValueError, match="size"):
+        adv.best(1)
+
+
+def test_advise_dofs_sizes_band_and_top_are_honoured():
+    adv = bd.advise_dofs(H4, F4, noise=1e-4, sizes=[3], band=(5.0, 60.0), top=2)
+    assert {len(c.dofs) for c in adv.ranking} == {3} and len(adv.ranking) == 2
+    assert adv.band == (5.0, 60.0)
+    # all 4 subsets of size 3 when top exceeds their number
+    assert len(bd.advise_dofs(H4, F4, noise=1e-4, sizes=3, top=10).ranking) == 4
+
+
 # --- boundary robustness ----------------------------------------------------------------------
 _NAN = H4.copy()
 _NAN[3, 1, 2] = np.nan
@@ -316,6 +419,60 @@ BAD = [
     (bd.estimate_frf, (_X, _X, 100.0), {"overlap": 1.0}, "overlap"),
     (bd.estimate_frf, (_X, _X, 100.0), {"overlap": "half"}, "overlap"),
     (bd.estimate_frf, (np.zeros_like(_X), _X, 100.0), {}, "forces"),
+    # diagnose
+    (bd.diagnose, (H4[0], F4), {}, "H"),
+    (bd.diagnose, (H4[:, :3, :], F4), {}, "H"),
+    (bd.diagnose, (_NAN, F4), {}, "H"),
+    (bd.diagnose, (_INF, F4), {}, "H"),
+    (bd.diagnose, (H4.real, F4), {}, "H"),
+    (bd.diagnose, ("abc", F4), {}, "H"),
+    (bd.diagnose, (0 * H4, F4), {}, "H"),
+    (bd.diagnose, (H4, F4[:-1]), {}, "freqs"),
+    (bd.diagnose, (H4, F4[::-1]), {}, "freqs"),
+    (bd.diagnose, (H4, F4 - F4[0]), {}, "freqs"),
+    (bd.diagnose, (H4, F4.reshape(8, 5)), {}, "freqs"),
+    (bd.diagnose, (H4, F4 + 1j), {}, "freqs"),
+    (bd.diagnose, (H4, F4), {"kind": "displacement"}, "kind"),
+    (bd.diagnose, (H4, F4), {"kind": None}, "kind"),
+    (bd.diagnose, (H4, F4), {"noise": -1.0}, "noise"),
+    (bd.diagnose, (H4, F4), {"noise": np.nan}, "noise"),
+    (bd.diagnose, (H4, F4), {"noise": "1%"}, "noise"),
+    (bd.diagnose, (H4, F4), {"noise": True}, "noise"),
+    (bd.diagnose, (H4, F4), {"noise": np.ones(3)}, "noise"),
+    (bd.diagnose, (H4, F4), {"noise": 1j * np.ones(H4.shape)}, "noise"),
+    (bd.diagnose, (H4, F4), {"noise": 0.0 * np.abs(H4)}, "noise"),
+    # advise_dofs
+    (bd.advise_dofs, (H4[0], F4), {}, "H"),
+    (bd.advise_dofs, (H4[:, :3, :], F4), {}, "H"),
+    (bd.advise_dofs, (_NAN, F4), {}, "H"),
+    (bd.advise_dofs, (H4.real, F4), {}, "H"),
+    (bd.advise_dofs, (H4, F4[:-1]), {}, "freqs"),
+    (bd.advise_dofs, (H4, F4[::-1]), {}, "freqs"),
+    (bd.advise_dofs, (H4, -F4), {}, "freqs"),
+    (bd.advise_dofs, (H4, F4), {"kind": "strain"}, "kind"),
+    (bd.advise_dofs, (H4, F4), {"noise": -1.0}, "noise"),
+    (bd.advise_dofs, (H4, F4), {"noise": "1%"}, "noise"),
+    (bd.advise_dofs, (H4, F4), {"noise": np.ones(3)}, "noise"),
+    (bd.advise_dofs, (H4[:8], F4[:8]), {}, "noise"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "sizes": 0}, "sizes"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "sizes": [0, 2]}, "sizes"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "sizes": [5]}, "sizes"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "sizes": [2.5]}, "sizes"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "sizes": 2.0}, "sizes"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "sizes": [True]}, "sizes"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "sizes": "23"}, "sizes"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "sizes": []}, "sizes"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "band": (60.0, 10.0)}, "band"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "band": (200.0, 300.0)}, "band"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "band": (0.01, 0.5)}, "band"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "band": (10.0, np.nan)}, "band"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "band": (10.0,)}, "band"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "band": 10.0}, "band"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "band": ("a", "b")}, "band"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "top": 0}, "top"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "top": 2.5}, "top"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "top": "3"}, "top"),
+    (bd.advise_dofs, (H4, F4), {"noise": 1e-4, "top": True}, "top"),
     # io readers
     (bd.io.read, ([],), {}, "paths"),
     (bd.io.read, (42,), {}, "paths"),

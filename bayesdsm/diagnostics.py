@@ -426,18 +426,40 @@ def noise_floor(sigma: np.ndarray) -> np.ndarray:
     ``max_i ‖σ_i·‖₂ + max_j ‖σ_·j‖₂`` for complex standard deviations ``σ`` of shape
     (n_freq, n, n); ``2σ√n`` for i.i.d. entries.
     """
-    s2 = sigma**2
-    return np.sqrt(s2.sum(axis=2).max(axis=1)) + np.sqrt(s2.sum(axis=1).max(axis=1))
+    return floor_from_var(sigma**2)
+
+
+def floor_from_var(var: np.ndarray) -> np.ndarray:
+    """:func:`noise_floor` from the variances ``σ²``, shape (..., n, n) → (...)."""
+    return np.sqrt(var.sum(axis=-1).max(axis=-1)) + np.sqrt(var.sum(axis=-2).max(axis=-1))
+
+
+def dsm_var(S: np.ndarray, var: np.ndarray) -> np.ndarray:
+    """First-order variance of ``L = Imag H⁻¹`` (same shape as ``S``, (..., n, n)).
+
+    ``δS = −S δH S``; for circular complex noise with independent elements of variance
+    ``var_ab = σ_ab²``, ``var δL_ij = ½ Σ_ab |S_ia|² σ_ab² |S_bj|²``.
+    """
+    A = S.real**2 + S.imag**2
+    return 0.5 * (A @ var @ A)
+
+
+def dsm_var_total(S: np.ndarray, var: np.ndarray) -> np.ndarray:
+    """``Σ_ij`` of :func:`dsm_var` without forming it, shape (...).
+
+    ``Σ_ij (A σ² A)_ij = Σ_ab (Σ_i A_ia) σ_ab² (Σ_j A_bj)`` with ``A = |S|∘²``: O(n²)
+    per matrix instead of two matrix products.
+    """
+    A = S.real**2 + S.imag**2
+    return 0.5 * np.einsum("...a,...ab,...b->...", A.sum(axis=-2), var, A.sum(axis=-1))
 
 
 def dsm_std(S: np.ndarray, sigma: np.ndarray) -> np.ndarray:
     """First-order standard deviation of ``L = Imag H⁻¹`` (same shape as ``S``).
 
-    ``δS = −S δH S``; for circular complex noise with independent elements of sd
-    ``σ_ab``, ``var δL_ij = ½ Σ_ab |S_ia|² σ_ab² |S_bj|²``.
+    The square root of :func:`dsm_var` for complex standard deviations ``σ``.
     """
-    A = np.abs(S) ** 2
-    return np.sqrt(0.5 * (A @ (sigma**2) @ A))
+    return np.sqrt(dsm_var(S, sigma**2))
 
 
 # ----------------------------------------------------------------------------- flags

@@ -16,7 +16,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate as v
-from .diagnostics import _noise_line, _noise_receptance, limiting_frequency, noise_floor
+from .diagnostics import (
+    _noise_line,
+    _noise_receptance,
+    dsm_var_total,
+    floor_from_var,
+    limiting_frequency,
+)
 
 __all__ = ["Advice", "Candidate", "advise_dofs", "plot_advice", "MAX_EXHAUSTIVE"]
 
@@ -289,6 +295,10 @@ class _Evaluator:
     def __init__(self, Hr: np.ndarray, sigma: np.ndarray, f: np.ndarray, sel: np.ndarray,
                  band: tuple[float, float]) -> None:
         self.H, self.sigma, self.f, self.sel, self.band = Hr, sigma, f, sel, band
+        self.var = sigma**2
+        # the band's lines are contiguous (f is increasing): a slice keeps views, not copies
+        k = np.flatnonzero(sel)
+        self.lines = slice(int(k[0]), int(k[-1]) + 1)
         w = v.omega(f[sel])
         self.w = w
         self.w2sum = float(np.sum(w**2))
@@ -312,32 +322,33 @@ class _Evaluator:
         return [self.cache[tuple(sorted(x))] for x in subsets]
 
     def _score(self, subsets: list[tuple[int, ...]]) -> None:
+        """Score a batch of subsets of one size; arrays are (n_freq, B, s, s), line first."""
         idx = np.array(subsets)  # (B, s)
-        B, s = idx.shape
-        Hs = np.moveaxis(self.H[:, idx[:, :, None], idx[:, None, :]], 0, 1)  # (B, K, s, s)
-        sg = np.moveaxis(self.sigma[:, idx[:, :, None], idx[:, None, :]], 0, 1)
-        sv = np.linalg.svd(Hs, compute_uv=False)  # (B, K, s)
-        floor = noise_floor(sg.reshape(-1, s, s)).reshape(B, -1)
+        rows, cols = idx[:, :, None], idx[:, None, :]
+        Hs = self.H[:, rows, cols]  # (K, B, s, s), a fresh array
+        var = self.var[:, rows, cols]
+        sv = np.linalg.svd(Hs, compute_uv=False)  # (K, B, s)
+        floor = floor_from_var(var)  # (K, B)
         # prediction over the band
-        Hb, sgb, svb = Hs[:, self.sel], sg[:, self.sel], sv[:, self.sel]
+        band = self.lines
+        Hb, varb, svb = Hs[band], var[band], sv[band]
         ok = svb[..., -1] > v.SINGULAR_RCOND * svb[..., 0]
-        safe = np.where(ok[..., None, None], Hb, np.eye(s))
-        S = np.linalg.inv(safe)
-        A = np.abs(S) ** 2
-        varL = 0.5 * (A @ (sgb**2) @ A)
-        w = self.w[None, :, None, None]
-        varC = np.sum(w**2 * varL, axis=1) / self.w2sum**2
-        Chat = np.sum(w * S.imag, axis=1) / self.w2sum
-        V = varC.sum(axis=(1, 2))
+        Hb[~ok] = np.eye(idx.shape[1])  # singular lines: any invertible stand-in (inf below)
+        S = np.linalg.inv(Hb)
+        w = self.w
+        # var C_ij = Σ_k ω_k² var L_ij(ω_k) / (Σ_k ω_k²)², summed over ij
+        V = np.tensordot(w**2, dsm_var_total(S, varb), axes=(0, 0)) / self.w2sum**2
+        Chat = np.tensordot(w, S.imag, axes=(0, 0)) / self.w2sum  # (B, s, s)
         c2 = np.sum(Chat**2, axis=(1, 2))
         with np.errstate(divide="ignore", invalid="ignore"):
             pred = np.sqrt(V / np.maximum(c2 - V, 1e-2 * c2))
-        pred = np.where(np.all(ok, axis=1) & np.isfinite(pred), pred, np.inf)
+        pred = np.where(np.all(ok, axis=0) & np.isfinite(pred), pred, np.inf)
         cov = self._coverage(idx)
         with np.errstate(divide="ignore"):
-            margin = np.min(svb[..., -1] / floor[:, self.sel], axis=1)
+            margin = np.min(svb[..., -1] / floor[band], axis=0)
+        sv_min = sv[..., -1]
         for b, t in enumerate(subsets):
-            fl = limiting_frequency(sv[b, :, -1], self.f, floor[b])
+            fl = limiting_frequency(sv_min[:, b], self.f, floor[:, b])
             self.cache[t] = Candidate(
                 dofs=tuple(int(i) for i in t), predicted_error=float(pred[b]),
                 limiting_frequency=fl, coverage=float(cov[b]),

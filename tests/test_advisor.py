@@ -257,3 +257,34 @@ def test_dof_selection_study_quick(tmp_path):
     assert a["limiting_frequency_2dof_hz"] == pytest.approx(71.18, abs=0.5)
     assert b["advisor_best_6"]["measured_error"] < b["measured_error_every_other_6"]
     assert b["measured_error_every_other_6"] < 0.2 * b["measured_error_12dof"]
+
+
+def test_predicted_error_is_the_documented_first_order_formula(rng):
+    # advise_dofs sums the first-order variances without forming them; the documented
+    # formula written out element by element (einsum over a, b) must give the same number
+    # up to round-off (different summation order: 1e-12 relative is ~1e4 ulp).
+    H = bd.seed_6dof().frf(F)
+    sd = 1e-4 * np.abs(H) * (1.0 + rng.random(H.shape))
+    band = (2.0, 60.0)
+    adv = bd.advise_dofs(H, F, noise=sd, sizes=[2, 3, 6], band=band, top=100)
+    sel = (F >= band[0]) & (F <= band[1])
+    w = 2 * np.pi * F[sel]
+    for c in adv.ranking:
+        ix = np.asarray(c.dofs)
+        S = np.linalg.inv(H[sel][:, ix][:, :, ix])
+        s2 = sd[sel][:, ix][:, :, ix] ** 2
+        varL = 0.5 * np.einsum("kia,kab,kbj->kij", np.abs(S) ** 2, s2, np.abs(S) ** 2)
+        V = np.sum(w[:, None, None] ** 2 * varL) / np.sum(w**2) ** 2
+        c2 = np.sum((np.einsum("k,kij->ij", w, S.imag) / np.sum(w**2)) ** 2)
+        np.testing.assert_allclose(c.predicted_error, np.sqrt(V / max(c2 - V, 1e-2 * c2)),
+                                   rtol=1e-12)
+
+
+def test_variance_total_matches_the_full_propagation(rng):
+    from bayesdsm.diagnostics import dsm_std, dsm_var, dsm_var_total
+
+    S = rng.standard_normal((7, 3, 5, 5)) + 1j * rng.standard_normal((7, 3, 5, 5))
+    var = rng.random((7, 3, 5, 5))
+    np.testing.assert_allclose(dsm_var_total(S, var), dsm_var(S, var).sum(axis=(-2, -1)),
+                               rtol=1e-13)
+    np.testing.assert_allclose(dsm_std(S, np.sqrt(var)) ** 2, dsm_var(S, var), rtol=1e-13)

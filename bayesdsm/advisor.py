@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +33,8 @@ __all__ = ["Advice", "Candidate", "advise_dofs", "plot_advice", "MAX_EXHAUSTIVE"
 MAX_EXHAUSTIVE = 5000
 #: Complex elements per batch of subsets (memory bound of the vectorised evaluation).
 _CHUNK = 2_000_000
+#: Threads over chunks of subsets (at most the number of CPUs); results do not depend on it.
+_WORKERS = 2
 #: Exchange search: at most this many improving exchanges per start, and forward starts
 #: from this many of the best single dofs (plus one backward start from all dofs).
 _MAX_EXCHANGES = 100
@@ -223,6 +227,10 @@ def advise_dofs(
     kept dof for one left out, best improvement first) until no exchange improves, as
     in Fedorov's exchange algorithm for optimal designs. The result is a local optimum
     under exchanges, not a guaranteed global one; every subset evaluated is ranked.
+
+    *Cost.* Subsets are scored in vectorised batches (one batched SVD and inverse per
+    batch: the SVD is most of the time), batches on up to 2 threads; the result does not
+    depend on the number of threads.
     """
     Hm = v.frf(H)
     f = v.freqs(freqs, Hm.shape[0])
@@ -317,11 +325,18 @@ class _Evaluator:
         if new:
             s = len(new[0])
             chunk = max(1, _CHUNK // (self.f.size * s * s))
-            for i in range(0, len(new), chunk):
-                self._score(new[i : i + chunk])
+            parts = [new[i : i + chunk] for i in range(0, len(new), chunk)]
+            workers = min(_WORKERS, os.cpu_count() or 1, len(parts))
+            if workers == 1:
+                scored = [self._score(p) for p in parts]
+            else:  # LAPACK's batched svd/inv release the GIL; chunks are independent
+                with ThreadPoolExecutor(max_workers=workers) as pool:
+                    scored = list(pool.map(self._score, parts))
+            for cands in scored:  # inserted in order: the same cache whatever the threads
+                self.cache.update((c.dofs, c) for c in cands)
         return [self.cache[tuple(sorted(x))] for x in subsets]
 
-    def _score(self, subsets: list[tuple[int, ...]]) -> None:
+    def _score(self, subsets: list[tuple[int, ...]]) -> list[Candidate]:
         """Score a batch of subsets of one size; arrays are (n_freq, B, s, s), line first."""
         idx = np.array(subsets)  # (B, s)
         rows, cols = idx[:, :, None], idx[:, None, :]
@@ -347,13 +362,15 @@ class _Evaluator:
         with np.errstate(divide="ignore"):
             margin = np.min(svb[..., -1] / floor[band], axis=0)
         sv_min = sv[..., -1]
+        out = []
         for b, t in enumerate(subsets):
             fl = limiting_frequency(sv_min[:, b], self.f, floor[:, b])
-            self.cache[t] = Candidate(
+            out.append(Candidate(
                 dofs=tuple(int(i) for i in t), predicted_error=float(pred[b]),
                 limiting_frequency=fl, coverage=float(cov[b]),
                 complete_in_band=fl is None or fl > self.band[1], margin=float(margin[b]),
-            )
+            ))
+        return out
 
     def _coverage(self, idx: np.ndarray) -> np.ndarray:
         n = self.G.shape[0]

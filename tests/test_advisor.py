@@ -288,3 +288,25 @@ def test_variance_total_matches_the_full_propagation(rng):
     np.testing.assert_allclose(dsm_var_total(S, var), dsm_var(S, var).sum(axis=(-2, -1)),
                                rtol=1e-13)
     np.testing.assert_allclose(dsm_std(S, np.sqrt(var)) ** 2, dsm_var(S, var), rtol=1e-13)
+
+
+def test_threads_and_chunks_do_not_change_the_advice(monkeypatch):
+    H = bd.seed_6dof().frf(F)
+
+    def run(workers, chunk):
+        monkeypatch.setattr(advisor, "_WORKERS", workers)
+        monkeypatch.setattr(advisor, "_CHUNK", chunk)
+        adv = bd.advise_dofs(H, F, noise=1e-4, band=(2.0, 60.0), top=100)
+        return [(c.dofs, c.predicted_error, c.limiting_frequency, c.coverage, c.margin)
+                for c in adv.ranking]
+
+    small = 3 * F.size * 36  # a few subsets per chunk: several chunks for every size
+    one, two = run(1, small), run(2, small)
+    assert one == two  # the same chunks, whichever thread runs them: bit-identical
+    # other chunk sizes change BLAS blocking of the sums over lines: round-off only
+    # (a sum of 240 terms: a few ulp, 1e-13 relative is ~500 ulp)
+    big = run(2, 10**9)
+    assert [c[0] for c in big] == [c[0] for c in one]
+    assert [c[2] for c in big] == [c[2] for c in one]  # limiting frequencies: lines of F
+    np.testing.assert_allclose([(c[1], c[3], c[4]) for c in big],
+                               [(c[1], c[3], c[4]) for c in one], rtol=1e-13)

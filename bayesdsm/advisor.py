@@ -137,9 +137,7 @@ class Advice:
 
     def recommend(self, max_error: float = 0.1) -> Candidate | None:
         """The largest complete-in-band subset with predicted error ≤ ``max_error``."""
-        tol = float(max_error)
-        if not tol > 0:
-            raise ValueError(f"max_error must be > 0; received {max_error!r}")
+        tol = v.real(max_error, "max_error", minimum=0.0, strict=True)
         for s in sorted(self.by_size, reverse=True):
             ok = [c for c in self.by_size[s] if c.complete_in_band and c.predicted_error <= tol]
             if ok:

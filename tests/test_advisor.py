@@ -204,6 +204,10 @@ def test_bad_input_is_rejected():
         bd.advise_dofs(H, F, noise=1e-4).best(1)
     with pytest.raises(ValueError, match="too few"):
         bd.advise_dofs(H[:8], F[:8])
+    adv = bd.advise_dofs(H, F, noise=1e-4, sizes=[2])
+    for bad in ("x", 0.0, -1.0, np.nan, None):
+        with pytest.raises((ValueError, TypeError), match="max_error"):
+            adv.recommend(bad)
 
 
 def test_cli_advise_reports_and_writes(tmp_path, capsys, rng):

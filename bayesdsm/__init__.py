@@ -9,6 +9,7 @@ from . import io
 from . import plotting as plotting  # matplotlib is imported lazily, inside its functions
 from .advisor import Advice, Candidate, advise_dofs
 from .beam import FEBeam, fe_beam
+from .criticism import Critique, criticize
 from .diagnostics import Diagnosis, Flag, diagnose
 from .dsm import dsm
 from .errors import BayesDSMWarning, ConventionWarning, ConvergenceWarning, IllConditionedWarning
@@ -36,6 +37,8 @@ __all__ = [
     "advise_dofs",
     "Advice",
     "Candidate",
+    "criticize",
+    "Critique",
     "System",
     "chain",
     "modal_damping",

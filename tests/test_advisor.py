@@ -204,6 +204,10 @@ def test_bad_input_is_rejected():
         bd.advise_dofs(H, F, noise=1e-4).best(1)
     with pytest.raises(ValueError, match="too few"):
         bd.advise_dofs(H[:8], F[:8])
+    adv = bd.advise_dofs(H, F, noise=1e-4, sizes=[2])
+    for bad in ("x", 0.0, -1.0, np.nan, None):
+        with pytest.raises((ValueError, TypeError), match="max_error"):
+            adv.recommend(bad)
 
 
 def test_cli_advise_reports_and_writes(tmp_path, capsys, rng):
@@ -257,3 +261,56 @@ def test_dof_selection_study_quick(tmp_path):
     assert a["limiting_frequency_2dof_hz"] == pytest.approx(71.18, abs=0.5)
     assert b["advisor_best_6"]["measured_error"] < b["measured_error_every_other_6"]
     assert b["measured_error_every_other_6"] < 0.2 * b["measured_error_12dof"]
+
+
+def test_predicted_error_is_the_documented_first_order_formula(rng):
+    # advise_dofs sums the first-order variances without forming them; the documented
+    # formula written out element by element (einsum over a, b) must give the same number
+    # up to round-off (different summation order: 1e-12 relative is ~1e4 ulp).
+    H = bd.seed_6dof().frf(F)
+    sd = 1e-4 * np.abs(H) * (1.0 + rng.random(H.shape))
+    band = (2.0, 60.0)
+    adv = bd.advise_dofs(H, F, noise=sd, sizes=[2, 3, 6], band=band, top=100)
+    sel = (F >= band[0]) & (F <= band[1])
+    w = 2 * np.pi * F[sel]
+    for c in adv.ranking:
+        ix = np.asarray(c.dofs)
+        S = np.linalg.inv(H[sel][:, ix][:, :, ix])
+        s2 = sd[sel][:, ix][:, :, ix] ** 2
+        varL = 0.5 * np.einsum("kia,kab,kbj->kij", np.abs(S) ** 2, s2, np.abs(S) ** 2)
+        V = np.sum(w[:, None, None] ** 2 * varL) / np.sum(w**2) ** 2
+        c2 = np.sum((np.einsum("k,kij->ij", w, S.imag) / np.sum(w**2)) ** 2)
+        np.testing.assert_allclose(c.predicted_error, np.sqrt(V / max(c2 - V, 1e-2 * c2)),
+                                   rtol=1e-12)
+
+
+def test_variance_total_matches_the_full_propagation(rng):
+    from bayesdsm.diagnostics import dsm_std, dsm_var, dsm_var_total
+
+    S = rng.standard_normal((7, 3, 5, 5)) + 1j * rng.standard_normal((7, 3, 5, 5))
+    var = rng.random((7, 3, 5, 5))
+    np.testing.assert_allclose(dsm_var_total(S, var), dsm_var(S, var).sum(axis=(-2, -1)),
+                               rtol=1e-13)
+    np.testing.assert_allclose(dsm_std(S, np.sqrt(var)) ** 2, dsm_var(S, var), rtol=1e-13)
+
+
+def test_threads_and_chunks_do_not_change_the_advice(monkeypatch):
+    H = bd.seed_6dof().frf(F)
+
+    def run(workers, chunk):
+        monkeypatch.setattr(advisor, "_WORKERS", workers)
+        monkeypatch.setattr(advisor, "_CHUNK", chunk)
+        adv = bd.advise_dofs(H, F, noise=1e-4, band=(2.0, 60.0), top=100)
+        return [(c.dofs, c.predicted_error, c.limiting_frequency, c.coverage, c.margin)
+                for c in adv.ranking]
+
+    small = 3 * F.size * 36  # a few subsets per chunk: several chunks for every size
+    one, two = run(1, small), run(2, small)
+    assert one == two  # the same chunks, whichever thread runs them: bit-identical
+    # other chunk sizes change BLAS blocking of the sums over lines: round-off only
+    # (a sum of 240 terms: a few ulp, 1e-13 relative is ~500 ulp)
+    big = run(2, 10**9)
+    assert [c[0] for c in big] == [c[0] for c in one]
+    assert [c[2] for c in big] == [c[2] for c in one]  # limiting frequencies: lines of F
+    np.testing.assert_allclose([(c[1], c[3], c[4]) for c in big],
+                               [(c[1], c[3], c[4]) for c in one], rtol=1e-13)

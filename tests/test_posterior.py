@@ -411,3 +411,19 @@ def test_modal_synthesis_of_a_free_free_chain_with_rigid_body_mode():
     truth = s.frf(f)
     H = receptance(2 * np.pi * f, s.K[None], s.M[None], C=s.C[None])[0]
     assert np.abs(H - truth).max() <= 1e-7 * np.abs(truth).max()
+
+
+def test_infeasible_least_squares_optimum_starts_from_its_projection():
+    # At 1 % noise of the element's dynamic range ("range" reading) the unconstrained
+    # FRF-domain optimum of noise seed 2 lies outside the prior's support (without the
+    # projection, identify raised "could not place the walkers").
+    # identify must then start from its projection onto the support and sample (here too
+    # briefly to converge: it warns) rather than refuse the data.
+    s = bayesdsm.seed_4dof()
+    f = 0.5 * np.arange(1, 241)
+    H0 = s.frf(f)
+    std = bayesdsm.noise_std(H0, 1e-2, reading="range")
+    H = bayesdsm.add_noise(H0, std, seed=np.random.default_rng(2))
+    with pytest.warns(bayesdsm.ConvergenceWarning):
+        res = bayesdsm.identify(H, f, noise=std, seed=0, max_steps=300)
+    assert np.all(np.linalg.eigvalsh(res.draws("C")) >= 0)  # every draw inside the prior

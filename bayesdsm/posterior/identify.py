@@ -124,6 +124,13 @@ def identify(
         lik = FRFLikelihood(Hr, w, sigma0, layout, psd)
         theta0 = layout.pack(_start_matrices(start, blocks))
         theta_hat, root, _ = frf_mode(lik, theta0)
+        if not np.isfinite(lik(theta_hat))[0]:
+            # The unconstrained least-squares optimum lies outside the prior (e.g. noisy
+            # data pull C off PSD): centre the walkers on its projection onto the support.
+            mats = layout.unpack(theta_hat)
+            log_scale = mats.pop("log_scale", None)
+            theta_hat = layout.pack(_feasible(mats),
+                                    None if log_scale is None else float(log_scale))
     else:
         y, var = dsm_data(Hr, sigma0)
         lik = DSMLikelihood(y, var, w, layout, model, p)
@@ -165,19 +172,21 @@ def _psd(a: np.ndarray) -> np.ndarray:
     return (U * np.clip(lam, floor, None)) @ U.T
 
 
+def _feasible(mats: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Project symmetric matrices into the prior's support (M PD; C, D, L_coef[0] PSD)."""
+    out = {name: _sym(np.asarray(a, dtype=float)) for name, a in mats.items()}
+    for name in ("M", "C", "D"):
+        if name in out:
+            out[name] = _psd(out[name])
+    if "L_coef" in out:
+        out["L_coef"][0] = _psd(out["L_coef"][0])
+    return out
+
+
 def _start_matrices(start, blocks) -> dict[str, np.ndarray]:
     """The DSM estimate as a feasible FRF-domain starting point."""
-    names = {b for b, _ in blocks}
-    mats = {"K": _sym(start.K), "M": _psd(start.M)}
-    if "C" in names:
-        mats["C"] = _psd(start.C)
-    if "D" in names:
-        mats["D"] = _psd(start.D)
-    if "L_coef" in names:
-        coef = _sym(start.coef)
-        coef[0] = _psd(coef[0])
-        mats["L_coef"] = coef
-    return mats
+    fields = {"K": start.K, "M": start.M, "C": start.C, "D": start.D, "L_coef": start.coef}
+    return _feasible({name: fields[name] for name, _ in blocks})
 
 
 def _describe_noise(noise: object) -> str:

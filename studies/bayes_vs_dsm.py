@@ -1,9 +1,12 @@
 """Accuracy of the damping matrix: DSM regression, regularised inversion, posteriors.
 
 Table 1 system (the seed's 4-dof chain, 2 % modal damping), 240 lines at 0.5..120 Hz
-(Δf = 0.5 Hz; the seed does not state its band), complex noise of std r·|H| per element
-and line (the package's convention for "r % noise"; the seed says "% of the dynamic
-range", which it does not define further), r = 0.01 %, 0.1 %, 1 %. Per seed and level:
+(Δf = 0.5 Hz; the seed does not state its band), complex noise at r = 0.01 %, 0.1 %, 1 %
+under each noise reading of ``bayesdsm.noise_std`` (the seed says "% of the dynamic
+range", which it does not define): ``line`` (std r·|H_ij(ω)|, the package's convention),
+``range`` (std r·max_ω|H_ij| per element) and ``global`` (std r·max|H| for every
+element). The posteriors are given the true noise standard deviations (known noise).
+Per reading, seed and level:
 
 * ``dsm``: the seed's Eq. 4 regression on L = Imag H⁻¹ (``bayesdsm.dsm``);
 * ``tsvd`` / ``tikhonov``: regularised inversion of H per line (truncated SVD with a
@@ -31,9 +34,18 @@ TSVD_GRID = np.logspace(-6, -0.5, 23)  # keep σ_i > τ σ_1
 TIKH_GRID = np.logspace(-7, -1, 25)  # λ = α σ_1
 
 
-def noisy(H, r, rng):
-    """One noisy copy of ``H``: the contract's noise, std ``r|H|`` (each part r|H|/√2)."""
-    return bayesdsm.add_noise(H, bayesdsm.noise_std(H, r), seed=rng)
+READINGS = ("line", "range", "global")
+#: Levels run per reading. At 1 % of the dynamic range ("range", "global") the FRF-domain
+#: posterior does not converge in 20000 steps (measured 2026-12-14, seeds 0-1 of "range":
+#: R-hat 1.14 and 1.35, ESS 24 and 9, ~5 min each, posterior-mean error 33 and 49 against
+#: the DSM regression's 1.9 and 4.0): the noise there exceeds |H| near the anti-resonances
+#: and the posterior is far from the Gaussian the sampler is built around. Not run.
+LEVELS_BY_READING = {"line": LEVELS, "range": LEVELS[:2], "global": LEVELS[:2]}
+
+
+def noisy(H, std, rng):
+    """One noisy copy of ``H`` with complex std ``std`` (each part std/√2)."""
+    return bayesdsm.add_noise(H, std, seed=rng)
 
 
 def regress_c(S, w):
@@ -65,10 +77,12 @@ def best_in_hindsight(S_grid, w, C):
     return float(err[g]), g
 
 
-def one(system, f, r, seed):
+def one(system, f, r, reading, seed):
     w = 2 * np.pi * f
     C = system.C
-    H = noisy(system.frf(f), r, np.random.default_rng(seed))
+    H0 = system.frf(f)
+    std = bayesdsm.noise_std(H0, r, reading=reading)
+    H = noisy(H0, std, np.random.default_rng(seed))
     out = {}
     d = bayesdsm.dsm(H, f)
     out["dsm"] = float(np.linalg.norm(d.C - C) / np.linalg.norm(C))
@@ -76,7 +90,7 @@ def one(system, f, r, seed):
     out["tikhonov"], out["tikhonov_choice"] = best_in_hindsight(tikhonov_inverses(H), w, C)
     rms = np.linalg.norm(C) / C.shape[0]
     for lik in ("frf", "dsm"):
-        res = bayesdsm.identify(H, f, likelihood=lik, noise=r, seed=seed)
+        res = bayesdsm.identify(H, f, likelihood=lik, noise=std, seed=seed)
         lo, hi = res.interval("C", 0.9)
         out[f"post_{lik}"] = float(np.linalg.norm(res.mean("C") - C) / np.linalg.norm(C))
         out[f"width_{lik}"] = float(np.mean(hi - lo) / rms)
@@ -88,7 +102,7 @@ def one(system, f, r, seed):
 def main(argv: list[str] | None = None) -> None:
     args = study_args(__doc__, argv)
     out = args.out
-    n_seeds = 3 if args.quick else 50
+    n_seeds = 1 if args.quick else 50
     system = bayesdsm.seed_4dof()
     f = 0.5 * np.arange(1, 241)
     t0 = time.perf_counter()
@@ -96,36 +110,47 @@ def main(argv: list[str] | None = None) -> None:
     report = {
         "system": "seed 4-dof chain, Table 1 (k = 1e5 N/m, m = 1 kg, 2 % modal damping)",
         "lines": "240 lines, 0.5..120 Hz, df = 0.5 Hz",
-        "noise_convention": "complex noise, std r*|H| per element and line "
-                            "(real and imaginary parts each r|H|/sqrt 2)",
+        "noise_convention": "complex noise of std sigma (real and imaginary parts each "
+                            "sigma/sqrt 2); sigma = r*|H_ij(w)| ('line'), r*max_w|H_ij| "
+                            "('range'), r*max|H| ('global'); the posteriors know sigma",
         "regularised_estimates": "C symmetrised (the dsm row is the seed's unsymmetrised Eq. 4)",
         "regularisation": "best in hindsight per dataset: TSVD relative threshold grid "
                           f"{TSVD_GRID[0]:.0e}..{TSVD_GRID[-1]:.1e}, Tikhonov lambda/sigma_1 grid "
                           f"{TIKH_GRID[0]:.0e}..{TIKH_GRID[-1]:.0e}",
         "error": "relative Frobenius error of C",
-        "n_seeds": n_seeds, "levels": {},
+        "n_seeds": n_seeds, "readings": {},
+        "not_run": "1 % of the dynamic range ('range', 'global'): the FRF posterior does not "
+                   "converge there (see LEVELS_BY_READING in the script)",
     }
-    for r in LEVELS:
-        rows = [one(system, f, r, seed) for seed in range(n_seeds)]
-        lvl = {}
-        for m in methods:
-            e = np.array([row[m] for row in rows])
-            lvl[m] = {"median": float(np.median(e)), "mean": float(e.mean()),
-                      "max": float(e.max())}
-        for lik in ("frf", "dsm"):
-            lvl[f"interval_width_{lik}"] = float(np.mean([row[f"width_{lik}"] for row in rows]))
-            lvl[f"coverage_{lik}"] = float(np.mean([row[f"cover_{lik}"] for row in rows]))
-            lvl[f"all_converged_{lik}"] = all(row[f"converged_{lik}"] for row in rows)
-        lvl["dsm_over_post_frf_median"] = lvl["dsm"]["median"] / lvl["post_frf"]["median"]
-        lvl["best_regularised_over_post_frf_median"] = (
-            min(lvl["tsvd"]["median"], lvl["tikhonov"]["median"]) / lvl["post_frf"]["median"])
-        report["levels"][f"{100 * r:g}%"] = lvl
-        print(f"noise {100 * r:g} %: " + ", ".join(f"{m} {lvl[m]['median']:.2e}" for m in methods)
-              + f"; DSM/FRF-posterior {lvl['dsm_over_post_frf_median']:.0f}x"
-              + f" [{time.perf_counter() - t0:.0f} s]")
-    report["seconds"] = time.perf_counter() - t0
-    write_json(out / "bayes_vs_dsm.json", report)
+    for reading in READINGS:
+        report["readings"][reading] = {}
+        for r in LEVELS_BY_READING[reading]:
+            rows = [one(system, f, r, reading, seed) for seed in range(n_seeds)]
+            lvl = summarise(rows, methods)
+            report["readings"][reading][f"{100 * r:g}%"] = lvl
+            print(f"{reading:>6} noise {100 * r:g} %: "
+                  + ", ".join(f"{m} {lvl[m]['median']:.2e}" for m in methods)
+                  + f"; DSM/FRF-posterior {lvl['dsm_over_post_frf_median']:.0f}x"
+                  + f" [{time.perf_counter() - t0:.0f} s]", flush=True)
+            report["seconds"] = time.perf_counter() - t0
+            write_json(out / "bayes_vs_dsm.json", report)  # after every block: partial runs
     plot(report, out / "bayes_vs_dsm.png")
+
+
+def summarise(rows, methods):
+    """Median / mean / max error per method, interval widths, coverage, convergence."""
+    lvl = {}
+    for m in methods:
+        e = np.array([row[m] for row in rows])
+        lvl[m] = {"median": float(np.median(e)), "mean": float(e.mean()), "max": float(e.max())}
+    for lik in ("frf", "dsm"):
+        lvl[f"interval_width_{lik}"] = float(np.mean([row[f"width_{lik}"] for row in rows]))
+        lvl[f"coverage_{lik}"] = float(np.mean([row[f"cover_{lik}"] for row in rows]))
+        lvl[f"all_converged_{lik}"] = all(row[f"converged_{lik}"] for row in rows)
+    lvl["dsm_over_post_frf_median"] = lvl["dsm"]["median"] / lvl["post_frf"]["median"]
+    lvl["best_regularised_over_post_frf_median"] = (
+        min(lvl["tsvd"]["median"], lvl["tikhonov"]["median"]) / lvl["post_frf"]["median"])
+    return lvl
 
 
 def plot(report, path):
@@ -134,20 +159,25 @@ def plot(report, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    labels = list(report["levels"])
     methods = {"dsm": "DSM regression (Eq. 4)", "tsvd": "TSVD, best in hindsight",
                "tikhonov": "Tikhonov, best in hindsight", "post_dsm": "posterior mean, DSM likelihood",
                "post_frf": "posterior mean, FRF likelihood"}
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    x = np.arange(len(labels))
-    for i, (m, lab) in enumerate(methods.items()):
-        med = [report["levels"][k][m]["median"] for k in labels]
-        ax.bar(x + (i - 2) * 0.16, med, width=0.16, label=lab)
-    ax.set_yscale("log")
-    ax.set_xticks(x, [f"{k} noise" for k in labels])
-    ax.set_ylabel("median relative error of C (Frobenius)")
-    ax.set_title(f"Table 1 system, {report['n_seeds']} noise seeds per level")
-    ax.legend(fontsize=7)
+    readings = list(report["readings"])
+    fig, axes = plt.subplots(1, len(readings), figsize=(5.2 * len(readings), 4.2), sharey=True,
+                             squeeze=False)
+    for ax, reading in zip(axes[0], readings, strict=True):
+        levels = report["readings"][reading]
+        labels = list(levels)
+        x = np.arange(len(labels))
+        for i, (m, lab) in enumerate(methods.items()):
+            med = [levels[k][m]["median"] for k in labels]
+            ax.bar(x + (i - 2) * 0.16, med, width=0.16, label=lab)
+        ax.set_yscale("log")
+        ax.set_xticks(x, [f"{k} noise" for k in labels])
+        ax.set_title(f"reading '{reading}'", fontsize=10)
+    axes[0, 0].set_ylabel("median relative error of C (Frobenius)")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(f"Table 1 system, {report['n_seeds']} noise seeds per level")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -125,10 +125,19 @@ def identify(
         theta0 = layout.pack(_start_matrices(start, blocks))
         theta_hat, root, _ = frf_mode(lik, theta0)
         if not np.isfinite(lik(theta_hat))[0]:
-            # The unconstrained least-squares optimum lies outside the prior (e.g. noisy
-            # data pull C off PSD): centre the walkers on its projection onto the support.
+            # The unconstrained least-squares optimum lies outside the prior. Net negative
+            # damping (a conjugated FRF, a reversed channel) is refused; otherwise (noise
+            # pulls a PSD damping slightly off the cone) the walkers are centred on the
+            # optimum's projection onto the support.
             mats = layout.unpack(theta_hat)
             log_scale = mats.pop("log_scale", None)
+            if _net_damping(mats, w) <= 0:
+                raise ValueError(
+                    "the least-squares fit of H has net negative damping (trace of L(ω) "
+                    "<= 0 on the band), which the passivity prior excludes: is H "
+                    "conjugated (the other sign convention) or a channel reversed? See "
+                    "bayesdsm.diagnose"
+                )
             theta_hat = layout.pack(_feasible(mats),
                                     None if log_scale is None else float(log_scale))
     else:
@@ -170,6 +179,19 @@ def _psd(a: np.ndarray) -> np.ndarray:
     lam, U = np.linalg.eigh(_sym(a))
     floor = 1e-3 * max(float(np.abs(lam).max()), 1e-300)
     return (U * np.clip(lam, floor, None)) @ U.T
+
+
+def _net_damping(mats: dict[str, np.ndarray], w: np.ndarray) -> float:
+    """Mean over the band of the trace of the damping ``L(ω)`` of a parameter set."""
+    total = 0.0
+    if "C" in mats:
+        total += float(np.trace(mats["C"])) * float(np.mean(w))
+    if "D" in mats:
+        total += float(np.trace(mats["D"]))
+    if "L_coef" in mats:
+        powers = np.mean(w[:, None] ** np.arange(mats["L_coef"].shape[0]), axis=0)
+        total += float(np.einsum("p,pii->", powers, mats["L_coef"]))
+    return total
 
 
 def _feasible(mats: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

@@ -439,13 +439,20 @@ def load_frf_file(path: Path) -> tuple[np.ndarray, np.ndarray, str]:
     """Read ``H``, ``freqs`` and the optional ``kind`` from an ``.npz`` file.
 
     The arrays are named ``H`` (complex, (n_freq, n_out, n_in)) and ``freqs`` (Hz); ``kind``
-    (a string: receptance, mobility or accelerance) defaults to receptance. Other formats
-    (Testlab, UFF, netCDF) are read by ``bayesdsm.io`` where available.
+    (a string: receptance, mobility or accelerance) defaults to receptance. A ``.nc`` file
+    is read by :func:`bayesdsm.io.read_netcdf` (an assembled FRF matrix).
     """
     if not path.is_file():
-        raise ValueError(f"FILE must be an existing .npz file; received {str(path)!r}")
+        raise ValueError(f"FILE must be an existing .npz or .nc file; received {str(path)!r}")
+    if path.suffix.lower() == ".nc":
+        from .io import read_netcdf
+
+        data = read_netcdf(path)
+        return np.asarray(data.H), np.asarray(data.freqs), str(data.kind)
     if path.suffix.lower() != ".npz":
-        raise ValueError(f"FILE must be an .npz file with arrays H and freqs; received {path.name!r}")
+        raise ValueError(
+            f"FILE must be an .npz file with arrays H and freqs, or a bayesdsm FRF netCDF "
+            f"(.nc, e.g. the frf.nc that `bayesdsm identify` writes); received {path.name!r}")
     try:
         with np.load(path, allow_pickle=False) as data:
             missing = [k for k in ("H", "freqs") if k not in data.files]
@@ -513,6 +520,41 @@ def _fail(command: str, exc: Exception) -> int:
 
     print(f"bayesdsm {command}: error: {exc}", file=sys.stderr)
     return 2
+
+
+def _criticize_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "criticize",
+        help="what the viscous model gets wrong on a measured FRF matrix, and why",
+        description=("Criticise the viscous M, K, C model of a square FRF matrix "
+                     "(bayesdsm.criticize): fit each candidate effect, compare by PSIS-LOO, "
+                     "write the markdown report with its plots."),
+    )
+    _common_file_args(p)
+    p.add_argument("--seed", type=_nonnegative_int, default=0, help="seed (default 0)")
+    p.add_argument("--window-tau", type=_positive_float, default=None, metavar="TAU_S",
+                   help="known exponential-window time constant of the test (s); removes "
+                        "the one effect H alone cannot reveal")
+    p.set_defaults(func=cmd_criticize)
+
+
+def cmd_criticize(args: argparse.Namespace) -> int:
+    """Run :func:`bayesdsm.criticize` on FILE; print the cause, write the report and plots."""
+    from .criticism import criticize
+
+    settings = None if args.window_tau is None else {"exponential_window_tau_s": args.window_tau}
+    try:
+        H, f, kind, out = _open(args, "criticize")
+        crit = criticize(H, f, kind=kind, noise=args.noise, seed=args.seed, settings=settings)
+    except (ValueError, TypeError) as exc:
+        return _fail("criticize", exc)
+    print(f"bayesdsm criticize: {args.file.name} ({kind}): cause {crit.cause!r}")
+    for fd in crit.findings:
+        print(f"  {fd.effect:<28} dELPD {fd.delta_elpd:9.1f} ± {fd.delta_elpd_se:6.1f}  "
+              f"location {fd.location}  estimate {fd.estimate}")
+    paths = crit.save(out)
+    print(f"wrote {', '.join(Path(p).name for p in paths)} to {out}")
+    return 0
 
 
 def cmd_diagnose(args: argparse.Namespace) -> int:
@@ -598,7 +640,7 @@ def cmd_advise(args: argparse.Namespace) -> int:
 
 #: Parser registrars, one per subcommand.
 SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
-    _demo_parser, _diagnose_parser, _advise_parser, _identify_parser,
+    _demo_parser, _diagnose_parser, _advise_parser, _criticize_parser, _identify_parser,
 )
 
 

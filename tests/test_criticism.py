@@ -196,3 +196,26 @@ def test_one_dof_skips_what_needs_reciprocity(rng):
     r = criticize(H, f, seed=0, effects=["channel_gain", "structural_damping"])
     assert [fd.effect for fd in r.findings] == ["structural_damping"]
     assert any("channel_gain" in t for t in r.checks["failed_models"])
+
+
+def test_cli_criticize_names_a_hidden_gain_and_writes_the_report(tmp_path, capsys):
+    from bayesdsm import cli
+    from bayesdsm.criticism.simulate import hidden_case
+
+    case = hidden_case("channel_gain", seed=3, n_freq=120)
+    path = tmp_path / "frf.npz"
+    np.savez(path, H=case.H, freqs=case.freqs)
+    out = tmp_path / "crit"
+    assert cli.main(["criticize", str(path), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "cause 'channel_gain'" in text
+    report = (out / "criticism.md").read_text()
+    assert "channel_gain" in report
+    assert any(p.suffix == ".png" and p.read_bytes()[:4] == b"\x89PNG" for p in out.iterdir())
+
+
+def test_cli_criticize_rejects_a_bad_file(tmp_path, capsys):
+    from bayesdsm import cli
+
+    assert cli.main(["criticize", str(tmp_path / "missing.npz")]) == 2
+    assert "FILE must be an existing" in capsys.readouterr().err

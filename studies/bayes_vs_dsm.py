@@ -39,7 +39,9 @@ READINGS = ("line", "range", "global")
 #: posterior does not converge in 20000 steps (measured 2026-12-14, seeds 0-1 of "range":
 #: R-hat 1.14 and 1.35, ESS 24 and 9, ~5 min each, posterior-mean error 33 and 49 against
 #: the DSM regression's 1.9 and 4.0): the noise there exceeds |H| near the anti-resonances
-#: and the posterior is far from the Gaussian the sampler is built around. Not run.
+#: and the posterior is far from the Gaussian the sampler is built around. Not run. At 0.1 %
+#: of the range some seeds do not converge either (seen: R-hat 1.58, ESS 7); they are run
+#: and reported through ``all_converged_frf``.
 LEVELS_BY_READING = {"line": LEVELS, "range": LEVELS[:2], "global": LEVELS[:2]}
 
 

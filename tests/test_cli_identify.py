@@ -164,3 +164,19 @@ def test_identify_reports_a_failing_step_and_carries_on(exports, tmp_path, capsy
     assert "identify" not in s["ran"] and "dsm" in s["ran"]
     assert "identify failed" in text
     assert "Failed: identify" in (out / "identify.md").read_text()
+
+
+def test_identify_runs_the_criticism(exports, tmp_path, capsys):
+    # The criticism step runs on the assembled matrix and its report lands in identify.md.
+    # (The exports are noise-free up to 15-digit rounding: its leakage grid once grew without
+    # bound on such data and exhausted memory. The cause it names on noise-free data is not
+    # asserted: any round-off structure is "significant" against a ~1e-15 noise level.)
+    out = tmp_path / "crit"
+    code, _, err = _run(["identify", str(exports), "--points", "1", "2", "3", "4",
+                         "--reciprocity", "--out", str(out), "--quiet", "--skip", "identify"],
+                        capsys)
+    assert code == 0, err
+    s = json.loads((out / "identify.json").read_text())
+    assert "criticize" in s["ran"]
+    assert s["criticize"]["cause"] in ("none", *bd.criticism.EFFECTS)
+    assert "## Criticism" in (out / "identify.md").read_text()

@@ -19,6 +19,9 @@ from .._linalg import inv
 from ..systems import modal_damping
 from ._model import Effect, base_mats, base_x, stiffness, sumsq, tri
 
+#: Largest number of record lengths tried by the final grid refinement.
+_MAX_GRID = 401
+
 
 def modal(M: np.ndarray, K: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Poles ``(B, 2n)`` and residue matrices ``(B, 2n, n, n)`` of ``(s²M + sC + K)⁻¹``."""
@@ -160,10 +163,15 @@ class Leakage(Effect):
         return self._grid_T(x)
 
     def _grid_T(self, x: np.ndarray) -> np.ndarray:
-        """Best ``ln T`` on a grid of ±2 % (phase steps < 0.1 rad at the top line)."""
+        """Best ``ln T`` on a grid of ±2 % (phase steps < 0.1 rad at the top line).
+
+        The grid has at most ``_MAX_GRID`` points: a record so long that finer steps would
+        be needed (noise-free or barely truncated data) leaks too little for the phase to
+        matter, and an unbounded grid exhausted memory (seen: 54924 × 800 lines).
+        """
         T = float(np.exp(x[-1]))
-        step = 0.1 / self.data.omega[-1]
-        grid = np.log(T + np.arange(-0.02 * T, 0.02 * T + step / 2, step))
+        n = int(min(np.ceil(0.04 * T * self.data.omega[-1] / 0.1) + 1, _MAX_GRID))
+        grid = np.log(T * np.linspace(0.98, 1.02, n))
         X = np.repeat(x[None], grid.size, axis=0)
         X[:, -1] = grid
         with np.errstate(all="ignore"):

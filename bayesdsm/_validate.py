@@ -45,8 +45,7 @@ def frf(H: object, name: str = "H", *, square: bool = True) -> np.ndarray:
         raise TypeError(f"{name} must be a complex array; received dtype {arr.dtype}")
     if not np.iscomplexobj(arr):
         raise TypeError(
-            f"{name} must be complex (an FRF has magnitude and phase); received real dtype "
-            f"{arr.dtype}"
+            f"{name} must be complex (an FRF has magnitude and phase); received real dtype {arr.dtype}"
         )
     if arr.ndim != 3:
         raise ValueError(
@@ -57,8 +56,7 @@ def frf(H: object, name: str = "H", *, square: bool = True) -> np.ndarray:
         raise ValueError(f"{name} must not be empty; received shape {arr.shape}")
     if square and arr.shape[1] != arr.shape[2]:
         raise ValueError(
-            f"{name} must be square in its last two axes (n_out == n_in); received shape "
-            f"{arr.shape}"
+            f"{name} must be square in its last two axes (n_out == n_in); received shape {arr.shape}"
         )
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
@@ -257,8 +255,7 @@ def frf_batch(H: object, name: str = "H", *, square: bool = True) -> np.ndarray:
 
 def real(value: object, name: str, *, minimum: float | None = None, strict: bool = False) -> float:
     """Check a finite real scalar, optionally ``>= minimum`` (``> minimum`` if ``strict``)."""
-    if (isinstance(value, (bool, str, bytes)) or np.ndim(value) != 0
-            or np.iscomplexobj(value)):
+    if isinstance(value, (bool, str, bytes)) or np.ndim(value) != 0 or np.iscomplexobj(value):
         raise TypeError(f"{name} must be a real number; received {value!r}")
     try:
         val = float(value)  # type: ignore[arg-type]
@@ -299,8 +296,6 @@ def index(value: object, n: int, name: str) -> int:
     if not 0 <= value < n:
         raise ValueError(f"{name} must be in [0, {n}); received {value}")
     return int(value)
-
-
 
 
 def std_array(std: object, shape: tuple[int, ...], name: str = "std") -> np.ndarray:

@@ -146,20 +146,26 @@ class Advice:
 
     def report(self, max_error: float = 0.1) -> str:
         """A short plain-text report: the trade-off and the recommendation."""
-        lines = [f"{self.n_dofs} measured dofs; regression band {self.band[0]:.4g}-"
-                 f"{self.band[1]:.4g} Hz"]
+        lines = [
+            f"{self.n_dofs} measured dofs; regression band {self.band[0]:.4g}-{self.band[1]:.4g} Hz"
+        ]
         lines.append(_noise_line(self.noise_model, self.noise_level, self.noise_std))
-        lines.append("size  best dofs                    pred. error  f_lim (Hz)  coverage  margin"
-                     "  search")
+        lines.append(
+            "size  best dofs                    pred. error  f_lim (Hz)  coverage  margin  search"
+        )
         for s in sorted(self.by_size):
             c = self.best(s)
             fl = "-" if c.limiting_frequency is None else f"{c.limiting_frequency:.4g}"
             mark = "*" if c.margin < 1 else " "
-            lines.append(f"{s:4d}  {str(list(c.dofs)):27s}  {c.predicted_error:11.3g}  "
-                         f"{fl:>10s}  {c.coverage:8.3f}  {c.margin:6.3g}{mark} {self.search[s]}")
+            lines.append(
+                f"{s:4d}  {str(list(c.dofs)):27s}  {c.predicted_error:11.3g}  "
+                f"{fl:>10s}  {c.coverage:8.3f}  {c.margin:6.3g}{mark} {self.search[s]}"
+            )
         if any(self.best(k).margin < 1 for k in self.by_size):
-            lines.append("* margin < 1: some lines are noise-dominated; the error there has a heavy "
-                         "tail and the prediction is rough")
+            lines.append(
+                "* margin < 1: some lines are noise-dominated; the error there has a heavy "
+                "tail and the prediction is rough"
+            )
         rec = self.recommend(max_error)
         lines.append(
             f"recommended (largest set with predicted error <= {max_error:g}, complete in band): "
@@ -239,9 +245,7 @@ def advise_dofs(
     sel, band_t = _band(band, f)
     sigma, level, model = _noise_receptance(noise, Hm, f, kind)
     if sigma is None:
-        raise ValueError(
-            f"H has {f.size} lines: too few to estimate the noise; pass noise= explicitly"
-        )
+        raise ValueError(f"H has {f.size} lines: too few to estimate the noise; pass noise= explicitly")
     ev = _Evaluator(v.to_receptance(Hm, f, kind), sigma, f, sel, band_t)
     by_size: dict[int, list[Candidate]] = {}
     search: dict[int, str] = {}
@@ -254,8 +258,16 @@ def advise_dofs(
             search[s] = "exchange"
         by_size[s] = sorted(cands, key=_key)[:top]
     ranking = sorted((c for cs in by_size.values() for c in cs), key=_key)
-    return Advice(ranking=ranking, by_size=by_size, search=search, band=band_t, n_dofs=n,
-                  noise_level=level, noise_model=model, noise_std=sigma)
+    return Advice(
+        ranking=ranking,
+        by_size=by_size,
+        search=search,
+        band=band_t,
+        n_dofs=n,
+        noise_level=level,
+        noise_model=model,
+        noise_std=sigma,
+    )
 
 
 def _sizes(sizes: object, n: int) -> list[int]:
@@ -298,8 +310,14 @@ def _band(band: object, f: np.ndarray) -> tuple[np.ndarray, tuple[float, float]]
 class _Evaluator:
     """Batched scoring of subsets of one FRF matrix."""
 
-    def __init__(self, Hr: np.ndarray, sigma: np.ndarray, f: np.ndarray, sel: np.ndarray,
-                 band: tuple[float, float]) -> None:
+    def __init__(
+        self,
+        Hr: np.ndarray,
+        sigma: np.ndarray,
+        f: np.ndarray,
+        sel: np.ndarray,
+        band: tuple[float, float],
+    ) -> None:
         self.H, self.sigma, self.f, self.sel, self.band = Hr, sigma, f, sel, band
         self.var = sigma**2
         # the band's lines are contiguous (f is increasing): a slice keeps views, not copies
@@ -363,11 +381,16 @@ class _Evaluator:
         out = []
         for b, t in enumerate(subsets):
             fl = limiting_frequency(sv_min[:, b], self.f, floor[:, b])
-            out.append(Candidate(
-                dofs=tuple(int(i) for i in t), predicted_error=float(pred[b]),
-                limiting_frequency=fl, coverage=float(cov[b]),
-                complete_in_band=fl is None or fl > self.band[1], margin=float(margin[b]),
-            ))
+            out.append(
+                Candidate(
+                    dofs=tuple(int(i) for i in t),
+                    predicted_error=float(pred[b]),
+                    limiting_frequency=fl,
+                    coverage=float(cov[b]),
+                    complete_in_band=fl is None or fl > self.band[1],
+                    margin=float(margin[b]),
+                )
+            )
         return out
 
     def _coverage(self, idx: np.ndarray) -> np.ndarray:
@@ -443,7 +466,8 @@ def plot_advice(advice: Advice, ax: object = None) -> object:
     ax.semilogy(sizes, best, "k-o", ms=4, label="best of each size")
     ax.set_xlabel("number of dofs kept")
     ax.set_ylabel("predicted relative error of C")
-    ax.set_title(f"band {advice.band[0]:.3g}-{advice.band[1]:.3g} Hz (grey: incomplete in band)",
-                 fontsize=9)
+    ax.set_title(
+        f"band {advice.band[0]:.3g}-{advice.band[1]:.3g} Hz (grey: incomplete in band)", fontsize=9
+    )
     ax.legend(fontsize=8)
     return ax

@@ -73,18 +73,31 @@ class FEBeam:
 def element_matrices(length: float, EI: float, rhoA: float) -> tuple[np.ndarray, np.ndarray]:
     """Stiffness and consistent mass of one Hermite cubic beam element (dofs w1, θ1, w2, θ2)."""
     h = length
-    Ke = EI / h**3 * np.array([
-        [12.0, 6 * h, -12.0, 6 * h],
-        [6 * h, 4 * h**2, -6 * h, 2 * h**2],
-        [-12.0, -6 * h, 12.0, -6 * h],
-        [6 * h, 2 * h**2, -6 * h, 4 * h**2],
-    ])
-    Me = rhoA * h / 420.0 * np.array([
-        [156.0, 22 * h, 54.0, -13 * h],
-        [22 * h, 4 * h**2, 13 * h, -3 * h**2],
-        [54.0, 13 * h, 156.0, -22 * h],
-        [-13 * h, -3 * h**2, -22 * h, 4 * h**2],
-    ])
+    Ke = (
+        EI
+        / h**3
+        * np.array(
+            [
+                [12.0, 6 * h, -12.0, 6 * h],
+                [6 * h, 4 * h**2, -6 * h, 2 * h**2],
+                [-12.0, -6 * h, 12.0, -6 * h],
+                [6 * h, 2 * h**2, -6 * h, 4 * h**2],
+            ]
+        )
+    )
+    Me = (
+        rhoA
+        * h
+        / 420.0
+        * np.array(
+            [
+                [156.0, 22 * h, 54.0, -13 * h],
+                [22 * h, 4 * h**2, 13 * h, -3 * h**2],
+                [54.0, 13 * h, 156.0, -22 * h],
+                [-13 * h, -3 * h**2, -22 * h, 4 * h**2],
+            ]
+        )
+    )
     return Ke, Me
 
 
@@ -169,13 +182,20 @@ def fe_beam(
     D = eta * 0.5 * (Kt + Kt.T) if damping == "cld" else None
     node_idx = (np.arange(p) * 2 + 1) * (ne // (2 * p))
     params = {
-        "length_m": Lb, "width_m": b, "thickness_m": t, "youngs_modulus_Pa": E,
-        "density_kg_m3": rho, "n_elements": ne, "points": p, "damping": damping,
-        "zeta": z, "cld_loss_factor": eta if damping == "cld" else 0.0,
-        "cld_span": (s0, s1) if damping == "cld" else None, "mass_kg": rho * A * Lb,
+        "length_m": Lb,
+        "width_m": b,
+        "thickness_m": t,
+        "youngs_modulus_Pa": E,
+        "density_kg_m3": rho,
+        "n_elements": ne,
+        "points": p,
+        "damping": damping,
+        "zeta": z,
+        "cld_loss_factor": eta if damping == "cld" else 0.0,
+        "cld_span": (s0, s1) if damping == "cld" else None,
+        "mass_kg": rho * A * Lb,
     }
-    system = System(M, K, C, D, name=f"free-free FE beam ({damping}, {ne} elements)",
-                    info=params)
+    system = System(M, K, C, D, name=f"free-free FE beam ({damping}, {ne} elements)", info=params)
     return FEBeam(system, 2 * node_idx, nodes[node_idx], nodes, params)
 
 

@@ -69,8 +69,9 @@ def _demo_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", required=True, type=Path, help="output directory for plots and JSON")
     p.add_argument("--seed", type=_nonnegative_int, default=0, help="noise seed (default 0)")
-    p.add_argument("--noise", type=_positive_float, default=1e-3,
-                   help="relative noise r (default 1e-3 = 0.1 %%)")
+    p.add_argument(
+        "--noise", type=_positive_float, default=1e-3, help="relative noise r (default 1e-3 = 0.1 %%)"
+    )
     p.add_argument("--progress", action="store_true", help="show the sampler's progress bar")
     p.set_defaults(func=cmd_demo)
 
@@ -106,31 +107,50 @@ def cmd_demo(args: argparse.Namespace) -> int:
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
 
-    print(f"bayesdsm demo: {system.name}, {f.size} lines {f[0]:g}-{f[-1]:g} Hz, relative "
-          f"noise {args.noise:g} (seed {args.seed}); noise level treated as unknown")
+    print(
+        f"bayesdsm demo: {system.name}, {f.size} lines {f[0]:g}-{f[-1]:g} Hz, relative "
+        f"noise {args.noise:g} (seed {args.seed}); noise level treated as unknown"
+    )
     print(f"posterior: {post!r}")
     print(f"{'element':>8} {'true':>9} {'DSM Eq.4':>9} {'posterior mean':>15}  90 % interval")
     for i, j in zip(*np.triu_indices(system.n), strict=True):
         inside = "" if lo[i, j] <= C_true[i, j] <= hi[i, j] else "  (truth outside)"
-        print(f"{f'C[{i},{j}]':>8} {C_true[i, j]:9.3f} {C_dsm[i, j]:9.3f} {C_mean[i, j]:15.4f}"
-              f"  [{lo[i, j]:.4f}, {hi[i, j]:.4f}]{inside}")
-    print(f"relative Frobenius error of C: DSM regression {rel(C_dsm):.2e}, "
-          f"posterior mean {rel(C_mean):.2e}")
+        print(
+            f"{f'C[{i},{j}]':>8} {C_true[i, j]:9.3f} {C_dsm[i, j]:9.3f} {C_mean[i, j]:15.4f}"
+            f"  [{lo[i, j]:.4f}, {hi[i, j]:.4f}]{inside}"
+        )
+    print(
+        f"relative Frobenius error of C: DSM regression {rel(C_dsm):.2e}, "
+        f"posterior mean {rel(C_mean):.2e}"
+    )
 
     files = {}
     fig = Figure(figsize=(10, 7.5), layout="constrained")
-    spatial_plot(f, d["H"], ref=d["H_true"], fig=fig, labels=("noisy", "truth"),
-                 title="|H| (m/N): noisy FRF vs truth")
+    spatial_plot(
+        f,
+        d["H"],
+        ref=d["H_true"],
+        fig=fig,
+        labels=("noisy", "truth"),
+        title="|H| (m/N): noisy FRF vs truth",
+    )
     files["frf"] = _save(fig, out / "demo_frf.png")
     w = 2 * np.pi * f
     L_draws = w[None, :, None, None] * post.draws("C")[:, None]
     band = tuple(np.quantile(L_draws, [0.05, 0.95], axis=0))
     half = (band[1] - band[0]) / 2 / np.maximum(np.abs(system.L(f)), 1e-300)
     fig = Figure(figsize=(10, 7.5), layout="constrained")
-    spatial_plot(f, result.L, part="real", ref=system.L(f), band=band, fig=fig,
-                 labels=("Imag H⁻¹ (noisy)", "ωC true"),
-                 title="L(ω) (N/m): Imag H⁻¹ of the noisy H, truth, posterior 90 % band of ωC "
-                       f"(median half-width {np.median(half):.1e} of |ωC|; y clipped to truth)")
+    spatial_plot(
+        f,
+        result.L,
+        part="real",
+        ref=system.L(f),
+        band=band,
+        fig=fig,
+        labels=("Imag H⁻¹ (noisy)", "ωC true"),
+        title="L(ω) (N/m): Imag H⁻¹ of the noisy H, truth, posterior 90 % band of ωC "
+        f"(median half-width {np.median(half):.1e} of |ωC|; y clipped to truth)",
+    )
     true_L = system.L(f)
     for ax, Lij in zip(fig.axes, true_L.reshape(f.size, -1).T, strict=False):
         pad = 0.25 * (Lij.max() - Lij.min()) + 1e-12
@@ -151,18 +171,26 @@ def cmd_demo(args: argparse.Namespace) -> int:
     post.to_netcdf(out / "demo_posterior.nc")
 
     summary = {
-        "system": system.name, "freqs_hz": [float(f[0]), float(f[-1]), int(f.size)],
-        "noise": {"reading": "complex Gaussian, std r|H| per line and element", "r": args.noise,
-                  "seed": args.seed, "treated_as": "unknown (noise_scale sampled)"},
-        "C_true": C_true.tolist(), "C_dsm": C_dsm.tolist(), "C_posterior_mean": C_mean.tolist(),
+        "system": system.name,
+        "freqs_hz": [float(f[0]), float(f[-1]), int(f.size)],
+        "noise": {
+            "reading": "complex Gaussian, std r|H| per line and element",
+            "r": args.noise,
+            "seed": args.seed,
+            "treated_as": "unknown (noise_scale sampled)",
+        },
+        "C_true": C_true.tolist(),
+        "C_dsm": C_dsm.tolist(),
+        "C_posterior_mean": C_mean.tolist(),
         "C_interval_90": [lo.tolist(), hi.tolist()],
         "relative_error_C": {"dsm": rel(C_dsm), "posterior_mean": rel(C_mean)},
-        "converged": post.converged, "rhat_max": post.rhat_max, "ess_min": post.ess_min,
+        "converged": post.converged,
+        "rhat_max": post.rhat_max,
+        "ess_min": post.ess_min,
         "files": {k: p.name for k, p in files.items()} | {"posterior": "demo_posterior.nc"},
     }
     (out / "demo.json").write_text(json.dumps(summary, indent=2))
-    print(f"wrote {', '.join(p.name for p in files.values())}, demo_posterior.nc and demo.json "
-          f"to {out}")
+    print(f"wrote {', '.join(p.name for p in files.values())}, demo_posterior.nc and demo.json to {out}")
     return 0
 
 
@@ -208,20 +236,47 @@ def _identify_parser(sub: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("files", nargs="+", type=Path, help="FRF files or folders")
-    p.add_argument("--points", nargs="+", type=_point, required=True,
-                   help="point ids (or dofs such as 3:+Z) of the square matrix")
+    p.add_argument(
+        "--points",
+        nargs="+",
+        type=_point,
+        required=True,
+        help="point ids (or dofs such as 3:+Z) of the square matrix",
+    )
     p.add_argument("--out", required=True, type=Path, help="output directory")
-    p.add_argument("--reciprocity", action="store_true",
-                   help="fill unmeasured H(i,j) from H(j,i) (an assumption: off by default)")
-    p.add_argument("--band", nargs=2, type=_band, metavar=("F_LO", "F_HI"), default=None,
-                   help="keep only lines in [F_LO, F_HI] Hz")
-    p.add_argument("--duplicates", choices=("error", "first"), default="error",
-                   help="an element measured twice: stop (default) or use the first file")
-    p.add_argument("--damping", choices=DAMPING_MODELS[:3], default="viscous",
-                   help="damping model (default viscous)")
+    p.add_argument(
+        "--reciprocity",
+        action="store_true",
+        help="fill unmeasured H(i,j) from H(j,i) (an assumption: off by default)",
+    )
+    p.add_argument(
+        "--band",
+        nargs=2,
+        type=_band,
+        metavar=("F_LO", "F_HI"),
+        default=None,
+        help="keep only lines in [F_LO, F_HI] Hz",
+    )
+    p.add_argument(
+        "--duplicates",
+        choices=("error", "first"),
+        default="error",
+        help="an element measured twice: stop (default) or use the first file",
+    )
+    p.add_argument(
+        "--damping",
+        choices=DAMPING_MODELS[:3],
+        default="viscous",
+        help="damping model (default viscous)",
+    )
     p.add_argument("--seed", type=_nonnegative_int, default=0, help="sampler seed (default 0)")
-    p.add_argument("--skip", nargs="+", choices=OPTIONAL_STEPS, default=[],
-                   help="analysis steps not to run (e.g. the slow identify)")
+    p.add_argument(
+        "--skip",
+        nargs="+",
+        choices=OPTIONAL_STEPS,
+        default=[],
+        help="analysis steps not to run (e.g. the slow identify)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_identify)
 
@@ -241,7 +296,10 @@ def run_identify(args: argparse.Namespace, progress: Callable[[str], None] = lam
     summary: dict = {
         "files": [str(f) for f in args.files],
         "points": [str(p) for p in args.points],
-        "ran": [], "failed": {}, "not_requested": list(args.skip), "notes": [],
+        "ran": [],
+        "failed": {},
+        "not_requested": list(args.skip),
+        "notes": [],
     }
 
     progress("read")
@@ -254,14 +312,24 @@ def run_identify(args: argparse.Namespace, progress: Callable[[str], None] = lam
 
     progress("assemble")
     band = tuple(args.band) if args.band is not None else None
-    data = bio.assemble(records, rows=args.points, cols=args.points, reciprocity=args.reciprocity,
-                        band=band, duplicates=args.duplicates)
+    data = bio.assemble(
+        records,
+        rows=args.points,
+        cols=args.points,
+        reciprocity=args.reciprocity,
+        band=band,
+        duplicates=args.duplicates,
+    )
     H, f, kind = data.H, data.freqs, data.kind
     md = data.metadata
     summary.update(
-        kind=kind, dofs=[str(d) for d in data.rows], lines=int(f.size),
-        band_hz=[float(f[0]), float(f[-1])], reciprocity_filled=md["reciprocity_filled"],
-        differences=md["differences"], assembly_notes=md["notes"],
+        kind=kind,
+        dofs=[str(d) for d in data.rows],
+        lines=int(f.size),
+        band_hz=[float(f[0]), float(f[-1])],
+        reciprocity_filled=md["reciprocity_filled"],
+        differences=md["differences"],
+        assembly_notes=md["notes"],
         applied=sorted({a for e in md["elements"] for a in e["applied"]}),
     )
     summary["ran"].append("assemble")
@@ -296,22 +364,31 @@ def run_identify(args: argparse.Namespace, progress: Callable[[str], None] = lam
 
     progress("write")
     r = results["dsm"]
-    summary["dsm"] = {"damping": r.damping, "C": None if r.C is None else r.C.tolist(),
-                      "D": None if r.D is None else r.D.tolist(), "K": r.K.tolist(), "M": r.M.tolist()}
+    summary["dsm"] = {
+        "damping": r.damping,
+        "C": None if r.C is None else r.C.tolist(),
+        "D": None if r.D is None else r.D.tolist(),
+        "K": r.K.tolist(),
+        "M": r.M.tolist(),
+    }
     Ls = 0.5 * (r.L + np.swapaxes(r.L, -1, -2))
     summary["dsm"]["fraction_lines_L_not_psd"] = float(np.mean(np.linalg.eigvalsh(Ls)[:, 0] < 0))
     if "diagnose" in results:
         dg = results["diagnose"]
-        summary["diagnose"] = {"ill_conditioned": bool(dg.ill_conditioned),
-                               "limiting_frequency": dg.limiting_frequency,
-                               "flags": [{"kind": x.kind, "message": x.message} for x in dg.flags]}
+        summary["diagnose"] = {
+            "ill_conditioned": bool(dg.ill_conditioned),
+            "limiting_frequency": dg.limiting_frequency,
+            "flags": [{"kind": x.kind, "message": x.message} for x in dg.flags],
+        }
     if "identify" in results:
         idn = results["identify"]
         name = "C" if args.damping != "structural" else "D"
         lo, hi = idn.interval(name, 0.9)
         summary["identify"] = {
-            "mean": np.asarray(idn.mean(name)).tolist(), "lo90": np.asarray(lo).tolist(),
-            "hi90": np.asarray(hi).tolist(), "converged": bool(idn.converged),
+            "mean": np.asarray(idn.mean(name)).tolist(),
+            "lo90": np.asarray(lo).tolist(),
+            "hi90": np.asarray(hi).tolist(),
+            "converged": bool(idn.converged),
         }
         idn.to_netcdf(out / "identification.nc")
     if "criticize" in results:
@@ -341,8 +418,15 @@ def _identify_plots(out: Path, f: np.ndarray, data, r) -> list[str]:
     spatial_plot(f, data.H, fig=fig, title=f"|H| ({data.kind}) as assembled")
     files.append(_save(fig, out / "identify_frf.png").name)
     fig = Figure(figsize=(8, 6), layout="constrained")
-    spatial_plot(f, r.L, part="real", ref=r.L_fit(), fig=fig, labels=("Imag H⁻¹", "fitted model"),
-                 title=f"L(ω) = Imag H⁻¹ (N/m) and the {r.damping} fit")
+    spatial_plot(
+        f,
+        r.L,
+        part="real",
+        ref=r.L_fit(),
+        fig=fig,
+        labels=("Imag H⁻¹", "fitted model"),
+        title=f"L(ω) = Imag H⁻¹ (N/m) and the {r.damping} fit",
+    )
     files.append(_save(fig, out / "identify_L.png").name)
     A = r.C if r.C is not None else r.D
     fig = Figure(figsize=(5.5, 4.4), layout="constrained")
@@ -353,10 +437,15 @@ def _identify_plots(out: Path, f: np.ndarray, data, r) -> list[str]:
 
 
 def _identify_report(s: dict) -> str:
-    L = ["# bayesdsm identify", "",
-         f"Files: {', '.join(f'`{x}`' for x in s['files'])} ({s['n_records']} FRF records).", "",
-         f"Matrix: dofs {', '.join(s['dofs'])}, {s['lines']} lines "
-         f"{s['band_hz'][0]:g}-{s['band_hz'][1]:g} Hz, {s['kind']}. Convention exp(+jωt).", ""]
+    L = [
+        "# bayesdsm identify",
+        "",
+        f"Files: {', '.join(f'`{x}`' for x in s['files'])} ({s['n_records']} FRF records).",
+        "",
+        f"Matrix: dofs {', '.join(s['dofs'])}, {s['lines']} lines "
+        f"{s['band_hz'][0]:g}-{s['band_hz'][1]:g} Hz, {s['kind']}. Convention exp(+jωt).",
+        "",
+    ]
     L += ["## What was applied", ""] + [f"- {a}" for a in s["applied"]]
     if s["reciprocity_filled"]:
         filled = ", ".join(s["reciprocity_filled"])
@@ -370,14 +459,20 @@ def _identify_report(s: dict) -> str:
     d = s["dsm"]
     name, A = ("C (N s/m)", d["C"]) if d["C"] is not None else ("D (N/m)", d["D"])
     L += ["", f"## Deterministic DSM ({d['damping']})", "", f"{name}:", "", "```"]
-    L += _format_matrix(np.array(A), "{:11.4g}") + ["```", "",
-          f"Lines where L(ω) is not positive semidefinite: {d['fraction_lines_L_not_psd']:.0%} "
-          "(a passive structure has none; many suggest a sign, conjugation or mixing problem)."]
+    L += _format_matrix(np.array(A), "{:11.4g}") + [
+        "```",
+        "",
+        f"Lines where L(ω) is not positive semidefinite: {d['fraction_lines_L_not_psd']:.0%} "
+        "(a passive structure has none; many suggest a sign, conjugation or mixing problem).",
+    ]
     if "diagnose" in s:
         dg = s["diagnose"]
-        L += ["", "## Diagnosis", "",
-              f"ill-conditioned: {dg['ill_conditioned']}; "
-              f"limiting frequency: {dg['limiting_frequency']}"]
+        L += [
+            "",
+            "## Diagnosis",
+            "",
+            f"ill-conditioned: {dg['ill_conditioned']}; limiting frequency: {dg['limiting_frequency']}",
+        ]
         L += [f"- {x['kind']}: {x['message']}" for x in dg["flags"]]
     if "identify" in s:
         idn = s["identify"]
@@ -397,8 +492,14 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    bar = tqdm(total=len(IDENTIFY_STEPS), desc="bayesdsm identify", unit="step", file=sys.stderr,
-               disable=args.quiet, leave=False)
+    bar = tqdm(
+        total=len(IDENTIFY_STEPS),
+        desc="bayesdsm identify",
+        unit="step",
+        file=sys.stderr,
+        disable=args.quiet,
+        leave=False,
+    )
     seen: list[str] = []
 
     def progress(step: str) -> None:
@@ -418,9 +519,11 @@ def cmd_identify(args: argparse.Namespace) -> int:
     n = len(summary["dofs"])
     for step, why in summary["failed"].items():
         print(f"bayesdsm identify: {step} failed: {why}")
-    print(f"bayesdsm identify: {n} x {n} matrix ({', '.join(summary['dofs'])}), "
-          f"{summary['lines']} lines; "
-          f"ran {', '.join(summary['ran'])}")
+    print(
+        f"bayesdsm identify: {n} x {n} matrix ({', '.join(summary['dofs'])}), "
+        f"{summary['lines']} lines; "
+        f"ran {', '.join(summary['ran'])}"
+    )
     print(f"wrote identify.md, identify.json, frf.nc and {len(summary['plots'])} plots to {args.out}")
     return 0
 
@@ -445,7 +548,8 @@ def load_frf_file(path: Path) -> tuple[np.ndarray, np.ndarray, str]:
     if path.suffix.lower() != ".npz":
         raise ValueError(
             f"FILE must be an .npz file with arrays H and freqs, or a bayesdsm FRF netCDF "
-            f"(.nc, e.g. the frf.nc that `bayesdsm identify` writes); received {path.name!r}")
+            f"(.nc, e.g. the frf.nc that `bayesdsm identify` writes); received {path.name!r}"
+        )
     try:
         with np.load(path, allow_pickle=False) as data:
             missing = [k for k in ("H", "freqs") if k not in data.files]
@@ -464,20 +568,34 @@ def _noise_arg(text: str) -> float:
 
 def _common_file_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("file", type=Path, metavar="FILE", help=".npz with arrays H, freqs (, kind)")
-    p.add_argument("--out", type=Path, default=None,
-                   help="output directory (default: <FILE stem>_<command> in the current one)")
-    p.add_argument("--kind", choices=v.KINDS, default=None,
-                   help="override the kind stored in FILE (default: receptance)")
-    p.add_argument("--noise", type=_noise_arg, default=None,
-                   help="relative noise r (sd r|H|); default: estimated from the data")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output directory (default: <FILE stem>_<command> in the current one)",
+    )
+    p.add_argument(
+        "--kind",
+        choices=v.KINDS,
+        default=None,
+        help="override the kind stored in FILE (default: receptance)",
+    )
+    p.add_argument(
+        "--noise",
+        type=_noise_arg,
+        default=None,
+        help="relative noise r (sd r|H|); default: estimated from the data",
+    )
 
 
 def _diagnose_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "diagnose",
         help="singular values, noise floor and flags of a measured FRF matrix",
-        description=("Diagnose a square FRF matrix before DSM damping identification "
-                     "(bayesdsm.diagnose): print a short report, write plots and JSON."),
+        description=(
+            "Diagnose a square FRF matrix before DSM damping identification "
+            "(bayesdsm.diagnose): print a short report, write plots and JSON."
+        ),
     )
     _common_file_args(p)
     p.set_defaults(func=cmd_diagnose)
@@ -487,17 +605,34 @@ def _advise_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "advise",
         help="rank subsets of the measured dofs by the predicted error of C",
-        description=("Which dofs to keep for DSM identification (bayesdsm.advise_dofs): "
-                     "print the trade-off and a recommendation, write a plot and JSON."),
+        description=(
+            "Which dofs to keep for DSM identification (bayesdsm.advise_dofs): "
+            "print the trade-off and a recommendation, write a plot and JSON."
+        ),
     )
     _common_file_args(p)
-    p.add_argument("--band", type=_positive_float, nargs=2, metavar=("F_LO", "F_HI"),
-                   default=None, help="regression band in Hz (default: all lines)")
-    p.add_argument("--sizes", type=_nonnegative_int, nargs="+", default=None,
-                   help="subset sizes to consider (default: 2 .. n)")
+    p.add_argument(
+        "--band",
+        type=_positive_float,
+        nargs=2,
+        metavar=("F_LO", "F_HI"),
+        default=None,
+        help="regression band in Hz (default: all lines)",
+    )
+    p.add_argument(
+        "--sizes",
+        type=_nonnegative_int,
+        nargs="+",
+        default=None,
+        help="subset sizes to consider (default: 2 .. n)",
+    )
     p.add_argument("--top", type=_nonnegative_int, default=10, help="candidates kept per size")
-    p.add_argument("--max-error", type=_positive_float, default=0.1,
-                   help="largest predicted relative error of C accepted (default 0.1)")
+    p.add_argument(
+        "--max-error",
+        type=_positive_float,
+        default=0.1,
+        help="largest predicted relative error of C accepted (default 0.1)",
+    )
     p.set_defaults(func=cmd_advise)
 
 
@@ -519,15 +654,22 @@ def _criticize_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "criticize",
         help="what the viscous model gets wrong on a measured FRF matrix, and why",
-        description=("Criticise the viscous M, K, C model of a square FRF matrix "
-                     "(bayesdsm.criticize): fit each candidate effect, compare by PSIS-LOO, "
-                     "write the markdown report with its plots."),
+        description=(
+            "Criticise the viscous M, K, C model of a square FRF matrix "
+            "(bayesdsm.criticize): fit each candidate effect, compare by PSIS-LOO, "
+            "write the markdown report with its plots."
+        ),
     )
     _common_file_args(p)
     p.add_argument("--seed", type=_nonnegative_int, default=0, help="seed (default 0)")
-    p.add_argument("--window-tau", type=_positive_float, default=None, metavar="TAU_S",
-                   help="known exponential-window time constant of the test (s); removes "
-                        "the one effect H alone cannot reveal")
+    p.add_argument(
+        "--window-tau",
+        type=_positive_float,
+        default=None,
+        metavar="TAU_S",
+        help="known exponential-window time constant of the test (s); removes "
+        "the one effect H alone cannot reveal",
+    )
     p.set_defaults(func=cmd_criticize)
 
 
@@ -543,8 +685,10 @@ def cmd_criticize(args: argparse.Namespace) -> int:
         return _fail("criticize", exc)
     print(f"bayesdsm criticize: {args.file.name} ({kind}): cause {crit.cause!r}")
     for fd in crit.findings:
-        print(f"  {fd.effect:<28} dELPD {fd.delta_elpd:9.1f} ± {fd.delta_elpd_se:6.1f}  "
-              f"location {fd.location}  estimate {fd.estimate}")
+        print(
+            f"  {fd.effect:<28} dELPD {fd.delta_elpd:9.1f} ± {fd.delta_elpd_se:6.1f}  "
+            f"location {fd.location}  estimate {fd.estimate}"
+        )
     paths = crit.save(out)
     print(f"wrote {', '.join(Path(p).name for p in paths)} to {out}")
     return 0
@@ -573,13 +717,19 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     ax_s.set_title("dynamic stiffness: dominated by the weakest singular values of H", fontsize=9)
     png = _save(fig, out / "diagnose_singular_values.png")
     summary = {
-        "file": str(args.file), "kind": kind, "n_dofs": int(d.singular_values.shape[1]),
+        "file": str(args.file),
+        "kind": kind,
+        "n_dofs": int(d.singular_values.shape[1]),
         "freqs_hz": [float(f[0]), float(f[-1]), int(f.size)],
-        "noise_level": d.noise_level, "noise_model": d.noise_model,
-        "limiting_frequency_hz": d.limiting_frequency, "ill_conditioned": d.ill_conditioned,
+        "noise_level": d.noise_level,
+        "noise_model": d.noise_model,
+        "limiting_frequency_hz": d.limiting_frequency,
+        "ill_conditioned": d.ill_conditioned,
         "condition_max": float(np.max(d.condition)),
-        "flags": [{"kind": fl.kind, "message": fl.message, "band_hz": fl.band,
-                   "dofs": list(fl.dofs)} for fl in d.flags],
+        "flags": [
+            {"kind": fl.kind, "message": fl.message, "band_hz": fl.band, "dofs": list(fl.dofs)}
+            for fl in d.flags
+        ],
         "files": {"singular_values": png.name},
     }
     (out / "diagnose.json").write_text(json.dumps(summary, indent=2))
@@ -599,8 +749,15 @@ def cmd_advise(args: argparse.Namespace) -> int:
         sizes = args.sizes if args.sizes is not None else range(2, n + 1)
         count = sum(min(math.comb(n, k), MAX_EXHAUSTIVE) for k in sizes if 0 < k <= n)
         print(f"bayesdsm advise: scoring up to {count} subsets of {n} dofs ...", flush=True)
-        adv = advise_dofs(H, f, kind=kind, noise=args.noise, sizes=args.sizes,
-                          band=None if args.band is None else tuple(args.band), top=args.top)
+        adv = advise_dofs(
+            H,
+            f,
+            kind=kind,
+            noise=args.noise,
+            sizes=args.sizes,
+            band=None if args.band is None else tuple(args.band),
+            top=args.top,
+        )
     except (ValueError, TypeError) as exc:
         return _fail("advise", exc)
     print(f"bayesdsm advise: {args.file.name} ({kind})")
@@ -611,15 +768,24 @@ def cmd_advise(args: argparse.Namespace) -> int:
     rec = adv.recommend(args.max_error)
 
     def cand(c: object) -> dict[str, object]:
-        return {"dofs": list(c.dofs), "predicted_error": c.predicted_error,
-                "limiting_frequency_hz": c.limiting_frequency, "coverage": c.coverage,
-                "complete_in_band": c.complete_in_band, "margin": c.margin}
+        return {
+            "dofs": list(c.dofs),
+            "predicted_error": c.predicted_error,
+            "limiting_frequency_hz": c.limiting_frequency,
+            "coverage": c.coverage,
+            "complete_in_band": c.complete_in_band,
+            "margin": c.margin,
+        }
 
     summary = {
-        "file": str(args.file), "kind": kind, "band_hz": list(adv.band),
-        "noise_level": adv.noise_level, "noise_model": adv.noise_model,
+        "file": str(args.file),
+        "kind": kind,
+        "band_hz": list(adv.band),
+        "noise_level": adv.noise_level,
+        "noise_model": adv.noise_model,
         "search": {str(k): s for k, s in adv.search.items()},
-        "max_error": args.max_error, "recommended": None if rec is None else cand(rec),
+        "max_error": args.max_error,
+        "recommended": None if rec is None else cand(rec),
         "best_by_size": {str(k): cand(adv.best(k)) for k in sorted(adv.by_size)},
         "ranking": [cand(c) for c in adv.ranking],
         "files": {"tradeoff": png.name},
@@ -633,7 +799,11 @@ def cmd_advise(args: argparse.Namespace) -> int:
 
 #: Parser registrars, one per subcommand.
 SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
-    _demo_parser, _diagnose_parser, _advise_parser, _criticize_parser, _identify_parser,
+    _demo_parser,
+    _diagnose_parser,
+    _advise_parser,
+    _criticize_parser,
+    _identify_parser,
 )
 
 

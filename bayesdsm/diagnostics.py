@@ -20,7 +20,13 @@ from scipy.signal import find_peaks, peak_widths
 from . import _validate as v
 
 __all__ = [
-    "Diagnosis", "Flag", "FLAG_KINDS", "NoiseEstimate", "diagnose", "estimate_noise", "plot_diagnosis",
+    "Diagnosis",
+    "Flag",
+    "FLAG_KINDS",
+    "NoiseEstimate",
+    "diagnose",
+    "estimate_noise",
+    "plot_diagnosis",
 ]
 
 #: Every flag kind :func:`diagnose` can raise.
@@ -271,9 +277,17 @@ def diagnose(
     flags.sort(key=lambda fl: FLAG_KINDS.index(fl.kind))
     ill = bool(floor is not None and np.any(sv[:, -1] < floor))
     return Diagnosis(
-        freqs=f, singular_values=sv, dsm_singular_values=dsm_sv, condition=cond,
-        noise_floor=floor, noise_std=sigma, noise_level=level, noise_model=model,
-        limiting_frequency=f_lim, ill_conditioned=ill, flags=flags,
+        freqs=f,
+        singular_values=sv,
+        dsm_singular_values=dsm_sv,
+        condition=cond,
+        noise_floor=floor,
+        noise_std=sigma,
+        noise_level=level,
+        noise_model=model,
+        limiting_frequency=f_lim,
+        ill_conditioned=ill,
+        flags=flags,
     )
 
 
@@ -385,7 +399,8 @@ def _estimate(H: np.ndarray) -> NoiseEstimate:
                 ab = (float(np.mean(s2)), q75 / q25, s2)
     ratios = {"relative": float(rel[1]), "absolute": float(ab[1])}
     if ab[2] is not None and abs(np.log(ab[1] / _EXP_QUARTILE_RATIO)) < abs(
-            np.log(rel[1] / _EXP_QUARTILE_RATIO)):
+        np.log(rel[1] / _EXP_QUARTILE_RATIO)
+    ):
         std = np.broadcast_to(np.sqrt(ab[2]), H.shape).copy()
         return NoiseEstimate("absolute", None, std, ratios)
     r = float(np.sqrt(max(rel[0], tiny**2))) if np.isfinite(rel[0]) else tiny
@@ -473,8 +488,11 @@ def _runs(mask: np.ndarray, min_len: int = 1, max_gap: int = 2) -> list[tuple[in
     breaks = np.flatnonzero(np.diff(idx) > max_gap + 1)
     starts = np.concatenate([[idx[0]], idx[breaks + 1]])
     stops = np.concatenate([idx[breaks], [idx[-1]]])
-    return [(int(a), int(b)) for a, b in zip(starts, stops, strict=True)
-            if int(mask[a : b + 1].sum()) >= min_len]
+    return [
+        (int(a), int(b))
+        for a, b in zip(starts, stops, strict=True)
+        if int(mask[a : b + 1].sum()) >= min_len
+    ]
 
 
 def _major(weights: np.ndarray) -> tuple[int, ...]:
@@ -493,13 +511,16 @@ def _below_floor(sv: np.ndarray, Vh: np.ndarray, floor: np.ndarray, f: np.ndarra
         m = int(below[a : b + 1].sum(axis=1).max())
         # dofs that make up the right singular vectors lost in the noise
         w = np.sum(np.abs(Vh[a : b + 1, -m:, :]) ** 2, axis=(0, 1))
-        out.append(Flag(
-            "below_noise_floor",
-            f"From {f[a]:.4g} to {f[b]:.4g} Hz the {m} weakest singular value(s) of H are below "
-            f"the noise floor, so H⁻¹ and the damping there are dominated by noise: measure "
-            f"fewer dofs (see advise_dofs), average more, or leave these lines out of the fit.",
-            (float(f[a]), float(f[b])), _major(w),
-        ))
+        out.append(
+            Flag(
+                "below_noise_floor",
+                f"From {f[a]:.4g} to {f[b]:.4g} Hz the {m} weakest singular value(s) of H are below "
+                f"the noise floor, so H⁻¹ and the damping there are dominated by noise: measure "
+                f"fewer dofs (see advise_dofs), average more, or leave these lines out of the fit.",
+                (float(f[a]), float(f[b])),
+                _major(w),
+            )
+        )
     return out
 
 
@@ -522,14 +543,17 @@ def _negative_damping(
     out = []
     for a, b in _runs(np.any(runs, axis=1), max_gap=0):
         dofs = tuple(int(i) for i in np.flatnonzero(np.any(runs[a : b + 1], axis=0)))
-        out.append(Flag(
-            "negative_damping",
-            f"From {f[a]:.4g} to {f[b]:.4g} Hz the driving-point damping L_ii = Imag(H⁻¹)_ii of "
-            f"dof(s) {list(dofs)} is significantly negative, which a passive structure cannot "
-            f"do: this is the bias signature of leakage (or of a wrong sign/unit convention); "
-            f"use a longer record, a window or periodic excitation, and re-measure.",
-            (float(f[a]), float(f[b])), dofs,
-        ))
+        out.append(
+            Flag(
+                "negative_damping",
+                f"From {f[a]:.4g} to {f[b]:.4g} Hz the driving-point damping L_ii = Imag(H⁻¹)_ii of "
+                f"dof(s) {list(dofs)} is significantly negative, which a passive structure cannot "
+                f"do: this is the bias signature of leakage (or of a wrong sign/unit convention); "
+                f"use a longer record, a window or periodic excitation, and re-measure.",
+                (float(f[a]), float(f[b])),
+                dofs,
+            )
+        )
     return out
 
 
@@ -557,13 +581,16 @@ def _non_reciprocal(Hr: np.ndarray, sigma: np.ndarray, f: np.ndarray) -> list[Fl
     if len(carriers) == 1 and n > 2:
         detail = _row_ratio(Hr, carriers[0], f)
     pairs = int(bad.sum())
-    return [Flag(
-        "non_reciprocal",
-        f"H is not symmetric beyond the noise on {pairs} of {iu.size} dof pairs, carried by "
-        f"dof(s) {list(carriers)}{detail}: check the calibration, polarity and timing of "
-        f"those channels and any exciter attachment before identifying damping.",
-        None, carriers,
-    )]
+    return [
+        Flag(
+            "non_reciprocal",
+            f"H is not symmetric beyond the noise on {pairs} of {iu.size} dof pairs, carried by "
+            f"dof(s) {list(carriers)}{detail}: check the calibration, polarity and timing of "
+            f"those channels and any exciter attachment before identifying damping.",
+            None,
+            carriers,
+        )
+    ]
 
 
 def _row_ratio(Hr: np.ndarray, c: int, f: np.ndarray) -> str:
@@ -584,8 +611,7 @@ def _row_ratio(Hr: np.ndarray, c: int, f: np.ndarray) -> str:
     out = f" (row {c} is {g:.3g} times column {c}"
     if abs(2 * np.pi * f[-1] * tau) >= 0.05:
         out += f" and delayed by {tau * 1e3:.3g} ms"
-    return out + ": a gain, polarity or timing error of that channel, or an exciter loading "\
-        "that dof?)"
+    return out + ": a gain, polarity or timing error of that channel, or an exciter loading that dof?)"
 
 
 def limiting_frequency(
@@ -605,8 +631,11 @@ def limiting_frequency(
     if floor is not None and pk.size:
         ref = sv_min[pk] * np.exp(props["prominences"])
         # the shoulder setting the prominence is the lower (in σ) of the two bases
-        base = np.where(sv_min[props["left_bases"]] < sv_min[props["right_bases"]],
-                        props["left_bases"], props["right_bases"])
+        base = np.where(
+            sv_min[props["left_bases"]] < sv_min[props["right_bases"]],
+            props["left_bases"],
+            props["right_bases"],
+        )
         depth = (ref - DIP_NOISE * floor[base]) / (sv_min[pk] + DIP_NOISE * floor[pk])
         pk = pk[depth >= np.exp(DIP_PROMINENCE)]
     return float(f[pk[0]]) if pk.size else None
@@ -622,13 +651,12 @@ def _incompleteness_flag(f_lim: float, f: np.ndarray, Vh: np.ndarray) -> Flag:
         f"it these dofs cannot represent the structure with constant mass and stiffness "
         f"(incomplete model), so fit damping well below it (the seed used about a third) "
         f"or measure more dofs.",
-        (float(f_lim), float(f[-1])), _major(w),
+        (float(f_lim), float(f[-1])),
+        _major(w),
     )
 
 
-def _weak_modes(
-    H: np.ndarray, sv: np.ndarray, f: np.ndarray, floor: np.ndarray | None
-) -> list[Flag]:
+def _weak_modes(H: np.ndarray, sv: np.ndarray, f: np.ndarray, floor: np.ndarray | None) -> list[Flag]:
     out = []
     n = sv.shape[1]
     lo, hi = WEAK_PROMINENCE
@@ -649,19 +677,27 @@ def _weak_modes(
             bump = H[p] - 0.5 * (H[a] + H[b])
             u = np.linalg.svd(bump)[0][:, 0]
             dofs = _major(np.abs(u) ** 2)
-            out.append(Flag(
-                "weak_mode",
-                f"Singular value {i + 1} has a small peak at {f[p]:.4g} Hz: a mode the measured "
-                f"dofs barely see (e.g. torsion, or a mode of unmeasured parts) that will spike "
-                f"the damping there; leave the lines around it out of the fit, or add dofs "
-                f"that move in that mode.",
-                (float(f[max(p - 1, 0)]), float(f[min(p + 1, f.size - 1)])), dofs,
-            ))
+            out.append(
+                Flag(
+                    "weak_mode",
+                    f"Singular value {i + 1} has a small peak at {f[p]:.4g} Hz: a mode the measured "
+                    f"dofs barely see (e.g. torsion, or a mode of unmeasured parts) that will spike "
+                    f"the damping there; leave the lines around it out of the fit, or add dofs "
+                    f"that move in that mode.",
+                    (float(f[max(p - 1, 0)]), float(f[min(p + 1, f.size - 1)])),
+                    dofs,
+                )
+            )
     return out
 
 
 def _conjugated(
-    Hr: np.ndarray, S: np.ndarray, ok: np.ndarray, reliable: np.ndarray, f: np.ndarray, kind: str,
+    Hr: np.ndarray,
+    S: np.ndarray,
+    ok: np.ndarray,
+    reliable: np.ndarray,
+    f: np.ndarray,
+    kind: str,
     f_lim: float | None,
 ) -> list[Flag]:
     """Sign checks of the receptance: Imag H_ii < 0 (damping) and a positive mass.
@@ -685,22 +721,29 @@ def _conjugated(
         mass = float(np.sum(coef[1]))
     if sign > 0:
         dofs = tuple(int(i) for i in np.flatnonzero(np.sum(d, axis=0) > 0))
-        what = (f"the driving-point FRFs have mostly positive imaginary parts (sign index "
-                f"{sign:+.2f}, −1 expected for a passive structure in exp(+jωt))")
+        what = (
+            f"the driving-point FRFs have mostly positive imaginary parts (sign index "
+            f"{sign:+.2f}, −1 expected for a passive structure in exp(+jωt))"
+        )
     elif mass < 0:
         dofs = tuple(range(Hr.shape[1]))
-        what = ("Real H⁻¹ rises with ω² (negative mass), as a conjugated mobility gives once "
-                "converted to receptance")
+        what = (
+            "Real H⁻¹ rises with ω² (negative mass), as a conjugated mobility gives once "
+            "converted to receptance"
+        )
     else:
         return []
-    return [Flag(
-        "conjugated",
-        f"As {kind}, {what}: the data look conjugated (exp(−jωt) convention or a conjugated "
-        f"cross-spectrum) or are of another kind (a rigid-body drift cut by a short record "
-        f"also does this); use H.conj() or the right kind=, otherwise damping or mass come "
-        f"out negative.",
-        None, dofs,
-    )]
+    return [
+        Flag(
+            "conjugated",
+            f"As {kind}, {what}: the data look conjugated (exp(−jωt) convention or a conjugated "
+            f"cross-spectrum) or are of another kind (a rigid-body drift cut by a short record "
+            f"also does this); use H.conj() or the right kind=, otherwise damping or mass come "
+            f"out negative.",
+            None,
+            dofs,
+        )
+    ]
 
 
 # ----------------------------------------------------------------------------- plots
@@ -730,8 +773,12 @@ def plot_diagnosis(diagnosis: Diagnosis, ax: object = None) -> object:
         ax.semilogy(f, sv[:, i], lw=1.2, label=f"σ{i + 1}")
     if diagnosis.noise_floor is not None:
         ax.semilogy(f, diagnosis.noise_floor, "k--", lw=1, label="noise floor")
-    colours = {"below_noise_floor": "tab:red", "negative_damping": "tab:purple",
-               "incompleteness": "tab:orange", "weak_mode": "tab:green"}
+    colours = {
+        "below_noise_floor": "tab:red",
+        "negative_damping": "tab:purple",
+        "incompleteness": "tab:orange",
+        "weak_mode": "tab:green",
+    }
     seen = set()
     for fl in diagnosis.flags:
         if fl.band is None or fl.kind not in colours:

@@ -105,13 +105,19 @@ def fit_arrays(
     dof = max(w.size - B.shape[-3], 1)
     s2 = np.sum(resid**2, axis=-2).reshape(*lead, n, n) / dof
     coef_cov = s2[..., None, None] * XtX_inv
-    KM, _, _ = lstsq_basis(np.stack([np.ones_like(w), -(w**2)], axis=1),
-                           S.real.reshape(*lead, w.size, n * n))
+    KM, _, _ = lstsq_basis(
+        np.stack([np.ones_like(w), -(w**2)], axis=1), S.real.reshape(*lead, w.size, n * n)
+    )
     KM = KM.reshape(*lead, 2, n, n)
     out: dict[str, np.ndarray | None | str] = {
-        "L": L, "C": None, "D": None, "coef": None,
-        "K": KM[..., 0, :, :], "M": KM[..., 1, :, :],
-        "damping": damping, "coef_cov": coef_cov,
+        "L": L,
+        "C": None,
+        "D": None,
+        "coef": None,
+        "K": KM[..., 0, :, :],
+        "M": KM[..., 1, :, :],
+        "damping": damping,
+        "coef_cov": coef_cov,
     }
     if damping == "viscous":
         out["C"] = B[..., 0, :, :]

@@ -237,14 +237,19 @@ class _Plan:
         # Eqs. 4 and 14 as one projection of S's interleaved (real, imag) columns: the rows
         # of the L(ω) regression of fit_arrays, then those of (K, M).
         self.n_coef = basis(w, damping, order).shape[1]
-        self.proj = np.vstack([_projection(basis(w, damping, order)),
-                               _projection(np.stack([np.ones_like(w), -(w**2)], axis=1))])
+        self.proj = np.vstack(
+            [
+                _projection(basis(w, damping, order)),
+                _projection(np.stack([np.ones_like(w), -(w**2)], axis=1)),
+            ]
+        )
         self.n_groups = -(-n_real // _GROUP)
         per_real = n_freq * n * n
         self.groups_per_chunk = max(1, _CHUNK_ELEMENTS // (per_real * _GROUP))
         self.streams = root.spawn(self.n_groups)
-        self.n_quantile = min(n_real, _QUANTILE_MAX,
-                              max(_QUANTILE_MIN, _QUANTILE_BYTES // (8 * per_real)))
+        self.n_quantile = min(
+            n_real, _QUANTILE_MAX, max(_QUANTILE_MIN, _QUANTILE_BYTES // (8 * per_real))
+        )
         self.L_keep = np.empty((per_real, self.n_quantile))
         self.L_mean_g = np.empty((self.n_groups, per_real))
         self.L_m2_g = np.empty((self.n_groups, per_real))
@@ -264,13 +269,12 @@ class _Plan:
             a, b = self._rows(g, g + 1)
             noise_ss, perturb_ss = self.streams[g].spawn(2)
             base = self.Hr if self.perturb is None else self._perturbed(b - a, perturb_ss)
-            _noisy(base, self.scale, np.random.Generator(np.random.PCG64(noise_ss)),
-                   Hn[a - r0:b - r0])
+            _noisy(base, self.scale, np.random.Generator(np.random.PCG64(noise_ss)), Hn[a - r0 : b - r0])
         S = inv(Hn)
         del Hn
         R = np.matmul(self.proj, S.view(np.float64).reshape(m, n_freq, 2 * n * n))
         self.B[r0:r1] = R[:, : self.n_coef, 1::2].reshape(m, self.n_coef, n, n)
-        self.KM[r0:r1] = R[:, self.n_coef:, 0::2].reshape(m, 2, n, n)
+        self.KM[r0:r1] = R[:, self.n_coef :, 0::2].reshape(m, 2, n, n)
         L = S.imag.reshape(m, -1)
         q1 = min(r1, self.n_quantile)
         if q1 > r0:
@@ -279,7 +283,7 @@ class _Plan:
         del S, L
         for g in range(g0, g1):  # per group, so that the numbers do not depend on chunking
             a, b = self._rows(g, g + 1)
-            dg = d[a - r0:b - r0]
+            dg = d[a - r0 : b - r0]
             s1 = dg.sum(axis=0)
             self.L_mean_g[g] = self.L0 + s1 / (b - a)
             self.L_m2_g[g] = np.einsum("rk,rk->k", dg, dg) - s1 * s1 / (b - a)
@@ -310,14 +314,24 @@ class _Plan:
             for i, key in enumerate(names[self.damping]):
                 mats[key] = self.B[:, i]
         lev = f"{float(level):g}" if np.ndim(level) == 0 else "array"
-        desc = (f"complex circular Gaussian, reading={reading!r}, level={lev}, added in "
-                f"{self.kind} units; real and imaginary parts each std/sqrt(2)")
+        desc = (
+            f"complex circular Gaussian, reading={reading!r}, level={lev}, added in "
+            f"{self.kind} units; real and imaginary parts each std/sqrt(2)"
+        )
         if self.perturb is not None:
             desc += f"; after perturb={getattr(self.perturb, '__name__', repr(self.perturb))}"
         return MonteCarloResult(
-            **mats, K=self.KM[:, 0], M=self.KM[:, 1], L_mean=L_mean.reshape(shape),
-            L_std=L_std.reshape(shape), L_quantiles=L_q.reshape(3, *shape), freqs=self.f,
-            damping=self.damping, noise=desc, reading=reading, noise_std=self.sd,
+            **mats,
+            K=self.KM[:, 0],
+            M=self.KM[:, 1],
+            L_mean=L_mean.reshape(shape),
+            L_std=L_std.reshape(shape),
+            L_quantiles=L_q.reshape(3, *shape),
+            freqs=self.f,
+            damping=self.damping,
+            noise=desc,
+            reading=reading,
+            noise_std=self.sd,
             n_quantile=self.n_quantile,
         )
 

@@ -82,8 +82,7 @@ def spatial_plot(
     Yv = v.numeric_array(Y, "Y", ndim=3)
     if Yv.shape[0] != f.size:
         raise ValueError(
-            f"Y must have one row per frequency line; received shape {Yv.shape} for "
-            f"{f.size} frequencies"
+            f"Y must have one row per frequency line; received shape {Yv.shape} for {f.size} frequencies"
         )
     v.choice("part", part, PARTS)
     y = _part(Yv, part, "Y")
@@ -110,8 +109,7 @@ def spatial_plot(
         for j in range(n_in):
             ax = axes[i, j]
             if band is not None:
-                ax.fill_between(f, lo[:, i, j], hi[:, i, j], color="C0", alpha=0.25, lw=0,
-                                label="band")
+                ax.fill_between(f, lo[:, i, j], hi[:, i, j], color="C0", alpha=0.25, lw=0, label="band")
             ax.plot(f, y[:, i, j], color="C0", lw=0.9, label=labels[0])
             if r is not None:
                 ax.plot(f, r[:, i, j], color="k", lw=0.9, ls="--", label=labels[1])
@@ -160,9 +158,7 @@ def singular_value_plot(
     f = v.freqs(freqs)
     s = v.numeric_array(sv, "sv", ndim=2, real=True)
     if s.shape[0] != f.size:
-        raise ValueError(
-            f"sv must have shape (n_freq, n) with n_freq = {f.size}; received {s.shape}"
-        )
+        raise ValueError(f"sv must have shape (n_freq, n) with n_freq = {f.size}; received {s.shape}")
     if np.any(s < 0):
         raise ValueError("sv must be >= 0 (singular values); received negative values")
     if np.any(np.diff(s, axis=1) > 1e-12 * s[:, :1]):
@@ -219,8 +215,9 @@ def matrix_plot(C: np.ndarray, *, ref: np.ndarray | None = None, ax: Axes | None
     if ax is None:
         import matplotlib.pyplot as plt
 
-        _, ax = plt.subplots(figsize=(1.0 * A.shape[1] + 1.6, 0.9 * A.shape[0] + 0.8),
-                             layout="constrained")
+        _, ax = plt.subplots(
+            figsize=(1.0 * A.shape[1] + 1.6, 0.9 * A.shape[0] + 0.8), layout="constrained"
+        )
     vmax = max(np.abs(A).max(), 0.0 if R is None else np.abs(R).max())
     vmax = vmax if vmax > 0 else 1.0
     im = ax.imshow(A, cmap="RdBu_r", vmin=-vmax, vmax=vmax)
@@ -287,15 +284,21 @@ def forest_plot(
 
         _, ax = plt.subplots(figsize=(5.5, 0.28 * y.size + 1.2), layout="constrained")
     f = lambda X: (X[iu] - centre) / scale  # noqa: E731
-    ax.errorbar(f(m), y, xerr=[f(m) - f(a), f(b) - f(m)], fmt="o", ms=3, capsize=2,
-                label="posterior mean, interval")
+    ax.errorbar(
+        f(m),
+        y,
+        xerr=[f(m) - f(a), f(b) - f(m)],
+        fmt="o",
+        ms=3,
+        capsize=2,
+        label="posterior mean, interval",
+    )
     if t is not None:
         ax.plot(f(t), y, "kx", label="truth")
     if o is not None:
         ax.plot(f(o), y, "o", mfc="none", color="C3", ms=5, label=other_label)
     ax.set_yticks(y, [f"[{i}, {j}]" for i, j in zip(*iu, strict=True)])
-    ax.set_xlabel("(estimate − truth) / max |diag|" if normalize and t is not None
-                  else "value")
+    ax.set_xlabel("(estimate − truth) / max |diag|" if normalize and t is not None else "value")
     ax.axvline(0.0, color="0.6", lw=0.8)
     ax.legend(fontsize=7, loc="best")
     return ax

@@ -115,9 +115,7 @@ class System:
         """
         n = self.n
         Minv = np.linalg.inv(self.M)
-        A = np.block(
-            [[np.zeros((n, n)), np.eye(n)], [-Minv @ (self.K + 1j * self.D), -Minv @ self.C]]
-        )
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ (self.K + 1j * self.D), -Minv @ self.C]])
         lam = np.linalg.eigvals(A)
         lam = lam[np.argsort(np.abs(lam))]
         # Keep one of each conjugate-like pair: the root with Im >= 0 (or the first for
@@ -220,8 +218,9 @@ def seed_4dof(zeta: float = 0.02, k: float = 1.0e5, m: float = 1.0) -> System:
 def seed_6dof(k: float = 1.0e5, m: float = 1.0, c_ratio: float = 5.0e-5) -> System:
     """The seed's 6-dof free–free chain (its Fig. 11) with ``C = 5·10⁻⁵ K``."""
     M, K = chain([m] * 6, [k] * 5, grounded=(False, False))
-    return System(M, K, c_ratio * K, name="seed 6-dof free-free chain",
-                  info={"k": k, "m": m, "c_ratio": c_ratio})
+    return System(
+        M, K, c_ratio * K, name="seed 6-dof free-free chain", info={"k": k, "m": m, "c_ratio": c_ratio}
+    )
 
 
 def random_system(

@@ -26,9 +26,11 @@ def main():
         case = hidden_case(effect, 5, n=4, n_freq=400)
         _, bw, bc = timed(lambda case=case: [bd.dsm(case.H, case.freqs) for _ in range(100)])
         res, w, c = timed(lambda case=case: bd.criticize(case.H, case.freqs, seed=0))
-        print(f"{effect:16s} lines={case.freqs.size} n=4 cause={res.cause:16s} "
-              f"criticize: {w:6.1f} s wall, {c:6.1f} s cpu; "
-              f"ratio to 100 x dsm: {w / bw:7.0f} (wall), {c / bc:7.0f} (cpu)")
+        print(
+            f"{effect:16s} lines={case.freqs.size} n=4 cause={res.cause:16s} "
+            f"criticize: {w:6.1f} s wall, {c:6.1f} s cpu; "
+            f"ratio to 100 x dsm: {w / bw:7.0f} (wall), {c / bc:7.0f} (cpu)"
+        )
 
 
 if __name__ == "__main__":

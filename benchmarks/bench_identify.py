@@ -55,22 +55,29 @@ def throughput(system, f, n_walkers, rng):
 
     def per_walker():
         for i in range(n_walkers):
-            lik(theta[i:i + 1])
+            lik(theta[i : i + 1])
 
     def inv_per_set():
         for i in range(n_walkers):
-            S = (mats["K"][i] - (w**2)[:, None, None] * mats["M"][i]
-                 + 1j * w[:, None, None] * mats["C"][i])
+            S = (
+                mats["K"][i]
+                - (w**2)[:, None, None] * mats["M"][i]
+                + 1j * w[:, None, None] * mats["C"][i]
+            )
             e = np.linalg.inv(S) - H
             np.sum((e.real**2 + e.imag**2) * prec)
 
     t_b, t_w, t_i = best_of(batched), best_of(per_walker, 2), best_of(inv_per_set, 2)
     print(f"  {n}-dof, {f.size} lines, {n_walkers} parameter sets:")
     print(f"    batched modal synthesis : {n_walkers / t_b:10.0f} evaluations/s")
-    print(f"    per-walker loop         : {n_walkers / t_w:10.0f} evaluations/s  "
-          f"(batched is {t_w / t_b:.1f}x faster)")
-    print(f"    np.linalg.inv per set   : {n_walkers / t_i:10.0f} evaluations/s  "
-          f"(batched is {t_i / t_b:.1f}x faster)")
+    print(
+        f"    per-walker loop         : {n_walkers / t_w:10.0f} evaluations/s  "
+        f"(batched is {t_w / t_b:.1f}x faster)"
+    )
+    print(
+        f"    np.linalg.inv per set   : {n_walkers / t_i:10.0f} evaluations/s  "
+        f"(batched is {t_i / t_b:.1f}x faster)"
+    )
     return {"batched": n_walkers / t_b, "per_walker": n_walkers / t_w, "inv_per_set": n_walkers / t_i}
 
 
@@ -83,11 +90,14 @@ def fit_start(system, f, rng):
     lik = FRFLikelihood(H, w, 1e-3 * np.abs(H), layout, w[[0, -1]])
     dsm_start = _start_matrices(bayesdsm.dsm(H, f), blocks)
     t_d = best_of(lambda: _best_frf_mode(lik, layout, [dsm_start]), repeat=3)
-    t_b = best_of(lambda: _best_frf_mode(lik, layout, [dsm_start, modal_start(H, w, blocks[2:])]),
-                  repeat=3)
+    t_b = best_of(
+        lambda: _best_frf_mode(lik, layout, [dsm_start, modal_start(H, w, blocks[2:])]), repeat=3
+    )
     used = modal_start(H, w, blocks[2:]) is not None
-    print(f"  {system.n}-dof: DSM start {t_d:7.3f} s; DSM + modal starts {t_b:7.3f} s "
-          f"({t_b / t_d:.2f}x; modal start {'built' if used else 'declined: too few peaks'})")
+    print(
+        f"  {system.n}-dof: DSM start {t_d:7.3f} s; DSM + modal starts {t_b:7.3f} s "
+        f"({t_b / t_d:.2f}x; modal start {'built' if used else 'declined: too few peaks'})"
+    )
 
 
 def posterior(system, f, target, seed=0):
@@ -96,10 +106,12 @@ def posterior(system, f, target, seed=0):
     res = bayesdsm.identify(H, f, noise=1e-3, seed=seed)
     dt = time.perf_counter() - t
     a = res.idata.attrs
-    print(f"  {system.n}-dof, {f.size} lines: {dt:6.1f} s (target {target:.0f} s), "
-          f"converged={res.converged}, R-hat max {res.rhat_max:.4f}, ESS min {res.ess_min:.0f}, "
-          f"{a['n_steps']} steps x {a['n_walkers']} walkers x {a['n_ensembles']} ensembles, "
-          f"tau {a['tau']:.1f}")
+    print(
+        f"  {system.n}-dof, {f.size} lines: {dt:6.1f} s (target {target:.0f} s), "
+        f"converged={res.converged}, R-hat max {res.rhat_max:.4f}, ESS min {res.ess_min:.0f}, "
+        f"{a['n_steps']} steps x {a['n_walkers']} walkers x {a['n_ensembles']} ensembles, "
+        f"tau {a['tau']:.1f}"
+    )
     err = np.linalg.norm(res.mean("C") - system.C) / np.linalg.norm(system.C)
     print(f"    relative error of the posterior-mean C: {err:.2e}")
     return dt

@@ -48,8 +48,10 @@ def main() -> None:
     f = np.linspace(0.5, 120.0, 240)
     H = system.frf(f)
     level = 1e-3
-    print(f"seed 4-dof, {f.size} lines {f[0]}-{f[-1]} Hz, {n} realisations, level {level} "
-          f"(reading 'line'); load average before: {os.getloadavg()}")
+    print(
+        f"seed 4-dof, {f.size} lines {f[0]}-{f[-1]} Hz, {n} realisations, level {level} "
+        f"(reading 'line'); load average before: {os.getloadavg()}"
+    )
     bd.monte_carlo(H, f, level=level, n_real=64, seed=0)  # warm up
 
     rows = {}
@@ -67,14 +69,15 @@ def main() -> None:
 
     wl, cl = timed(loop, repeat=1)
     rows[f"plain loop (x{n / args.loop:.1f} extrapolated from {args.loop})"] = (
-        wl * n / args.loop, cl * n / args.loop)
+        wl * n / args.loop,
+        cl * n / args.loop,
+    )
 
     stack = bd.add_noise(H, sd, seed=2, size=n)
     rows["np.linalg.inv of the same stack"] = timed(lambda: np.linalg.inv(stack))
     buf = np.empty((n, *H.shape, 2))
     gen = np.random.default_rng(3)
-    rows["standard_normal(out=) of the 2 x 38.4 M normals"] = timed(
-        lambda: gen.standard_normal(out=buf))
+    rows["standard_normal(out=) of the 2 x 38.4 M normals"] = timed(lambda: gen.standard_normal(out=buf))
 
     ref, ref_cpu = rows["monte_carlo, workers=2"]
     print(f"{'step':58s} {'wall s':>8s} {'cpu s':>8s} {'wall/MC(2)':>11s} {'cpu/MC(2)':>10s}")
@@ -82,9 +85,11 @@ def main() -> None:
         print(f"{name:58s} {w:8.3f} {c:8.3f} {w / ref:11.2f} {c / ref_cpu:10.2f}")
     loop_w, loop_c = rows[next(k for k in rows if k.startswith("plain loop"))]
     inv_w, inv_c = rows["np.linalg.inv of the same stack"]
-    print(f"speed-up over the plain loop: {loop_w / ref:.1f}x wall, {loop_c / ref_cpu:.1f}x cpu; "
-          f"MC / bare inverse: {ref / inv_w:.2f} wall, {ref_cpu / inv_c:.2f} cpu; "
-          f"target 2 s: {'met' if ref <= 2.0 else 'NOT met'} ({ref:.2f} s wall)")
+    print(
+        f"speed-up over the plain loop: {loop_w / ref:.1f}x wall, {loop_c / ref_cpu:.1f}x cpu; "
+        f"MC / bare inverse: {ref / inv_w:.2f} wall, {ref_cpu / inv_c:.2f} cpu; "
+        f"target 2 s: {'met' if ref <= 2.0 else 'NOT met'} ({ref:.2f} s wall)"
+    )
 
     if args.sweep:
         default = noise_mod._CHUNK_ELEMENTS

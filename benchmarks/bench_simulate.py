@@ -31,8 +31,10 @@ def main() -> None:
     y = testsim.simulate(s, u, fs)
     t_sim = time.perf_counter() - t0
     err = np.abs(y - y_ref).max() / np.abs(y_ref).max()
-    print(f"6-dof, 6 inputs, {N} samples: lsim {t_lsim:.3f} s, simulate {t_sim:.3f} s, "
-          f"speed ratio lsim/simulate = {t_lsim / t_sim:.1f}, max rel difference {err:.1e}")
+    print(
+        f"6-dof, 6 inputs, {N} samples: lsim {t_lsim:.3f} s, simulate {t_sim:.3f} s, "
+        f"speed ratio lsim/simulate = {t_lsim / t_sim:.1f}, max rel difference {err:.1e}"
+    )
 
 
 if __name__ == "__main__":

@@ -13,7 +13,10 @@ from pathlib import Path
 
 
 def study_args(
-    doc: str | None, argv: list[str] | None, *, quick_help: str | None = None,
+    doc: str | None,
+    argv: list[str] | None,
+    *,
+    quick_help: str | None = None,
     seed: int | None = None,
 ) -> argparse.Namespace:
     """Parse ``--out DIR`` (created) and ``--quick`` (and ``--seed`` when ``seed`` is given)."""

@@ -112,14 +112,15 @@ def main(argv: list[str] | None = None) -> None:
         "system": "seed 4-dof chain, Table 1 (k = 1e5 N/m, m = 1 kg, 2 % modal damping)",
         "lines": "240 lines, 0.5..120 Hz, df = 0.5 Hz",
         "noise_convention": "complex noise of std sigma (real and imaginary parts each "
-                            "sigma/sqrt 2); sigma = r*|H_ij(w)| ('line'), r*max_w|H_ij| "
-                            "('range'), r*max|H| ('global'); the posteriors know sigma",
+        "sigma/sqrt 2); sigma = r*|H_ij(w)| ('line'), r*max_w|H_ij| "
+        "('range'), r*max|H| ('global'); the posteriors know sigma",
         "regularised_estimates": "C symmetrised (the dsm row is the seed's unsymmetrised Eq. 4)",
         "regularisation": "best in hindsight per dataset: TSVD relative threshold grid "
-                          f"{TSVD_GRID[0]:.0e}..{TSVD_GRID[-1]:.1e}, Tikhonov lambda/sigma_1 grid "
-                          f"{TIKH_GRID[0]:.0e}..{TIKH_GRID[-1]:.0e}",
+        f"{TSVD_GRID[0]:.0e}..{TSVD_GRID[-1]:.1e}, Tikhonov lambda/sigma_1 grid "
+        f"{TIKH_GRID[0]:.0e}..{TIKH_GRID[-1]:.0e}",
         "error": "relative Frobenius error of C",
-        "n_seeds": n_seeds, "readings": {},
+        "n_seeds": n_seeds,
+        "readings": {},
     }
     for reading in READINGS:
         report["readings"][reading] = {}
@@ -127,10 +128,13 @@ def main(argv: list[str] | None = None) -> None:
             rows = [one(system, f, r, reading, seed) for seed in range(n_seeds)]
             lvl = summarise(rows, methods)
             report["readings"][reading][f"{100 * r:g}%"] = lvl
-            print(f"{reading:>6} noise {100 * r:g} %: "
-                  + ", ".join(f"{m} {lvl[m]['median']:.2e}" for m in methods)
-                  + f"; DSM/FRF-posterior {lvl['dsm_over_post_frf_median']:.0f}x"
-                  + f" [{time.perf_counter() - t0:.0f} s]", flush=True)
+            print(
+                f"{reading:>6} noise {100 * r:g} %: "
+                + ", ".join(f"{m} {lvl[m]['median']:.2e}" for m in methods)
+                + f"; DSM/FRF-posterior {lvl['dsm_over_post_frf_median']:.0f}x"
+                + f" [{time.perf_counter() - t0:.0f} s]",
+                flush=True,
+            )
             report["seconds"] = time.perf_counter() - t0
             write_json(out / "bayes_vs_dsm.json", report)  # after every block: partial runs
     plot(report, out / "bayes_vs_dsm.png")
@@ -148,7 +152,8 @@ def summarise(rows, methods):
         lvl[f"all_converged_{lik}"] = all(row[f"converged_{lik}"] for row in rows)
     lvl["dsm_over_post_frf_median"] = lvl["dsm"]["median"] / lvl["post_frf"]["median"]
     lvl["best_regularised_over_post_frf_median"] = (
-        min(lvl["tsvd"]["median"], lvl["tikhonov"]["median"]) / lvl["post_frf"]["median"])
+        min(lvl["tsvd"]["median"], lvl["tikhonov"]["median"]) / lvl["post_frf"]["median"]
+    )
     return lvl
 
 
@@ -158,12 +163,17 @@ def plot(report, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    methods = {"dsm": "DSM regression (Eq. 4)", "tsvd": "TSVD, best in hindsight",
-               "tikhonov": "Tikhonov, best in hindsight", "post_dsm": "posterior mean, DSM likelihood",
-               "post_frf": "posterior mean, FRF likelihood"}
+    methods = {
+        "dsm": "DSM regression (Eq. 4)",
+        "tsvd": "TSVD, best in hindsight",
+        "tikhonov": "Tikhonov, best in hindsight",
+        "post_dsm": "posterior mean, DSM likelihood",
+        "post_frf": "posterior mean, FRF likelihood",
+    }
     readings = list(report["readings"])
-    fig, axes = plt.subplots(1, len(readings), figsize=(5.2 * len(readings), 4.2), sharey=True,
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(readings), figsize=(5.2 * len(readings), 4.2), sharey=True, squeeze=False
+    )
     for ax, reading in zip(axes[0], readings, strict=True):
         levels = report["readings"][reading]
         labels = list(levels)

@@ -115,8 +115,9 @@ def case_summary(neg: np.ndarray, err: np.ndarray) -> dict:
     }
 
 
-def analyse(beam: bd.FEBeam, T: float, n_real: int, rng: np.random.Generator,
-            use_testsim: bool = False) -> dict:
+def analyse(
+    beam: bd.FEBeam, T: float, n_real: int, rng: np.random.Generator, use_testsim: bool = False
+) -> dict:
     f = np.arange(1, int(round(F_MAX * T)) + 1) / T
     H = beam.frf(f)
     HL = leaky_frf(beam, f, T)
@@ -128,15 +129,20 @@ def analyse(beam: bd.FEBeam, T: float, n_real: int, rng: np.random.Generator,
         agreement = float(np.max(np.abs(HT - HL)) / np.max(np.abs(HL)))
         HL, source = HT, "bayesdsm.testsim.leakage_model (continuous-time, transient record)"
     ref = bd.dsm(H, f)
-    out: dict = {"record_length_s": T, "n_lines": int(f.size), "df_hz": 1 / T,
-                 "leakage_source": source,
-                 "testsim_vs_study_closed_form_max_rel": agreement,
-                 # incompleteness: how far the exact measured L(ω) is from any ωC
-                 "exact_viscous_fit_rel_residual": float(
-                     np.linalg.norm(ref.L - ref.L_fit()) / np.linalg.norm(ref.L)),
-                 "noise_realisations": "negative fractions from bayesdsm.add_noise batches; "
-                                       "C errors from bayesdsm.monte_carlo (same noise model, "
-                                       "independent realisations)"}
+    out: dict = {
+        "record_length_s": T,
+        "n_lines": int(f.size),
+        "df_hz": 1 / T,
+        "leakage_source": source,
+        "testsim_vs_study_closed_form_max_rel": agreement,
+        # incompleteness: how far the exact measured L(ω) is from any ωC
+        "exact_viscous_fit_rel_residual": float(
+            np.linalg.norm(ref.L - ref.L_fit()) / np.linalg.norm(ref.L)
+        ),
+        "noise_realisations": "negative fractions from bayesdsm.add_noise batches; "
+        "C errors from bayesdsm.monte_carlo (same noise model, "
+        "independent realisations)",
+    }
     for name, H0 in (("exact", H), ("leakage", HL)):
         r = bd.dsm(H0, f)
         out[name] = case_summary(negative_fraction(r.L)[None], c_error(r.C, ref.C)[None])
@@ -145,10 +151,10 @@ def analyse(beam: bd.FEBeam, T: float, n_real: int, rng: np.random.Generator,
         # the contract's noise: std NOISE·|H0| per line and element (each part /√2)
         noisy[name] = bd.add_noise(H0, bd.noise_std(H0, NOISE), seed=rng, size=n_real)
         mc = bd.monte_carlo(H0, f, level=NOISE, n_real=n_real, seed=rng)
-        out[name] = case_summary(negative_fraction(np.linalg.inv(noisy[name]).imag),
-                                 c_error(mc.C, ref.C))
-    out["_arrays"] = {"f": f, "H": H, "HL": HL, "HLn": noisy["leakage+noise"][0],
-                      "C_ref": ref.C}
+        out[name] = case_summary(
+            negative_fraction(np.linalg.inv(noisy[name]).imag), c_error(mc.C, ref.C)
+        )
+    out["_arrays"] = {"f": f, "H": H, "HL": HL, "HLn": noisy["leakage+noise"][0], "C_ref": ref.C}
     return out
 
 
@@ -182,7 +188,9 @@ def plot_spatial(res: dict, path: Path) -> None:
     axes[0, 0].legend(fontsize=6, loc="upper left")
     fig.suptitle(
         f"FE beam, Imag of DSM (N/m): original (dotted) vs leakage (T = {res['record_length_s']} s) "
-        f"+ variance ({NOISE:g}·|H|) errors", fontsize=10)
+        f"+ variance ({NOISE:g}·|H|) errors",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -197,8 +205,11 @@ def plot_diagonal(res: dict, path: Path, i: int = 1) -> None:
     a = res["_arrays"]
     f = a["f"]
     fig, ax = plt.subplots(figsize=(7, 4))
-    styles = [("HLn", "-", "C3", "leakage + variance"), ("HL", "--", "C0", "leakage only"),
-              ("H", ":", "k", "original")]
+    styles = [
+        ("HLn", "-", "C3", "leakage + variance"),
+        ("HL", "--", "C0", "leakage only"),
+        ("H", ":", "k", "original"),
+    ]
     curves = {key: np.linalg.inv(a[key]).imag[:, i, i] for key, *_ in styles}
     for key, ls, color, label in styles:
         ax.plot(f, curves[key], ls, color=color, lw=1.0, label=label)
@@ -207,9 +218,10 @@ def plot_diagonal(res: dict, path: Path, i: int = 1) -> None:
     ax.set_ylim(-lim, lim)  # clipped: the leakage spikes near the first mode go far below
     ax.set_xlabel("f (Hz)")
     ax.set_ylabel(f"L_{i + 1}{i + 1}(ω) (N/m)")
-    ax.set_title(f"diagonal element {i + 1} of L = Imag H⁻¹, record T = {res['record_length_s']} s "
-                 "(y clipped)",
-                 fontsize=9)
+    ax.set_title(
+        f"diagonal element {i + 1} of L = Imag H⁻¹, record T = {res['record_length_s']} s (y clipped)",
+        fontsize=9,
+    )
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -224,8 +236,7 @@ def plot_singular_values(res: dict, path: Path) -> None:
 
     a = res["_arrays"]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
-    for ax, key, title in zip(axes, ("H", "HL"), ("original", "with simulated leakage"),
-                              strict=True):
+    for ax, key, title in zip(axes, ("H", "HL"), ("original", "with simulated leakage"), strict=True):
         sv = np.linalg.svd(a[key], compute_uv=False)
         ax.semilogy(a["f"], sv, lw=0.9)
         ax.set_title(f"singular values of H: {title}", fontsize=9)
@@ -248,13 +259,11 @@ def main(argv: list[str] | None = None) -> None:
     # The same beam with the damped beam's modal damping level (the seed identified 1.3 %):
     # the seed argues an impact test is acceptable there because the response decays
     # within the record. Viscous modal damping keeps the closed-form leakage exact.
-    damped = analyse(bd.fe_beam(points=6, damping="light", zeta=DAMPED_ZETA), SHORT_T, n_real,
-                     rng)
+    damped = analyse(bd.fe_beam(points=6, damping="light", zeta=DAMPED_ZETA), SHORT_T, n_real, rng)
     damped.pop("_arrays")
     # The seed's dof-count argument (Figs. 18-21): 12 points against every other one of them.
     b12 = bd.fe_beam(points=12, damping="light")
-    b6of12 = bd.FEBeam(b12.system, b12.measured[::2], b12.positions[::2], b12.nodes,
-                       b12.params)
+    b6of12 = bd.FEBeam(b12.system, b12.measured[::2], b12.positions[::2], b12.nodes, b12.params)
     lines = np.array([4.0, 28.0, 68.0, 200.0, 600.0])  # lines of the short record
     check = leakage_quadrature_check(beam, SHORT_T, lines)
     points = {}
@@ -275,7 +284,7 @@ def main(argv: list[str] | None = None) -> None:
         "quick": args.quick,
         "seed": args.seed,
         "convention": "exp(+jwt); receptance H = (K - w^2 M + jwC)^-1 of the full FE model, "
-                      "measured 6x6 sub-matrix; L = Imag H^-1 (PSD if passive)",
+        "measured 6x6 sub-matrix; L = Imag H^-1 (PSD if passive)",
         "beam": {k: (list(v) if isinstance(v, tuple) else v) for k, v in beam.params.items()},
         "flexible_natural_frequencies_hz": fn[2:6].tolist(),
         "measured_positions_m": beam.positions.tolist(),
@@ -283,9 +292,9 @@ def main(argv: list[str] | None = None) -> None:
         "f_max_hz": F_MAX,
         "noise_relative": NOISE,
         "leakage_model": "rectangular truncation of the impulse response at T (ideal impulse, "
-                         "H1 = A/F, continuous-time DFT limit); per record, see leakage_source",
+        "H1 = A/F, continuous-time DFT limit); per record, see leakage_source",
         "damping_error_reference": "C identified by dsm() from the exact (incomplete) measured "
-                                   "FRF on the same lines; error = ||C - C_ref||_F/||C_ref||_F",
+        "FRF on the same lines; error = ||C - C_ref||_F/||C_ref||_F",
         "leakage_closed_form_vs_quadrature_max_rel": check,
         "leakage_check_lines_hz": lines.tolist(),
         "short_record": short,
@@ -296,25 +305,38 @@ def main(argv: list[str] | None = None) -> None:
     }
     write_json(args.out / "beam_fe.json", result)
     s, lg = short, long_
-    print(f"short record T={SHORT_T}s: negative diag fraction exact "
-          f"{s['exact']['negative_diag_fraction_mean']:.3f}, leakage "
-          f"{s['leakage']['negative_diag_fraction_mean']:.3f}, leakage+noise "
-          f"{s['leakage+noise']['negative_diag_fraction_mean']:.3f}; C error leakage "
-          f"{s['leakage']['C_rel_error_mean']:.3f}, noise {s['noise']['C_rel_error_mean']:.3f}")
-    print(f"long record T={LONG_T}s: negative diag fraction leakage "
-          f"{lg['leakage']['negative_diag_fraction_mean']:.3f}; C error leakage "
-          f"{lg['leakage']['C_rel_error_mean']:.3f}")
-    print(f"damped (zeta={DAMPED_ZETA}) T={SHORT_T}s: negative diag fraction leakage "
-          f"{damped['leakage']['negative_diag_fraction_mean']:.3f}; C error leakage "
-          f"{damped['leakage']['C_rel_error_mean']:.3f}")
+    print(
+        f"short record T={SHORT_T}s: negative diag fraction exact "
+        f"{s['exact']['negative_diag_fraction_mean']:.3f}, leakage "
+        f"{s['leakage']['negative_diag_fraction_mean']:.3f}, leakage+noise "
+        f"{s['leakage+noise']['negative_diag_fraction_mean']:.3f}; C error leakage "
+        f"{s['leakage']['C_rel_error_mean']:.3f}, noise {s['noise']['C_rel_error_mean']:.3f}"
+    )
+    print(
+        f"long record T={LONG_T}s: negative diag fraction leakage "
+        f"{lg['leakage']['negative_diag_fraction_mean']:.3f}; C error leakage "
+        f"{lg['leakage']['C_rel_error_mean']:.3f}"
+    )
+    print(
+        f"damped (zeta={DAMPED_ZETA}) T={SHORT_T}s: negative diag fraction leakage "
+        f"{damped['leakage']['negative_diag_fraction_mean']:.3f}; C error leakage "
+        f"{damped['leakage']['C_rel_error_mean']:.3f}"
+    )
     for label, r in points.items():
-        print(f"{label}: cond max {r['condition_max']:.3g}; noise-only C error "
-              f"{r['noise']['C_rel_error_mean']:.3f}, negative diag fraction "
-              f"{r['noise']['negative_diag_fraction_mean']:.3f}")
-    print(f"closed-form leakage vs quadrature: max rel diff {check:.1e}; short record's "
-          f"leakage from {short['leakage_source']}"
-          + (f" (vs this study's form: {short['testsim_vs_study_closed_form_max_rel']:.1e})"
-             if short["testsim_vs_study_closed_form_max_rel"] is not None else ""))
+        print(
+            f"{label}: cond max {r['condition_max']:.3g}; noise-only C error "
+            f"{r['noise']['C_rel_error_mean']:.3f}, negative diag fraction "
+            f"{r['noise']['negative_diag_fraction_mean']:.3f}"
+        )
+    print(
+        f"closed-form leakage vs quadrature: max rel diff {check:.1e}; short record's "
+        f"leakage from {short['leakage_source']}"
+        + (
+            f" (vs this study's form: {short['testsim_vs_study_closed_form_max_rel']:.1e})"
+            if short["testsim_vs_study_closed_form_max_rel"] is not None
+            else ""
+        )
+    )
     print(f"wrote {args.out} in {result['runtime_s']:.1f} s")
 
 

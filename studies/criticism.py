@@ -30,17 +30,24 @@ def run(cases, n_freq, log=print):
         t = time.perf_counter()
         crit = bd.criticize(case.H, case.freqs, seed=seed)
         res = score(case, crit)
-        res.update(seed=seed, n=int(case.H.shape[1]), noise=case.noise,
-                   seconds=time.perf_counter() - t,
-                   top=[(f.effect, f.delta_elpd, f.delta_elpd_se) for f in crit.findings[:3]])
+        res.update(
+            seed=seed,
+            n=int(case.H.shape[1]),
+            noise=case.noise,
+            seconds=time.perf_counter() - t,
+            top=[(f.effect, f.delta_elpd, f.delta_elpd_se) for f in crit.findings[:3]],
+        )
         # Gain in simulation: distance of the base and extended C to the true C.
         Ct = case.system.C
         res["C_error_base"] = float(np.linalg.norm(crit.base.mean("C") - Ct) / np.linalg.norm(Ct))
-        res["C_error_extended"] = float(np.linalg.norm(crit.extended.mean("C") - Ct)
-                                        / np.linalg.norm(Ct))
+        res["C_error_extended"] = float(
+            np.linalg.norm(crit.extended.mean("C") - Ct) / np.linalg.norm(Ct)
+        )
         rows.append(res)
-        log(f"{effect:28s} seed={seed:5d} -> {crit.cause:28s} correct={res['correct']} "
-            f"covered={res['covered']} {res['seconds']:.1f}s")
+        log(
+            f"{effect:28s} seed={seed:5d} -> {crit.cause:28s} correct={res['correct']} "
+            f"covered={res['covered']} {res['seconds']:.1f}s"
+        )
     return rows
 
 
@@ -62,7 +69,8 @@ def rates(rows):
         if sel:
             c = [r["covered"] for r in sel if r["covered"] is not None]
             out["per_effect"][e] = {
-                "n": len(sel), "named_right": float(np.mean([r["correct"] for r in sel])),
+                "n": len(sel),
+                "named_right": float(np.mean([r["correct"] for r in sel])),
                 "covered": float(np.mean(c)) if c else None,
                 "wrong_causes": sorted({r["cause"] for r in sel if not r["correct"]}),
                 "median_C_error_base": float(np.median([r["C_error_base"] for r in sel])),
@@ -82,8 +90,12 @@ def plot(summary, path):
     x = np.arange(len(names))
     fig, ax = plt.subplots(figsize=(9, 4))
     ax.bar(x - 0.2, [per[k]["named_right"] for k in names], 0.4, label="cause named right")
-    ax.bar(x + 0.2, [per[k]["covered"] if per[k]["covered"] is not None else 0 for k in names],
-           0.4, label="truth inside 90 % interval")
+    ax.bar(
+        x + 0.2,
+        [per[k]["covered"] if per[k]["covered"] is not None else 0 for k in names],
+        0.4,
+        label="truth inside 90 % interval",
+    )
     ax.axhline(0.9, color="k", lw=0.8, ls="--")
     ax.axhline(0.8, color="grey", lw=0.8, ls=":")
     ax.set_xticks(x, [k.replace("_", "\n") for k in names], fontsize=8)
@@ -92,8 +104,12 @@ def plot(summary, path):
             ax.text(x[i] + 0.2, 0.02, "no estimate", rotation=90, fontsize=7, ha="center")
     ax.set_ylim(0, 1.3)
     ax.set_ylabel("rate")
-    ax.set_title("criticize on hidden-effect cases (n per effect: "
-                 + ", ".join(str(per[k]["n"]) for k in names) + ")", fontsize=9)
+    ax.set_title(
+        "criticize on hidden-effect cases (n per effect: "
+        + ", ".join(str(per[k]["n"]) for k in names)
+        + ")",
+        fontsize=9,
+    )
     ax.legend(fontsize=8, loc="upper center", ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -112,13 +128,21 @@ def main(argv=None):
     summary = rates(rows)
     summary["seconds"] = time.perf_counter() - t
     summary["quick"] = a.quick
-    summary["convention"] = ("receptance H = (K - w^2 M + jwC)^-1, exp(+jwt); noise complex "
-                             "Gaussian r|H|, r log-uniform in [0.2 %, 1 %], unknown to criticize")
+    summary["convention"] = (
+        "receptance H = (K - w^2 M + jwC)^-1, exp(+jwt); noise complex "
+        "Gaussian r|H|, r log-uniform in [0.2 %, 1 %], unknown to criticize"
+    )
     summary["threshold"] = "named when dELPD > max(4 SE, 4) over the base model"
     (a.out / "criticism.json").write_text(json.dumps({"summary": summary, "cases": rows}, indent=1))
     plot(summary, a.out / "criticism.png")
-    print(json.dumps({k: summary[k] for k in ("named_right", "covered", "null_none",
-                                               "n_effect_cases", "n_null_cases")}))
+    print(
+        json.dumps(
+            {
+                k: summary[k]
+                for k in ("named_right", "covered", "null_none", "n_effect_cases", "n_null_cases")
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

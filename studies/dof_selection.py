@@ -48,8 +48,7 @@ def measured_errors(H, sd, F, subsets, band, n_real, rng, chunk=25):
     """
     sel = (F >= band[0]) & (F <= band[1])
     H, sd, F = H[sel], sd[sel], F[sel]
-    C0 = {tuple(s): c_of(H[:, np.asarray(s)][:, :, np.asarray(s)], F, (F[0], F[-1]))
-          for s in subsets}
+    C0 = {tuple(s): c_of(H[:, np.asarray(s)][:, :, np.asarray(s)], F, (F[0], F[-1])) for s in subsets}
     sq = {k: 0.0 for k in C0}
     for start in range(0, n_real, chunk):
         Hn = H + sd * cnoise(rng, (min(chunk, n_real - start), *H.shape))
@@ -69,8 +68,10 @@ def compare(adv, measured):
         ratio = pred / meas
         rho = float(spearmanr(pred, meas).statistic) if len(cands) >= 3 else None
         rows[size] = {
-            "n_subsets": len(cands), "spearman_rho": rho,
-            "ratio_min": float(ratio.min()), "ratio_max": float(ratio.max()),
+            "n_subsets": len(cands),
+            "spearman_rho": rho,
+            "ratio_min": float(ratio.min()),
+            "ratio_max": float(ratio.max()),
             "best_predicted": list(cands[0].dofs),
             "best_measured": list(cands[int(np.argmin(meas))].dofs),
         }
@@ -78,9 +79,14 @@ def compare(adv, measured):
 
 
 def cand_json(c, measured=None):
-    out = {"dofs": list(c.dofs), "predicted_error": c.predicted_error,
-           "limiting_frequency_hz": c.limiting_frequency, "coverage": c.coverage,
-           "complete_in_band": c.complete_in_band, "margin": c.margin}
+    out = {
+        "dofs": list(c.dofs),
+        "predicted_error": c.predicted_error,
+        "limiting_frequency_hz": c.limiting_frequency,
+        "coverage": c.coverage,
+        "complete_in_band": c.complete_in_band,
+        "margin": c.margin,
+    }
     if measured is not None and c.dofs in measured:
         out["measured_error"] = measured[c.dofs]
     return out
@@ -123,8 +129,10 @@ def part_a(out_dir, quick, rng):
     L2 = np.linalg.inv(Hn[:, sub][:, :, sub]).imag[:, 1, 1]
     L2_true = np.linalg.inv(H[:, sub][:, :, sub]).imag[:, 1, 1]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
-    for ax, L, title in ((axes[0], L2, "(a) 2-dof reduced model"),
-                         (axes[1], L4, "(b) 4-dof original model")):
+    for ax, L, title in (
+        (axes[0], L2, "(a) 2-dof reduced model"),
+        (axes[1], L4, "(b) 4-dof original model"),
+    ):
         ax.plot(F[sel], L[sel], "b-", lw=1, label="with noise")
         ref = L2_true if L is L2 else 2 * np.pi * F * s.C[3, 3]
         ax.plot(F[sel], ref[sel], "k:", lw=1.5, label="noise-free")
@@ -154,7 +162,8 @@ def part_a(out_dir, quick, rng):
         "n_monte_carlo": n_real,
         "limiting_frequency_2dof_hz": d2.limiting_frequency,
         "limiting_frequency_2dof_seed_hz": 70.0,
-        "flags_4dof": list(d4.kinds()), "flags_2dof": list(d2.kinds()),
+        "flags_4dof": list(d4.kinds()),
+        "flags_2dof": list(d2.kinds()),
         "lines_below_floor_4dof": int(np.sum(d4.singular_values[:, -1] < d4.noise_floor)),
         "lines_below_floor_2dof": int(np.sum(d2.singular_values[:, -1] < d2.noise_floor)),
         "predicted_error_4dof": c_full.predicted_error,
@@ -168,8 +177,9 @@ def part_a(out_dir, quick, rng):
             "median_sd_over_true": float(np.median(adv_est.noise_std / sd)),
             "best_2dof": list(adv_est.best(2).dofs),
             "predicted_error_4dof": adv_est.best(4).predicted_error,
-            "predicted_error_dofs_2_4": next(c.predicted_error for c in adv_est.by_size[2]
-                                             if c.dofs == sub),
+            "predicted_error_dofs_2_4": next(
+                c.predicted_error for c in adv_est.by_size[2] if c.dofs == sub
+            ),
         },
         "recommended_max_error_0.05": _rec(adv, 0.05),
         "validation_by_size": compare(adv, measured),
@@ -200,8 +210,10 @@ def part_b(out_dir, quick, rng):
     import matplotlib.pyplot as plt
 
     beam = bd.fe_beam(points=12, damping="cld")
-    desc = (f"bayesdsm.fe_beam(points=12, damping='cld'): {beam.system.name}, 12 equally "
-            f"spaced measured translations; params {beam.params}")
+    desc = (
+        f"bayesdsm.fe_beam(points=12, damping='cld'): {beam.system.name}, 12 equally "
+        f"spaced measured translations; params {beam.params}"
+    )
     F = np.linspace(5.0, 420.0, 400 if quick else 800)
     band = (5.0, 420.0)  # the first three flexible modes, as in the seed's test
     H = beam.frf(F)
@@ -244,8 +256,9 @@ def part_b(out_dir, quick, rng):
     for ax, ref in ((axes[0], L12_true), (axes[1], L6_true)):
         top = 3.0 * np.abs(ref[lo]).max()
         ax.set_ylim(-top, top)
-    for ax, t in zip(axes, ("12-dof model (Fig. 18 analog)", "6-dof model (Fig. 21 analog)"),
-                     strict=True):
+    for ax, t in zip(
+        axes, ("12-dof model (Fig. 18 analog)", "6-dof model (Fig. 21 analog)"), strict=True
+    ):
         ax.set_title(f"L of point 11: {t}", fontsize=9)
         ax.set_xlabel("frequency (Hz)")
         ax.set_ylabel("Imag H⁻¹ (N/m)")
@@ -264,14 +277,15 @@ def part_b(out_dir, quick, rng):
         "system": desc,
         "natural_frequencies_hz": [float(x) for x in beam.system.natural_frequencies()[:6]],
         "noise": f"relative, sd = {level:g} x |H| (contract float); estimated from the data "
-                 f"by the advisor: {adv.noise_level:.3g}",
+        f"by the advisor: {adv.noise_level:.3g}",
         "freqs_hz": [float(F[0]), float(F[-1]), int(F.size)],
         "band_hz": list(band),
         "n_monte_carlo": n_real,
         "advisor_seconds_under_load": t_adv,
         "sizes": sizes,
         "search": {str(k): v for k, v in adv.search.items()},
-        "flags_12dof": list(d12.kinds()), "flags_6dof_every_other": list(d6.kinds()),
+        "flags_12dof": list(d12.kinds()),
+        "flags_6dof_every_other": list(d6.kinds()),
         "lines_below_floor_12dof": int(np.sum(d12.singular_values[:, -1] < d12.noise_floor)),
         "lines_below_floor_6dof": int(np.sum(d6.singular_values[:, -1] < d6.noise_floor)),
         "measured_error_12dof": measured[tuple(range(12))],
@@ -297,20 +311,24 @@ def main(argv=None):
         "study": "dof_selection",
         "quick": args.quick,
         "convention": "exp(+jwt); receptance; noise circular complex Gaussian; C by the seed's "
-                      "Eq. 4 over the band; errors are RMS relative Frobenius errors against "
-                      "the noise-free reduced model's C (variance error only)",
+        "Eq. 4 over the band; errors are RMS relative Frobenius errors against "
+        "the noise-free reduced model's C (variance error only)",
         "part_a_seed_4_to_2": part_a(args.out, args.quick, rng),
         "part_b_beam_12_to_6": part_b(args.out, args.quick, rng),
     }
     res["seconds_under_load"] = time.perf_counter() - t0
     (args.out / "dof_selection.json").write_text(json.dumps(res, indent=2))
     a, b = res["part_a_seed_4_to_2"], res["part_b_beam_12_to_6"]
-    print(f"A: 4-dof error {a['measured_error_4dof']:.3g} (pred {a['predicted_error_4dof']:.3g}); "
-          f"dofs 2,4: {a['measured_error_dofs_2_4']:.3g} (pred {a['predicted_error_dofs_2_4']:.3g}); "
-          f"f_lim {a['limiting_frequency_2dof_hz']}")
+    print(
+        f"A: 4-dof error {a['measured_error_4dof']:.3g} (pred {a['predicted_error_4dof']:.3g}); "
+        f"dofs 2,4: {a['measured_error_dofs_2_4']:.3g} (pred {a['predicted_error_dofs_2_4']:.3g}); "
+        f"f_lim {a['limiting_frequency_2dof_hz']}"
+    )
     if "skipped" not in b:
-        print(f"B: 12 dofs {b['measured_error_12dof']:.3g}, every other 6 "
-              f"{b['measured_error_every_other_6']:.3g}, advisor's 6 {b['advisor_best_6']}")
+        print(
+            f"B: 12 dofs {b['measured_error_12dof']:.3g}, every other 6 "
+            f"{b['measured_error_every_other_6']:.3g}, advisor's 6 {b['advisor_best_6']}"
+        )
     print(f"wrote {args.out / 'dof_selection.json'} in {res['seconds_under_load']:.1f} s")
 
 

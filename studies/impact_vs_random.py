@@ -45,7 +45,7 @@ SYSTEMS = {"seed_6dof (C=5e-5 K)": 5e-5, "damped 6dof (C=2e-4 K)": 2e-4}
 
 
 def to_receptance(f: np.ndarray, A: np.ndarray) -> np.ndarray:
-    return A / (-(2 * np.pi * f) ** 2)[:, None, None]
+    return A / (-((2 * np.pi * f) ** 2))[:, None, None]
 
 
 def add_noise(y: np.ndarray, gen: np.random.Generator, level: float) -> np.ndarray:
@@ -61,8 +61,8 @@ def impact_test(system, n, gen, noise):
     n0 = int(64 * FS_IMPACT)  # 64 s: the response has died out (e^-43) before the next hit
     force = testsim.impact(n0, FS_IMPACT, duration=0.004, n_in=m)
     acc = testsim.periodic_response(system, force, FS_IMPACT, output="acceleration")
-    acc = add_noise(acc[:, :n * q], gen, noise)
-    est = bd.estimate_frf(force[:, :n * q], acc, FS_IMPACT, window="rect")
+    acc = add_noise(acc[:, : n * q], gen, noise)
+    est = bd.estimate_frf(force[:, : n * q], acc, FS_IMPACT, window="rect")
     return est.freqs, to_receptance(est.freqs, est.H), 1
 
 
@@ -98,7 +98,9 @@ def damping_errors(system, f, H) -> dict:
         "modal_zeta_identified": zeta_id.tolist(),
         "modal_zeta_rel_error": (zeta_id / zeta_true - 1).tolist(),
         "negative_diag_L_fraction": (diag < 0).mean(axis=0).tolist(),
-        "_C": r.C, "_L": r.L, "_f": f[k],
+        "_C": r.C,
+        "_L": r.L,
+        "_f": f[k],
     }
 
 
@@ -107,23 +109,31 @@ def main(argv: list[str] | None = None) -> dict:
     n_avg = 30 if args.quick else 120
     gen = np.random.default_rng(SEED)
     res: dict = {
-        "fs_hz": FS, "fs_impact_hz": FS_IMPACT, "band_hz": list(BAND), "lines": list(LINES),
+        "fs_hz": FS,
+        "fs_impact_hz": FS_IMPACT,
+        "band_hz": list(BAND),
+        "lines": list(LINES),
         "seed": SEED,
-        "random_averages_requested": n_avg, "noise_levels": [0.0, NOISE],
+        "random_averages_requested": n_avg,
+        "noise_levels": [0.0, NOISE],
         "conventions": (
             "exp(+jwt); accelerations simulated, converted to receptance by 1/(jw)^2; the "
             "damping error is that of bayesdsm.dsm(viscous) in the band; modal zeta = "
             "phi_r^T C phi_r / (2 w_r) with the true mass-normalised elastic modes. The seed's "
             "200/1600 numbers are its measured damped beam's; here they are the line counts "
-            "N/2 of records of N = 400 and 3200 samples at 256 Hz (T = 1.5625 s, 12.5 s)."),
+            "N/2 of records of N = 400 and 3200 samples at 256 Hz (T = 1.5625 s, 12.5 s)."
+        ),
         "results": {},
     }
     keep = {}
     for sname, cr in SYSTEMS.items():
         system = bd.seed_6dof(c_ratio=cr)
         fn, zeta = system.modes()
-        rs = {"natural_frequencies_hz": fn.tolist(), "damping_ratios": zeta.tolist(),
-              "mode1_decay_time_s": float(1 / (zeta[1] * 2 * np.pi * fn[1]))}
+        rs = {
+            "natural_frequencies_hz": fn.tolist(),
+            "damping_ratios": zeta.tolist(),
+            "mode1_decay_time_s": float(1 / (zeta[1] * 2 * np.pi * fn[1])),
+        }
         for noise in (0.0, NOISE):
             for lines in LINES:
                 n = 2 * lines
@@ -153,11 +163,23 @@ def plot(out: Path, res: dict, keep: dict) -> None:
             for lines in res["lines"]:
                 for j, test in enumerate(tests):
                     err = rs[f"noise={noise:g} lines={lines} {test}"]["C_rel_frobenius_error"]
-                    ax.bar(x + j * 0.27, max(err, FLOOR), width=0.27, color=f"C{j}",
-                           label=test if x == 0 else None)
+                    ax.bar(
+                        x + j * 0.27,
+                        max(err, FLOOR),
+                        width=0.27,
+                        color=f"C{j}",
+                        label=test if x == 0 else None,
+                    )
                     if err < FLOOR:
-                        ax.text(x + j * 0.27, FLOOR * 1.3, f"{err:.0e}", rotation=90,
-                                ha="center", va="bottom", fontsize=7)
+                        ax.text(
+                            x + j * 0.27,
+                            FLOOR * 1.3,
+                            f"{err:.0e}",
+                            rotation=90,
+                            ha="center",
+                            va="bottom",
+                            fontsize=7,
+                        )
                 labels.append(f"{lines} lines\nnoise {noise:g}")
                 x += 1
         ax.set_xticks(np.arange(x) + 0.27, labels, fontsize=8)

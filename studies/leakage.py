@@ -45,8 +45,10 @@ def sv_change(f: np.ndarray, H: np.ndarray, H0: np.ndarray) -> dict:
     sv = np.linalg.svd(H, compute_uv=False)
     sv0 = np.linalg.svd(H0, compute_uv=False)
     rel = np.abs(sv / sv0 - 1)
-    return {name: [float(x) for x in np.median(rel[(f > lo) & (f <= hi)], axis=0)]
-            for name, (lo, hi) in SV_BANDS.items()}
+    return {
+        name: [float(x) for x in np.median(rel[(f > lo) & (f <= hi)], axis=0)]
+        for name, (lo, hi) in SV_BANDS.items()
+    }
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -54,16 +56,22 @@ def main(argv: list[str] | None = None) -> dict:
     system = bd.seed_6dof()
     fn, zeta = system.modes()
     res: dict = {
-        "system": {"name": system.name, **system.info, "natural_frequencies_hz": fn.tolist(),
-                   "damping_ratios": zeta.tolist()},
-        "fs_hz": FS, "band_hz": list(BAND),
+        "system": {
+            "name": system.name,
+            **system.info,
+            "natural_frequencies_hz": fn.tolist(),
+            "damping_ratios": zeta.tolist(),
+        },
+        "fs_hz": FS,
+        "band_hz": list(BAND),
         "indices": "0-based; diagonal element i is the seed's dof i+1",
         "conventions": (
             "exp(+jwt); L = Imag inv(H) of the receptance, H converted from the simulated "
             "accelerance by 1/(jw)^2 as in the seed (acceleration responses). The seed does not "
             "give fs, block sizes or the band: fs = 256 Hz, 2048 -> 2000 samples ('slightly "
             "smaller block'), band 5-110 Hz are this study's choices; the hammer cases are "
-            "sampled at 2048 Hz (a 64 s period cut to T) and analysed in 0-128 Hz."),
+            "sampled at 2048 Hz (a 64 s period cut to T) and analysed in 0-128 Hz."
+        ),
     }
     cases = {
         "seed_impulse_2048_to_2000": dict(n=2048, nt=2000, excitation="impulse"),
@@ -76,14 +84,18 @@ def main(argv: list[str] | None = None) -> dict:
     out_cases, frfs = {}, {}
     for name, c in cases.items():
         fs = FS if c["excitation"] == "impulse" else FS_HAMMER
-        r = testsim.seed_leakage(system, fs, c["n"], c["nt"], excitation=c["excitation"],
-                                 pulse_duration=0.004)
+        r = testsim.seed_leakage(
+            system, fs, c["n"], c["nt"], excitation=c["excitation"], pulse_duration=0.004
+        )
         keep = slice(None, -1) if c["nt"] % 2 == 0 else slice(None)  # Nyquist: Re only
         f, H, H0 = r.freqs[keep], r.H[keep], r.H_exact[keep]
         f, H, H0 = f[f < FS / 2], H[f < FS / 2], H0[f < FS / 2]  # the 0-128 Hz band
         frfs[name] = (f, H, H0)
         out_cases[name] = {
-            **c, "fs_hz": fs, "record_length_s": r.record_length_s, "n_lines": int(f.size),
+            **c,
+            "fs_hz": fs,
+            "record_length_s": r.record_length_s,
+            "n_lines": int(f.size),
             "negative_fraction_with_leakage": negative_fraction(f, H),
             "negative_fraction_without_leakage": negative_fraction(f, H0),
             "max_rel_error_H": float(np.abs(H - H0).max() / np.abs(H0).max()),
@@ -101,13 +113,15 @@ def main(argv: list[str] | None = None) -> dict:
         scan[f"{T:g}"] = negative_fraction(f, H)
     res["closed_form_truncation"] = {
         "model": "leakage_model(system, f, T): continuous-time rectangular truncation at T of the "
-                 "acceleration impulse response, on the lines k/T",
+        "acceleration impulse response, on the lines k/T",
         "negative_fraction_by_record_length_s": scan,
         "slowest_decay_time_constant_s": float(1 / (zeta[1] * 2 * np.pi * fn[1])),
         "max_negative_fraction_per_1s_window": {
-            f"{lo:g}-{lo + 1:g} s": [float(x) for x in np.max(
-                [v for t, v in scan.items() if lo <= float(t) < lo + 1], axis=0)]
-            for lo in range(0, 8)},
+            f"{lo:g}-{lo + 1:g} s": [
+                float(x) for x in np.max([v for t, v in scan.items() if lo <= float(t) < lo + 1], axis=0)
+            ]
+            for lo in range(0, 8)
+        },
     }
     res["notes"] = (
         "The literal seed procedure (unit impulse, analytic FRF on the DFT lines) gives negative "
@@ -117,7 +131,8 @@ def main(argv: list[str] | None = None) -> dict:
         "the decay (1.5 s time constant of mode 1) leak; the closed form shows the same "
         "dependence on T. The fraction oscillates with T: the bias of each mode carries the "
         "factor 1 - exp(lambda_r T), whose phase is that of the mode at the cut; its envelope "
-        "decays like exp(-T/1.5 s).")
+        "decays like exp(-T/1.5 s)."
+    )
     write_json(args.out / "leakage.json", res)
     plot(args.out, frfs, scan, res)
     return res

@@ -23,12 +23,14 @@ import bayesdsm as bd
 from bayesdsm.plotting import matrix_plot, singular_value_plot
 
 #: The seed's Table 1, N s/m.
-TABLE1 = np.array([
-    [17.2, -4.9, -0.9, -0.4],
-    [-4.9, 16.3, -5.4, -1.3],
-    [-0.9, -5.4, 15.8, -6.3],
-    [-0.4, -1.3, -6.3, 10.9],
-])
+TABLE1 = np.array(
+    [
+        [17.2, -4.9, -0.9, -0.4],
+        [-4.9, 16.3, -5.4, -1.3],
+        [-0.9, -5.4, 15.8, -6.3],
+        [-0.4, -1.3, -6.3, 10.9],
+    ]
+)
 #: Half a unit of Table 1's last printed digit.
 ROUNDING = 0.05
 #: The reduced model of Figs. 9-10: dofs 2 and 4 in the seed's 1-based numbering.
@@ -73,10 +75,14 @@ def main(argv: list[str] | None = None) -> dict:
     args = study_args(__doc__, argv, quick_help="same run (this study is fast)")
 
     f = np.linspace(0.01, 200.0, 40_000)  # fine grid: 5 mHz, for the anti-resonance
-    res: dict = {"table1": TABLE1.tolist(), "rounding_tolerance": ROUNDING,
-                 "reduced_dofs_0based": REDUCED, "seed_limiting_frequency_hz": SEED_LIMITING_HZ,
-                 "limiting_frequency_grid_hz": [float(f[0]), float(f[-1]), int(f.size)],
-                 "candidates": {}}
+    res: dict = {
+        "table1": TABLE1.tolist(),
+        "rounding_tolerance": ROUNDING,
+        "reduced_dofs_0based": REDUCED,
+        "seed_limiting_frequency_hz": SEED_LIMITING_HZ,
+        "limiting_frequency_grid_hz": [float(f[0]), float(f[-1]), int(f.size)],
+        "candidates": {},
+    }
     svs = {}
     for name, (k, m, zeta) in CANDIDATES.items():
         M, K = bd.chain([m] * 4, [k] * 4, grounded=(True, False))
@@ -87,14 +93,18 @@ def main(argv: list[str] | None = None) -> dict:
         f_lim, sv = limiting_frequency(system, f)
         svs[name] = sv
         res["candidates"][name] = {
-            "k": k, "m": m, "zeta": zeta, "zeta_sqrt_km": zeta * np.sqrt(k * m),
+            "k": k,
+            "m": m,
+            "zeta": zeta,
+            "zeta_sqrt_km": zeta * np.sqrt(k * m),
             "C": C_pkg.tolist(),
             "closed_form_vs_package_max_abs": float(np.abs(C_cf - C_pkg).max()),
             "max_abs_dev_from_table1": float(np.abs(C_pkg - TABLE1).max()),
             "reproduces_table1_to_rounding": bool(np.all(np.abs(C_pkg - TABLE1) <= ROUNDING + 1e-12)),
             "ratio_to_table1_fit": float(np.sum(C_pkg * TABLE1) / np.sum(TABLE1 * TABLE1)),
             "natural_frequencies_hz": fn_cf.tolist(),
-            "damped_frequencies_hz": fd.tolist(), "modal_damping_ratios": zd.tolist(),
+            "damped_frequencies_hz": fd.tolist(),
+            "modal_damping_ratios": zd.tolist(),
             "limiting_frequency_hz": f_lim,
             # dofs 2 and 4 held fixed leave masses 1 and 3 each between two springs k:
             # det H_sub = 0 (undamped) at sqrt(2k/m), a double anti-resonance.
@@ -110,16 +120,21 @@ def main(argv: list[str] | None = None) -> dict:
     res["table1_scale"] = {
         "what": "Table 1 = s * C_unit with s = zeta*sqrt(k*m) (N s/m); C_unit from k=m=zeta=1",
         "least_squares_s": s_hat,
-        "s_interval_reproducing_table1_to_rounding": [round(float(s_grid[ok].min()), 4),
-                                                      round(float(s_grid[ok].max()), 4)]
-        if ok.any() else None,
-        "s_stated": 0.02 * np.sqrt(2e5), "s_km_1e5": 0.02 * np.sqrt(1e5),
+        "s_interval_reproducing_table1_to_rounding": [
+            round(float(s_grid[ok].min()), 4),
+            round(float(s_grid[ok].max()), 4),
+        ]
+        if ok.any()
+        else None,
+        "s_stated": 0.02 * np.sqrt(2e5),
+        "s_km_1e5": 0.02 * np.sqrt(1e5),
         "stated_over_table1": float(0.02 * np.sqrt(2e5) / s_hat),
     }
     pref = res["candidates"][PREFERRED]
     seed_sys = bd.seed_4dof()
     res["package_seed_4dof_matches_preferred"] = bool(
-        np.allclose(seed_sys.C, pref["C"], rtol=0, atol=1e-12))
+        np.allclose(seed_sys.C, pref["C"], rtol=0, atol=1e-12)
+    )
     lims = {n: c["limiting_frequency_hz"] for n, c in res["candidates"].items()}
     res["conclusion"] = (
         f"The stated k=2e5 N/m, m=1 kg, zeta=2% gives sqrt(2) x Table 1 (ratio "
@@ -127,7 +142,8 @@ def main(argv: list[str] | None = None) -> dict:
         f"zeta*sqrt(k*m) = {s_hat:.3f} N s/m (least squares; rounding allows "
         f"{res['table1_scale']['s_interval_reproducing_table1_to_rounding']}), so k*m=1e5 at 2% and "
         f"zeta=2%/sqrt2 at k=2e5 reproduce it equally. The reduced-model limiting frequency "
-        f"separates them: " + ", ".join(f"{n}: {v:.1f} Hz" for n, v in lims.items())
+        f"separates them: "
+        + ", ".join(f"{n}: {v:.1f} Hz" for n, v in lims.items())
         + f"; the seed says ~{SEED_LIMITING_HZ:.0f} Hz, which only k=1e5, m=1 (zeta=2%) matches. "
         "(Analytically the reduced model's anti-resonance is sqrt(2k/m)/2pi: masses 1 and 3 "
         "with dofs 2, 4 held. Under the stated k=2e5 the 2nd natural frequency is also 71.2 Hz, "
@@ -135,8 +151,10 @@ def main(argv: list[str] | None = None) -> dict:
         "k=1e5, m=1 is also the k, m of the seed's own 6-dof example, and keeps the stated 2% damping. "
         "Preferred: k=1e5 N/m, m=1 kg, zeta=2% (bayesdsm.seed_4dof default)."
     )
-    res["convention"] = ("C = M Phi diag(2 zeta Omega) Phi^T M, mass-normalised undamped modes; "
-                         "reduced model = 2x2 sub-matrix of the full H (0-based dofs 1, 3)")
+    res["convention"] = (
+        "C = M Phi diag(2 zeta Omega) Phi^T M, mass-normalised undamped modes; "
+        "reduced model = 2x2 sub-matrix of the full H (0-based dofs 1, 3)"
+    )
 
     write_json(args.out / "table1.json", res)
     _plots(args.out, f, svs, res)
@@ -149,10 +167,8 @@ def _plots(out: Path, f: np.ndarray, svs: dict, res: dict) -> None:
     ax1, ax2 = fig.subplots(1, 2)
     matrix_plot(np.array(res["candidates"][PREFERRED]["C"]), ref=TABLE1, ax=ax1)
     ax1.set_title("C for k=1e5 N/m, m=1 kg, ζ=2 % (Table 1 in parentheses), N s/m", fontsize=9)
-    matrix_plot(np.array(res["candidates"][list(CANDIDATES)[0]]["C"]), ref=np.sqrt(2) * TABLE1,
-                ax=ax2)
-    ax2.set_title("C for the stated k=2e5 N/m, m=1 kg, ζ=2 % (√2 × Table 1 in parentheses)",
-                  fontsize=9)
+    matrix_plot(np.array(res["candidates"][list(CANDIDATES)[0]]["C"]), ref=np.sqrt(2) * TABLE1, ax=ax2)
+    ax2.set_title("C for the stated k=2e5 N/m, m=1 kg, ζ=2 % (√2 × Table 1 in parentheses)", fontsize=9)
     fig.savefig(out / "table1_C.png", dpi=110)
 
     fig = Figure(figsize=(11.0, 4.0), layout="constrained")

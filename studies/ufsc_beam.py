@@ -63,8 +63,14 @@ POLE_BAND_HZ = 6.0
 #: The cross-prediction's parameter vector ``p``: keyword arguments of
 #: :func:`predict_column`, and the names the JSON and the report give them.
 P_KEYS = ("m_drive", "k_drive", "c_drive", "m_sensor", "gain", "shift")
-P_NAMES = ("shaker_mass_kg", "shaker_stiffness_N_per_m", "shaker_damping_Ns_per_m",
-           "accelerometer_mass_kg", "force_gain", "window_shift_per_s")
+P_NAMES = (
+    "shaker_mass_kg",
+    "shaker_stiffness_N_per_m",
+    "shaker_damping_Ns_per_m",
+    "accelerometer_mass_kg",
+    "force_gain",
+    "window_shift_per_s",
+)
 ATTRIBUTION = (
     "Data: LVA/UFSC modal-analysis course (2021), lucas-schroeder/Master_program_UFSC, "
     "MIT licence, copyright (c) 2021 lucas-schroeder."
@@ -813,8 +819,15 @@ def main(argv: list[str] | None = None) -> dict:
         return float(np.linalg.norm(_realify(wtc[:, None] * (data - pred))) / scale)
 
     def pred(p, hann=True):
-        return predict_column(model, fc, nodes, drive=2, fixed=3, hanning=htab if hann else None,
-                              **dict(zip(P_KEYS, p, strict=True)))
+        return predict_column(
+            model,
+            fc,
+            nodes,
+            drive=2,
+            fixed=3,
+            hanning=htab if hann else None,
+            **dict(zip(P_KEYS, p, strict=True)),
+        )
 
     steps = {}
     base = pred([0, 0, 0, 0, 1, 0], hann=False)
@@ -1297,8 +1310,9 @@ def plots(out, f, Ah, As, As_lab, nodes, model, p_f, g, htab, res, tau) -> None:
     files["H32"] = _save(fig, out / "ufsc_beam" / "ufsc_H32.png")
 
     base_lab = predict_column(model, f, nodes, drive=2, fixed=3, gain=g)
-    ext = predict_column(model, f, nodes, drive=2, fixed=3, hanning=htab,
-                         **dict(zip(P_KEYS, p_f, strict=True)))
+    ext = predict_column(
+        model, f, nodes, drive=2, fixed=3, hanning=htab, **dict(zip(P_KEYS, p_f, strict=True))
+    )
     show = [nodes.index(n) for n in (2, 3, 10, 25)]
     fig = Figure(figsize=(9, 6), layout="constrained")
     axes = fig.subplots(len(show), 1, sharex=True)
@@ -1428,8 +1442,7 @@ def _common_mode(res: dict) -> str:
 def _frf_verdict(res: dict) -> str:
     """One sentence on what the FRF-likelihood runs of §6 gave."""
     runs = {
-        name: rec.get("identify frf viscous", {})
-        for name, rec in res["chain"].get("sets", {}).items()
+        name: rec.get("identify frf viscous", {}) for name, rec in res["chain"].get("sets", {}).items()
     }
     bits = []
     for name, r in runs.items():
@@ -1515,7 +1528,8 @@ def findings(res: dict) -> list[str]:
         f"{da('step 6 (shift free) - step 5 B')} against reading B). The poles of the two tests, "
         f"with the Hanning model, ask for {wp['best_shift_per_s']:.2f} 1/s (RMS log error "
         f"{wp['rms_log_error_best']:.2f} vs {wp['rms_log_error_header_shift']:.2f} at reading A and "
-        f"{wp['rms_log_error_no_shift']:.2f} at B). " + _window_verdict(res)
+        f"{wp['rms_log_error_no_shift']:.2f} at B). "
+        + _window_verdict(res)
         + f" In the reverse prediction the window corrections do not help ({rv0:.3f} → {rv1:.3f}).",
         f"5. **Force gain** (misfit {st[1]:.2f} → {st[2]:.2f}, {dl(2)}): weighted least squares "
         f"gives {cp['force_gain_step2']:.2f} (shaker / hammer model), "
@@ -1951,10 +1965,7 @@ def report(res: dict) -> str:
                     for a, b in ((0, 0), (1, 1), (0, 1))
                 ]
                 elpd = f"{r['elpd_loo']:.1f} ({r['elpd_loo_se']:.1f})" if "elpd_loo" in r else "—"
-                L.append(
-                    f"| {set_name} | {step[9:]} | {band} | {' | '.join(cell)} | "
-                    f"yes | {elpd} |"
-                )
+                L.append(f"| {set_name} | {step[9:]} | {band} | {' | '.join(cell)} | yes | {elpd} |")
         L.append("")
         for set_name, rec in ch["sets"].items():
             for step, r in rec.items():

@@ -79,13 +79,14 @@ def main(argv: list[str] | None = None) -> dict:
     res: dict = {
         "system": {"name": system.name, **system.info},
         "freqs_hz": [float(F[0]), float(F[-1]), int(F.size)],
-        "n_realisations": n_real, "seed": SEED,
+        "n_realisations": n_real,
+        "seed": SEED,
         "noise": "generated in the study with numpy (default_rng(seed)): complex Gaussian, std "
-                 "r*|H| per element and line, real and imag parts independent, each r*|H|/sqrt2",
+        "r*|H| per element and line, real and imag parts independent, each r*|H|/sqrt2",
         "indices": "0-based in this JSON; the seed's dof d is index d-1",
         "fig6_element": "[0, 0] (the seed's Fig. 6 caption: 1st diagonal element)",
         "reduced_model": "2x2 sub-matrix H[:, [1,3]][:, :, [1,3]] of the full H (seed dofs 2, 4), "
-                         "same noise realisation as the full model",
+        "same noise realisation as the full model",
     }
     noisy = {}
 
@@ -99,12 +100,15 @@ def main(argv: list[str] | None = None) -> dict:
         e00_L = rms(Ln[..., 0, 0] - L0[:, 0, 0]) / rms(L0[:, 0, 0])
         e00_H = rms(np.abs(Hn[..., 0, 0]) - np.abs(H[:, 0, 0])) / rms(np.abs(H[:, 0, 0]))
         fig6[f"{r:g}"] = {
-            "rel_rms_error_H_all": float(err_H), "rel_rms_error_L_all": float(err_L),
+            "rel_rms_error_H_all": float(err_H),
+            "rel_rms_error_L_all": float(err_L),
             "amplification_L_over_H": float(err_L / err_H),
-            "rel_rms_error_absH00": float(e00_H), "rel_rms_error_L00": float(e00_L),
+            "rel_rms_error_absH00": float(e00_H),
+            "rel_rms_error_L00": float(e00_L),
             "fraction_lines_L00_negative": float(np.mean(Ln[..., 0, 0] < 0)),
             "fraction_lines_any_diag_L_negative": float(
-                np.mean(np.any(np.diagonal(Ln, axis1=-2, axis2=-1) < 0, axis=-1))),
+                np.mean(np.any(np.diagonal(Ln, axis1=-2, axis2=-1) < 0, axis=-1))
+            ),
         }
         noisy[r] = (Hn[0], Ln[0])
         if r == R_MAIN:
@@ -122,11 +126,13 @@ def main(argv: list[str] | None = None) -> dict:
         "median_rel_perturbation_per_sv_H": np.median(rel_sv, axis=(0, 1)).tolist(),
         "p95_rel_perturbation_per_sv_H": np.quantile(rel_sv, 0.95, axis=(0, 1)).tolist(),
         "note_S": "sigma_i(S) = 1/sigma_(n+1-i)(H): the largest singular value of S carries "
-                  "the perturbation of the smallest of H",
+        "the perturbation of the smallest of H",
         "min_ratio_sv_to_floor_per_sv_H": np.min(sv_H / floor[:, None], axis=0).tolist(),
         "fraction_lines_below_floor_per_sv_H": np.mean(sv_H < floor[:, None], axis=0).tolist(),
-        "condition_number_H": {"min": float(np.min(sv_H[:, 0] / sv_H[:, -1])),
-                               "max": float(np.max(sv_H[:, 0] / sv_H[:, -1]))},
+        "condition_number_H": {
+            "min": float(np.min(sv_H[:, 0] / sv_H[:, -1])),
+            "max": float(np.max(sv_H[:, 0] / sv_H[:, -1])),
+        },
     }
 
     # ---- the weakest singular values
@@ -150,16 +156,24 @@ def main(argv: list[str] | None = None) -> dict:
         "pearson_log_e_vs_log_sigma_max": pearson(np.log(e_line), np.log(s_max)),
         "pearson_log_e_vs_log_bound": pearson(np.log(e_line), np.log(bound)),
         "loglog_slope_e_vs_bound": float(slope),
-        "ratio_e_to_bound": {"min": float(np.min(e_line / bound)),
-                             "median": float(np.median(e_line / bound)),
-                             "max": float(np.max(e_line / bound))},
+        "ratio_e_to_bound": {
+            "min": float(np.min(e_line / bound)),
+            "median": float(np.median(e_line / bound)),
+            "max": float(np.max(e_line / bound)),
+        },
         "line_of_max_error_hz": float(F[np.argmax(e_line)]),
-        "share_of_dS2_touching_weakest_sv": {"median": float(np.median(touch1 / tot)),
-                                             "min": float(np.min(np.mean(touch1 / tot, axis=0)))},
-        "share_of_dS2_touching_two_weakest_sv": {"median": float(np.median(touch2 / tot)),
-                                                 "min": float(np.min(np.mean(touch2 / tot, axis=0)))},
-        "first_order_check_rel_diff": float(rms(np.sqrt(tot) - np.linalg.norm(
-            np.linalg.inv(Hn_main) - S, axis=(-2, -1))) / rms(np.sqrt(tot))),
+        "share_of_dS2_touching_weakest_sv": {
+            "median": float(np.median(touch1 / tot)),
+            "min": float(np.min(np.mean(touch1 / tot, axis=0))),
+        },
+        "share_of_dS2_touching_two_weakest_sv": {
+            "median": float(np.median(touch2 / tot)),
+            "min": float(np.min(np.mean(touch2 / tot, axis=0))),
+        },
+        "first_order_check_rel_diff": float(
+            rms(np.sqrt(tot) - np.linalg.norm(np.linalg.inv(Hn_main) - S, axis=(-2, -1)))
+            / rms(np.sqrt(tot))
+        ),
     }
     del G, W2, E
 
@@ -184,7 +198,7 @@ def main(argv: list[str] | None = None) -> dict:
     res["fig9_10_reduced_model"] = {
         "band_hz": [float(F[band][0]), float(F[band][-1]), int(band.sum())],
         "compared": "reduced L[1,1] (seed: 2nd diagonal of the 2-dof model) vs full L[3,3] "
-                    "(seed: 4th diagonal of the 4-dof model); the same physical dof",
+        "(seed: 4th diagonal of the 4-dof model); the same physical dof",
         "rms_variance_error_reduced_L11": float(e_red),
         "rms_variance_error_full_L33": float(e_full),
         "rel_rms_variance_error_reduced": float(e_red / scale),
@@ -193,21 +207,26 @@ def main(argv: list[str] | None = None) -> dict:
         "normalised_by": "RMS of the true omega*C[3,3] over the band (N/m)",
         "incompleteness_bias_rel_rms": float(rms(Lr0[band, 1, 1] - truth44[band]) / scale),
         "total_rel_rms_error_reduced_vs_true_omegaC33": float(
-            rms(Lrn[:, band, 1, 1] - truth44[band]) / scale),
+            rms(Lrn[:, band, 1, 1] - truth44[band]) / scale
+        ),
         "C33_true": float(system.C[3, 3]),
         "C_from_band_full_C33": mean_std(C_full[:, 3, 3]),
         "C_from_band_reduced_C11": mean_std(C_red[:, 1, 1]) | {"noise_free": float(C_red0[1, 1])},
         "eq4_in_study_matches_bayesdsm_dsm": float(np.max(np.abs(check - C_full[0]))),
         "limiting_frequency_hz_noise_free_fine_grid": float(f_fine[mins[0]]) if mins.size else None,
         "limiting_frequency_fine_grid": [float(f_fine[0]), float(f_fine[-1]), int(f_fine.size)],
-        "limiting_frequency_closed_form_hz": float(np.sqrt(2 * system.info["k"] / system.info["m"])
-                                                   / (2 * np.pi)),
+        "limiting_frequency_closed_form_hz": float(
+            np.sqrt(2 * system.info["k"] / system.info["m"]) / (2 * np.pi)
+        ),
         "limiting_frequency_noisy_240_lines_argmin": {
             "median": float(np.median(f_lim_noisy)),
-            "p05": float(np.quantile(f_lim_noisy, 0.05)), "p95": float(np.quantile(f_lim_noisy, 0.95))},
+            "p05": float(np.quantile(f_lim_noisy, 0.05)),
+            "p95": float(np.quantile(f_lim_noisy, 0.95)),
+        },
         "seed_says_hz": 70.0,
         "median_rel_perturbation_per_sv_reduced": np.median(
-            np.abs(sv_rn - sv_r) / sv_r, axis=(0, 1)).tolist(),
+            np.abs(sv_rn - sv_r) / sv_r, axis=(0, 1)
+        ).tolist(),
     }
 
     ws, rm, f6 = res["weakest_singular_values"], res["fig9_10_reduced_model"], fig6
@@ -243,8 +262,19 @@ def main(argv: list[str] | None = None) -> dict:
         "seed says ~70 Hz.",
     ]
     write_json(args.out / "variance_svd.json", res)
-    _plots(args.out, system, H, S, sv_H, sv_Hn[0], floor, noisy, e_line, bound,
-           (band, Lr0, Lrn, Ln_main, L0, truth44, sv_r, sv_rn[0], f_fine[mins[0]]))
+    _plots(
+        args.out,
+        system,
+        H,
+        S,
+        sv_H,
+        sv_Hn[0],
+        floor,
+        noisy,
+        e_line,
+        bound,
+        (band, Lr0, Lrn, Ln_main, L0, truth44, sv_r, sv_rn[0], f_fine[mins[0]]),
+    )
     print("\n".join(res["findings"]))
     return res
 
@@ -260,10 +290,14 @@ def _plots(out, system, H, S, sv_H, sv_Hn0, floor, noisy, e_line, bound, red) ->
         lo, hi = np.quantile(Ln0[:, 0, 0], [0.02, 0.98])
         pad = 0.15 * (max(hi, S.imag[:, 0, 0].max()) - min(lo, S.imag[:, 0, 0].min()))
         axes[0, c].set_ylim(min(lo, S.imag[:, 0, 0].min()) - pad, max(hi, S.imag[:, 0, 0].max()) + pad)
-        n_out = int(np.sum((Ln0[:, 0, 0] < axes[0, c].get_ylim()[0])
-                           | (Ln0[:, 0, 0] > axes[0, c].get_ylim()[1])))
-        axes[0, c].set_title(f"Imag S[0,0] (N/m), noise {100 * r:g} %"
-                             + (f" ({n_out} points off scale)" if n_out else ""), fontsize=9)
+        n_out = int(
+            np.sum((Ln0[:, 0, 0] < axes[0, c].get_ylim()[0]) | (Ln0[:, 0, 0] > axes[0, c].get_ylim()[1]))
+        )
+        axes[0, c].set_title(
+            f"Imag S[0,0] (N/m), noise {100 * r:g} %"
+            + (f" ({n_out} points off scale)" if n_out else ""),
+            fontsize=9,
+        )
         axes[1, c].semilogy(F, np.abs(Hn0[:, 0, 0]), ".", ms=2.5, label="with noise")
         axes[1, c].semilogy(F, np.abs(H[:, 0, 0]), "k-", lw=1, label="original")
         axes[1, c].set_title(f"|H[0,0]| (m/N), noise {100 * r:g} %", fontsize=9)
@@ -280,8 +314,9 @@ def _plots(out, system, H, S, sv_H, sv_Hn0, floor, noisy, e_line, bound, red) ->
     sv_S = 1.0 / sv_Hn0[:, ::-1]
     singular_value_plot(F, sv_S, ax=ax2)
     ax2.plot(F, 1.0 / sv_H[:, ::-1], color="k", ls="--", lw=0.7)
-    ax2.set_title("Fig. 8: singular values of S = H⁻¹, 0.01 % noise (dashed: noise-free), N/m",
-                  fontsize=9)
+    ax2.set_title(
+        "Fig. 8: singular values of S = H⁻¹, 0.01 % noise (dashed: noise-free), N/m", fontsize=9
+    )
     fig.savefig(out / "variance_svd_fig7_8.png", dpi=110)
 
     # weakest singular values
@@ -312,11 +347,11 @@ def _plots(out, system, H, S, sv_H, sv_Hn0, floor, noisy, e_line, bound, red) ->
     ax = singular_value_plot(F, sv_rn0, ax=fig.subplots())
     ax.plot(F, sv_r, color="k", ls="--", lw=0.7)
     ax.axvline(f_lim, color="r", ls=":", lw=1)
-    ax.text(f_lim + 2, ax.get_ylim()[0] * 2, f"lowest anti-resonance {f_lim:.1f} Hz", fontsize=8,
-            color="r")
+    ax.text(
+        f_lim + 2, ax.get_ylim()[0] * 2, f"lowest anti-resonance {f_lim:.1f} Hz", fontsize=8, color="r"
+    )
     ax.axvspan(0, BAND_HZ, color="0.9", zorder=0)
-    ax.set_title("Fig. 9: 2-dof reduced model (dofs 2, 4), 0.01 % noise; grey: 0-25 Hz",
-                 fontsize=9)
+    ax.set_title("Fig. 9: 2-dof reduced model (dofs 2, 4), 0.01 % noise; grey: 0-25 Hz", fontsize=9)
     fig.savefig(out / "variance_svd_fig9.png", dpi=110)
 
     # Fig. 10
@@ -324,16 +359,30 @@ def _plots(out, system, H, S, sv_H, sv_Hn0, floor, noisy, e_line, bound, red) ->
     left, right = fig.subfigures(1, 2)
     fb = F[band]
     q_red = np.quantile(Lrn[:, band, 1:2, 1:2], [0.05, 0.95], axis=0)
-    spatial_plot(fb, Lrn[0, band, 1:2, 1:2], part="real", ref=Lr0[band, 1:2, 1:2],
-                 band=(q_red[0], q_red[1]), fig=left, labels=("with noise", "noise-free"),
-                 title="(a) 2-dof reduced model: L[1,1] (N/m), band 5-95 %")
+    spatial_plot(
+        fb,
+        Lrn[0, band, 1:2, 1:2],
+        part="real",
+        ref=Lr0[band, 1:2, 1:2],
+        band=(q_red[0], q_red[1]),
+        fig=left,
+        labels=("with noise", "noise-free"),
+        title="(a) 2-dof reduced model: L[1,1] (N/m), band 5-95 %",
+    )
     left.axes[0].plot(fb, truth44[band], color="C3", lw=0.8, ls=":", label="ωC[3,3] (4-dof truth)")
     left.axes[0].legend(fontsize=7)
     left.axes[0].set_title("L[1,1] of the 2x2 sub-matrix (seed: 2nd diagonal, dof 4)", fontsize=8)
     q_full = np.quantile(Ln[:, band, 3:4, 3:4], [0.05, 0.95], axis=0)
-    spatial_plot(fb, Ln[0, band, 3:4, 3:4], part="real", ref=L0[band, 3:4, 3:4],
-                 band=(q_full[0], q_full[1]), fig=right, labels=("with noise", "noise-free"),
-                 title="(b) 4-dof model: L[3,3] (N/m), band 5-95 %")
+    spatial_plot(
+        fb,
+        Ln[0, band, 3:4, 3:4],
+        part="real",
+        ref=L0[band, 3:4, 3:4],
+        band=(q_full[0], q_full[1]),
+        fig=right,
+        labels=("with noise", "noise-free"),
+        title="(b) 4-dof model: L[3,3] (N/m), band 5-95 %",
+    )
     right.axes[0].set_title("L[3,3] of the full 4x4 (seed: 4th diagonal, dof 4)", fontsize=8)
     ylim = right.axes[0].get_ylim()
     left.axes[0].set_ylim(ylim)

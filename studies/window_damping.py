@@ -57,8 +57,9 @@ def receptance(f, H, output):
 def closed_form_frf(system, f, tau, output):
     """The windowed receptance: H(s + σ), times ((s + σ)/s)² when acceleration is measured."""
     sig = 1 / tau
-    shifted = bd.System(system.M, system.K + sig * system.C + sig**2 * system.M,
-                        system.C + 2 * sig * system.M)
+    shifted = bd.System(
+        system.M, system.K + sig * system.C + sig**2 * system.M, system.C + 2 * sig * system.M
+    )
     H = shifted.frf(f)
     if output == "acceleration":
         s = 2j * np.pi * f
@@ -91,40 +92,56 @@ def run_part(system, output, lengths):
             f = est.freqs[k]
             r = bd.dsm(receptance(f, est.H[k], output), f)
             f_app, z_app = elastic_modes(r)
-            case = {"record_length_s": T, "tau_s": tau, "window_end_value": end,
-                    "zeta_identified": z_app.tolist(), "freq_identified_hz": f_app.tolist(),
-                    "C_rel_error_vs_true": rel(r.C, system.C)}
+            case = {
+                "record_length_s": T,
+                "tau_s": tau,
+                "window_end_value": end,
+                "zeta_identified": z_app.tolist(),
+                "freq_identified_hz": f_app.tolist(),
+                "C_rel_error_vs_true": rel(r.C, system.C),
+            }
             if tau is not None:
                 f_cf, z_cf = testsim.exponential_window_damping(fn, zeta, tau)
                 C_cf = bd.dsm(closed_form_frf(system, f, tau, output), f).C
-                case.update({
-                    "zeta_poles_closed_form": z_cf.tolist(),
-                    "added_zeta_poles_closed_form": (z_cf - zeta).tolist(),
-                    "added_zeta_first_order": (1 / (tau * 2 * np.pi * fn)).tolist(),
-                    "added_zeta_identified":
-                        (z_app - zeta).tolist() if z_app.size == zeta.size else None,
-                    "C_closed_form_rel_diff_vs_C_plus_2M_over_tau":
-                        rel(C_cf, system.C + 2 * system.M / tau),
-                    "C_rel_error_vs_closed_form": rel(r.C, C_cf),
-                    "C_corrected_rel_error_vs_true": rel(r.C - (C_cf - system.C), system.C),
-                })
+                case.update(
+                    {
+                        "zeta_poles_closed_form": z_cf.tolist(),
+                        "added_zeta_poles_closed_form": (z_cf - zeta).tolist(),
+                        "added_zeta_first_order": (1 / (tau * 2 * np.pi * fn)).tolist(),
+                        "added_zeta_identified": (z_app - zeta).tolist()
+                        if z_app.size == zeta.size
+                        else None,
+                        "C_closed_form_rel_diff_vs_C_plus_2M_over_tau": rel(
+                            C_cf, system.C + 2 * system.M / tau
+                        ),
+                        "C_rel_error_vs_closed_form": rel(r.C, C_cf),
+                        "C_corrected_rel_error_vs_true": rel(r.C - (C_cf - system.C), system.C),
+                    }
+                )
                 curves.append((T, tau, z_app, z_cf, f_app))
             cases.append(case)
-    return {"natural_frequencies_hz": fn.tolist(), "damping_ratios": zeta.tolist(),
-            "cases": cases}, curves, fn, zeta
+    return (
+        {"natural_frequencies_hz": fn.tolist(), "damping_ratios": zeta.tolist(), "cases": cases},
+        curves,
+        fn,
+        zeta,
+    )
 
 
 def main(argv: list[str] | None = None) -> dict:
     args = study_args(__doc__, argv, quick_help="two record lengths per part, not four")
     res: dict = {
-        "fs_hz": FS, "band_hz": list(BAND), "window_end_values": list(END_VALUES),
+        "fs_hz": FS,
+        "band_hz": list(BAND),
+        "window_end_values": list(END_VALUES),
         "pulse": "half-sine, 4 ms, roving over all dofs",
         "conventions": (
             "exp(+jwt); window exp(-t/tau) on force and response from the record start, "
             "tau = T/ln(1/end_value); zeta_identified = damped modes of the DSM-identified "
             "(M, C, K); zeta_poles_closed_form = exact pole shift lambda - 1/tau; "
             "C_closed_form = dsm of the closed-form windowed receptance; corrected C = "
-            "C_id - (C_closed_form - C)."),
+            "C_id - (C_closed_form - C)."
+        ),
         "parts": {},
     }
     figs = {}
@@ -146,15 +163,15 @@ def plot(out: Path, figs: dict) -> None:
         for ax, T in zip(axes, Ts, strict=True):
             ax.semilogy(fn, 100 * zeta, "ko-", label="true ζ")
             for j, (_, tau, z_app, z_cf, f_app) in enumerate(c for c in curves if c[0] == T):
-                ax.semilogy(fn, 100 * z_cf, "-", color=f"C{j}", lw=1,
-                            label=f"pole shift, τ = {tau:.3g} s")
+                ax.semilogy(
+                    fn, 100 * z_cf, "-", color=f"C{j}", lw=1, label=f"pole shift, τ = {tau:.3g} s"
+                )
                 ax.semilogy(f_app, 100 * z_app, "x", color=f"C{j}", ms=7)
             ax.set_title(f"T = {T:g} s  (× = DSM-identified)", fontsize=9)
             ax.set_xlabel("natural frequency (Hz)")
         axes[0].set_ylabel("modal damping ratio (%)")
         axes[0].legend(fontsize=7)
-        fig.suptitle(f"{name}: damping added by exp(−t/τ), identified vs closed form "
-                     "(ζ ≤ 0 not drawn)")
+        fig.suptitle(f"{name}: damping added by exp(−t/τ), identified vs closed form (ζ ≤ 0 not drawn)")
         fig.savefig(out / f"window_damping_{tag}_zeta.png", dpi=100)
 
         fig = Figure(figsize=(6.5, 4), layout="constrained")
@@ -162,15 +179,35 @@ def plot(out: Path, figs: dict) -> None:
         for j, T in enumerate(Ts):
             cases = [c for c in part["cases"] if c["record_length_s"] == T and c["tau_s"]]
             x = [c["window_end_value"] for c in cases]
-            ax.loglog(x, [c["C_rel_error_vs_true"] for c in cases], "o-", color=f"C{j}",
-                      label=f"T = {T:g} s: C_id vs true C")
-            ax.loglog(x, [c["C_rel_error_vs_closed_form"] for c in cases], "^-.", color=f"C{j}",
-                      label=f"T = {T:g} s: C_id vs closed form")
-            ax.loglog(x, [c["C_corrected_rel_error_vs_true"] for c in cases], "s--",
-                      color=f"C{j}", label=f"T = {T:g} s: corrected C_id vs true C")
+            ax.loglog(
+                x,
+                [c["C_rel_error_vs_true"] for c in cases],
+                "o-",
+                color=f"C{j}",
+                label=f"T = {T:g} s: C_id vs true C",
+            )
+            ax.loglog(
+                x,
+                [c["C_rel_error_vs_closed_form"] for c in cases],
+                "^-.",
+                color=f"C{j}",
+                label=f"T = {T:g} s: C_id vs closed form",
+            )
+            ax.loglog(
+                x,
+                [c["C_corrected_rel_error_vs_true"] for c in cases],
+                "s--",
+                color=f"C{j}",
+                label=f"T = {T:g} s: corrected C_id vs true C",
+            )
             rect = [c for c in part["cases"] if c["record_length_s"] == T and not c["tau_s"]][0]
-            ax.axhline(rect["C_rel_error_vs_true"], color=f"C{j}", ls=":", lw=1,
-                       label=f"T = {T:g} s: rectangular window")
+            ax.axhline(
+                rect["C_rel_error_vs_true"],
+                color=f"C{j}",
+                ls=":",
+                lw=1,
+                label=f"T = {T:g} s: rectangular window",
+            )
         ax.set_xlabel(r"window value at the end of the record, $e^{-T/\tau}$")
         ax.set_ylabel("relative Frobenius error of C")
         ax.set_title(name, fontsize=9)

@@ -51,8 +51,7 @@ CASES = {
     "seed4-full-band": (bd.seed_4dof, F, (0.5, 110.0), "rel", 1e-4),
     "seed6-rel": (bd.seed_6dof, F, (2.0, 110.0), "rel", 1e-4),
     # the FE beam measured at 6 points (Hylok's beam), constrained-layer damping
-    "fe-beam6-rel": (lambda: bd.fe_beam(points=6, damping="cld"), F_BEAM, (5.0, 420.0), "rel",
-                     1e-4),
+    "fe-beam6-rel": (lambda: bd.fe_beam(points=6, damping="cld"), F_BEAM, (5.0, 420.0), "rel", 1e-4),
 }
 
 
@@ -185,7 +184,7 @@ def test_singular_subsets_rank_last():
     adv = bd.advise_dofs(H, F, noise=1e-4, sizes=[2, 3], top=100)
     bad = [c for c in adv.ranking if 2 in c.dofs]
     assert all(c.predicted_error == np.inf for c in bad)
-    assert adv.ranking[-len(bad):] == bad and 2 not in adv.best(2).dofs
+    assert adv.ranking[-len(bad) :] == bad and 2 not in adv.best(2).dofs
 
 
 def test_bad_input_is_rejected():
@@ -220,8 +219,19 @@ def test_cli_advise_reports_and_writes(tmp_path, capsys, rng):
     path = tmp_path / "frf.npz"
     np.savez(path, H=Hn, freqs=F)
     out = tmp_path / "adv"
-    argv = ["advise", str(path), "--out", str(out), "--band", "0.5", "25", "--noise", "1e-4",
-            "--max-error", "0.03"]
+    argv = [
+        "advise",
+        str(path),
+        "--out",
+        str(out),
+        "--band",
+        "0.5",
+        "25",
+        "--noise",
+        "1e-4",
+        "--max-error",
+        "0.03",
+    ]
     assert cli.main(argv) == 0
     text = capsys.readouterr().out
     assert "recommended" in text
@@ -253,8 +263,11 @@ def test_dof_selection_study_quick(tmp_path):
     from pathlib import Path
 
     script = Path(__file__).resolve().parents[1] / "studies" / "dof_selection.py"
-    subprocess.run([sys.executable, str(script), "--out", str(tmp_path), "--quick"], check=True,
-                   env={"PYTHONPATH": str(script.parents[1]), "PATH": ""})
+    subprocess.run(
+        [sys.executable, str(script), "--out", str(tmp_path), "--quick"],
+        check=True,
+        env={"PYTHONPATH": str(script.parents[1]), "PATH": ""},
+    )
     res = json.loads((tmp_path / "dof_selection.json").read_text())
     a, b = res["part_a_seed_4_to_2"], res["part_b_beam_12_to_6"]
     assert a["measured_error_dofs_2_4"] < 0.5 * a["measured_error_4dof"]
@@ -280,8 +293,7 @@ def test_predicted_error_is_the_documented_first_order_formula(rng):
         varL = 0.5 * np.einsum("kia,kab,kbj->kij", np.abs(S) ** 2, s2, np.abs(S) ** 2)
         V = np.sum(w[:, None, None] ** 2 * varL) / np.sum(w**2) ** 2
         c2 = np.sum((np.einsum("k,kij->ij", w, S.imag) / np.sum(w**2)) ** 2)
-        np.testing.assert_allclose(c.predicted_error, np.sqrt(V / max(c2 - V, 1e-2 * c2)),
-                                   rtol=1e-12)
+        np.testing.assert_allclose(c.predicted_error, np.sqrt(V / max(c2 - V, 1e-2 * c2)), rtol=1e-12)
 
 
 def test_variance_total_matches_the_full_propagation(rng):
@@ -289,8 +301,7 @@ def test_variance_total_matches_the_full_propagation(rng):
 
     S = rng.standard_normal((7, 3, 5, 5)) + 1j * rng.standard_normal((7, 3, 5, 5))
     var = rng.random((7, 3, 5, 5))
-    np.testing.assert_allclose(dsm_var_total(S, var), dsm_var(S, var).sum(axis=(-2, -1)),
-                               rtol=1e-13)
+    np.testing.assert_allclose(dsm_var_total(S, var), dsm_var(S, var).sum(axis=(-2, -1)), rtol=1e-13)
     np.testing.assert_allclose(dsm_std(S, np.sqrt(var)) ** 2, dsm_var(S, var), rtol=1e-13)
 
 
@@ -301,8 +312,9 @@ def test_threads_and_chunks_do_not_change_the_advice(monkeypatch):
         monkeypatch.setattr(advisor, "_WORKERS", workers)
         monkeypatch.setattr(advisor, "_CHUNK", chunk)
         adv = bd.advise_dofs(H, F, noise=1e-4, band=(2.0, 60.0), top=100)
-        return [(c.dofs, c.predicted_error, c.limiting_frequency, c.coverage, c.margin)
-                for c in adv.ranking]
+        return [
+            (c.dofs, c.predicted_error, c.limiting_frequency, c.coverage, c.margin) for c in adv.ranking
+        ]
 
     small = 3 * F.size * 36  # a few subsets per chunk: several chunks for every size
     one, two = run(1, small), run(2, small)
@@ -312,5 +324,6 @@ def test_threads_and_chunks_do_not_change_the_advice(monkeypatch):
     big = run(2, 10**9)
     assert [c[0] for c in big] == [c[0] for c in one]
     assert [c[2] for c in big] == [c[2] for c in one]  # limiting frequencies: lines of F
-    np.testing.assert_allclose([(c[1], c[3], c[4]) for c in big],
-                               [(c[1], c[3], c[4]) for c in one], rtol=1e-13)
+    np.testing.assert_allclose(
+        [(c[1], c[3], c[4]) for c in big], [(c[1], c[3], c[4]) for c in one], rtol=1e-13
+    )

@@ -98,10 +98,12 @@ def test_frf_is_the_submatrix_of_the_full_inverse():
     b = fe_beam(damping="cld", n_elements=12)
     f = np.linspace(1.0, 800.0, 41)
     full = np.linalg.inv(b.system.S(f))
-    np.testing.assert_allclose(b.frf(f), full[:, b.measured][:, :, b.measured], rtol=1e-9,
-                               atol=1e-12 * np.abs(full).max())
-    np.testing.assert_allclose(b.frf(f, kind="accelerance"),
-                               -((2 * np.pi * f) ** 2)[:, None, None] * b.frf(f), rtol=1e-12)
+    np.testing.assert_allclose(
+        b.frf(f), full[:, b.measured][:, :, b.measured], rtol=1e-9, atol=1e-12 * np.abs(full).max()
+    )
+    np.testing.assert_allclose(
+        b.frf(f, kind="accelerance"), -((2 * np.pi * f) ** 2)[:, None, None] * b.frf(f), rtol=1e-12
+    )
 
 
 @pytest.mark.parametrize("damping", ["light", "cld"])
@@ -122,8 +124,9 @@ def test_cld_damping_is_non_proportional_and_heavier():
     Cm = flex.T @ light.system.C @ flex
     Dm = flex.T @ cld.system.D @ flex
     x = np.repeat(light.nodes, 2)
-    rigid = np.stack([np.tile([1.0, 0.0], light.nodes.size),
-                      np.where(np.arange(x.size) % 2 == 0, x, 1.0)], axis=1)
+    rigid = np.stack(
+        [np.tile([1.0, 0.0], light.nodes.size), np.where(np.arange(x.size) % 2 == 0, x, 1.0)], axis=1
+    )
     C = light.system.C
     np.testing.assert_allclose(C @ rigid, 0.0, atol=1e-12 * np.abs(C).max())
     off = lambda A: np.abs(A - np.diag(np.diag(A))).max() / np.abs(np.diag(A)).max()  # noqa: E731

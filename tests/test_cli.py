@@ -15,8 +15,15 @@ def test_demo_writes_outputs_and_prints_truth(tmp_path, capsys):
     out = tmp_path / "demo"
     assert cli.main(["demo", "--out", str(out), "--seed", "3"]) == 0
     text = capsys.readouterr().out
-    for name in ("demo_frf.png", "demo_L.png", "demo_C.png", "demo_forest.png",
-                 "demo_singular_values.png", "demo.json", "demo_posterior.nc"):
+    for name in (
+        "demo_frf.png",
+        "demo_L.png",
+        "demo_C.png",
+        "demo_forest.png",
+        "demo_singular_values.png",
+        "demo.json",
+        "demo_posterior.nc",
+    ):
         assert (out / name).stat().st_size > 0
     with (out / "demo_C.png").open("rb") as fh:
         assert fh.read(8) == b"\x89PNG\r\n\x1a\n"

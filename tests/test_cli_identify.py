@@ -33,8 +33,12 @@ def exports(tmp_path_factory):
     for i in range(1, 5):
         for j in range(i, 5):
             flip = (i, j) == FLIPPED
-            text = make_export(F_ALL, (-1 if flip else 1) * A[:, i - 1, j - 1],
-                               resp=(i, "-Z" if flip else "+Z"), ref=(j, "+Z"))
+            text = make_export(
+                F_ALL,
+                (-1 if flip else 1) * A[:, i - 1, j - 1],
+                resp=(i, "-Z" if flip else "+Z"),
+                ref=(j, "+Z"),
+            )
             write(folder / f"FRF {i}-{j}.txt", text)
     return folder
 
@@ -47,11 +51,33 @@ def _run(argv, capsys):
 
 def test_identify_recovers_C_and_writes_everything(exports, tmp_path, capsys):
     out = tmp_path / "run"
-    code, text, err = _run(["identify", str(exports), "--points", "1", "2", "3", "4", "--reciprocity",
-                            "--out", str(out), "--skip", "identify", "criticize"], capsys)
+    code, text, err = _run(
+        [
+            "identify",
+            str(exports),
+            "--points",
+            "1",
+            "2",
+            "3",
+            "4",
+            "--reciprocity",
+            "--out",
+            str(out),
+            "--skip",
+            "identify",
+            "criticize",
+        ],
+        capsys,
+    )
     assert code == 0, err
-    for name in ("identify.md", "identify.json", "frf.nc", "identify_frf.png", "identify_L.png",
-                 "identify_damping.png"):
+    for name in (
+        "identify.md",
+        "identify.json",
+        "frf.nc",
+        "identify_frf.png",
+        "identify_L.png",
+        "identify_damping.png",
+    ):
         assert (out / name).stat().st_size > 0
     s = json.loads((out / "identify.json").read_text())
     C = np.array(s["dsm"]["C"])
@@ -76,17 +102,36 @@ def test_identify_recovers_C_and_writes_everything(exports, tmp_path, capsys):
 
 
 def test_identify_without_reciprocity_names_the_missing_elements(exports, tmp_path, capsys):
-    code, _, err = _run(["identify", str(exports), "--points", "1", "2", "--out", str(tmp_path / "x"),
-                         "--quiet"], capsys)
+    code, _, err = _run(
+        ["identify", str(exports), "--points", "1", "2", "--out", str(tmp_path / "x"), "--quiet"], capsys
+    )
     assert code == 1
     assert "H(2:+Z,1:+Z)" in err and "reciprocity=True would fill" in err
 
 
 def test_identify_submatrix_and_band(exports, tmp_path, capsys):
     out = tmp_path / "sub"
-    code, _, err = _run(["identify", *(str(p) for p in sorted(exports.glob("FRF [13]-[13].txt"))),
-                         "--points", "1", "3", "--reciprocity", "--band", "5", "60", "--out", str(out),
-                         "--quiet", "--skip", "diagnose", "identify", "criticize"], capsys)
+    code, _, err = _run(
+        [
+            "identify",
+            *(str(p) for p in sorted(exports.glob("FRF [13]-[13].txt"))),
+            "--points",
+            "1",
+            "3",
+            "--reciprocity",
+            "--band",
+            "5",
+            "60",
+            "--out",
+            str(out),
+            "--quiet",
+            "--skip",
+            "diagnose",
+            "identify",
+            "criticize",
+        ],
+        capsys,
+    )
     assert code == 0, err
     s = json.loads((out / "identify.json").read_text())
     assert s["n_records"] == 3 and s["dofs"] == ["1:+Z", "3:+Z"]
@@ -98,13 +143,16 @@ def test_identify_submatrix_and_band(exports, tmp_path, capsys):
     np.testing.assert_allclose(np.array(s["dsm"]["C"]), C, rtol=1e-7, atol=1e-9 * np.abs(C).max())
 
 
-@pytest.mark.parametrize("argv", [
-    ["identify"],
-    ["identify", "x.txt", "--out", "o"],
-    ["identify", "x.txt", "--points", "1", "--out", "o", "--band", "10"],
-    ["identify", "x.txt", "--points", "1", "--out", "o", "--skip", "dsm"],
-    ["identify", "x.txt", "--points", "1", "--out", "o", "--damping", "poly"],
-])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["identify"],
+        ["identify", "x.txt", "--out", "o"],
+        ["identify", "x.txt", "--points", "1", "--out", "o", "--band", "10"],
+        ["identify", "x.txt", "--points", "1", "--out", "o", "--skip", "dsm"],
+        ["identify", "x.txt", "--points", "1", "--out", "o", "--damping", "poly"],
+    ],
+)
 def test_identify_bad_arguments(argv, capsys):
     with pytest.raises(SystemExit) as exc:
         cli.main(argv)
@@ -113,8 +161,18 @@ def test_identify_bad_arguments(argv, capsys):
 
 
 def test_identify_missing_file(tmp_path, capsys):
-    code, _, err = _run(["identify", str(tmp_path / "none.txt"), "--points", "1", "--out",
-                         str(tmp_path / "o"), "--quiet"], capsys)
+    code, _, err = _run(
+        [
+            "identify",
+            str(tmp_path / "none.txt"),
+            "--points",
+            "1",
+            "--out",
+            str(tmp_path / "o"),
+            "--quiet",
+        ],
+        capsys,
+    )
     assert code == 1 and "error" in err
 
 
@@ -129,12 +187,30 @@ def test_identify_runs_the_posterior(tmp_path, capsys):
     A = np.concatenate([np.zeros((1, 2, 2)), -((2 * np.pi * f) ** 2)[:, None, None] * H / G])
     for i in (1, 2):
         for j in (1, 2):
-            write(tmp_path / f"FRF {i}-{j}.txt", make_export(F_ALL, A[:, i - 1, j - 1], resp=(i, "+Z"),
-                                                               ref=(j, "+Z")))
+            write(
+                tmp_path / f"FRF {i}-{j}.txt",
+                make_export(F_ALL, A[:, i - 1, j - 1], resp=(i, "+Z"), ref=(j, "+Z")),
+            )
     out = tmp_path / "post"
     files = [str(p) for p in sorted(tmp_path.glob("*.txt"))]
-    code, _, err = _run(["identify", *files, "--points", "1", "2", "--band", "1", "100", "--out",
-                         str(out), "--quiet", "--skip", "criticize"], capsys)
+    code, _, err = _run(
+        [
+            "identify",
+            *files,
+            "--points",
+            "1",
+            "2",
+            "--band",
+            "1",
+            "100",
+            "--out",
+            str(out),
+            "--quiet",
+            "--skip",
+            "criticize",
+        ],
+        capsys,
+    )
     assert code == 0, err
     s = json.loads((out / "identify.json").read_text())
     assert "identify" in s["ran"]
@@ -153,8 +229,25 @@ def test_identify_reports_a_failing_step_and_carries_on(exports, tmp_path, capsy
 
     monkeypatch.setattr(bd, "identify", refuse, raising=False)
     out = tmp_path / "fail"
-    code, text, err = _run(["identify", str(exports), "--points", "1", "2", "3", "4", "--reciprocity",
-                            "--out", str(out), "--quiet", "--skip", "diagnose", "criticize"], capsys)
+    code, text, err = _run(
+        [
+            "identify",
+            str(exports),
+            "--points",
+            "1",
+            "2",
+            "3",
+            "4",
+            "--reciprocity",
+            "--out",
+            str(out),
+            "--quiet",
+            "--skip",
+            "diagnose",
+            "criticize",
+        ],
+        capsys,
+    )
     assert code == 0, err
     s = json.loads((out / "identify.json").read_text())
     assert s["failed"] == {"identify": "the data may indicate negative damping"}
@@ -169,9 +262,24 @@ def test_identify_runs_the_criticism(exports, tmp_path, capsys):
     # bound on such data and exhausted memory. The cause it names on noise-free data is not
     # asserted: any round-off structure is "significant" against a ~1e-15 noise level.)
     out = tmp_path / "crit"
-    code, _, err = _run(["identify", str(exports), "--points", "1", "2", "3", "4",
-                         "--reciprocity", "--out", str(out), "--quiet", "--skip", "identify"],
-                        capsys)
+    code, _, err = _run(
+        [
+            "identify",
+            str(exports),
+            "--points",
+            "1",
+            "2",
+            "3",
+            "4",
+            "--reciprocity",
+            "--out",
+            str(out),
+            "--quiet",
+            "--skip",
+            "identify",
+        ],
+        capsys,
+    )
     assert code == 0, err
     s = json.loads((out / "identify.json").read_text())
     assert "criticize" in s["ran"]

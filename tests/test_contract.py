@@ -23,8 +23,19 @@ SYS3 = bd.seed_4dof()
 F4 = np.linspace(1.0, 100.0, 40)
 H4 = SYS3.frf(F4)
 
-CONTRACT_NAMES = ("dsm", "identify", "load", "estimate_frf", "noise_std", "add_noise",
-                  "monte_carlo", "diagnose", "advise_dofs", "criticize", "BayesDSMWarning")
+CONTRACT_NAMES = (
+    "dsm",
+    "identify",
+    "load",
+    "estimate_frf",
+    "noise_std",
+    "add_noise",
+    "monte_carlo",
+    "diagnose",
+    "advise_dofs",
+    "criticize",
+    "BayesDSMWarning",
+)
 
 
 # --- names --------------------------------------------------------------------------------
@@ -187,15 +198,22 @@ def test_identify_netcdf_roundtrip(ident, tmp_path):
 
 
 def test_identify_poly_coef_dims():
-    res = _identify(H2, model="poly", order=1, seed=2, n_walkers=24, max_steps=1000,
-                    min_ess=20, max_draws=50)
+    res = _identify(
+        H2, model="poly", order=1, seed=2, n_walkers=24, max_steps=1000, min_ess=20, max_draws=50
+    )
     assert res.idata["posterior"]["L_coef"].dims == ("chain", "draw", "order", "row", "col")
     assert res.draws("L_coef").shape[1:] == (2, 2, 2)
 
 
 # --- diagnose ----------------------------------------------------------------------------------
-FLAG_KINDS = ("below_noise_floor", "negative_damping", "non_reciprocal", "incompleteness",
-              "weak_mode", "conjugated")
+FLAG_KINDS = (
+    "below_noise_floor",
+    "negative_damping",
+    "non_reciprocal",
+    "incompleteness",
+    "weak_mode",
+    "conjugated",
+)
 
 
 def _check_diagnosis(d, H, f):
@@ -211,8 +229,7 @@ def _check_diagnosis(d, H, f):
     np.testing.assert_allclose(dsv, 1.0 / sv[:, ::-1], rtol=1e-10)
     assert d.condition.shape == (n_freq,)
     np.testing.assert_allclose(d.condition, sv[:, 0] / sv[:, -1], rtol=1e-12)
-    assert d.noise_floor is None or (d.noise_floor.shape == (n_freq,)
-                                     and np.all(d.noise_floor > 0))
+    assert d.noise_floor is None or (d.noise_floor.shape == (n_freq,) and np.all(d.noise_floor > 0))
     lim = d.limiting_frequency
     assert lim is None or (isinstance(lim, float) and f[0] <= lim <= f[-1])
     assert isinstance(d.ill_conditioned, bool)
@@ -221,8 +238,11 @@ def _check_diagnosis(d, H, f):
         assert fl.kind in FLAG_KINDS
         assert isinstance(fl.message, str) and fl.message
         assert fl.band is None or (
-            isinstance(fl.band, tuple) and len(fl.band) == 2
-            and all(isinstance(x, float) for x in fl.band) and f[0] <= fl.band[0] <= fl.band[1])
+            isinstance(fl.band, tuple)
+            and len(fl.band) == 2
+            and all(isinstance(x, float) for x in fl.band)
+            and f[0] <= fl.band[0] <= fl.band[1]
+        )
         assert isinstance(fl.dofs, tuple) and all(type(i) is int and 0 <= i < n for i in fl.dofs)
 
 

@@ -82,10 +82,12 @@ def test_known_exponential_window_recovers_the_unwindowed_damping(rng):
     tau = 0.5
     s = 1 / tau + 2j * np.pi * f
     H = np.linalg.inv(sys.K + s[:, None, None] ** 2 * sys.M + s[:, None, None] * sys.C)
-    H = H + 0.003 * np.abs(H) / np.sqrt(2) * (rng.standard_normal(H.shape)
-                                               + 1j * rng.standard_normal(H.shape))
-    r = criticize(H, f, seed=0, effects=["structural_damping"],
-                  settings={"exponential_window_tau_s": tau})
+    H = H + 0.003 * np.abs(H) / np.sqrt(2) * (
+        rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape)
+    )
+    r = criticize(
+        H, f, seed=0, effects=["structural_damping"], settings={"exponential_window_tau_s": tau}
+    )
     C = r.base.mean("C")
     assert np.linalg.norm(C - sys.C) / np.linalg.norm(sys.C) < 3e-2
     plain = criticize(H, f, seed=0, effects=["structural_damping"])
@@ -95,8 +97,15 @@ def test_known_exponential_window_recovers_the_unwindowed_damping(rng):
 
 
 def test_effects_are_all_the_contract_names():
-    assert set(EFFECTS) == {"structural_damping", "frequency_dependent_damping", "leakage",
-                            "mass_loading", "channel_gain", "channel_delay", "unmeasured_mode"}
+    assert set(EFFECTS) == {
+        "structural_damping",
+        "frequency_dependent_damping",
+        "leakage",
+        "mass_loading",
+        "channel_gain",
+        "channel_delay",
+        "unmeasured_mode",
+    }
 
 
 #: The fast subset: the first seeded case of every effect and two null cases, smaller
@@ -232,4 +241,5 @@ def test_noise_free_data_name_no_cause_and_score_no_difference():
     res = criticize(s.frf(f), f, seed=0)
     assert res.cause == "none"
     assert all(x.delta_elpd < 4.0 for x in res.findings), [
-        (x.effect, x.delta_elpd) for x in res.findings]
+        (x.effect, x.delta_elpd) for x in res.findings
+    ]

@@ -85,8 +85,9 @@ def test_unmeasured_mode_schur_complement_is_exact(band):
     Om = np.sqrt(Khh / full.M[h, h])
     zeta = full.C[h, h] / Khh * Om / 2
     sc = data.scales
-    extra = np.concatenate([b / np.sqrt(sc["K"]), d * np.sqrt(sc["K"]) / sc["C"],
-                            [np.log(Om), np.log(zeta)]])
+    extra = np.concatenate(
+        [b / np.sqrt(sc["K"]), d * np.sqrt(sc["K"]) / sc["C"], [np.log(Om), np.log(zeta)]]
+    )
     H = UnmeasuredMode(data).forward(np.concatenate([x, extra])[None])[0]
     H_true = full.frf(band)[:, a][:, :, a]
     assert rel(H, H_true) < EXACT
@@ -126,8 +127,9 @@ def test_identification_L_matches_each_model(band):
     from bayesdsm.criticism import criticize, hidden_case
 
     case = hidden_case("frequency_dependent_damping", 2000, n=3, n_freq=100)
-    r = criticize(case.H, case.freqs, seed=0,
-                  effects=["frequency_dependent_damping", "structural_damping"])
+    r = criticize(
+        case.H, case.freqs, seed=0, effects=["frequency_dependent_damping", "structural_damping"]
+    )
     for fd in r.findings:
         assert fd.effect in ("frequency_dependent_damping", "structural_damping")
     ext = r.extended

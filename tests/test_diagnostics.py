@@ -112,7 +112,8 @@ def test_noise_estimate_does_not_depend_on_kind(rng):
     Hr = s.frf(F_FINE) * (1 + e)
     Ha = s.frf(F_FINE, "accelerance") * (1 + e)
     assert estimate_noise(Ha, F_FINE, kind="accelerance").level == pytest.approx(
-        estimate_noise(Hr, F_FINE).level, rel=0.03)
+        estimate_noise(Hr, F_FINE).level, rel=0.03
+    )
 
 
 @pytest.mark.parametrize("grid", [F, F_FINE])

@@ -36,8 +36,14 @@ def test_viscous_exact_recovery(name, kind):
 
 def test_table1_reproduced():
     # Table 1 of the seed, to its printed one decimal.
-    table1 = np.array([[17.2, -4.9, -0.9, -0.4], [-4.9, 16.3, -5.4, -1.3],
-                       [-0.9, -5.4, 15.8, -6.3], [-0.4, -1.3, -6.3, 10.9]])
+    table1 = np.array(
+        [
+            [17.2, -4.9, -0.9, -0.4],
+            [-4.9, 16.3, -5.4, -1.3],
+            [-0.9, -5.4, 15.8, -6.3],
+            [-0.4, -1.3, -6.3, 10.9],
+        ]
+    )
     np.testing.assert_allclose(bd.seed_4dof().C, table1, atol=0.05 + 1e-12)
 
 

@@ -40,8 +40,12 @@ def test_window_system_equals_complex_frequency_closed_form():
     tau = 0.3
     w = 2 * np.pi * F - 1j / tau  # ω − j/τ
     S = s.K - (w**2)[:, None, None] * s.M + 1j * w[:, None, None] * s.C + 1j * s.D
-    np.testing.assert_allclose(exponential_window(s, tau).frf(F), np.linalg.inv(S),
-                               rtol=1e-10, atol=1e-12 * _scale(np.linalg.inv(S)))
+    np.testing.assert_allclose(
+        exponential_window(s, tau).frf(F),
+        np.linalg.inv(S),
+        rtol=1e-10,
+        atol=1e-12 * _scale(np.linalg.inv(S)),
+    )
 
 
 def test_window_shifts_every_pole_by_minus_one_over_tau():
@@ -51,12 +55,12 @@ def test_window_shifts_every_pole_by_minus_one_over_tau():
     def poles(sys):
         n = sys.n
         Minv = np.linalg.inv(sys.M)
-        A = np.block([[np.zeros((n, n)), np.eye(n)],
-                      [-Minv @ (sys.K + 1j * sys.D), -Minv @ sys.C]])
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ (sys.K + 1j * sys.D), -Minv @ sys.C]])
         return np.sort_complex(np.linalg.eigvals(A))
 
-    np.testing.assert_allclose(poles(exponential_window(s, tau)), poles(s) - 1 / tau,
-                               rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(
+        poles(exponential_window(s, tau)), poles(s) - 1 / tau, rtol=1e-9, atol=1e-9
+    )
 
 
 def test_window_sdof_against_fourier_integral_of_windowed_impulse_response():
@@ -171,8 +175,7 @@ def test_mass_loading_batch_axis_and_zero_mass():
         out = mass_loading(Hb, F, 0.03, test=test)
         assert out.shape == Hb.shape
         for b in range(3):
-            np.testing.assert_allclose(out[b], mass_loading(Hb[b], F, 0.03, test=test),
-                                       rtol=1e-12)
+            np.testing.assert_allclose(out[b], mass_loading(Hb[b], F, 0.03, test=test), rtol=1e-12)
         np.testing.assert_allclose(mass_loading(H, F, 0.0, test=test), H, rtol=1e-12)
 
 
@@ -244,11 +247,12 @@ def test_delay_inverts_keeps_magnitude_and_rotates_phase():
     Hd = channel_delay(H, F, 1, tau)
     np.testing.assert_allclose(channel_delay(Hd, F, 1, -tau), H, rtol=1e-13)
     np.testing.assert_allclose(np.abs(Hd), np.abs(H), rtol=1e-13)
-    np.testing.assert_allclose(Hd[:, 1, :] / H[:, 1, :],
-                               np.broadcast_to(np.exp(-2j * np.pi * F * tau)[:, None], (F.size, 4)),
-                               rtol=1e-12)
-    np.testing.assert_allclose(Hd[:, 1, 3] / Hd[:, 3, 1], np.exp(-2j * np.pi * F * tau),
-                               rtol=1e-10)
+    np.testing.assert_allclose(
+        Hd[:, 1, :] / H[:, 1, :],
+        np.broadcast_to(np.exp(-2j * np.pi * F * tau)[:, None], (F.size, 4)),
+        rtol=1e-12,
+    )
+    np.testing.assert_allclose(Hd[:, 1, 3] / Hd[:, 3, 1], np.exp(-2j * np.pi * F * tau), rtol=1e-10)
     np.testing.assert_array_equal(np.delete(Hd, 1, axis=1), np.delete(H, 1, axis=1))
 
 
@@ -261,8 +265,9 @@ def test_delay_equals_time_shift_of_a_sampled_signal():
     X, Xs = np.fft.rfft(x), np.fft.rfft(np.roll(x, n0))
     f = np.fft.rfftfreq(N, 1 / fs)[1:]
     H = np.broadcast_to(X[1:, None, None], (f.size, 1, 1)).astype(complex)
-    np.testing.assert_allclose(channel_delay(H, f, 0, n0 / fs)[:, 0, 0], Xs[1:],
-                               rtol=1e-9, atol=1e-9 * np.abs(X).max())
+    np.testing.assert_allclose(
+        channel_delay(H, f, 0, n0 / fs)[:, 0, 0], Xs[1:], rtol=1e-9, atol=1e-9 * np.abs(X).max()
+    )
 
 
 def test_channel_effects_broadcast_over_batch():
@@ -280,10 +285,12 @@ def test_measured_subset_is_submatrix_of_full_inverse():
     dofs = [5, 0, 3]
     full = np.linalg.inv(s.S(F))
     sub = measured_subset(s, dofs, F)
-    np.testing.assert_allclose(sub, full[:, dofs][:, :, dofs], rtol=1e-10,
-                               atol=1e-12 * _scale(full))
-    np.testing.assert_allclose(measured_subset(s, dofs, F, kind="mobility"),
-                               1j * (2 * np.pi * F)[:, None, None] * sub, rtol=1e-12)
+    np.testing.assert_allclose(sub, full[:, dofs][:, :, dofs], rtol=1e-10, atol=1e-12 * _scale(full))
+    np.testing.assert_allclose(
+        measured_subset(s, dofs, F, kind="mobility"),
+        1j * (2 * np.pi * F)[:, None, None] * sub,
+        rtol=1e-12,
+    )
 
 
 def test_measured_subset_validation():
@@ -311,8 +318,9 @@ def test_hidden_oscillator_equals_its_condensed_dynamic_stiffness():
     S = s.S(F)
     S[:, i, i] += z
     truth = np.linalg.inv(S)
-    np.testing.assert_allclose(measured_subset(big, range(s.n), F), truth, rtol=1e-9,
-                               atol=1e-12 * _scale(truth))
+    np.testing.assert_allclose(
+        measured_subset(big, range(s.n), F), truth, rtol=1e-9, atol=1e-12 * _scale(truth)
+    )
 
 
 def test_hidden_mode_is_an_extra_mode_the_measured_set_cannot_hold():
@@ -351,8 +359,9 @@ def test_unmeasured_mode_on_H_equals_the_larger_system():
     got = unmeasured_mode(s.frf(F), F, 80.0, dof=3, mass=0.04, zeta=0.015)
     np.testing.assert_allclose(got, truth, rtol=1e-9, atol=1e-12 * _scale(truth))
     Hb = np.stack([s.frf(F)] * 2)
-    np.testing.assert_allclose(unmeasured_mode(Hb, F, 80.0, dof=3, mass=0.04, zeta=0.015)[1],
-                               got, rtol=1e-12)
+    np.testing.assert_allclose(
+        unmeasured_mode(Hb, F, 80.0, dof=3, mass=0.04, zeta=0.015)[1], got, rtol=1e-12
+    )
     assert np.abs(got - np.swapaxes(got, 1, 2)).max() < 1e-10 * _scale(got)
 
 
@@ -360,13 +369,15 @@ def test_add_dynamic_stiffness_equals_direct_model():
     s = _system()
     D2 = 0.5 * s.D
     truth = bd.System(s.M, s.K, s.C, s.D + D2).frf(F)
-    np.testing.assert_allclose(add_dynamic_stiffness(s.frf(F), 1j * D2), truth, rtol=1e-9,
-                               atol=1e-12 * _scale(truth))
+    np.testing.assert_allclose(
+        add_dynamic_stiffness(s.frf(F), 1j * D2), truth, rtol=1e-9, atol=1e-12 * _scale(truth)
+    )
     w = 2 * np.pi * F
     dL = 1e-3 * w[:, None, None] ** 1.5 * np.eye(s.n)  # frequency-dependent loss
     truth = np.linalg.inv(s.S(F) + 1j * dL)
-    np.testing.assert_allclose(add_dynamic_stiffness(s.frf(F), 1j * dL), truth, rtol=1e-9,
-                               atol=1e-12 * _scale(truth))
+    np.testing.assert_allclose(
+        add_dynamic_stiffness(s.frf(F), 1j * dL), truth, rtol=1e-9, atol=1e-12 * _scale(truth)
+    )
     with pytest.raises(ValueError, match="delta_S"):
         add_dynamic_stiffness(s.frf(F), np.eye(3))
     with pytest.raises(ValueError, match="delta_S"):

@@ -32,8 +32,9 @@ def test_noise_std_readings_are_their_definitions():
     rng_std = bd.noise_std(H, 1e-3, reading="range")
     assert rng_std.shape == H.shape
     np.testing.assert_array_equal(rng_std, np.broadcast_to(1e-3 * peak, H.shape))
-    np.testing.assert_array_equal(bd.noise_std(H, 1e-3, reading="global"),
-                                  np.full(H.shape, 1e-3 * np.abs(H).max()))
+    np.testing.assert_array_equal(
+        bd.noise_std(H, 1e-3, reading="global"), np.full(H.shape, 1e-3 * np.abs(H).max())
+    )
     np.testing.assert_array_equal(bd.noise_std(H, 2e-7, reading="absolute"), np.full(H.shape, 2e-7))
     per_line = np.linspace(1e-8, 2e-8, F.size)[:, None, None]
     np.testing.assert_array_equal(
@@ -192,15 +193,16 @@ def test_result_accessors_reject():
 
 # --------------------------------------------------------------------------- pipeline
 @pytest.mark.parametrize("kind", ["receptance", "mobility", "accelerance"])
-@pytest.mark.parametrize(("damping", "order"), [("viscous", None), ("viscous+structural", None),
-                                                ("structural", None), ("poly", 1)])
+@pytest.mark.parametrize(
+    ("damping", "order"),
+    [("viscous", None), ("viscous+structural", None), ("structural", None), ("poly", 1)],
+)
 def test_zero_noise_is_the_deterministic_pipeline(kind, damping, order):
     # level 0: every realisation is the noise-free dsm() result (itself exact to 1e-8).
     s = bd.System(SYS.M, SYS.K, SYS.C, 0.01 * SYS.K)
     Hk = s.frf(F60, kind)
     ref = bd.dsm(Hk, F60, kind=kind, damping=damping, order=order)
-    r = bd.monte_carlo(Hk, F60, level=0.0, n_real=40, seed=1, kind=kind, damping=damping,
-                       order=order)
+    r = bd.monte_carlo(Hk, F60, level=0.0, n_real=40, seed=1, kind=kind, damping=damping, order=order)
     assert r.n_real == 40
     for name in ("C", "D", "coef", "K", "M"):
         want = getattr(ref, name)
@@ -213,8 +215,9 @@ def test_zero_noise_is_the_deterministic_pipeline(kind, damping, order):
         assert max(rel(g, want) for g in got) < 1e-12
     np.testing.assert_allclose(r.L_mean, ref.L, rtol=1e-12, atol=1e-12 * np.abs(ref.L).max())
     assert np.all(r.L_std <= 1e-12 * np.abs(ref.L).max())  # round-off of the inversions
-    np.testing.assert_allclose(r.L_quantiles, np.broadcast_to(ref.L, (3, *ref.L.shape)),
-                               atol=1e-12 * np.abs(ref.L).max())
+    np.testing.assert_allclose(
+        r.L_quantiles, np.broadcast_to(ref.L, (3, *ref.L.shape)), atol=1e-12 * np.abs(ref.L).max()
+    )
 
 
 @pytest.mark.parametrize("kind", ["receptance", "accelerance"])
@@ -229,8 +232,7 @@ def test_each_realisation_is_dsm_of_its_perturbed_frf(kind):
         seen.append(out)
         return out
 
-    r = bd.monte_carlo(Hk, F60, level=0.0, n_real=70, seed=2, kind=kind, perturb=jitter,
-                       workers=1)
+    r = bd.monte_carlo(Hk, F60, level=0.0, n_real=70, seed=2, kind=kind, perturb=jitter, workers=1)
     batch = np.concatenate(seen)
     assert batch.shape == (70, *Hk.shape) and len(seen) == 3  # groups of 32, 32, 6
     for i in (0, 33, 69):

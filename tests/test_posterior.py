@@ -48,16 +48,18 @@ def test_modal_synthesis_equals_the_inverse_of_the_dynamic_stiffness(n, parts):
     iu = np.triu_indices(n)
     tri = receptance(w, s.K[None], s.M[None], **kw, tri=True)[0]
     np.testing.assert_allclose(tri, truth[:, iu[0], iu[1]], rtol=0, atol=1e-10 * scale)
-    np.testing.assert_allclose(receptance_direct(w, s.K[None], s.M[None], **kw)[0], truth,
-                               rtol=0, atol=1e-10 * scale)
+    np.testing.assert_allclose(
+        receptance_direct(w, s.K[None], s.M[None], **kw)[0], truth, rtol=0, atol=1e-10 * scale
+    )
 
 
 def test_poly_synthesis_matches_a_system_with_frequency_dependent_loss():
     s = random_system(3, seed=7)
     A0, A2 = 0.01 * s.K, 1e-4 * s.C
     coef = np.stack([A0, s.C, A2])
-    truth = System(s.M, s.K, L_extra=lambda w: A0 + w[:, None, None] * s.C
-                   + (w**2)[:, None, None] * A2).frf(band(s, 40))
+    truth = System(
+        s.M, s.K, L_extra=lambda w: A0 + w[:, None, None] * s.C + (w**2)[:, None, None] * A2
+    ).frf(band(s, 40))
     H = receptance(2 * np.pi * band(s, 40), s.K[None], s.M[None], L_coef=coef[None])[0]
     np.testing.assert_allclose(H, truth, rtol=0, atol=1e-10 * np.abs(truth).max())
 
@@ -99,8 +101,9 @@ def test_frf_likelihood_pairing_equals_the_full_complex_gaussian(rng):
     lay = Layout(3, (("K", 1), ("M", 1), ("C", 1)), False)
     lik = FRFLikelihood(H, 2 * np.pi * f, sigma, lay, 2 * np.pi * f[[0, -1]])
     theta = lay.pack({"K": s.K, "M": s.M, "C": s.C})
-    direct = (-np.sum(np.abs(s.frf(f) - H) ** 2 / sigma**2, axis=(1, 2))
-              - np.sum(np.log(np.pi * sigma**2), axis=(1, 2)))
+    direct = -np.sum(np.abs(s.frf(f) - H) ** 2 / sigma**2, axis=(1, 2)) - np.sum(
+        np.log(np.pi * sigma**2), axis=(1, 2)
+    )
     np.testing.assert_allclose(lik.pointwise(theta[None])[0], direct, rtol=1e-10)
 
 
@@ -108,8 +111,7 @@ def test_frf_prior_rejects_indefinite_mass_and_negative_damping():
     s = random_system(2, seed=5)
     f = band(s, 10)
     lay = Layout(2, (("K", 1), ("M", 1), ("C", 1)), False)
-    lik = FRFLikelihood(s.frf(f), 2 * np.pi * f, np.abs(s.frf(f)) * 1e-3, lay,
-                        2 * np.pi * f[[0, -1]])
+    lik = FRFLikelihood(s.frf(f), 2 * np.pi * f, np.abs(s.frf(f)) * 1e-3, lay, 2 * np.pi * f[[0, -1]])
     good = lay.pack({"K": s.K, "M": s.M, "C": s.C})
     bad_m = lay.pack({"K": s.K, "M": -s.M, "C": s.C})
     bad_c = lay.pack({"K": s.K, "M": s.M, "C": -s.C})
@@ -123,7 +125,7 @@ def test_exact_posterior_is_weighted_least_squares(rng):
     var = rng.uniform(0.5, 2.0, (30, 4))
     ex = exact_posterior(X, y, var, known=True)
     for t in range(4):
-        Xw = X / np.sqrt(var[:, t:t + 1])
+        Xw = X / np.sqrt(var[:, t : t + 1])
         beta = np.linalg.lstsq(Xw, y[:, t] / np.sqrt(var[:, t]), rcond=None)[0]
         np.testing.assert_allclose(ex.mean[:, t], beta, rtol=1e-12)
         np.testing.assert_allclose(ex.cov[t], np.linalg.inv(Xw.T @ Xw), rtol=1e-12)
@@ -134,34 +136,51 @@ def _dsm_case(model, noise, seed, order=None):
     s = random_system(3 if model == "viscous" else 2, seed=seed)
     f = band(s, 60)
     H = noisy(s.frf(f), 1e-3, np.random.default_rng(seed))
-    res = bayesdsm.identify(H, f, model=model, likelihood="dsm", noise=noise, seed=seed,
-                            order=order)
+    res = bayesdsm.identify(H, f, model=model, likelihood="dsm", noise=noise, seed=seed, order=order)
     y, var = dsm_data(H, 1e-3 * np.abs(H) if noise is not None else np.abs(H))
     w = 2 * np.pi * f
-    X = {"viscous": w[:, None], "structural": np.ones((w.size, 1)),
-         "viscous+structural": np.stack([w, np.ones_like(w)], axis=1),
-         "poly": np.stack([np.ones_like(w), w], axis=1)}[model]
+    X = {
+        "viscous": w[:, None],
+        "structural": np.ones((w.size, 1)),
+        "viscous+structural": np.stack([w, np.ones_like(w)], axis=1),
+        "poly": np.stack([np.ones_like(w), w], axis=1),
+    }[model]
     return s, res, exact_posterior(X, y, var, known=noise is not None)
 
 
-@pytest.mark.parametrize(("model", "noise", "order"), [
-    ("viscous", 1e-3, None), ("viscous", None, None), ("viscous+structural", 1e-3, None),
-    ("structural", None, None), ("poly", 1e-3, 1)])
+@pytest.mark.parametrize(
+    ("model", "noise", "order"),
+    [
+        ("viscous", 1e-3, None),
+        ("viscous", None, None),
+        ("viscous+structural", 1e-3, None),
+        ("structural", None, None),
+        ("poly", 1e-3, 1),
+    ],
+)
 def test_emcee_agrees_with_the_exact_gaussian_posterior(model, noise, order):
     import arviz as az
 
     _, res, ex = _dsm_case(model, noise, seed=3, order=order)
     assert res.converged
-    names = {"viscous": ["C"], "viscous+structural": ["C", "D"], "structural": ["D"],
-             "poly": ["L_coef"]}[model]
+    names = {
+        "viscous": ["C"],
+        "viscous+structural": ["C", "D"],
+        "structural": ["D"],
+        "poly": ["L_coef"],
+    }[model]
     n = res.draws(names[0]).shape[-1]
     iu = np.triu_indices(n)
     ess = az.ess(res.idata, var_names=names)
     # Draws of each coefficient p as (n_samples, T), with its ESS per element.
-    blocks = ([(res.draws(nm)[:, iu[0], iu[1]], ess[nm].values[iu[0], iu[1]]) for nm in names]
-              if model != "poly" else
-              [(res.draws("L_coef")[:, p][:, iu[0], iu[1]], ess["L_coef"].values[p][iu[0], iu[1]])
-               for p in range(2)])
+    blocks = (
+        [(res.draws(nm)[:, iu[0], iu[1]], ess[nm].values[iu[0], iu[1]]) for nm in names]
+        if model != "poly"
+        else [
+            (res.draws("L_coef")[:, p][:, iu[0], iu[1]], ess["L_coef"].values[p][iu[0], iu[1]])
+            for p in range(2)
+        ]
+    )
     for p, (d, e) in enumerate(blocks):
         sd = ex.sd[p]
         # MC error of a mean: sd/√ESS; of an sd: ≈ sd/√(2·ESS) (Gaussian, ESS of x² ≥ x's).
@@ -202,8 +221,12 @@ def test_datatree_groups_dims_and_loo(frf4):
     assert tree["log_likelihood"]["H"].dims == ("chain", "draw", "freq")
     assert tree["log_likelihood"]["H"].shape[-1] == f.size
     np.testing.assert_array_equal(tree["observed_data"]["H"].values, H)
-    np.testing.assert_array_equal(tree["posterior"]["freq"].values if "freq" in tree["posterior"].coords
-                                  else tree["log_likelihood"]["freq"].values, f)
+    np.testing.assert_array_equal(
+        tree["posterior"]["freq"].values
+        if "freq" in tree["posterior"].coords
+        else tree["log_likelihood"]["freq"].values,
+        f,
+    )
     assert tree["posterior"].sizes["chain"] == 4
     with warnings.catch_warnings():
         # Lines at a resonance are influential: PSIS may report Pareto k > 0.7 there.
@@ -248,8 +271,9 @@ def test_netcdf_roundtrip_is_lossless(frf4, tmp_path):
 
 
 # --- other models, kinds, seeds ------------------------------------------------------
-@pytest.mark.parametrize(("model", "order"), [("structural", None), ("viscous+structural", None),
-                                              ("poly", 1)])
+@pytest.mark.parametrize(
+    ("model", "order"), [("structural", None), ("viscous+structural", None), ("poly", 1)]
+)
 def test_frf_other_models_recover_the_truth(model, order):
     s0 = random_system(2, seed=21)
     D = 0.02 * s0.K if model != "poly" else None
@@ -258,8 +282,11 @@ def test_frf_other_models_recover_the_truth(model, order):
     H = noisy(s.frf(f), 1e-3, np.random.default_rng(2))
     res = bayesdsm.identify(H, f, model=model, order=order, noise=1e-3, seed=4)
     assert res.converged
-    truths = {"structural": {"D": D}, "viscous+structural": {"C": s.C, "D": D},
-              "poly": {"L_coef": np.stack([np.zeros((2, 2)), s.C])}}[model]
+    truths = {
+        "structural": {"D": D},
+        "viscous+structural": {"C": s.C, "D": D},
+        "poly": {"L_coef": np.stack([np.zeros((2, 2)), s.C])},
+    }[model]
     for name, truth in truths.items():
         d = res.draws(name)
         assert np.all(np.abs(d.mean(axis=0) - truth) <= Z * d.std(axis=0)), name
@@ -299,8 +326,7 @@ def test_convergence_warning_when_the_budget_is_too_small():
     f = band(s, 40)
     H = noisy(s.frf(f), 1e-3, np.random.default_rng(9))
     with pytest.warns(bayesdsm.ConvergenceWarning, match="R-hat"):
-        res = bayesdsm.identify(H, f, likelihood="dsm", noise=1e-3, seed=1, max_steps=50,
-                                min_ess=10**6)
+        res = bayesdsm.identify(H, f, likelihood="dsm", noise=1e-3, seed=1, max_steps=50, min_ess=10**6)
     assert not res.converged
 
 
@@ -339,16 +365,22 @@ def test_bad_arrays_are_rejected():
         bayesdsm.identify(np.ones((20, 2, 2), dtype=complex), f)
 
 
-@pytest.mark.parametrize(("blocks", "order"), [((("C", 1),), None), ((("C", 1), ("D", 1)), None),
-                                               ((("L_coef", 3),), 2)])
+@pytest.mark.parametrize(
+    ("blocks", "order"), [((("C", 1),), None), ((("C", 1), ("D", 1)), None), ((("L_coef", 3),), 2)]
+)
 def test_analytic_jacobian_matches_finite_differences(rng, blocks, order):
     s = random_system(3, seed=13)
     f = band(s, 25)
     H = noisy(s.frf(f), 1e-3, rng)
     lay = Layout(3, (("K", 1), ("M", 1), *blocks), False)
     lik = FRFLikelihood(H, 2 * np.pi * f, 1e-3 * np.abs(H), lay, 2 * np.pi * f[[0, -1]])
-    mats = {"K": s.K, "M": s.M, "C": s.C, "D": 0.01 * s.K,
-            "L_coef": np.stack([0.01 * s.K, s.C, 1e-5 * s.C])}
+    mats = {
+        "K": s.K,
+        "M": s.M,
+        "C": s.C,
+        "D": 0.01 * s.K,
+        "L_coef": np.stack([0.01 * s.K, s.C, 1e-5 * s.C]),
+    }
     theta = lay.pack(mats)
     J = lik.jacobian(theta)
     h = 1e-6 * lay.block_scale(theta)

@@ -31,8 +31,11 @@ def test_modal_start_recovers_a_lightly_damped_system_from_its_peaks():
 
 @pytest.mark.parametrize(
     ("blocks", "keys"),
-    [([("D", 1)], {"K", "M", "D"}), ([("C", 1), ("D", 1)], {"K", "M", "C", "D"}),
-     ([("L_coef", 3)], None)],
+    [
+        ([("D", 1)], {"K", "M", "D"}),
+        ([("C", 1), ("D", 1)], {"K", "M", "C", "D"}),
+        ([("L_coef", 3)], None),
+    ],
 )
 def test_modal_start_fills_every_damping_model(blocks, keys):
     s = seed_4dof()

@@ -30,11 +30,13 @@ def test_table1(tmp_path):
         # the undamped closed form sqrt(2k/m)/2pi; 2 % damping shifts the minimum by
         # O(zeta^2) relative (~0.04 %, 0.03 Hz), the grid step is 5 mHz
         assert c["limiting_frequency_hz"] == pytest.approx(
-            c["limiting_frequency_closed_form_hz"], abs=0.1)
+            c["limiting_frequency_closed_form_hz"], abs=0.1
+        )
     # C scales with zeta*sqrt(k*m): the stated set is exactly sqrt(2) x the k*m = 1e5 set
     stated, pref = cands["stated: k=2e5, m=1, zeta=2%"], cands["k*m=1e5: k=1e5, m=1, zeta=2%"]
-    np.testing.assert_allclose(np.array(stated["C"]), np.sqrt(2) * np.array(pref["C"]), rtol=1e-12,
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        np.array(stated["C"]), np.sqrt(2) * np.array(pref["C"]), rtol=1e-12, atol=1e-12
+    )
     assert pref["reproduces_table1_to_rounding"] and not stated["reproduces_table1_to_rounding"]
     lo, hi = res["table1_scale"]["s_interval_reproducing_table1_to_rounding"]
     assert lo <= 0.02 * np.sqrt(1e5) <= hi
@@ -48,6 +50,7 @@ def test_variance_svd_quick(tmp_path):
     assert ws["ratio_e_to_bound"]["max"] <= 1.0
     assert rm["eq4_in_study_matches_bayesdsm_dsm"] < 1e-10
     assert rm["limiting_frequency_hz_noise_free_fine_grid"] == pytest.approx(
-        rm["limiting_frequency_closed_form_hz"], abs=0.1)
+        rm["limiting_frequency_closed_form_hz"], abs=0.1
+    )
     # first-order split of dS reproduces the exact inverse's perturbation (second order ~ r*kappa)
     assert res["weakest_singular_values"]["first_order_check_rel_diff"] < 0.1

@@ -19,8 +19,11 @@ pytest.importorskip("matplotlib")
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDY = ROOT / "studies" / "ufsc_beam.py"
-DATA = [p for p in (ROOT.parent / "shared/data/ufsc-beam", ROOT.parents[1] / "shared/data/ufsc-beam")
-        if (p / "hammer").is_dir()]
+DATA = [
+    p
+    for p in (ROOT.parent / "shared/data/ufsc-beam", ROOT.parents[1] / "shared/data/ufsc-beam")
+    if (p / "hammer").is_dir()
+]
 
 
 @pytest.fixture(scope="module")
@@ -94,8 +97,12 @@ def test_local_poles_exact_for_one_mode(study):
 def test_predict_column_first_order_shift(study):
     # one mode, phi = 1 at the drive: a stiffness k moves W² by k phi², exactly (one mode)
     f = np.arange(1.0, 100.0)
-    model = {"phi": np.array([[1.0, 0.5]]), "f": np.array([40.0]), "zeta": np.array([0.01]),
-             "sigma": np.array([2 * np.pi * 40.0 * 0.01])}
+    model = {
+        "phi": np.array([[1.0, 0.5]]),
+        "f": np.array([40.0]),
+        "zeta": np.array([0.01]),
+        "sigma": np.array([2 * np.pi * 40.0 * 0.01]),
+    }
     k = 2e3
     got = study["predict_column"](model, f, [2, 3], drive=2, fixed=3, k_drive=k)
     W2 = (2 * np.pi * 40.0) ** 2 + k

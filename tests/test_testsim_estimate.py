@@ -25,8 +25,9 @@ def test_spectra_identical_to_scipy_csd(window, rng):
     fs, n = 100.0, 1000
     x = rng.standard_normal(n)
     y = np.convolve(x, [0.5, -0.3, 0.2], mode="same") + 0.1 * rng.standard_normal(n)
-    est = bd.estimate_frf(x[None, :, None], y[None, :, None], fs, window=window, nperseg=128,
-                          overlap=0.5)
+    est = bd.estimate_frf(
+        x[None, :, None], y[None, :, None], fs, window=window, nperseg=128, overlap=0.5
+    )
     win = "boxcar" if window == "rect" else "hann"
     kw = dict(fs=fs, window=win, nperseg=128, noverlap=64, detrend=False)
     f, Pyx = ss.csd(x, y, **kw)  # SciPy's csd(x, y) = E[conj(X) Y] = our G_yx
@@ -46,8 +47,10 @@ def test_block_average_equals_mean_of_scipy(rng):
     x = rng.standard_normal((3, 512))
     y = rng.standard_normal((3, 512))
     est = bd.estimate_frf(x[..., None], y[..., None], 10.0, nperseg=128, overlap=0.25)
-    ref = np.mean([ss.csd(x[b], y[b], fs=10.0, nperseg=128, noverlap=32, detrend=False)[1]
-                   for b in range(3)], axis=0)
+    ref = np.mean(
+        [ss.csd(x[b], y[b], fs=10.0, nperseg=128, noverlap=32, detrend=False)[1] for b in range(3)],
+        axis=0,
+    )
     np.testing.assert_allclose(est.Gyx[:, 0, 0], ref[1:], rtol=1e-12, atol=1e-16)
 
 
@@ -107,8 +110,18 @@ def test_burst_random_error_vanishes_as_records_grow():
     # modal decay rate (7.4/s here), so each added 0.5 s divides it by e^{0.5σ} ≈ 40;
     # the factor 0.2 allows for the changing line grid and burst realisation.
     s = random_system(2, seed=6, zeta=(0.02, 0.03))
-    zw = min(-np.real(np.linalg.eigvals(np.block([[np.zeros((2, 2)), np.eye(2)],
-             [-np.linalg.solve(s.M, s.K), -np.linalg.solve(s.M, s.C)]]))))
+    zw = min(
+        -np.real(
+            np.linalg.eigvals(
+                np.block(
+                    [
+                        [np.zeros((2, 2)), np.eye(2)],
+                        [-np.linalg.solve(s.M, s.K), -np.linalg.solve(s.M, s.C)],
+                    ]
+                )
+            )
+        )
+    )
     fs = 128.0
     errs = []
     for T in (1.0, 1.5, 2.0):
@@ -162,7 +175,7 @@ def test_roving_impact_mimo_equals_column_ratios():
     est = bd.estimate_frf(u, y, fs, window="rect")
     U = np.fft.rfft(u, axis=1)[:, 1:]
     Y = np.fft.rfft(y, axis=1)[:, 1:]
-    ratio = np.stack([Y[j] / U[j, :, j:j + 1] for j in range(3)], axis=2)
+    ratio = np.stack([Y[j] / U[j, :, j : j + 1] for j in range(3)], axis=2)
     np.testing.assert_allclose(est.H, ratio, rtol=1e-10)
 
 
@@ -237,8 +250,9 @@ def test_hv_lies_between_h1_and_h2_with_noise_on_both(rng):
     y = periodic_response(s, u, fs)
     un = u + 0.05 * u.std() * rng.standard_normal(u.shape)
     yn = y + 0.05 * y.std() * rng.standard_normal(y.shape)
-    H1, H2, Hv = (bd.estimate_frf(un, yn, fs, method=m, window="rect").H[:, 0, 0]
-                  for m in ("H1", "H2", "Hv"))
+    H1, H2, Hv = (
+        bd.estimate_frf(un, yn, fs, method=m, window="rect").H[:, 0, 0] for m in ("H1", "H2", "Hv")
+    )
     assert np.all(np.abs(H1) <= np.abs(Hv) * (1 + 1e-12))
     assert np.all(np.abs(Hv) <= np.abs(H2) * (1 + 1e-12))
     # Same phase: the three differ only by a real factor per line for SISO.

@@ -21,9 +21,11 @@ def expm_truncated(s, fs, n, output):
     Mi = np.linalg.inv(s.M)
     A = np.block([[np.zeros((m, m)), np.eye(m)], [-Mi @ s.K, -Mi @ s.C]])
     B = np.vstack([np.zeros((m, m)), Mi])
-    C = {"displacement": np.hstack([np.eye(m), np.zeros((m, m))]),
-         "velocity": np.hstack([np.zeros((m, m)), np.eye(m)]),
-         "acceleration": np.hstack([-Mi @ s.K, -Mi @ s.C])}[output]
+    C = {
+        "displacement": np.hstack([np.eye(m), np.zeros((m, m))]),
+        "velocity": np.hstack([np.zeros((m, m)), np.eye(m)]),
+        "acceleration": np.hstack([-Mi @ s.K, -Mi @ s.C]),
+    }[output]
     Ad = sla.expm(A / fs)
     X, h = B.copy(), []
     for _ in range(n):

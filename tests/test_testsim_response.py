@@ -73,7 +73,7 @@ def test_free_free_step_response_modal_closed_form():
         w = np.sqrt(lam[r])
         z = 5e-5 * w / 2
         wd = w * np.sqrt(1 - z**2)
-        resp = (1 - np.exp(-z * w * t) * (np.cos(wd * t) + z / np.sqrt(1 - z**2) * np.sin(wd * t)))
+        resp = 1 - np.exp(-z * w * t) * (np.cos(wd * t) + z / np.sqrt(1 - z**2) * np.sin(wd * t))
         x += np.outer(resp / w**2, g)
     y = simulate(s, u, fs)
     assert relmax(y, x) < EXACT

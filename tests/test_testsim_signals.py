@@ -44,8 +44,9 @@ def test_pseudo_random_flat_lines_exact_rms_and_seeding():
     inside = (f >= 10) & (f <= 50)
     np.testing.assert_allclose(X[:, inside], X[0, inside][0, 0], rtol=1e-10)
     assert X[:, ~inside].max() < 1e-9 * X.max()
-    np.testing.assert_array_equal(x, pseudo_random(n, fs, n_in=2, n_blocks=3, band=(10.0, 50.0),
-                                                   rms=2.0, seed=7))
+    np.testing.assert_array_equal(
+        x, pseudo_random(n, fs, n_in=2, n_blocks=3, band=(10.0, 50.0), rms=2.0, seed=7)
+    )
     assert not np.array_equal(x[0], x[1])
 
 
@@ -80,7 +81,10 @@ def test_exponential_window_is_a_pole_shift_exactly():
     t = np.linspace(0, 2, 400)
     np.testing.assert_allclose(
         impulse_response(s, t, output="displacement") * np.exp(-t / tau)[:, None, None],
-        impulse_response(shifted, t, output="displacement"), rtol=1e-9, atol=1e-14)
+        impulse_response(shifted, t, output="displacement"),
+        rtol=1e-9,
+        atol=1e-14,
+    )
     fn, zeta = s.modes()
     fn2, zeta2 = exponential_window_damping(fn, zeta, tau)
     fs_ref, z_ref = shifted.modes()

@@ -35,8 +35,10 @@ def test_impact_vs_random_study(tmp_path):
     # Noise-free pseudo-random with whole periods is exact (round-off only).
     assert light["noise=0 lines=1600 pseudo_random"]["C_rel_frobenius_error"] < 1e-10
     # A short impact record of a lightly damped structure leaks far more than a long one.
-    assert (light["noise=0 lines=200 impact"]["C_rel_frobenius_error"]
-            > 100 * light["noise=0 lines=1600 impact"]["C_rel_frobenius_error"])
+    assert (
+        light["noise=0 lines=200 impact"]["C_rel_frobenius_error"]
+        > 100 * light["noise=0 lines=1600 impact"]["C_rel_frobenius_error"]
+    )
 
 
 @pytest.mark.slow

@@ -32,5 +32,15 @@ Limits: what H alone cannot tell apart
 from .critique import EFFECTS, SETTINGS, Critique, Finding, criticize
 from .simulate import SIMULATED_EFFECTS, HiddenCase, case_list, hidden_case, score
 
-__all__ = ["criticize", "Critique", "Finding", "EFFECTS", "SETTINGS",
-           "hidden_case", "HiddenCase", "SIMULATED_EFFECTS", "case_list", "score"]
+__all__ = [
+    "criticize",
+    "Critique",
+    "Finding",
+    "EFFECTS",
+    "SETTINGS",
+    "hidden_case",
+    "HiddenCase",
+    "SIMULATED_EFFECTS",
+    "case_list",
+    "score",
+]

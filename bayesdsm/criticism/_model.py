@@ -88,8 +88,8 @@ def base_mats(X: np.ndarray, data: Data) -> tuple[np.ndarray, np.ndarray, np.nda
     """``M, K, C`` of shape ``(B, n, n)`` from parameter vectors ``X`` ``(B, P)``."""
     nt, n, sc = data.nt, data.n, data.scales
     M = sym(X[:, :nt] * sc["M"], n)
-    K = sym(X[:, nt:2 * nt] * sc["K"], n)
-    C = sym(X[:, 2 * nt:3 * nt] * sc["C"], n)
+    K = sym(X[:, nt : 2 * nt] * sc["K"], n)
+    C = sym(X[:, 2 * nt : 3 * nt] * sc["C"], n)
     return M, K, C
 
 
@@ -138,7 +138,7 @@ class Effect:
 
     def extra(self, X: np.ndarray) -> np.ndarray:
         """The effect's own (scaled) parameters, shape ``(B, n_extra)``."""
-        return X[:, 3 * self.data.nt:]
+        return X[:, 3 * self.data.nt :]
 
     def forward(self, X: np.ndarray) -> np.ndarray:
         """Receptance ``(B, n_freq, n, n)`` of parameter vectors ``X`` ``(B, P)``."""
@@ -205,7 +205,7 @@ def _resid(effect: Effect, X: np.ndarray) -> np.ndarray:
     except (ValueError, np.linalg.LinAlgError):
         if X.shape[0] == 1:
             return np.full((1, 2 * effect.data.H.size), 1e150)
-        return np.concatenate([_resid(effect, X[i:i + 1]) for i in range(X.shape[0])])
+        return np.concatenate([_resid(effect, X[i : i + 1]) for i in range(X.shape[0])])
     z = (Hm - effect.data.H[None]) * effect.data.w[None]
     z = z.reshape(z.shape[0], -1)
     return np.concatenate([z.real, z.imag], axis=1)
@@ -249,9 +249,15 @@ def fit(effect: Effect, starts: list[np.ndarray], max_nfev: int = 100, screen: i
 
     def run(x0: np.ndarray, nfev: int):
         with np.errstate(all="ignore"):
-            return least_squares(lambda x: _finite(_resid(effect, x[None])[0]), x0,
-                                 jac=lambda x: jacobian(effect, x), method="lm",
-                                 xtol=1e-9, ftol=1e-9, max_nfev=nfev)
+            return least_squares(
+                lambda x: _finite(_resid(effect, x[None])[0]),
+                x0,
+                jac=lambda x: jacobian(effect, x),
+                method="lm",
+                xtol=1e-9,
+                ftol=1e-9,
+                max_nfev=nfev,
+            )
 
     if len(starts) > 1:
         trial = [run(x0, screen) for x0 in starts]
@@ -272,8 +278,7 @@ def fit(effect: Effect, starts: list[np.ndarray], max_nfev: int = 100, screen: i
     prec = 2.0 * (J.T @ J) / r2 + np.eye(P) / PRIOR_SD**2
     lam, V = np.linalg.eigh(0.5 * (prec + prec.T))
     cov = (V / lam) @ V.T
-    return Fit(x=x, cov=0.5 * (cov + cov.T), r2=r2, sumsq=e2, n_obs=n_obs,
-               success=bool(best.success))
+    return Fit(x=x, cov=0.5 * (cov + cov.T), r2=r2, sumsq=e2, n_obs=n_obs, success=bool(best.success))
 
 
 def draw(fit_: Fit, rng: np.random.Generator, n_draws: int, noise_known: bool):
@@ -309,8 +314,9 @@ def pointwise_loglik(effect: Effect, X: np.ndarray, r2: np.ndarray, chunk: int =
         with np.errstate(all="ignore"):
             e = _resid(effect, X[sl])
             half = e.shape[1] // 2  # real parts, then imaginary parts, line-major
-            q = np.sum((e[:, :half] ** 2 + e[:, half:] ** 2).reshape(e.shape[0], data.freqs.size, -1),
-                       axis=2)
+            q = np.sum(
+                (e[:, :half] ** 2 + e[:, half:] ** 2).reshape(e.shape[0], data.freqs.size, -1), axis=2
+            )
         out[sl] = const[None] - nel * np.log(r2[sl])[:, None] - q / r2[sl][:, None]
     # A draw whose model overflows (an unstable trial) explains nothing: give it a
     # finite, very poor log-likelihood instead of NaN so that PSIS still runs.
@@ -321,8 +327,7 @@ def pointwise_loglik(effect: Effect, X: np.ndarray, r2: np.ndarray, chunk: int =
     return out
 
 
-def dsm_starts(effect: Effect, H_corr: np.ndarray, extra: np.ndarray,
-               keep: int = 2) -> list[np.ndarray]:
+def dsm_starts(effect: Effect, H_corr: np.ndarray, extra: np.ndarray, keep: int = 2) -> list[np.ndarray]:
     """Starts from the DSM fit of corrected data, for a grid of effect parameters.
 
     Parameters

@@ -49,16 +49,21 @@ def base_checks(data: Data, H_fit: np.ndarray, r2: float) -> dict:
     a1 = np.linalg.norm(p["coef"][1]) * wb
     neg = np.any(np.diagonal(L, axis1=1, axis2=2) < 0, axis=1)
     t, prof = time_profile(z, data.freqs)
-    trunc = ({"ratio": float(prof.max() / np.median(prof)), "t_s": float(t[np.argmax(prof)])}
-             if prof.size else {"ratio": float("nan"), "t_s": float("nan")})
+    trunc = (
+        {"ratio": float(prof.max() / np.median(prof)), "t_s": float(t[np.argmax(prof)])}
+        if prof.size
+        else {"ratio": float("nan"), "t_s": float("nan")}
+    )
     return {
         "noise": float(np.sqrt(r2)),
         "row_residual": a2.mean(axis=(0, 2)),
         "col_residual": a2.mean(axis=(0, 1)),
         "reciprocity": recip,
         "residual_lag1": lag1,
-        "L_terms": {"constant": float(np.linalg.norm(p["coef"][0]) / a1),
-                    "quadratic": float(np.linalg.norm(p["coef"][2]) * wb**2 / a1)},
+        "L_terms": {
+            "constant": float(np.linalg.norm(p["coef"][0]) / a1),
+            "quadratic": float(np.linalg.norm(p["coef"][2]) * wb**2 / a1),
+        },
         "negative_L_diag": float(np.mean(neg)),
         "truncation": trunc,
     }

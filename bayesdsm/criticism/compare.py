@@ -38,8 +38,9 @@ def loo_pointwise(ll: np.ndarray) -> tuple[np.ndarray, float]:
     """
     import arviz as az
 
-    tree = az.from_dict({"posterior": {"_": np.zeros(ll.shape[:2])},
-                         "log_likelihood": {"H": ll}}, dims={"H": ["freq"]})
+    tree = az.from_dict(
+        {"posterior": {"_": np.zeros(ll.shape[:2])}, "log_likelihood": {"H": ll}}, dims={"H": ["freq"]}
+    )
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.filterwarnings("ignore", message="Estimated shape parameter of Pareto")
         res = az.loo(tree, pointwise=True, var_name="H")

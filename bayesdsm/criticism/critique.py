@@ -155,8 +155,9 @@ def _effects(effects: Iterable[str] | None) -> tuple[str, ...]:
     try:
         out = tuple(effects)
     except TypeError as exc:
-        raise TypeError(f"effects must be None or an iterable of effect names; "
-                        f"received {effects!r}") from exc
+        raise TypeError(
+            f"effects must be None or an iterable of effect names; received {effects!r}"
+        ) from exc
     for e in out:
         v.choice("effects", e, EFFECTS)
     if not out:
@@ -182,8 +183,9 @@ def _settings(settings: Mapping | None) -> dict:
     return out
 
 
-def _data(H: np.ndarray, f: np.ndarray, std: np.ndarray | None,
-          settings: dict) -> tuple[m.Data, np.ndarray]:
+def _data(
+    H: np.ndarray, f: np.ndarray, std: np.ndarray | None, settings: dict
+) -> tuple[m.Data, np.ndarray]:
     """Data container and the base model's DSM start (``std``: receptance noise or None)."""
     w = v.omega(f)
     sig = 1.0 / settings["exponential_window_tau_s"] if "exponential_window_tau_s" in settings else 0.0
@@ -198,10 +200,19 @@ def _data(H: np.ndarray, f: np.ndarray, std: np.ndarray | None,
     sC = max(float(np.mean(np.abs(np.diag(C0)))), 1e-4 * np.sqrt(sK * sM))
     wts = 1.0 / np.abs(H) if std is None else 1.0 / std
     if not np.all(np.isfinite(wts)):
-        raise ValueError("H has exactly zero elements: relative noise weights 1/|H| do not exist; "
-                         "give noise as absolute standard deviations")
-    data = m.Data(H=H, freqs=f, omega=w, s=sig + 1j * w, w=wts, noise_known=std is not None,
-                  scales={"M": sM, "K": sK, "C": sC})
+        raise ValueError(
+            "H has exactly zero elements: relative noise weights 1/|H| do not exist; "
+            "give noise as absolute standard deviations"
+        )
+    data = m.Data(
+        H=H,
+        freqs=f,
+        omega=w,
+        s=sig + 1j * w,
+        w=wts,
+        noise_known=std is not None,
+        scales={"M": sM, "K": sK, "C": sC},
+    )
     return data, m.base_x(M0, K0, C0, data)
 
 
@@ -312,8 +323,10 @@ def criticize(
     v.nonsingular(Hr, f)
     n = Hr.shape[-1]
     if f.size * n * n < 4 * 3 * n * (n + 1):
-        raise ValueError(f"freqs has {f.size} lines: too few for the {3 * n * (n + 1) // 2} "
-                         f"parameters of a {n}-dof model")
+        raise ValueError(
+            f"freqs has {f.size} lines: too few for the {3 * n * (n + 1) // 2} "
+            f"parameters of a {n}-dof model"
+        )
     data, x0 = _data(Hr, f, std, sets)
 
     gens = gen.spawn(64)
@@ -354,9 +367,12 @@ def criticize(
     cause, tied, ext = "none", (), base
     if findings and clear(findings[0].delta_elpd, findings[0].delta_elpd_se):
         top = runs[0]
-        tie = [r for r in runs[1:] if clear(r.elpd_i.sum() - base.elpd_i.sum(),
-                                            delta(r.elpd_i, base.elpd_i)[1])
-               and not clear(*delta(top.elpd_i, r.elpd_i))]
+        tie = [
+            r
+            for r in runs[1:]
+            if clear(r.elpd_i.sum() - base.elpd_i.sum(), delta(r.elpd_i, base.elpd_i)[1])
+            and not clear(*delta(top.elpd_i, r.elpd_i))
+        ]
         simpler = [r for r in tie if r.effect.name in top.effect.nests]
         if simpler:
             top = simpler[0]
@@ -369,6 +385,13 @@ def criticize(
         "L_base": np.diagonal(base.effect.L(base.fit.x[None])[0], axis1=1, axis2=2).copy(),
         "L_extended": np.diagonal(ext.effect.L(ext.fit.x[None])[0], axis1=1, axis2=2).copy(),
     }
-    return Critique(cause=cause, findings=findings, base=_identification(base),
-                    extended=_identification(ext), tied=tied, checks=chk, settings=sets,
-                    curves=curves)
+    return Critique(
+        cause=cause,
+        findings=findings,
+        base=_identification(base),
+        extended=_identification(ext),
+        tied=tied,
+        checks=chk,
+        settings=sets,
+        curves=curves,
+    )

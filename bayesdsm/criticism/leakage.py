@@ -58,8 +58,8 @@ def time_profile(z: np.ndarray, freqs: np.ndarray) -> tuple[np.ndarray, np.ndarr
     prof = np.zeros(t.size)
     zf = z.reshape(freqs.size, -1)
     for a in range(0, t.size, 256):
-        E = np.exp(1j * np.outer(t[a:a + 256], w))
-        prof[a:a + 256] = np.sum(np.abs(E @ zf) ** 2, axis=1)
+        E = np.exp(1j * np.outer(t[a : a + 256], w))
+        prof[a : a + 256] = np.sum(np.abs(E @ zf) ** 2, axis=1)
     return t, prof
 
 
@@ -149,9 +149,15 @@ class Leakage(Effect):
             uu = np.outer(u, u)
             Kg = K[None] + (om**2 - lam[r])[:, None, None] * uu
             Cg = C[None] + (2 * zz * om - Cm[r, r])[:, None, None] * uu
-            X = np.concatenate([np.repeat(m_base(M, d)[None], om.size, 0),
-                                tri(Kg) / d.scales["K"], tri(Cg) / d.scales["C"],
-                                np.repeat(x[None, 3 * d.nt:], om.size, 0)], axis=1)
+            X = np.concatenate(
+                [
+                    np.repeat(m_base(M, d)[None], om.size, 0),
+                    tri(Kg) / d.scales["K"],
+                    tri(Cg) / d.scales["C"],
+                    np.repeat(x[None, 3 * d.nt :], om.size, 0),
+                ],
+                axis=1,
+            )
             with np.errstate(all="ignore"):
                 cost = sumsq(self, X)
             cost[~np.isfinite(cost)] = np.inf
@@ -219,8 +225,11 @@ def _repaired(M: np.ndarray, K: np.ndarray, d) -> tuple[np.ndarray, np.ndarray]:
     amp = np.sum(np.abs(d.H), axis=(1, 2))
     pk = np.flatnonzero((amp[1:-1] >= amp[:-2]) & (amp[1:-1] >= amp[2:])) + 1
     good = f_mode[~bad]
-    free = [d.freqs[k] for k in pk[np.argsort(-amp[pk])]
-            if good.size == 0 or np.min(np.abs(good - d.freqs[k])) > 0.05 * d.freqs[k]]
+    free = [
+        d.freqs[k]
+        for k in pk[np.argsort(-amp[pk])]
+        if good.size == 0 or np.min(np.abs(good - d.freqs[k])) > 0.05 * d.freqs[k]
+    ]
     for i, fi in zip(np.flatnonzero(bad), free, strict=False):
         lam[i] = (2 * np.pi * fi) ** 2
     Kr = Ms @ phi @ np.diag(lam) @ phi.T @ Ms

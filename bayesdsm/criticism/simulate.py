@@ -22,8 +22,16 @@ from ..systems import System, random_system
 
 __all__ = ["HiddenCase", "hidden_case", "SIMULATED_EFFECTS", "case_list", "score"]
 
-SIMULATED_EFFECTS = ("none", "structural_damping", "frequency_dependent_damping", "leakage",
-                     "mass_loading", "channel_gain", "channel_delay", "unmeasured_mode")
+SIMULATED_EFFECTS = (
+    "none",
+    "structural_damping",
+    "frequency_dependent_damping",
+    "leakage",
+    "mass_loading",
+    "channel_gain",
+    "channel_delay",
+    "unmeasured_mode",
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,8 +94,9 @@ def _truncated(sys: System, freqs: np.ndarray, T: float) -> np.ndarray:
     return X[:, :n, :]
 
 
-def hidden_case(effect: str, seed: object = None, *, n_freq: int = 200,
-                n: int | None = None) -> HiddenCase:
+def hidden_case(
+    effect: str, seed: object = None, *, n_freq: int = 200, n: int | None = None
+) -> HiddenCase:
     """Draw one hidden-effect case.
 
     Parameters
@@ -149,9 +158,16 @@ def hidden_case(effect: str, seed: object = None, *, n_freq: int = 200,
             S = S + 1j * (a_ * w0 * (w / w0) ** p)[:, None, None] * Cx
         H = np.linalg.inv(S)
         if effect == "leakage":
-            sig = -np.max(np.linalg.eigvals(
-                np.block([[np.zeros((n, n)), np.eye(n)],
-                          [-np.linalg.solve(sys.M, sys.K), -np.linalg.solve(sys.M, sys.C)]])).real)
+            sig = -np.max(
+                np.linalg.eigvals(
+                    np.block(
+                        [
+                            [np.zeros((n, n)), np.eye(n)],
+                            [-np.linalg.solve(sys.M, sys.K), -np.linalg.solve(sys.M, sys.C)],
+                        ]
+                    )
+                ).real
+            )
             T = gen.uniform(1.5, 4.0) / sig
             # An FRF estimated from a record of length T sits on the DFT lines k/(pT)
             # (p-fold zero padding; p = 1 without): p is chosen for about n_freq lines.
@@ -180,10 +196,12 @@ def hidden_case(effect: str, seed: object = None, *, n_freq: int = 200,
             tau = gen.uniform(1e-4, 1e-3)
             H[:, c, :] *= np.exp(-1j * w * tau)[:, None]
             truth["delay_s"], loc = float(tau), (c,)
-    noise = r * np.abs(H) / np.sqrt(2.0) * (gen.standard_normal(H.shape)
-                                           + 1j * gen.standard_normal(H.shape))
-    return HiddenCase(H=H + noise, freqs=f, effect=effect, location=loc, truth=truth,
-                      noise=r, system=sys)
+    noise = (
+        r * np.abs(H) / np.sqrt(2.0) * (gen.standard_normal(H.shape) + 1j * gen.standard_normal(H.shape))
+    )
+    return HiddenCase(
+        H=H + noise, freqs=f, effect=effect, location=loc, truth=truth, noise=r, system=sys
+    )
 
 
 def case_list(n_per_effect: int, n_null: int) -> list[tuple[str, int]]:
@@ -211,7 +229,13 @@ def score(case: HiddenCase, critique) -> dict:
     covered = None
     if correct and case.truth:
         covered = all(top.interval[k][0] <= t <= top.interval[k][1] for k, t in case.truth.items())
-    return {"effect": case.effect, "cause": critique.cause, "tied": list(critique.tied),
-            "correct": bool(correct), "covered": covered,
-            "estimate": dict(top.estimate) if top is not None else {},
-            "truth": dict(case.truth), "location": list(case.location)}
+    return {
+        "effect": case.effect,
+        "cause": critique.cause,
+        "tied": list(critique.tied),
+        "correct": bool(correct),
+        "covered": covered,
+        "estimate": dict(top.estimate) if top is not None else {},
+        "truth": dict(case.truth),
+        "location": list(case.location),
+    }

@@ -33,7 +33,7 @@ class UnmeasuredMode(Effect):
         d, n = self.data, self.data.n
         e = self.extra(X)
         b = e[:, :n] * np.sqrt(d.scales["K"])
-        dd = e[:, n:2 * n] * d.scales["C"] / np.sqrt(d.scales["K"])
+        dd = e[:, n : 2 * n] * d.scales["C"] / np.sqrt(d.scales["K"])
         return b, dd, np.exp(np.clip(e[:, 2 * n], -50, 50)), np.exp(np.clip(e[:, 2 * n + 1], -50, 50))
 
     def condensed(self, X: np.ndarray) -> np.ndarray:
@@ -59,16 +59,28 @@ class UnmeasuredMode(Effect):
         Y = np.concatenate([S.real, S.imag]).reshape(2 * s.size, n * n)
         for z in ZETA_GRID:
             den = 1.0 + s[None] ** 2 / Om[:, None] ** 2 + 2 * z * s[None] / Om[:, None]  # (G, F)
-            cols = [np.ones_like(den), np.broadcast_to(s**2, den.shape),
-                    np.broadcast_to(s, den.shape), -1.0 / den]
+            cols = [
+                np.ones_like(den),
+                np.broadcast_to(s**2, den.shape),
+                np.broadcast_to(s, den.shape),
+                -1.0 / den,
+            ]
             A = np.stack([np.concatenate([c.real, c.imag], axis=1) for c in cols], axis=2)
             coef = np.linalg.pinv(A) @ Y  # (G, 4, n*n)
             for g in range(Om.size):
                 Kg, Mg, Cg, Rg = (coef[g, i].reshape(n, n) for i in range(4))
                 lam, V = np.linalg.eigh(0.5 * (Rg + Rg.T))
                 bvec = np.sqrt(max(lam[-1], 1e-12 * d.scales["K"])) * V[:, -1]
-                X.append(np.concatenate([base_x(Mg, Kg, Cg, d), bvec / np.sqrt(d.scales["K"]),
-                                         np.zeros(n), [np.log(Om[g]), np.log(z)]]))
+                X.append(
+                    np.concatenate(
+                        [
+                            base_x(Mg, Kg, Cg, d),
+                            bvec / np.sqrt(d.scales["K"]),
+                            np.zeros(n),
+                            [np.log(Om[g]), np.log(z)],
+                        ]
+                    )
+                )
         X = np.array(X)
         cost = sumsq(self, X)
         cost[~np.isfinite(cost)] = np.inf
@@ -81,5 +93,4 @@ class UnmeasuredMode(Effect):
 
     def posterior_vars(self, X: np.ndarray) -> dict[str, np.ndarray]:  # noqa: D102
         b, dd, Om, z = self._parts(X)
-        return {"frequency_hz": Om / (2 * np.pi), "hidden_zeta": z, "coupling_b": b,
-                "coupling_d": dd}
+        return {"frequency_hz": Om / (2 * np.pi), "hidden_zeta": z, "coupling_b": b, "coupling_d": dd}

@@ -126,9 +126,11 @@ class Identification:
         return path
 
     def __repr__(self) -> str:
-        return (f"Identification(model={self.model!r}, likelihood={self.likelihood!r}, "
-                f"variables={self.var_names}, converged={self.converged}, "
-                f"rhat_max={self.rhat_max:.4f}, ess_min={self.ess_min:.0f})")
+        return (
+            f"Identification(model={self.model!r}, likelihood={self.likelihood!r}, "
+            f"variables={self.var_names}, converged={self.converged}, "
+            f"rhat_max={self.rhat_max:.4f}, ess_min={self.ess_min:.0f})"
+        )
 
 
 def load(path: str | Path) -> Identification:

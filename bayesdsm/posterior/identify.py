@@ -123,8 +123,9 @@ def identify(
         start = dsm(Hr, f, damping=model, order=p)
         psd = w[[0, -1]] if p is None else np.linspace(w[0], w[-1], _N_PSD_LINES)
         lik = FRFLikelihood(Hr, w, sigma0, layout, psd)
-        theta_hat, root = _best_frf_mode(lik, layout, [
-            _start_matrices(start, blocks), modal_start(Hr, w, blocks)])
+        theta_hat, root = _best_frf_mode(
+            lik, layout, [_start_matrices(start, blocks), modal_start(Hr, w, blocks)]
+        )
         if not np.isfinite(lik(theta_hat))[0]:
             # The unconstrained least-squares optimum lies outside the prior. Net negative
             # damping (a conjugated FRF, a reversed channel) is refused; otherwise (noise
@@ -139,8 +140,7 @@ def identify(
                     "conjugated (the other sign convention) or a channel reversed? See "
                     "bayesdsm.diagnose"
                 )
-            theta_hat = layout.pack(_feasible(mats),
-                                    None if log_scale is None else float(log_scale))
+            theta_hat = layout.pack(_feasible(mats), None if log_scale is None else float(log_scale))
     else:
         y, var = dsm_data(Hr, sigma0)
         lik = DSMLikelihood(y, var, w, layout, model, p)
@@ -154,20 +154,32 @@ def identify(
             f"identify did not converge in {run.n_steps} steps per ensemble: R-hat max "
             f"{run.rhat.max():.4f} (need <= {RHAT_MAX}), bulk ESS min {run.ess.min():.0f} "
             f"(need >= {opts['min_ess']}); raise max_steps or n_walkers",
-            ConvergenceWarning, stacklevel=2,
+            ConvergenceWarning,
+            stacklevel=2,
         )
     tree = _datatree(run, lik, layout, Hr, f, p)
-    tree.attrs.update({
-        "model": model, "likelihood": likelihood, "kind": kind,
-        "noise": _describe_noise(noise), "order": -1 if p is None else p,
-        "converged": int(converged), "rhat_max": float(run.rhat.max()),
-        "ess_min": float(run.ess.min()), "min_ess": opts["min_ess"],
-        "n_steps": run.n_steps, "burn": run.burn, "thin": run.thin, "tau": run.tau,
-        "n_walkers": opts["n_walkers"], "n_ensembles": opts["n_ensembles"],
-        "acceptance": run.acceptance,
-        "convention": "exp(+jwt); H = (K - w^2 M + j L(w))^-1; L = Imag H^-1 PSD; w in rad/s",
-        "chains": "independent emcee ensembles; walkers of one ensemble pooled walker-major",
-    })
+    tree.attrs.update(
+        {
+            "model": model,
+            "likelihood": likelihood,
+            "kind": kind,
+            "noise": _describe_noise(noise),
+            "order": -1 if p is None else p,
+            "converged": int(converged),
+            "rhat_max": float(run.rhat.max()),
+            "ess_min": float(run.ess.min()),
+            "min_ess": opts["min_ess"],
+            "n_steps": run.n_steps,
+            "burn": run.burn,
+            "thin": run.thin,
+            "tau": run.tau,
+            "n_walkers": opts["n_walkers"],
+            "n_ensembles": opts["n_ensembles"],
+            "acceptance": run.acceptance,
+            "convention": "exp(+jwt); H = (K - w^2 M + j L(w))^-1; L = Imag H^-1 PSD; w in rad/s",
+            "chains": "independent emcee ensembles; walkers of one ensemble pooled walker-major",
+        }
+    )
     return Identification(tree)
 
 
@@ -229,8 +241,7 @@ def _best_frf_mode(lik: FRFLikelihood, layout: Layout, starts: list) -> tuple[np
             continue
         mats = _feasible(mats)
         theta_hat, root, _ = frf_mode(lik, layout.pack(mats))
-        key = (not bool(np.isfinite(lik(theta_hat))[0]),
-               float(np.sum(lik.residuals(theta_hat) ** 2)))
+        key = (not bool(np.isfinite(lik(theta_hat))[0]), float(np.sum(lik.residuals(theta_hat) ** 2)))
         if best is None or key < best[0]:
             best = (key, theta_hat, root)
     return best[1], best[2]
@@ -263,7 +274,7 @@ def _datatree(run, lik, layout: Layout, Hr: np.ndarray, f: np.ndarray, p: int | 
         dims[name] = ["order", "row", "col"] if name == "L_coef" else ["row", "col"]
     if layout.log_scale:
         post["noise_scale"] = np.exp(mats["log_scale"])
-    ll = np.concatenate([lik.pointwise(flat[i:i + _CHUNK]) for i in range(0, flat.shape[0], _CHUNK)])
+    ll = np.concatenate([lik.pointwise(flat[i : i + _CHUNK]) for i in range(0, flat.shape[0], _CHUNK)])
     n = Hr.shape[-1]
     coords = {"row": np.arange(n), "col": np.arange(n), "freq": f}
     if p is not None:
@@ -275,9 +286,9 @@ def _datatree(run, lik, layout: Layout, Hr: np.ndarray, f: np.ndarray, p: int | 
             "log_likelihood": {"H": ll.reshape(E, N, -1)},
             "sample_stats": {"lp": run.lp},
         },
-        coords=coords, dims=dims,
+        coords=coords,
+        dims=dims,
     )
-    obs = az.from_dict({"observed_data": {"H": Hr}}, coords=coords,
-                       dims={"H": ["freq", "row", "col"]})
+    obs = az.from_dict({"observed_data": {"H": Hr}}, coords=coords, dims={"H": ["freq", "row", "col"]})
     tree["observed_data"] = obs["observed_data"]
     return tree

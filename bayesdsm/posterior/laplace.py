@@ -18,7 +18,6 @@ from .likelihood import DSMLikelihood, FRFLikelihood
 __all__ = ["frf_mode", "dsm_mode", "sqrt_cov"]
 
 
-
 def sqrt_cov(cov: np.ndarray) -> np.ndarray:
     """A square root ``L`` with ``L Lᵀ = cov`` (symmetric eigen-decomposition, clipped)."""
     cov = 0.5 * (cov + cov.T)
@@ -75,8 +74,12 @@ def frf_mode(lik: FRFLikelihood, theta0: np.ndarray) -> tuple[np.ndarray, np.nda
         n_complex = lik.n_obs
         s2 = (0.5 * float(np.sum(r**2)) + float(np.sum(lik.misfit0))) / n_complex
         theta_hat[-1] = 0.5 * np.log(s2)
-        cov = np.block([[cov * s2, np.zeros((cov.shape[0], 1))],
-                        [np.zeros((1, cov.shape[0])), np.full((1, 1), 1.0 / (4.0 * n_complex))]])
+        cov = np.block(
+            [
+                [cov * s2, np.zeros((cov.shape[0], 1))],
+                [np.zeros((1, cov.shape[0])), np.full((1, 1), 1.0 / (4.0 * n_complex))],
+            ]
+        )
     return theta_hat, sqrt_cov_scaled(cov, np.sqrt(np.diag(cov))), scale
 
 
@@ -165,7 +168,11 @@ def dsm_mode(lik: DSMLikelihood) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     theta = ex.mean.ravel()
     if lik.layout.log_scale:
         theta = np.append(theta, np.log(ex.scale_hat))
-        cov = np.block([[cov, np.zeros((P * T, 1))],
-                        [np.zeros((1, P * T)), np.full((1, 1), 1.0 / (2.0 * lik.n_obs))]])
+        cov = np.block(
+            [
+                [cov, np.zeros((P * T, 1))],
+                [np.zeros((1, P * T)), np.full((1, 1), 1.0 / (2.0 * lik.n_obs))],
+            ]
+        )
     scale = np.sqrt(np.diag(cov))
     return theta, sqrt_cov_scaled(cov, scale), scale

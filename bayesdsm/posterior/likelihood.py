@@ -91,8 +91,15 @@ class FRFLikelihood:
 
     def model(self, mats: dict, tri: bool = True) -> np.ndarray:
         """Model receptance: upper triangles (W, n_freq, T), or (W, n_freq, n, n)."""
-        return receptance(self.w, mats["K"], mats["M"], C=mats.get("C"), D=mats.get("D"),
-                          L_coef=mats.get("L_coef"), tri=tri)
+        return receptance(
+            self.w,
+            mats["K"],
+            mats["M"],
+            C=mats.get("C"),
+            D=mats.get("D"),
+            L_coef=mats.get("L_coef"),
+            tri=tri,
+        )
 
     def pointwise(self, theta: np.ndarray) -> np.ndarray:
         """Log-likelihood per line (W, n_freq); ``-inf`` rows where the prior is zero."""
@@ -105,13 +112,13 @@ class FRFLikelihood:
         sub = {k: val[ok] for k, val in mats.items()}
         r2 = np.empty((int(ok.sum()), self.w.size))
         for start in range(0, r2.shape[0], _CHUNK):  # chunks stay in cache
-            part = {k: val[start:start + _CHUNK] for k, val in sub.items()}
+            part = {k: val[start : start + _CHUNK] for k, val in sub.items()}
             try:
                 e = self.model(part) - self.c[None]
             except np.linalg.LinAlgError:  # a defective or singular set: zero density
-                r2[start:start + _CHUNK] = np.inf
+                r2[start : start + _CHUNK] = np.inf
                 continue
-            r2[start:start + _CHUNK] = np.einsum("wkt,kt->wk", e.real**2 + e.imag**2, self.prec)
+            r2[start : start + _CHUNK] = np.einsum("wkt,kt->wk", e.real**2 + e.imag**2, self.prec)
         r2[~np.isfinite(r2)] = np.inf
         r2 = r2 + self.misfit0[None]
         ll = self.log_norm[None] - r2
@@ -145,8 +152,10 @@ class FRFLikelihood:
         H = self.model(mats, tri=False)[0]  # (F, n, n)
         a, b = np.triu_indices(self.layout.n)  # residual elements
         i, j = a, b  # parameter elements
-        G = -(H[:, a[:, None], i[None, :]] * H[:, j[None, :], b[:, None]]
-              + H[:, a[:, None], j[None, :]] * H[:, i[None, :], b[:, None]])
+        G = -(
+            H[:, a[:, None], i[None, :]] * H[:, j[None, :], b[:, None]]
+            + H[:, a[:, None], j[None, :]] * H[:, i[None, :], b[:, None]]
+        )
         G *= np.where(i == j, 0.5, 1.0)[None, None, :]
         root = np.sqrt(2.0 * self.prec)
         G *= root[:, :, None]

@@ -22,8 +22,13 @@ from .. import _validate as v
 __all__ = ["Run", "SAMPLER_DEFAULTS", "sampler_options", "run_ensembles", "RHAT_MAX"]
 
 RHAT_MAX = 1.01
-SAMPLER_DEFAULTS = {"n_walkers": None, "n_ensembles": 4, "max_steps": 20000, "min_ess": 400,
-                    "max_draws": 1000}
+SAMPLER_DEFAULTS = {
+    "n_walkers": None,
+    "n_ensembles": 4,
+    "max_steps": 20000,
+    "min_ess": 400,
+    "max_draws": 1000,
+}
 _DISPERSION = 1.5  # initial walkers: z ~ N(0, 1.5² I), over-dispersed w.r.t. Laplace
 _FIRST_CHUNK = 30
 _MIN_TAUS = 12
@@ -38,9 +43,7 @@ def sampler_options(kwargs: dict, n_par: int) -> dict:
     """
     unknown = sorted(set(kwargs) - set(SAMPLER_DEFAULTS))
     if unknown:
-        raise ValueError(
-            f"unknown sampler option(s) {unknown}; accepted: {sorted(SAMPLER_DEFAULTS)}"
-        )
+        raise ValueError(f"unknown sampler option(s) {unknown}; accepted: {sorted(SAMPLER_DEFAULTS)}")
     opts = {**SAMPLER_DEFAULTS, **kwargs}
     if opts["n_walkers"] is None:
         w = max(32, min(2 * n_par + 2, n_par + 34))
@@ -108,8 +111,11 @@ def _moves(emcee, n_walkers: int, d: int) -> list:
     else a whitened random-walk Metropolis of scale 2.38/√d.
     """
     if n_walkers >= 2 * d:
-        return [(emcee.moves.DEMove(), 0.4), (emcee.moves.DESnookerMove(), 0.1),
-                (_independence_move(emcee, d), 0.5)]
+        return [
+            (emcee.moves.DEMove(), 0.4),
+            (emcee.moves.DESnookerMove(), 0.1),
+            (_independence_move(emcee, d), 0.5),
+        ]
     rw = emcee.moves.GaussianMove(np.full(d, 2.38**2 / d))
     return [(rw, 0.5), (_independence_move(emcee, d), 0.5)]
 
@@ -190,14 +196,18 @@ def run_ensembles(
                 # from where the walkers are: walkers strung out along a direction the
                 # data do not bound (an improper posterior) then show as R-hat/ESS not
                 # met, with a ConvergenceWarning, instead of an emcee ValueError.
-                states[i] = s.run_mcmc(states[i], chunk, progress=False,
-                                       skip_initial_state_check=steps > 0)
+                states[i] = s.run_mcmc(
+                    states[i], chunk, progress=False, skip_initial_state_check=steps > 0
+                )
             steps += chunk
             if bar is not None:
                 bar.update(chunk)
             run = _diagnose(samplers, steps, theta_hat, root, opts, az_rhat, az_ess, emcee)
-            done = (run.rhat.max() <= RHAT_MAX and run.ess.min() >= opts["min_ess"]
-                    and steps >= _MIN_TAUS * run.tau)
+            done = (
+                run.rhat.max() <= RHAT_MAX
+                and run.ess.min() >= opts["min_ess"]
+                and steps >= _MIN_TAUS * run.tau
+            )
             if done or steps >= opts["max_steps"]:
                 return run
             chunk = max(_FIRST_CHUNK, steps // 2)

@@ -102,9 +102,17 @@ def _half_power(mag: np.ndarray, w: np.ndarray, k: int) -> float:
     p2 = mag**2
     below_lo = np.nonzero(p2[:k] <= half)[0]
     below_hi = k + np.nonzero(p2[k:] <= half)[0]
-    w_lo = w[0] if below_lo.size == 0 else np.interp(
-        half, p2[below_lo[-1]:below_lo[-1] + 2], w[below_lo[-1]:below_lo[-1] + 2])
-    w_hi = w[-1] if below_hi.size == 0 else np.interp(
-        half, p2[below_hi[0] - 1:below_hi[0] + 1][::-1], w[below_hi[0] - 1:below_hi[0] + 1][::-1])
+    w_lo = (
+        w[0]
+        if below_lo.size == 0
+        else np.interp(half, p2[below_lo[-1] : below_lo[-1] + 2], w[below_lo[-1] : below_lo[-1] + 2])
+    )
+    w_hi = (
+        w[-1]
+        if below_hi.size == 0
+        else np.interp(
+            half, p2[below_hi[0] - 1 : below_hi[0] + 1][::-1], w[below_hi[0] - 1 : below_hi[0] + 1][::-1]
+        )
+    )
     dw = np.diff(w).min() if w.size > 1 else w[0]
     return float(max(0.5 * (w_hi - w_lo), 0.25 * dw))

@@ -90,8 +90,9 @@ def modal(system: System) -> Modal:
     P = rb @ rb.T
     if me == 0:
         z = np.zeros((0, system.n), complex)
-        return Modal(np.zeros(0, complex), np.zeros((0, system.n, system.n), complex), P,
-                     rb.shape[1], z, z)
+        return Modal(
+            np.zeros(0, complex), np.zeros((0, system.n, system.n), complex), P, rb.shape[1], z, z
+        )
     Ce = el.T @ system.C @ el
     A = np.block([[np.zeros((me, me)), np.eye(me)], [-np.diag(lam[~is_rb]), -Ce]])
     poles, V = np.linalg.eig(A)

@@ -112,7 +112,10 @@ def exponential_window(system: System, tau: float) -> System:
         )
     M, C = system.M, system.C
     return System(
-        M, system.K + C / t + M / t**2, C + 2.0 * M / t, system.D,
+        M,
+        system.K + C / t + M / t**2,
+        C + 2.0 * M / t,
+        system.D,
         name=f"{system.name} (exponential window tau={t:g} s)",
         info={**system.info, "window_tau_s": t},
     )
@@ -143,8 +146,14 @@ def remove_exponential_window(system: System, tau: float) -> System:
     if system.L_extra is not None:
         raise ValueError("system has an L_extra: the window's closed form needs L(ω) = ωC + D")
     M, C = system.M, system.C
-    return System(M, system.K - C / t + M / t**2, C - 2.0 * M / t, system.D,
-                  name=f"{system.name} (window tau={t:g} s removed)", info=dict(system.info))
+    return System(
+        M,
+        system.K - C / t + M / t**2,
+        C - 2.0 * M / t,
+        system.D,
+        name=f"{system.name} (window tau={t:g} s removed)",
+        info=dict(system.info),
+    )
 
 
 def _receptance_batch(H: object, freqs: object) -> tuple[np.ndarray, np.ndarray]:
@@ -211,17 +220,18 @@ def mass_loading(
     _square(Hm, "mass loading")
     test = v.choice("test", test, MASS_LOADING_TESTS)
     n = Hm.shape[-1]
-    z = _attachment(v.omega(f), v.per_dof(added_mass, n, "added_mass"),
-                    v.per_dof(added_stiffness, n, "added_stiffness"))
+    z = _attachment(
+        v.omega(f),
+        v.per_dof(added_mass, n, "added_mass"),
+        v.per_dof(added_stiffness, n, "added_stiffness"),
+    )
     if test == "roving":
         diag = np.diagonal(Hm, axis1=-2, axis2=-1)  # (..., n_freq, n): H_jj
         return Hm / (1.0 + z * diag)[..., None, :]
     return add_dynamic_stiffness(Hm, z[:, :, None] * np.eye(n))
 
 
-def roving_sensor_mass(
-    H: np.ndarray, freqs: np.ndarray, mass: float | Sequence[float]
-) -> np.ndarray:
+def roving_sensor_mass(H: np.ndarray, freqs: np.ndarray, mass: float | Sequence[float]) -> np.ndarray:
     """FRF measured with one roving accelerometer of mass ``m_s`` at the response dof.
 
     Row ``i`` is measured with the sensor at dof ``i`` (and nowhere else), so it comes
@@ -347,7 +357,7 @@ def measured_subset(
     chunk = max(1, _CHUNK_BYTES // (16 * n * n))
     parts = []
     for start in range(0, f.size, chunk):  # a handful of chunks bounds the memory
-        S = system.S(f[start:start + chunk])
+        S = system.S(f[start : start + chunk])
         try:
             X = np.linalg.solve(S, np.broadcast_to(E, (S.shape[0], n, idx.size)))
         except np.linalg.LinAlgError as exc:
@@ -409,10 +419,13 @@ def add_unmeasured_mode(
     extra = system.L_extra
     L_extra = None if extra is None else (lambda w: _grow_batch(extra(w), n))
     return System(
-        M, grow(system.K) + m * wa**2 * coupling, grow(system.C) + 2 * z * m * wa * coupling,
-        grow(system.D), L_extra=L_extra, name=f"{system.name} + hidden oscillator at dof {i}",
-        info={**system.info, "unmeasured_mode": {"dof": i, "frequency_hz": fa, "mass": m,
-                                                 "zeta": z}},
+        M,
+        grow(system.K) + m * wa**2 * coupling,
+        grow(system.C) + 2 * z * m * wa * coupling,
+        grow(system.D),
+        L_extra=L_extra,
+        name=f"{system.name} + hidden oscillator at dof {i}",
+        info={**system.info, "unmeasured_mode": {"dof": i, "frequency_hz": fa, "mass": m, "zeta": z}},
     )
 
 
@@ -430,7 +443,12 @@ def _oscillator_stiffness(w: np.ndarray, fa: float, m: float, zeta: float) -> np
 
 
 def unmeasured_mode(
-    H: np.ndarray, freqs: np.ndarray, frequency_hz: float, *, dof: int, mass: float,
+    H: np.ndarray,
+    freqs: np.ndarray,
+    frequency_hz: float,
+    *,
+    dof: int,
+    mass: float,
     zeta: float = 0.01,
 ) -> np.ndarray:
     """The FRF of the structure with a hidden oscillator on ``dof``, computed from ``H``.

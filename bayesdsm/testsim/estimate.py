@@ -61,8 +61,12 @@ def _window_pair(window: object) -> tuple[object, object]:
     """A single spec (for both channels) or a ``(force_spec, response_spec)`` pair."""
     if isinstance(window, tuple) and len(window) == 2 and not isinstance(window[0], str):
         return window[0], window[1]
-    if (isinstance(window, tuple) and len(window) == 2 and isinstance(window[0], str)
-            and isinstance(window[1], (str, tuple))):
+    if (
+        isinstance(window, tuple)
+        and len(window) == 2
+        and isinstance(window[0], str)
+        and isinstance(window[1], (str, tuple))
+    ):
         return window[0], window[1]
     return window, window
 
@@ -150,9 +154,7 @@ def estimate_frf(
     seg_len = v.positive_int(n_samples // cyc if nperseg is None else nperseg, "nperseg", 2)
     L = seg_len * cyc
     if L > n_samples:
-        raise ValueError(
-            f"nperseg × cyclic = {L} exceeds the block length n_samples = {n_samples}"
-        )
+        raise ValueError(f"nperseg × cyclic = {L} exceeds the block length n_samples = {n_samples}")
     if isinstance(overlap, bool) or not isinstance(overlap, (int, float, np.floating)):
         raise TypeError(f"overlap must be a float in [0, 1); received {overlap!r}")
     if not 0.0 <= float(overlap) < 1.0:
@@ -181,7 +183,8 @@ def estimate_frf(
     H1 = np.linalg.solve(np.swapaxes(Sxx, 1, 2), np.swapaxes(Syx, 1, 2)).swapaxes(1, 2)
     Sxy = np.conj(np.swapaxes(Syx, 1, 2))
     coh = np.einsum("koi,kio->ko", H1, Sxy).real / np.maximum(
-        np.einsum("koo->ko", Syy).real, np.finfo(float).tiny)
+        np.einsum("koo->ko", Syy).real, np.finfo(float).tiny
+    )
     if method == "H1":
         H = H1
     elif method == "H2":

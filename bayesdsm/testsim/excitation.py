@@ -84,9 +84,13 @@ def _sizes(
     n_samples: object, fs: object, n_in: object, n_blocks: object, rms: object, min_samples: int
 ) -> tuple[int, float, int, int, float]:
     """The checked record sizes, sampling rate (Hz) and RMS (N) of the random signals."""
-    return (v.positive_int(n_samples, "n_samples", minimum=min_samples),
-            v.real(fs, "fs", minimum=0.0, strict=True), v.positive_int(n_in, "n_in"),
-            v.positive_int(n_blocks, "n_blocks"), v.real(rms, "rms", minimum=0.0, strict=True))
+    return (
+        v.positive_int(n_samples, "n_samples", minimum=min_samples),
+        v.real(fs, "fs", minimum=0.0, strict=True),
+        v.positive_int(n_in, "n_in"),
+        v.positive_int(n_blocks, "n_blocks"),
+        v.real(rms, "rms", minimum=0.0, strict=True),
+    )
 
 
 def _band_mask(n: int, fs: float, band: object) -> np.ndarray:
@@ -167,7 +171,7 @@ def burst_random(
     if b > 1:
         raise ValueError(f"burst must be a fraction in (0, 1]; received {burst}")
     x = random(n_samples, fs, n_in=n_in, n_blocks=n_blocks, band=band, rms=rms, seed=seed)
-    x[:, int(round(b * x.shape[1])):, :] = 0.0
+    x[:, int(round(b * x.shape[1])) :, :] = 0.0
     x[:, 0, :] = 0.0
     return x
 

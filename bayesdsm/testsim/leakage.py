@@ -186,7 +186,11 @@ def impulse_response(system: System, t: np.ndarray, *, output: str = "accelerati
 
 
 def truncated_frf(
-    system: System, fs: float, n_samples: int, *, output: str = "acceleration",
+    system: System,
+    fs: float,
+    n_samples: int,
+    *,
+    output: str = "acceleration",
     kind: str = "receptance",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Exact FRF of an impulse test whose record is cut at ``T = n_samples/fs``.

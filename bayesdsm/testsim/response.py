@@ -168,8 +168,9 @@ def _apply(x: np.ndarray, G: np.ndarray) -> np.ndarray:
     return np.einsum("...ti,oi->...to", x, G)
 
 
-def _rigid(u: np.ndarray, u_prev: np.ndarray, first: np.ndarray, h: float, hold: str,
-           p: int) -> np.ndarray:
+def _rigid(
+    u: np.ndarray, u_prev: np.ndarray, first: np.ndarray, h: float, hold: str, p: int
+) -> np.ndarray:
     """Exact velocity (p=1) or displacement (p=0) of a unit free mass under the held force."""
     if hold == "foh":
         dv = np.where(first[:, None], 0.0, 0.5 * h * (u_prev + u))
@@ -307,9 +308,7 @@ def blocks(signal: np.ndarray, n_samples: int, *, discard: int = 0) -> np.ndarra
     d = v.positive_int(discard, "discard", minimum=0)
     nb = (x.shape[-2] - d) // n
     if nb < 1:
-        raise ValueError(
-            f"signal of {x.shape[-2]} samples holds no block of {n} after discarding {d}"
-        )
-    x = x[..., d:d + nb * n, :]
+        raise ValueError(f"signal of {x.shape[-2]} samples holds no block of {n} after discarding {d}")
+    x = x[..., d : d + nb * n, :]
     x = x.reshape(*x.shape[:-2], nb, n, x.shape[-1])
     return x.reshape(-1, n, x.shape[-1])

@@ -72,6 +72,9 @@ class System:
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"{key} must be finite")
             mats[key] = arr
+        if not np.all(np.isfinite(M)):
+            raise ValueError("M must be finite")
+        _check_mass(M, "M")
         for key, arr in mats.items():
             object.__setattr__(self, key, arr)
 
@@ -190,11 +193,41 @@ def modal_damping(M: np.ndarray, K: np.ndarray, zeta: float | Sequence[float]) -
     ``C = M Φ diag(2 ζ_r Ω_r) Φᵀ M`` with mass-normalised modes ``Φ`` (``ΦᵀMΦ = I``) and
     undamped circular frequencies ``Ω_r``. Rigid-body modes (Ω = 0) get no damping.
     """
-    lam, phi = sla.eigh(K, M)
+    M = _check_mass(np.asarray(M, dtype=float), "M")
+    K = np.asarray(K, dtype=float)
+    if K.shape != M.shape or not np.all(np.isfinite(K)):
+        raise ValueError(f"K must be a finite array of shape {M.shape} like M; received shape {K.shape}")
+    try:
+        z = np.broadcast_to(np.asarray(zeta, dtype=float), (M.shape[0],))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(
+            f"zeta must be a float or one ratio per mode ({M.shape[0]}); received {zeta!r}"
+        ) from exc
+    if not np.all(np.isfinite(z)) or np.any(z < 0):
+        raise ValueError(f"zeta must be finite damping ratios >= 0; received {zeta!r}")
+    lam, phi = sla.eigh(0.5 * (K + K.T), M)
     Om = np.sqrt(np.clip(lam, 0.0, None))
-    z = np.broadcast_to(np.asarray(zeta, dtype=float), Om.shape)
     C = M @ phi @ np.diag(2.0 * z * Om) @ phi.T @ M
     return 0.5 * (C + C.T)
+
+
+def _check_mass(M: np.ndarray, name: str) -> np.ndarray:
+    """``M`` if it is symmetric positive definite, else ``ValueError`` naming it."""
+    scale = float(np.max(np.abs(M))) if M.size else 0.0
+    if not np.allclose(M, M.T, rtol=1e-10, atol=1e-12 * scale):
+        raise ValueError(
+            f"{name} must be symmetric; received max |{name} - {name}.T| = "
+            f"{float(np.max(np.abs(M - M.T))):.3g}"
+        )
+    try:
+        np.linalg.cholesky(0.5 * (M + M.T))
+    except np.linalg.LinAlgError:
+        lam = np.linalg.eigvalsh(0.5 * (M + M.T))
+        raise ValueError(
+            f"{name} must be positive definite (a mass matrix); "
+            f"received smallest eigenvalue {lam[0]:.3g}"
+        ) from None
+    return M
 
 
 def proportional_damping(M: np.ndarray, K: np.ndarray, alpha: float, beta: float) -> np.ndarray:
@@ -210,6 +243,9 @@ def seed_4dof(zeta: float = 0.02, k: float = 1.0e5, m: float = 1.0) -> System:
     decimal) by ``k·m = 10⁵``: the default here is ``k = 10⁵ N/m, m = 1 kg``, which keeps
     every stated modal damping ratio at 2 %. See ``studies/table1.py``.
     """
+    for name, val in (("k", k), ("m", m)):
+        if not (np.isfinite(val) and val > 0):
+            raise ValueError(f"{name} must be finite and > 0; received {val!r}")
     M, K = chain([m] * 4, [k] * 4, grounded=(True, False))
     C = modal_damping(M, K, zeta)
     return System(M, K, C, name="seed 4-dof chain", info={"k": k, "m": m, "zeta": zeta})

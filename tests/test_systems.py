@@ -94,3 +94,39 @@ def test_structural_and_frequency_dependent_L():
 def test_system_rejects_bad_shapes():
     with pytest.raises(ValueError, match="K must have shape"):
         bd.System(np.eye(2), np.eye(3))
+
+
+@pytest.mark.parametrize(
+    ("M", "match"),
+    [
+        (np.diag([1.0, -1.0]), "M must be positive definite"),
+        (np.diag([1.0, 0.0]), "M must be positive definite"),
+        (np.array([[1.0, 0.5], [0.0, 1.0]]), "M must be symmetric"),
+        (np.array([[1.0, np.nan], [np.nan, 1.0]]), "M must be finite"),
+    ],
+)
+def test_system_rejects_a_mass_that_is_not_symmetric_positive_definite(M, match):
+    with pytest.raises(ValueError, match=match):
+        bd.System(M, np.eye(2))
+
+
+@pytest.mark.parametrize("zeta", [-0.01, [0.02, -0.02], np.nan, [0.02, 0.02, 0.02]])
+def test_modal_damping_rejects_bad_ratios(zeta):
+    M, K = bd.chain([1.0, 1.0], [1e5, 1e5])
+    with pytest.raises(ValueError, match="zeta"):
+        bd.modal_damping(M, K, zeta)
+
+
+@pytest.mark.parametrize(
+    ("kw", "name"), [({"zeta": -0.02}, "zeta"), ({"k": 0.0}, "k"), ({"m": -1.0}, "m")]
+)
+def test_seed_4dof_rejects_non_physical_parameters(kw, name):
+    with pytest.raises(ValueError, match=name):
+        bd.seed_4dof(**kw)
+
+
+def test_modal_damping_gives_each_mode_its_ratio():
+    M, K = bd.chain([1.0, 2.0, 1.5], [1e5, 2e5, 1e5])
+    zeta = np.array([0.01, 0.03, 0.05])
+    _, z = bd.System(M, K, bd.modal_damping(M, K, zeta)).modes()
+    np.testing.assert_allclose(np.sort(z), zeta, rtol=1e-9)

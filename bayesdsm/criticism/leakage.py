@@ -16,6 +16,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .._linalg import inv
+from ..modal.decomposition import pole_residue
 from ..systems import modal_damping
 from ._model import Effect, base_mats, base_x, stiffness, sumsq, tri
 
@@ -25,17 +26,11 @@ _MAX_GRID = 401
 
 def modal(M: np.ndarray, K: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Poles ``(B, 2n)`` and residue matrices ``(B, 2n, n, n)`` of ``(s²M + sC + K)⁻¹``."""
-    B, n = M.shape[0], M.shape[-1]
-    Minv = inv(M)
-    A = np.zeros((B, 2 * n, 2 * n))
-    A[:, :n, n:] = np.eye(n)
-    A[:, n:, :n] = -Minv @ K
-    A[:, n:, n:] = -Minv @ C
-    lam, V = np.linalg.eig(A)
-    W = inv(V)
-    left = W[:, :, n:] @ Minv  # (B, 2n, n): row r is w_rᵀ B
-    R = V[:, :n, :].transpose(0, 2, 1)[:, :, :, None] * left[:, :, None, :]
-    return lam, R
+    try:
+        pr = pole_residue(M, K, C)
+    except np.linalg.LinAlgError as exc:
+        raise ValueError(f"a matrix of shape {M.shape[-2:]} in the stack is singular") from exc
+    return pr.poles, pr.residues
 
 
 #: Peak-to-median ratio of the residual's time profile below which no truncation

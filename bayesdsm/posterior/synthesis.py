@@ -1,14 +1,9 @@
 """Batched FRF synthesis: receptance of many parameter sets on many lines at once.
 
 For the viscous, structural and viscous+structural models the receptance is built from
-one eigen-decomposition per parameter set (a modal sum vectorised over the lines):
-
-* with viscous damping, the first-order form ``A = [[0, I], [−M⁻¹K', −M⁻¹C]]``
-  (``K' = K + jD``), ``A = V Λ V⁻¹``, gives
-  ``H(jω) = Σ_r V[:n, r] (V⁻¹B)[r, :] / (jω − λ_r)`` with ``B = [0; M⁻¹]``;
-* with structural damping only, ``M⁻¹K' = V μ V⁻¹`` gives
-  ``H(ω) = Σ_r V[:, r] (V⁻¹M⁻¹)[r, :] / (μ_r − ω²)``.
-
+one eigen-decomposition per parameter set (a modal sum vectorised over the lines): the
+pole–residue form ``H(jω) = Σ_r R_r / (jω − λ_r)`` of
+:func:`bayesdsm.modal.pole_residue` (first-order form of ``M s² + C s + K + jD``).
 These are algebraic identities, exact at every line. The frequency-dependent ``poly``
 model uses one batched ``numpy.linalg.solve`` over (sets × lines).
 """
@@ -16,6 +11,8 @@ model uses one batched ``numpy.linalg.solve`` over (sets × lines).
 from __future__ import annotations
 
 import numpy as np
+
+from ..modal.decomposition import pole_residue
 
 __all__ = ["receptance", "receptance_direct"]
 
@@ -70,23 +67,15 @@ def receptance(
 def _modal(w, K, M, C, D, tri):
     """Modal synthesis (see the module docstring)."""
     W, n = K.shape[0], K.shape[-1]
-    Kc = K if D is None else K + 1j * D
-    Minv = np.linalg.inv(M)
-    if C is None:
-        mu, V = np.linalg.eig(Minv @ Kc)  # (W, n), (W, n, n)
-        right = np.linalg.solve(V, Minv.astype(V.dtype))  # (W, n, n): V⁻¹ M⁻¹
-        g = 1.0 / (mu[:, None, :] - (w**2)[None, :, None])  # (W, F, n)
-        left = V
+    pr = pole_residue(M, K, C, D)
+    lam, lt, right = pr.poles, pr.left, pr.right  # (W, 2n), (W, 2n, n), (W, 2n, n)
+    if pr.paired:  # no C: each pair ±jν_r sums to l_r (2λ_r r_r)ᵀ / (μ_r − ω²), μ = −λ²
+        if pr.n_rigid:  # an exactly singular K + jD: the direct solve takes it
+            raise np.linalg.LinAlgError("rigid-body mode without viscous damping")
+        lam, lt = lam[:, :n], lt[:, :n]
+        right = 2 * lam[:, :, None] * right[:, :n]
+        g = 1.0 / (-(lam**2)[:, None, :] - (w**2)[None, :, None])  # (W, F, n)
     else:
-        A = np.zeros((W, 2 * n, 2 * n), dtype=np.result_type(Kc, C))
-        A[:, :n, n:] = np.eye(n)
-        A[:, n:, :n] = -Minv @ Kc
-        A[:, n:, n:] = -Minv @ C
-        lam, V = np.linalg.eig(A)  # (W, 2n), (W, 2n, 2n)
-        B = np.zeros((W, 2 * n, n), dtype=V.dtype)
-        B[:, n:, :] = Minv
-        right = np.linalg.solve(V, B)  # (W, 2n, n)
-        left = V[:, :n, :]  # (W, n, 2n)
         # g = 1/(jω − λ), written out in real arithmetic (complex division is slow).
         re = np.broadcast_to(-lam.real[:, None, :], (W, w.size, 2 * n))
         im = w[None, :, None] - lam.imag[:, None, :]
@@ -95,7 +84,6 @@ def _modal(w, K, M, C, D, tri):
         g.real = re / den
         g.imag = -im / den
     # Residue matrices R_r = left[:, r] ⊗ right[r, :]: (W, modes, n, n), flattened.
-    lt = np.swapaxes(left, -1, -2)
     if tri:
         iu = np.triu_indices(n)
         R = lt[:, :, iu[0]] * right[:, :, iu[1]]  # (W, modes, T)

@@ -15,11 +15,10 @@ Derivatives: the kind with power ``p`` of ``s`` has residues ``R_r λ_r^p`` and 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import scipy.linalg as sla
 
+from ..modal.decomposition import PoleResidue, pole_residue
 from ..systems import System
 
 #: Relative size below which an eigenvalue of K (in the mass metric) is a rigid-body mode.
@@ -27,28 +26,8 @@ RIGID_TOL = 1e-9
 KIND_OF_OUTPUT = {"displacement": 0, "velocity": 1, "acceleration": 2}
 
 
-@dataclass(frozen=True, eq=False)
-class Modal:
-    """Poles (rad/s), receptance residues (m/N/s) and rigid-body projector (1/kg)."""
-
-    poles: np.ndarray  # (m,) complex
-    residues: np.ndarray  # (m, n, n) complex, R_r = outer(left_r, right_r)
-    rigid: np.ndarray  # (n, n) real
-    n_rigid: int
-    left: np.ndarray  # (m, n) complex
-    right: np.ndarray  # (m, n) complex
-
-    def direct(self, p: int) -> np.ndarray:
-        """Constant (impulsive) term of the kind of power ``p``: 0, 0, ``P + Σ R λ``."""
-        if p < 2:
-            return np.zeros(self.rigid.shape)
-        return self.rigid + np.einsum("r,rij->ij", self.poles, self.residues).real
-
-    def frf(self, omega: np.ndarray, p: int) -> np.ndarray:
-        """Continuous-time FRF ``(jω)^p H(jω)`` of shape (n_freq, n, n) from the pole form."""
-        s = 1j * np.asarray(omega, dtype=float)
-        el = np.einsum("kr,rij->kij", 1.0 / (s[:, None] - self.poles[None, :]), self.residues)
-        return (s**p)[:, None, None] * (self.rigid[None] / (s**2)[:, None, None] + el)
+#: The pole–residue form of a System (poles, left, right, residues, rigid, n_rigid).
+Modal = PoleResidue
 
 
 def viscous_only(system: System, what: str) -> None:
@@ -79,28 +58,8 @@ def rigid_modes(system: System) -> np.ndarray:
 
 
 def modal(system: System) -> Modal:
-    """Pole–residue form of a viscous System (see the module docstring)."""
+    """Pole–residue form of a viscous System (module docstring), poles by ``|λ|``."""
     viscous_only(system, "the pole-residue form")
-    lam, phi = sla.eigh(system.K, system.M)
-    scale = max(np.abs(lam).max(), 1e-300)
-    is_rb = np.abs(lam) <= RIGID_TOL * scale
-    rb = rigid_modes(system)
-    el = phi[:, ~is_rb]
-    me = el.shape[1]
-    P = rb @ rb.T
-    if me == 0:
-        z = np.zeros((0, system.n), complex)
-        return Modal(
-            np.zeros(0, complex), np.zeros((0, system.n, system.n), complex), P, rb.shape[1], z, z
-        )
-    Ce = el.T @ system.C @ el
-    A = np.block([[np.zeros((me, me)), np.eye(me)], [-np.diag(lam[~is_rb]), -Ce]])
-    poles, V = np.linalg.eig(A)
-    if np.linalg.cond(V) > 1e10:
-        raise ValueError("system has (nearly) repeated defective poles, e.g. critical damping")
-    W = np.linalg.inv(V)
-    left = el @ V[:me, :]  # (n, 2me): displacement part of each right eigenvector
-    right = W[:, me:] @ el.T  # (2me, n): input part of each left eigenvector
-    R = np.einsum("ir,rj->rij", left, right)
-    order = np.lexsort((poles.imag, np.abs(poles)))
-    return Modal(poles[order], R[order], P, rb.shape[1], left.T[order], right[order])
+    mod = pole_residue(system.M, system.K, system.C, rigid_tol=RIGID_TOL, max_cond=1e10)
+    order = np.lexsort((mod.poles.imag, np.abs(mod.poles)))
+    return Modal(mod.poles[order], mod.left[order], mod.right[order], mod.rigid, mod.n_rigid)

@@ -278,3 +278,14 @@ def test_eq13_bad_input_is_named():
             np.linspace(1, 90, 50),
             poles=[0, 0, 0],
         )
+
+
+def test_synthesis_falls_back_to_the_solve_for_an_exact_rigid_body_mode_without_c():
+    # posterior.synthesis uses the paired form for structural damping; an exactly zero μ
+    # (no pole pair) goes to its direct solve, which gives the same receptance.
+    from bayesdsm.posterior.synthesis import receptance
+
+    M, K, D = np.diag([1.0, 2.0]), np.diag([0.0, 1e4]), np.diag([0.0, 200.0])
+    w = 2 * np.pi * np.linspace(1.0, 50.0, 100)
+    H = receptance(w, K[None], M[None], D=D[None])[0]
+    assert _rel(H, _direct(w, M, K, None, D)) < RECON

@@ -46,11 +46,12 @@ class PoleResidue:
     right : ndarray, shape (..., m, n), complex
         ``r_r``: input part of each left eigenvector (scaled so that ``R_r = l_r r_rᵀ``).
     rigid : ndarray, shape (..., n, n), float
-        ``P`` (1/kg), the undamped rigid-body part ``P/s²``; zero without the split.
+        ``P`` (1/kg), the undamped rigid-body part ``P/s²``; zero without the split
+        (but for an exactly zero ``μ_r`` of the paired form, see ``paired``).
     n_rigid : int
         Number of rigid-body modes split off (the largest number in the batch).
     paired : bool
-        True without viscous damping (``C`` omitted): then ``m = 2n`` and the poles
+        True without viscous damping (``C`` omitted, no ``rigid_tol``): ``m = 2n``, poles
         are ``±jν_r``, ``ν_r = √μ_r`` (``μ_r`` the eigenvalues of ``M⁻¹(K + jD)``):
         ``poles[..., n:] = −poles[..., :n]``, ``left[..., n:, :] = left[..., :n, :]``,
         ``right[..., n:, :] = −right[..., :n, :]``, so that each pair sums to

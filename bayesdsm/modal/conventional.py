@@ -120,7 +120,9 @@ def conventional_from_frf(
 
     ``M`` and ``K`` come from the DSM regression (Eq. 14, :func:`bayesdsm.dsm`), the
     damping ratios from ``poles`` (a modal analysis) or, without them, from the poles
-    of the DSM-identified ``(M, K, C)``.
+    with ``Im λ > 0`` of the DSM-identified ``(M, K, C)`` (the symmetric parts of the
+    viscous regression; an overdamped mode of that fit has none and gets
+    :data:`UNIDENTIFIED_ZETA`).
 
     Parameters
     ----------

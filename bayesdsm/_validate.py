@@ -139,8 +139,12 @@ def nonsingular(H: np.ndarray, f: np.ndarray, name: str = "H") -> np.ndarray:
     return sv
 
 
-def noise_std(noise: object, H: np.ndarray, name: str = "noise") -> np.ndarray | None:
+def noise_spec(noise: object, H: np.ndarray, name: str = "noise") -> np.ndarray | None:
     """Absolute complex standard deviation of each element of ``H``, or ``None``.
+
+    Reads the ``noise`` argument of the entry points (see :func:`bayesdsm._prepare.prepare`,
+    its only caller); not to be confused with :func:`bayesdsm.noise_std`, which builds
+    standard deviations from a level and a reading.
 
     ``None`` means "estimate it". A float ``r`` means ``r·|H|`` on every line and element
     (real and imaginary parts each ``r·|H|/√2``). An array is broadcast to ``H.shape``

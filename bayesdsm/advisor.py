@@ -18,15 +18,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate as v
-from .diagnostics import (
-    _noise_line,
-    _noise_receptance,
-    dsm_var_total,
-    floor_from_var,
-    limiting_frequency,
-)
+from ._prepare import min_lines, prepare
+from .diagnostics import describe_noise, floor_from_var, limiting_frequency, receptance_noise
+from .propagation import dsm_var_total
 
-__all__ = ["Advice", "Candidate", "advise_dofs", "plot_advice", "MAX_EXHAUSTIVE"]
+__all__ = ["Advice", "Candidate", "advise_dofs", "MAX_EXHAUSTIVE"]
 
 #: Sizes with at most this many subsets are searched exhaustively; larger ones by a
 #: greedy forward selection followed by Fedorov-type single exchanges.
@@ -149,7 +145,7 @@ class Advice:
         lines = [
             f"{self.n_dofs} measured dofs; regression band {self.band[0]:.4g}-{self.band[1]:.4g} Hz"
         ]
-        lines.append(_noise_line(self.noise_model, self.noise_level, self.noise_std))
+        lines.append(describe_noise(self.noise_model, self.noise_level, self.noise_std))
         lines.append(
             "size  best dofs                    pred. error  f_lim (Hz)  coverage  margin  search"
         )
@@ -200,7 +196,8 @@ def advise_dofs(
     sizes : iterable of int, optional
         Subset sizes to consider (default ``2 … n``).
     band : (float, float), optional
-        Lines ``f_lo ≤ f ≤ f_hi`` (Hz) used in the regression of C (default: all).
+        Lines ``f_lo ≤ f ≤ f_hi`` (Hz) used in the regression of C (default: all); at
+        least :func:`bayesdsm._prepare.min_lines` ``(1) = 3`` of them.
     top : int
         Candidates kept per size.
 
@@ -236,17 +233,15 @@ def advise_dofs(
     batch: the SVD is most of the time), batches on up to 2 threads; the result does not
     depend on the number of threads.
     """
-    Hm = v.frf(H)
-    f = v.freqs(freqs, Hm.shape[0])
-    v.choice("kind", kind, v.KINDS)
-    n = Hm.shape[1]
+    m = prepare(H, freqs, kind=kind, noise=noise, nonsingular=False)
+    f, n = m.freqs, m.shape[2]
     size_list = _sizes(sizes, n)
     top = v.positive_int(top, "top")
     sel, band_t = _band(band, f)
-    sigma, level, model = _noise_receptance(noise, Hm, f, kind)
+    sigma, level, model = receptance_noise(m)
     if sigma is None:
         raise ValueError(f"H has {f.size} lines: too few to estimate the noise; pass noise= explicitly")
-    ev = _Evaluator(v.to_receptance(Hm, f, kind), sigma, f, sel, band_t)
+    ev = _Evaluator(m.receptance, sigma, f, sel, band_t)
     by_size: dict[int, list[Candidate]] = {}
     search: dict[int, str] = {}
     for s in size_list:
@@ -299,10 +294,10 @@ def _band(band: object, f: np.ndarray) -> tuple[np.ndarray, tuple[float, float]]
     if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
         raise ValueError(f"band must have finite f_lo < f_hi; received {band!r}")
     sel = (f >= lo) & (f <= hi)
-    if sel.sum() < 2:
+    if sel.sum() < min_lines(1):
         raise ValueError(
             f"band {band!r} holds {int(sel.sum())} line(s) of freqs ({f[0]:g}-{f[-1]:g} Hz); "
-            f"at least 2 are needed"
+            f"the viscous regression needs at least {min_lines(1)}"
         )
     return sel, (lo, hi)
 
@@ -438,36 +433,3 @@ def _greedy(ev: _Evaluator, n: int, s: int, start: tuple[int, ...]) -> tuple[int
             trials = [tuple(j for j in current if j != i) for i in current]
         current = min(ev.evaluate(trials), key=_key).dofs
     return current
-
-
-def plot_advice(advice: Advice, ax: object = None) -> object:
-    """Plot the trade-off: predicted error of every ranked candidate against its size.
-
-    Parameters
-    ----------
-    advice : Advice
-        Result of :func:`advise_dofs`.
-    ax : matplotlib Axes, optional
-        Where to draw; a new figure is made when omitted.
-
-    Returns
-    -------
-    matplotlib.axes.Axes
-    """
-    import matplotlib.pyplot as plt
-
-    if ax is None:
-        _, ax = plt.subplots(figsize=(6, 4))
-    for s, cands in advice.by_size.items():
-        err = [c.predicted_error for c in cands]
-        col = ["tab:blue" if c.complete_in_band else "tab:gray" for c in cands]
-        ax.scatter([s] * len(err), err, c=col, s=14, alpha=0.6)
-    sizes, best = advice.tradeoff()
-    ax.semilogy(sizes, best, "k-o", ms=4, label="best of each size")
-    ax.set_xlabel("number of dofs kept")
-    ax.set_ylabel("predicted relative error of C")
-    ax.set_title(
-        f"band {advice.band[0]:.3g}-{advice.band[1]:.3g} Hz (grey: incomplete in band)", fontsize=9
-    )
-    ax.legend(fontsize=8)
-    return ax

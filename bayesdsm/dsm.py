@@ -12,6 +12,7 @@ import numpy as np
 
 from . import _validate as v
 from ._linalg import inv, lstsq_basis
+from ._prepare import damping_count, prepare
 from .types import DAMPING_MODELS, DSMResult, basis
 
 __all__ = ["dsm"]
@@ -52,34 +53,30 @@ def dsm(
     Raises
     ------
     ValueError
-        For a malformed or singular ``H``, a bad frequency grid, an unknown option, or too
-        few lines for the number of regression coefficients.
+        For a malformed or singular ``H``, a bad frequency grid, an unknown option, or
+        fewer lines than :func:`bayesdsm._prepare.min_lines` (the damping coefficients
+        per element + 2).
     """
-    _, Hr, f, p = checked_inputs(H, freqs, kind, damping, order)
-    return _fit(inv(Hr), f, damping, p)
+    v.choice("damping", damping, DAMPING_MODELS)
+    p = v.order(order, damping == "poly")
+    m = prepare(H, freqs, kind=kind, n_damping=damping_count(damping, p))
+    return _fit(inv(m.receptance), m.freqs, damping, p)
 
 
 def checked_inputs(
     H: object, freqs: object, kind: object, damping: object, order: object
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int | None]:
-    """The checks shared by :func:`dsm` and :func:`bayesdsm.monte_carlo`.
+    """The checks of :func:`dsm`, for :func:`bayesdsm.monte_carlo`.
 
     Returns ``H`` (complex, ``kind`` units), its receptance (non-singular on every line),
-    ``freqs`` and the polynomial order (``None`` unless ``damping="poly"``).
+    ``freqs`` and the polynomial order (``None`` unless ``damping="poly"``). A thin
+    wrapper of :func:`bayesdsm._prepare.prepare`, kept until ``noise.monte_carlo``
+    calls ``prepare`` itself.
     """
-    Hm = v.frf(H)
-    f = v.freqs(freqs, Hm.shape[0])
-    v.choice("kind", kind, v.KINDS)
     v.choice("damping", damping, DAMPING_MODELS)
     p = v.order(order, damping == "poly")
-    need = max(basis(f[:1], damping, p).shape[1], 2)  # damping coefficients; K and M
-    if f.size < need:
-        raise ValueError(
-            f"freqs has {f.size} line(s); the {damping!r} model with K and M needs at least {need}"
-        )
-    Hr = v.to_receptance(Hm, f, kind)
-    v.nonsingular(Hr, f)
-    return Hm, Hr, f, p
+    m = prepare(H, freqs, kind=kind, n_damping=damping_count(damping, p))
+    return m.H, m.receptance, m.freqs, p
 
 
 def _fit(S: np.ndarray, f: np.ndarray, damping: str, order: int | None) -> DSMResult:

@@ -20,7 +20,17 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["spatial_plot", "singular_value_plot", "matrix_plot", "forest_plot"]
+    from .advisor import Advice
+    from .diagnostics import Diagnosis
+
+__all__ = [
+    "spatial_plot",
+    "singular_value_plot",
+    "matrix_plot",
+    "forest_plot",
+    "plot_diagnosis",
+    "plot_advice",
+]
 
 #: Quantities ``spatial_plot`` can draw from each element, and their y-axis labels.
 PARTS = {"abs": "magnitude", "real": "real part", "imag": "imaginary part"}
@@ -301,4 +311,82 @@ def forest_plot(
     ax.set_xlabel("(estimate − truth) / max |diag|" if normalize and t is not None else "value")
     ax.axvline(0.0, color="0.6", lw=0.8)
     ax.legend(fontsize=7, loc="best")
+    return ax
+
+
+def plot_diagnosis(diagnosis: Diagnosis, ax: Axes | None = None) -> Axes:
+    """Plot the singular values of H, the noise floor and the flagged bands.
+
+    Parameters
+    ----------
+    diagnosis : Diagnosis
+        Result of :func:`diagnose`.
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure is made when omitted.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7, 4))
+    f = diagnosis.freqs
+    sv = diagnosis.singular_values
+    for i in range(sv.shape[1]):
+        ax.semilogy(f, sv[:, i], lw=1.2, label=f"σ{i + 1}")
+    if diagnosis.noise_floor is not None:
+        ax.semilogy(f, diagnosis.noise_floor, "k--", lw=1, label="noise floor")
+    colours = {
+        "below_noise_floor": "tab:red",
+        "negative_damping": "tab:purple",
+        "incompleteness": "tab:orange",
+        "weak_mode": "tab:green",
+    }
+    seen = set()
+    for fl in diagnosis.flags:
+        if fl.band is None or fl.kind not in colours:
+            continue
+        label = None if fl.kind in seen else fl.kind
+        seen.add(fl.kind)
+        ax.axvspan(*fl.band, color=colours[fl.kind], alpha=0.15, label=label)
+    if diagnosis.limiting_frequency is not None:
+        ax.axvline(diagnosis.limiting_frequency, color="tab:orange", ls=":")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("singular values of H (m/N)")
+    ax.legend(fontsize=7, ncol=2)
+    return ax
+
+
+def plot_advice(advice: Advice, ax: Axes | None = None) -> Axes:
+    """Plot the trade-off: predicted error of every ranked candidate against its size.
+
+    Parameters
+    ----------
+    advice : Advice
+        Result of :func:`advise_dofs`.
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure is made when omitted.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 4))
+    for s, cands in advice.by_size.items():
+        err = [c.predicted_error for c in cands]
+        col = ["tab:blue" if c.complete_in_band else "tab:gray" for c in cands]
+        ax.scatter([s] * len(err), err, c=col, s=14, alpha=0.6)
+    sizes, best = advice.tradeoff()
+    ax.semilogy(sizes, best, "k-o", ms=4, label="best of each size")
+    ax.set_xlabel("number of dofs kept")
+    ax.set_ylabel("predicted relative error of C")
+    ax.set_title(
+        f"band {advice.band[0]:.3g}-{advice.band[1]:.3g} Hz (grey: incomplete in band)", fontsize=9
+    )
+    ax.legend(fontsize=8)
     return ax

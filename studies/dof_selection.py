@@ -23,8 +23,7 @@ import numpy as np
 from scipy.stats import spearmanr
 
 import bayesdsm as bd
-from bayesdsm.advisor import plot_advice
-from bayesdsm.diagnostics import plot_diagnosis
+from bayesdsm.plotting import plot_advice, plot_diagnosis
 
 SEED = 20261214
 

@@ -297,7 +297,7 @@ def test_predicted_error_is_the_documented_first_order_formula(rng):
 
 
 def test_variance_total_matches_the_full_propagation(rng):
-    from bayesdsm.diagnostics import dsm_std, dsm_var, dsm_var_total
+    from bayesdsm.propagation import dsm_std, dsm_var, dsm_var_total
 
     S = rng.standard_normal((7, 3, 5, 5)) + 1j * rng.standard_normal((7, 3, 5, 5))
     var = rng.random((7, 3, 5, 5))

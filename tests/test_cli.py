@@ -7,6 +7,7 @@ import pytest
 
 import bayesdsm as bd
 from bayesdsm import cli
+from bayesdsm.pipeline import demo_data
 
 pytest.importorskip("matplotlib")
 
@@ -46,7 +47,7 @@ def test_demo_writes_outputs_and_prints_truth(tmp_path, capsys):
 
 
 def _demo_error(noise, seed):
-    d = cli.demo_data(noise, seed)
+    d = demo_data(noise, seed)
     C_true = d["system"].C
     return np.linalg.norm(d["result"].C - C_true) / np.linalg.norm(C_true)
 
@@ -62,7 +63,7 @@ def test_demo_identification_is_exact_without_noise_and_linear_in_noise():
 
 
 def test_demo_seeded_bit_identical():
-    a, b, c = cli.demo_data(1e-4, 7), cli.demo_data(1e-4, 7), cli.demo_data(1e-4, 8)
+    a, b, c = demo_data(1e-4, 7), demo_data(1e-4, 7), demo_data(1e-4, 8)
     np.testing.assert_array_equal(a["H"], b["H"])
     assert not np.array_equal(a["H"], c["H"])
 

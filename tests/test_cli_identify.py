@@ -16,6 +16,7 @@ from test_io_testlab import F_ALL, G, make_export, write
 import bayesdsm as bd
 from bayesdsm import cli
 from bayesdsm import io as bio
+from bayesdsm.pipeline import identify_run
 
 pytest.importorskip("matplotlib")
 pytest.importorskip("tqdm")
@@ -227,7 +228,7 @@ def test_identify_reports_a_failing_step_and_carries_on(exports, tmp_path, capsy
     def refuse(*args, **kwargs):
         raise ValueError("the data may indicate negative damping")
 
-    monkeypatch.setattr(bd, "identify", refuse, raising=False)
+    monkeypatch.setattr(identify_run, "identify", refuse)
     out = tmp_path / "fail"
     code, text, err = _run(
         [

@@ -9,6 +9,7 @@ import numpy as np
 
 from .. import _validate as v
 from .._linalg import inv
+from .._prepare import prepare
 from ..dsm import fit_arrays
 from . import _model as m
 from ._identification import build
@@ -310,23 +311,13 @@ def criticize(
     compared by PSIS-LOO over the lines; an effect is named when
     ``ΔELPD > max(4 SE, 4)`` (see ``bayesdsm.criticism.compare``).
     """
-    Hm = v.frf(H)
-    f = v.freqs(freqs, Hm.shape[0])
-    v.choice("kind", kind, v.KINDS)
     names = _effects(effects)
     sets = _settings(settings)
     gen = v.rng(seed)
-    std = v.noise_std(noise, Hm)
-    if std is not None:  # standard deviations of the measured kind, to receptance
-        std = std / v.omega(f)[:, None, None] ** v.KIND_POWER[kind]
-    Hr = v.to_receptance(Hm, f, kind)
-    v.nonsingular(Hr, f)
+    # lines: as many as the richest model needs, frequency_dependent_damping (ωC + A₀ + ω²A₂)
+    meas = prepare(H, freqs, kind=kind, noise=noise, n_damping=3)
+    Hr, f, std = meas.receptance, meas.freqs, meas.noise_std
     n = Hr.shape[-1]
-    if f.size * n * n < 4 * 3 * n * (n + 1):
-        raise ValueError(
-            f"freqs has {f.size} lines: too few for the {3 * n * (n + 1) // 2} "
-            f"parameters of a {n}-dof model"
-        )
     data, x0 = _data(Hr, f, std, sets)
 
     gens = gen.spawn(64)

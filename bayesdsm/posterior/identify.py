@@ -7,6 +7,7 @@ import warnings
 import numpy as np
 
 from .. import _validate as v
+from .._prepare import damping_count, prepare
 from ..dsm import dsm
 from ..errors import ConvergenceWarning
 from ..types import DAMPING_MODELS
@@ -89,37 +90,24 @@ def identify(
         For malformed or singular ``H``, a bad frequency grid, unknown options or
         sampler arguments, before any work.
     """
-    Hm = v.frf(H)
-    f = v.freqs(freqs, Hm.shape[0])
-    v.choice("kind", kind, v.KINDS)
     v.choice("model", model, DAMPING_MODELS)
     v.choice("likelihood", likelihood, LIKELIHOODS)
     p = v.order(order, model == "poly")
     if not isinstance(progress, bool):
         raise TypeError(f"progress must be a bool; received {progress!r}")
-    sig_kind = v.noise_std(noise, Hm)
     gen = v.rng(seed)
-    n = Hm.shape[-1]
+    meas = prepare(H, freqs, kind=kind, noise=noise, n_damping=damping_count(model, p))
+    Hr, f, w = meas.receptance, meas.freqs, meas.omega
+    n = Hr.shape[-1]
     blocks = damping_blocks(model, p)
     if likelihood == "frf":
         blocks = [("K", 1), ("M", 1), *blocks]
     layout = Layout(n, tuple(blocks), noise is None)
     opts = sampler_options(sampler, layout.n_par)
-    n_coef = sum(c for name, c in blocks if name not in ("K", "M"))
-    if f.size < n_coef + 2:
-        raise ValueError(f"freqs has {f.size} lines; the {model!r} model needs at least {n_coef + 2}")
-    Hr = v.to_receptance(Hm, f, kind)
-    v.nonsingular(Hr, f)
-    w = v.omega(f)
-    power = v.KIND_POWER[kind]
-    if sig_kind is None:
-        if np.any(Hr == 0):
-            raise ValueError("H has exactly zero elements: pass noise explicitly (an array)")
-        sigma0 = np.abs(Hr)
-    else:
-        sigma0 = sig_kind / (w**power)[:, None, None]
+    sigma0 = meas.noise_template()
 
     if likelihood == "frf":
+        # TODO(engine): dsm() validates and decomposes Hr a second time; call the fit directly
         start = dsm(Hr, f, damping=model, order=p)
         psd = w[[0, -1]] if p is None else np.linspace(w[0], w[-1], _N_PSD_LINES)
         lik = FRFLikelihood(Hr, w, sigma0, layout, psd)

@@ -1,0 +1,24 @@
+"""Analysis pipelines behind the command line, callable from Python.
+
+- :mod:`~bayesdsm.pipeline.identify_run`: :func:`run_identify` (files → assembled
+  matrix → diagnosis, DSM, posterior, criticism → JSON, markdown, plots, netCDF).
+- :mod:`~bayesdsm.pipeline.demo`: :func:`run_demo`, the seed's 4-dof chain.
+- :mod:`~bayesdsm.pipeline.outputs`: the JSON and plots of ``bayesdsm diagnose`` and
+  ``bayesdsm advise``.
+
+Nothing here prints; the command line (:mod:`bayesdsm.cli`) prints what they return.
+"""
+
+from .demo import demo_data, run_demo
+from .identify_run import IdentifyOptions
+from .identify_run import run as run_identify
+from .outputs import write_advice, write_diagnosis
+
+__all__ = [
+    "IdentifyOptions",
+    "run_identify",
+    "run_demo",
+    "demo_data",
+    "write_diagnosis",
+    "write_advice",
+]

@@ -60,7 +60,9 @@ def frf(H: object, name: str = "H", *, square: bool = True) -> np.ndarray:
         )
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
-        raise ValueError(f"{name} must be finite; received a non-finite value at index {tuple(bad)}")
+        raise ValueError(
+            f"{name} must be finite; received a non-finite value at index {tuple(int(i) for i in bad)}"
+        )
     return arr.astype(np.complex128, copy=False)
 
 

@@ -7,6 +7,7 @@ numbers as such a transducer would record them. Noise-free, so the deterministic
 must return the true C up to the export's 15 significant digits.
 """
 
+import dataclasses
 import json
 
 import numpy as np
@@ -286,3 +287,25 @@ def test_identify_runs_the_criticism(exports, tmp_path, capsys):
     assert "criticize" in s["ran"]
     assert s["criticize"]["cause"] in ("none", *bd.criticism.EFFECTS)
     assert "## Criticism" in (out / "identify.md").read_text()
+
+
+def test_identify_chain_runs_from_python_as_from_the_command_line(exports, tmp_path, capsys):
+    # identify_run.run takes IdentifyOptions (or parsed arguments) and prints nothing
+    opts = identify_run.IdentifyOptions(
+        files=[exports],
+        points=[1, 2, 3, 4],
+        out=tmp_path / "py",
+        reciprocity=True,
+        skip=("diagnose", "identify", "criticize"),
+    )
+    steps = []
+    s = identify_run.run(opts, steps.append)
+    assert steps == list(identify_run.STEPS)
+    assert s["ran"] == ["read", "assemble", "dsm", "write"]
+    assert capsys.readouterr().out == ""
+    np.testing.assert_allclose(np.array(s["dsm"]["C"]), SYS.C, rtol=1e-7, atol=1e-9 * SYS.C.max())
+    assert json.loads((tmp_path / "py" / "identify.json").read_text())["dsm"] == s["dsm"]
+    bad_options = [({"skip": ("dsm",)}, "skip"), ({"damping": "poly"}, "damping"), ({"out": 3}, "out")]
+    for bad, arg in bad_options:
+        with pytest.raises((ValueError, TypeError), match=arg):
+            identify_run.run(dataclasses.replace(opts, **bad))

@@ -46,9 +46,14 @@ def read_npz(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, str]:
     if not p.is_file():
         raise ValueError(f"path: no such file {str(p)!r}")
     try:
-        with np.load(p, allow_pickle=False) as data:
-            files = list(data.files)
-            arrays = {k: np.asarray(data[k]) for k in ("H", "freqs", "kind") if k in files}
+        # opened here, so that the file is closed when np.load fails on it
+        with open(p, "rb") as fh:
+            data = np.load(fh, allow_pickle=False)
+            if not isinstance(data, np.lib.npyio.NpzFile):
+                raise ValueError("it holds one array (.npy), not named arrays")
+            with data:
+                files = list(data.files)
+                arrays = {k: np.asarray(data[k]) for k in ("H", "freqs", "kind") if k in files}
     except (OSError, EOFError, ValueError, zipfile.BadZipFile) as exc:
         raise ValueError(f"path {p.name!r} is not a readable .npz file: {exc}") from exc
     missing = [k for k in ("H", "freqs") if k not in arrays]

@@ -8,6 +8,7 @@ Convention: ``exp(+jωt)``, receptance ``H(ω) = (K − ω²M + jωC + jD)⁻¹`
 from . import io
 from . import plotting as plotting  # matplotlib is imported lazily, inside its functions
 from .advisor import Advice, Candidate, advise_dofs
+from .batch import criticize_many, identify_many
 from .beam import FEBeam, fe_beam
 from .criticism import Critique, criticize
 from .diagnostics import Diagnosis, Flag, diagnose
@@ -17,7 +18,7 @@ from .noise import add_noise, monte_carlo, noise_std
 from .posterior import Identification, identify, load
 from .systems import System, chain, modal_damping, proportional_damping, seed_4dof, seed_6dof
 from .testsim import FRFEstimate, estimate_frf
-from .types import DSMResult, MonteCarloResult
+from .types import DSMResult, Failure, MonteCarloResult
 
 __version__ = "0.1.0"
 
@@ -31,6 +32,9 @@ __all__ = [
     "identify",
     "load",
     "Identification",
+    "identify_many",
+    "criticize_many",
+    "Failure",
     "diagnose",
     "Diagnosis",
     "Flag",

@@ -6,13 +6,13 @@ not to be modified in place.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import _validate as v
 
-__all__ = ["DSMResult", "MonteCarloResult", "DAMPING_MODELS"]
+__all__ = ["DSMResult", "MonteCarloResult", "Failure", "DAMPING_MODELS"]
 
 #: Damping models of ``dsm``, ``identify`` and the Monte Carlo driver.
 DAMPING_MODELS = ("viscous", "structural", "viscous+structural", "poly")
@@ -161,3 +161,29 @@ class MonteCarloResult:
         p = v.probability(prob)
         lo, hi = np.quantile(self._field(name), [(1 - p) / 2, (1 + p) / 2], axis=0)
         return lo, hi
+
+
+@dataclass(frozen=True)
+class Failure:
+    """A dataset of a batch (:func:`bayesdsm.identify_many`) that raised instead.
+
+    Attributes
+    ----------
+    index : int
+        Position of the dataset in the batch (0-based).
+    error : str
+        Name of the exception type, e.g. ``"ValueError"``.
+    message : str
+        The exception's message.
+    traceback : str
+        The formatted traceback, from the process that ran the dataset (not shown by
+        ``repr``).
+    """
+
+    index: int
+    error: str
+    message: str
+    traceback: str = field(default="", repr=False, compare=False)
+
+    def __str__(self) -> str:
+        return f"dataset {self.index}: {self.error}: {self.message}"

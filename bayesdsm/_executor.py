@@ -5,13 +5,15 @@ class of its MRO named ``Client`` from a ``distributed`` module) and used throug
 ``client.get_executor(pure=False)``, a ``concurrent.futures.Executor``.
 
 Every task runs with one BLAS thread (``threadpoolctl``), whichever process runs it, so
-that its bits do not depend on the BLAS threading of that process.
+that its bits do not depend on the BLAS threading of that process: the caller's process
+is limited for the whole run (serial and thread-pool tasks), and a task sent to any
+other executor limits the process it lands in while it runs.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from concurrent.futures import Executor, as_completed
+from concurrent.futures import Executor, ThreadPoolExecutor, as_completed
 
 from threadpoolctl import threadpool_limits
 
@@ -57,31 +59,44 @@ def run_tasks(
     progress: bool = False,
     desc: str | None = None,
     on_error: Callable[[int, BaseException], object] | None = None,
+    sink: Callable[[int, object], None] | None = None,
 ) -> list:
     """``[fn(*task) for task in tasks]``, in input order, on ``executor``.
 
     ``fn`` and the tasks must pickle for a process or Dask executor. An exception of a
     task (or of its transport) is passed to ``on_error(index, exc)``, whose return value
     takes the task's place; without ``on_error`` the remaining tasks are cancelled and
-    the exception is raised. ``progress`` shows a tqdm bar of completed tasks.
+    the exception is raised. With ``sink``, each result is passed to ``sink(index,
+    result)`` as it arrives instead of being kept (the list returned holds ``None``).
+    ``progress`` shows a tqdm bar of completed tasks.
     """
     from tqdm.auto import tqdm
 
     out: list = [None] * len(tasks)
+
+    def keep(i: int, value: object) -> None:
+        if sink is None:
+            out[i] = value
+        else:
+            sink(i, value)
+
     with (
-        threadpool_limits(1, user_api="blas"),  # the caller's threads too (thread pools)
+        threadpool_limits(1, user_api="blas"),
         tqdm(total=len(tasks), desc=desc, unit="task", disable=not progress) as bar,
     ):
         if executor is None:
             for i, task in enumerate(tasks):
-                out[i] = _result(lambda t=task: one_blas_thread(fn, *t), i, on_error)
+                keep(i, _result(lambda t=task: fn(*t), i, on_error))
                 bar.update()
             return out
-        futures = {executor.submit(one_blas_thread, fn, *task): i for i, task in enumerate(tasks)}
+        if isinstance(executor, ThreadPoolExecutor):  # this process: already limited
+            futures = {executor.submit(fn, *task): i for i, task in enumerate(tasks)}
+        else:
+            futures = {executor.submit(one_blas_thread, fn, *t): i for i, t in enumerate(tasks)}
         try:
             for fut in as_completed(futures):
                 i = futures[fut]
-                out[i] = _result(fut.result, i, on_error)
+                keep(i, _result(fut.result, i, on_error))
                 bar.update()
         except BaseException:
             for fut in futures:

@@ -35,6 +35,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from . import _validate as v
+from ._executor import as_executor, run_tasks
 from ._linalg import inv
 from .dsm import checked_inputs
 from .types import MonteCarloResult, basis
@@ -52,6 +53,10 @@ _GROUP = 32
 #: (2 MB of complex128) keeps a chunk's arrays in L2 cache and was measured fastest
 #: (``benchmarks/bench_montecarlo.py --sweep``). Results do not depend on it.
 _CHUNK_ELEMENTS = 2**17
+#: Complex matrix elements per task sent to an ``executor`` (about a second of work
+#: here). Fixed, so the tasks, like the random streams, do not depend on the number of
+#: workers; results depend on neither.
+_TASK_ELEMENTS = 2**22
 #: Memory (bytes) spent on the stored L(ω) realisations behind ``L_quantiles``.
 _QUANTILE_BYTES = 2**27
 _QUANTILE_MIN = 64
@@ -136,6 +141,7 @@ def monte_carlo(
     order: int | None = None,
     perturb: Perturb | None = None,
     workers: int | None = None,
+    executor: object = None,
 ) -> MonteCarloResult:
     """Distribution of the DSM identification (:func:`bayesdsm.dsm`) under FRF noise.
 
@@ -171,6 +177,12 @@ def monte_carlo(
     workers : int, optional
         Threads over chunks (default: ``min(2, os.cpu_count())``). NumPy's random
         generators and batched inverse release the GIL, so threads speed it up.
+    executor : concurrent.futures.Executor or dask.distributed.Client, optional
+        Run the realisations there instead, in tasks of a fixed size (about 4·10⁶
+        complex matrix elements: ``⌈n_real · n_freq · n² / 2²²⌉`` tasks, rounded to
+        groups of 32 realisations). The result is bit-identical to the serial run. For a
+        process pool or a Dask cluster, ``perturb`` must pickle (a module-level
+        function). Not together with ``workers``.
 
     Returns
     -------
@@ -200,32 +212,28 @@ def monte_carlo(
     if perturb is not None and not callable(perturb):
         raise TypeError(f"perturb must be a callable (H_batch, rng) -> H_batch; received {perturb!r}")
     n_workers = v.positive_int(min(2, os.cpu_count() or 1) if workers is None else workers, "workers")
+    pool = as_executor(executor)
+    if pool is not None and workers is not None:
+        raise ValueError(f"workers must be None when an executor is given; received {workers!r}")
     sd = noise_std(Hm, level, reading=reading)
     root = np.random.SeedSequence(v.rng(seed).integers(0, 2**63, size=4).tolist())
 
     plan = _Plan(Hm, f, kind, damping, p, sd, n_real, perturb, root)
-    starts = list(range(0, plan.n_groups, plan.groups_per_chunk))
-    if n_workers == 1 or len(starts) == 1:
-        for g0 in starts:
-            plan.run_chunk(g0)
+    step = plan.work.groups_per_chunk if pool is None else plan.groups_per_task
+    tasks = [(plan.work, g0, plan.streams[g0 : g0 + step]) for g0 in range(0, plan.n_groups, step)]
+    if pool is None and n_workers > 1 and len(tasks) > 1:
+        with ThreadPoolExecutor(max_workers=n_workers) as threads:
+            run_tasks(_chunk, tasks, threads, sink=plan.store)
     else:
-        with ThreadPoolExecutor(max_workers=n_workers) as pool:
-            futures = [pool.submit(plan.run_chunk, g0) for g0 in starts]
-            try:
-                for fut in futures:  # each chunk writes only its own rows: order-free
-                    fut.result()
-            except BaseException:
-                pool.shutdown(wait=True, cancel_futures=True)
-                raise
+        run_tasks(_chunk, tasks, pool, sink=plan.store)
     return plan.result(level, reading)
 
 
-class _Plan:
-    """Preallocated outputs of one Monte Carlo run and the work on one chunk of it."""
+class _Work:
+    """What every chunk needs (small: it travels to the workers), and the chunk's work."""
 
-    def __init__(self, H, f, kind, damping, order, sd, n_real, perturb, root) -> None:
-        self.H, self.f, self.kind, self.damping = H, f, kind, damping
-        self.n_real, self.perturb, self.sd = n_real, perturb, sd
+    def __init__(self, H, f, kind, damping, order, sd, n_real, perturb) -> None:
+        self.H, self.n_real, self.perturb = H, n_real, perturb
         n_freq, n, _ = H.shape
         w = v.omega(f)
         # Noise is added in kind units: (H + σ z/√2)/(jω)^p = H_r + z·σ/(√2 (jω)^p).
@@ -243,50 +251,52 @@ class _Plan:
                 _projection(np.stack([np.ones_like(w), -(w**2)], axis=1)),
             ]
         )
-        self.n_groups = -(-n_real // _GROUP)
-        per_real = n_freq * n * n
-        self.groups_per_chunk = max(1, _CHUNK_ELEMENTS // (per_real * _GROUP))
-        self.streams = root.spawn(self.n_groups)
+        self.per_real = n_freq * n * n
+        self.groups_per_chunk = max(1, _CHUNK_ELEMENTS // (self.per_real * _GROUP))
         self.n_quantile = min(
-            n_real, _QUANTILE_MAX, max(_QUANTILE_MIN, _QUANTILE_BYTES // (8 * per_real))
+            n_real, _QUANTILE_MAX, max(_QUANTILE_MIN, _QUANTILE_BYTES // (8 * self.per_real))
         )
-        self.L_keep = np.empty((per_real, self.n_quantile))
-        self.L_mean_g = np.empty((self.n_groups, per_real))
-        self.L_m2_g = np.empty((self.n_groups, per_real))
-        self.B = np.empty((n_real, self.n_coef, n, n))
-        self.KM = np.empty((n_real, 2, n, n))
 
-    def _rows(self, g0: int, g1: int) -> tuple[int, int]:
+    def rows(self, g0: int, g1: int) -> tuple[int, int]:
+        """Realisations ``r0:r1`` of groups ``g0:g1``."""
         return g0 * _GROUP, min(g1 * _GROUP, self.n_real)
 
-    def run_chunk(self, g0: int) -> None:
-        """Noise, inversion and regressions for realisation groups ``g0 …``."""
-        g1 = min(g0 + self.groups_per_chunk, self.n_groups)
-        r0, r1 = self._rows(g0, g1)
+    def chunk(self, g0: int, streams: list) -> dict:
+        """Noise, inversion and regressions for groups ``g0 … g0 + len(streams)``.
+
+        Every number is computed per realisation or per group of ``_GROUP``, so the
+        result does not depend on how the groups are cut into chunks.
+        """
+        g1 = g0 + len(streams)
+        r0, r1 = self.rows(g0, g1)
         m, (n_freq, n, _) = r1 - r0, self.H.shape
         Hn = np.empty((m, n_freq, n, n), dtype=np.complex128)
-        for g in range(g0, g1):  # one random stream per group of _GROUP realisations
-            a, b = self._rows(g, g + 1)
-            noise_ss, perturb_ss = self.streams[g].spawn(2)
+        for g, ss in zip(range(g0, g1), streams, strict=True):  # one stream per group
+            a, b = self.rows(g, g + 1)
+            noise_ss, perturb_ss = ss.spawn(2)
             base = self.Hr if self.perturb is None else self._perturbed(b - a, perturb_ss)
             _noisy(base, self.scale, np.random.Generator(np.random.PCG64(noise_ss)), Hn[a - r0 : b - r0])
         S = inv(Hn)
         del Hn
         R = np.matmul(self.proj, S.view(np.float64).reshape(m, n_freq, 2 * n * n))
-        self.B[r0:r1] = R[:, : self.n_coef, 1::2].reshape(m, self.n_coef, n, n)
-        self.KM[r0:r1] = R[:, self.n_coef :, 0::2].reshape(m, 2, n, n)
         L = S.imag.reshape(m, -1)
         q1 = min(r1, self.n_quantile)
-        if q1 > r0:
-            self.L_keep[:, r0:q1] = L[: q1 - r0].T
+        part = {
+            "B": R[:, : self.n_coef, 1::2].reshape(m, self.n_coef, n, n),
+            "KM": R[:, self.n_coef :, 0::2].reshape(m, 2, n, n),
+            "L_keep": L[: max(q1 - r0, 0)].T.copy(),
+        }
         d = L - self.L0  # shifted by the noise-free L: no cancellation in the variance
         del S, L
+        mean_g = np.empty((g1 - g0, self.per_real))
+        m2_g = np.empty((g1 - g0, self.per_real))
         for g in range(g0, g1):  # per group, so that the numbers do not depend on chunking
-            a, b = self._rows(g, g + 1)
+            a, b = self.rows(g, g + 1)
             dg = d[a - r0 : b - r0]
             s1 = dg.sum(axis=0)
-            self.L_mean_g[g] = self.L0 + s1 / (b - a)
-            self.L_m2_g[g] = np.einsum("rk,rk->k", dg, dg) - s1 * s1 / (b - a)
+            mean_g[g - g0] = self.L0 + s1 / (b - a)
+            m2_g[g - g0] = np.einsum("rk,rk->k", dg, dg) - s1 * s1 / (b - a)
+        return part | {"g0": g0, "g1": g1, "L_mean_g": mean_g, "L_m2_g": m2_g}
 
     def _perturbed(self, m: int, ss: np.random.SeedSequence) -> np.ndarray:
         batch = np.broadcast_to(self.H, (m, *self.H.shape)).copy()
@@ -297,6 +307,47 @@ class _Plan:
         if not np.iscomplexobj(got) or not np.all(np.isfinite(got)):
             raise ValueError("perturb must return a finite complex array")
         return got / self.conv[:, None, None]
+
+
+def _chunk(work: _Work, g0: int, streams: list) -> dict:
+    """Module-level task (it pickles): :meth:`_Work.chunk` in memory-bounded pieces."""
+    step = work.groups_per_chunk
+    parts = [work.chunk(g, streams[g - g0 : g - g0 + step]) for g in range(g0, g0 + len(streams), step)]
+    if len(parts) == 1:
+        return parts[0]
+    out = {k: np.concatenate([p[k] for p in parts]) for k in ("B", "KM", "L_mean_g", "L_m2_g")}
+    out["L_keep"] = np.concatenate([p["L_keep"] for p in parts], axis=1)
+    return out | {"g0": g0, "g1": parts[-1]["g1"]}
+
+
+class _Plan:
+    """Preallocated outputs of one Monte Carlo run, filled chunk by chunk."""
+
+    def __init__(self, H, f, kind, damping, order, sd, n_real, perturb, root) -> None:
+        self.work = _Work(H, f, kind, damping, order, sd, n_real, perturb)
+        self.H, self.f, self.kind, self.damping = H, f, kind, damping
+        self.n_real, self.perturb, self.sd = n_real, perturb, sd
+        n = H.shape[-1]
+        per_real, self.n_quantile = self.work.per_real, self.work.n_quantile
+        self.n_groups = -(-n_real // _GROUP)
+        self.groups_per_task = max(1, _TASK_ELEMENTS // (per_real * _GROUP))
+        self.streams = root.spawn(self.n_groups)
+        self.L_keep = np.empty((per_real, self.n_quantile))
+        self.L_mean_g = np.empty((self.n_groups, per_real))
+        self.L_m2_g = np.empty((self.n_groups, per_real))
+        self.B = np.empty((n_real, self.work.n_coef, n, n))
+        self.KM = np.empty((n_real, 2, n, n))
+
+    def store(self, _index: int, part: dict) -> None:
+        """Copy one chunk's numbers into the outputs (chunks own disjoint rows)."""
+        g0, g1 = part["g0"], part["g1"]
+        r0, r1 = self.work.rows(g0, g1)
+        self.B[r0:r1] = part["B"]
+        self.KM[r0:r1] = part["KM"]
+        q = part["L_keep"].shape[1]
+        self.L_keep[:, r0 : r0 + q] = part["L_keep"]
+        self.L_mean_g[g0:g1] = part["L_mean_g"]
+        self.L_m2_g[g0:g1] = part["L_m2_g"]
 
     def result(self, level: object, reading: str) -> MonteCarloResult:
         counts = np.full(self.n_groups, float(_GROUP))

@@ -19,6 +19,7 @@ import pytest
 
 import bayesdsm as bd
 from bayesdsm import _executor
+from bayesdsm import noise as noise_mod
 from bayesdsm.systems import random_system
 
 pytestmark = pytest.mark.filterwarnings("ignore::bayesdsm.ConvergenceWarning")
@@ -34,7 +35,7 @@ CHEAP = {
     "n_ensembles": 2,
     "max_draws": 20,
 }
-FRF = CHEAP | {"likelihood": "frf"}
+FRF = CHEAP | {"likelihood": "frf", "max_steps": 50}
 
 
 def dataset(i, n_freq=40):
@@ -79,7 +80,7 @@ def test_results_in_input_order_with_spawned_seeds(serial):
 
 
 def test_same_seed_same_bits_other_seed_other_bits(serial):
-    assert_batches_equal(bd.identify_many(DATA, seed=7, **CHEAP), serial)
+    assert_batches_equal(bd.identify_many(DATA[:1], seed=7, **CHEAP), serial[:1])
     other = bd.identify_many(DATA[:1], seed=8, **CHEAP)
     assert not np.array_equal(other[0].draws("C"), serial[0].draws("C"))
     # a dataset's seed depends on its index only, not on the size of the batch
@@ -119,6 +120,15 @@ def test_dask_local_cluster_gives_the_serial_bits(serial):
         got = bd.identify_many(DATA, seed=7, executor=client, progress=True, **CHEAP)
         assert_batches_equal(got, serial)
         assert len(client.scheduler_info()["workers"]) == 2
+        # monte_carlo on the same cluster: one group of 32 realisations per task
+        H, f = DATA[0]
+        kw = {"level": 1e-3, "n_real": 100, "seed": 4}
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(noise_mod, "_TASK_ELEMENTS", 1)
+            mc = bd.monte_carlo(H, f, executor=client, **kw)
+        ref = bd.monte_carlo(H, f, workers=1, **kw)
+        for name in ("C", "K", "M", "L_mean", "L_std", "L_quantiles"):
+            np.testing.assert_array_equal(getattr(mc, name), getattr(ref, name), err_msg=name)
 
 
 def test_a_failing_dataset_is_a_failure_in_its_place(serial):

@@ -7,6 +7,8 @@ deviation half of that, and a checked maximum over K entries uses a bound of z s
 errors with K·P(|Z| > z) well below 1e-2.
 """
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 import pytest
 
@@ -127,6 +129,9 @@ def test_add_noise_rejects(args, kwargs, exc, match):
         bd.add_noise(*args, **kwargs)
 
 
+_POOL = ThreadPoolExecutor(max_workers=1)  # never given work: the checks come first
+
+
 def _bad_shape(batch, rng):
     return batch[:, :-1]
 
@@ -155,6 +160,8 @@ def _nan_out(batch, rng):
         ((H60, F60), {"level": -0.1}, ValueError, "level must be finite and >= 0"),
         ((H60, F60), {"seed": 1.5}, TypeError, "seed must be an int"),
         ((H60, F60), {"workers": 0}, ValueError, "workers must be an int >= 1"),
+        ((H60, F60), {"executor": 2}, TypeError, "executor must be None, a concurrent"),
+        ((H60, F60), {"executor": _POOL, "workers": 2}, ValueError, "workers must be None when"),
         ((H60, F60), {"perturb": "leakage"}, TypeError, "perturb must be a callable"),
         ((H60, F60), {"perturb": _bad_shape}, ValueError, "perturb must return an array of shape"),
         ((H60, F60), {"perturb": _real_out}, ValueError, "perturb must return a finite complex"),
@@ -258,6 +265,31 @@ def test_seeding_is_bit_identical_and_chunk_independent(monkeypatch):
     p = bd.monte_carlo(H60, F60, seed=5, **(kw | {"n_real": 45}))
     np.testing.assert_array_equal(p.C, a.C[:45])
     assert not np.array_equal(a.C, bd.monte_carlo(H60, F60, seed=6, **kw).C)
+
+
+def _jitter(batch, rng):  # module level: it pickles for a process executor
+    return batch * (1 + 1e-3 * rng.standard_normal(batch.shape))
+
+
+def test_an_executor_gives_the_serial_bits(monkeypatch):
+    # Tasks are cut in a fixed number of groups (not per worker), and every group has its
+    # own stream: 1 element per task forces one group per task, 4 tasks over 2 threads.
+    kw = {"level": 1e-4, "n_real": 100, "reading": "range", "seed": 5, "perturb": _jitter}
+    a = bd.monte_carlo(H60, F60, workers=1, **kw)
+    monkeypatch.setattr(noise_mod, "_TASK_ELEMENTS", 1)
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        b = bd.monte_carlo(H60, F60, executor=pool, **kw)
+        with pytest.raises(ValueError, match="perturb must return an array of shape"):
+            bd.monte_carlo(H60, F60, level=1e-4, n_real=128, seed=0, perturb=_bad_shape, executor=pool)
+    monkeypatch.setattr(noise_mod, "_CHUNK_ELEMENTS", 10**9)  # one chunk per task
+    monkeypatch.setattr(noise_mod, "_TASK_ELEMENTS", 10**9)  # one task
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        c = bd.monte_carlo(H60, F60, executor=pool, **kw)
+        monkeypatch.setattr(noise_mod, "_CHUNK_ELEMENTS", 1)  # one task of 4 chunks
+        d = bd.monte_carlo(H60, F60, executor=pool, **kw)
+    for other in (b, c, d):
+        for name in ("C", "K", "M", "L_mean", "L_std", "L_quantiles"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(other, name), err_msg=name)
 
 
 def test_identity_perturb_keeps_the_noise_stream():

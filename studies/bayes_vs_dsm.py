@@ -19,13 +19,16 @@ Per reading, seed and level:
 Error: relative Frobenius error ‖Ĉ − C‖/‖C‖. Also the mean 90 % interval width
 (relative to ‖C‖/4, the rms element size) and the coverage of the true elements.
 
-    python studies/bayes_vs_dsm.py --out DIR [--quick]
+    python studies/bayes_vs_dsm.py --out DIR [--quick] [--workers N | --scheduler ADDRESS]
+
+``--workers`` / ``--scheduler`` run the seeds on a Dask cluster (each seed one task, one
+BLAS thread per task, serially too): the numbers are those of the serial run.
 """
 
 import time
 
 import numpy as np
-from _common import study_args, write_json
+from _common import cluster, parallel_map, study_args, write_json
 
 import bayesdsm
 
@@ -101,7 +104,13 @@ def one(system, f, r, reading, seed):
 
 
 def main(argv: list[str] | None = None) -> None:
-    args = study_args(__doc__, argv)
+    args = study_args(__doc__, argv, parallel=True)
+    with cluster(args.workers, args.scheduler) as client:
+        run(args, client)
+
+
+def run(args, client):
+    """Every reading and level, the seeds of each on ``client`` (or serially)."""
     out = args.out
     n_seeds = 1 if args.quick else 50
     system = bayesdsm.seed_4dof()
@@ -124,8 +133,11 @@ def main(argv: list[str] | None = None) -> None:
     }
     for reading in READINGS:
         report["readings"][reading] = {}
-        for r in LEVELS:
-            rows = [one(system, f, r, reading, seed) for seed in range(n_seeds)]
+        # every level and seed of one reading at once (one task each on a cluster)
+        tasks = [(system, f, r, reading, s) for r in LEVELS for s in range(n_seeds)]
+        rows_all = parallel_map(one, tasks, client)
+        for i, r in enumerate(LEVELS):
+            rows = rows_all[i * n_seeds : (i + 1) * n_seeds]
             lvl = summarise(rows, methods)
             report["readings"][reading][f"{100 * r:g}%"] = lvl
             print(
@@ -136,7 +148,7 @@ def main(argv: list[str] | None = None) -> None:
                 flush=True,
             )
             report["seconds"] = time.perf_counter() - t0
-            write_json(out / "bayes_vs_dsm.json", report)  # after every block: partial runs
+            write_json(out / "bayes_vs_dsm.json", report)  # after every reading: partial runs
     plot(report, out / "bayes_vs_dsm.png")
 
 

@@ -12,12 +12,13 @@ other executor limits the process it lands in while it runs.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Executor, ThreadPoolExecutor, as_completed
+from contextlib import contextmanager
 
 from threadpoolctl import threadpool_limits
 
-__all__ = ["as_executor", "run_tasks"]
+__all__ = ["as_executor", "run_tasks", "local_cluster"]
 
 
 def _is_dask_client(obj: object) -> bool:
@@ -43,6 +44,30 @@ def as_executor(executor: object, name: str = "executor") -> Executor | None:
         f"{name} must be None, a concurrent.futures.Executor or a dask.distributed.Client; "
         f"received {type(executor).__name__}"
     )
+
+
+@contextmanager
+def local_cluster(n_workers: int) -> Iterator[object]:
+    """A ``dask.distributed.Client`` of a new ``LocalCluster``, closed on exit.
+
+    ``n_workers`` single-threaded worker processes, no dashboard, and without the
+    ``MALLOC_TRIM_THRESHOLD_=65536`` that Dask sets in its workers by default: it turns
+    off glibc's dynamic mmap threshold, so every large NumPy temporary is mapped and
+    faulted in afresh, which cost identify 1.6× the CPU time here.
+    """
+    import dask
+    from distributed import Client, LocalCluster
+
+    key = "distributed.nanny.pre-spawn-environ"
+    env = {k: x for k, x in dask.config.get(key, {}).items() if k != "MALLOC_TRIM_THRESHOLD_"}
+    with (
+        dask.config.set({key: env}),
+        LocalCluster(
+            n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        yield client
 
 
 def one_blas_thread(fn: Callable, *args: object) -> object:

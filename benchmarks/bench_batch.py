@@ -3,7 +3,9 @@
 16 FRF-domain identifications of the seed's 4-dof chain (240 lines, 0.1 % noise known,
 the default sampler: converged posteriors), serially in this process and on a
 ``LocalCluster`` of 2 single-threaded worker processes that is already running (its
-start-up and the workers' first import of bayesdsm are timed apart). Also measured: the
+start-up and the workers' first import of bayesdsm are timed apart; the cluster is made
+by ``bayesdsm._executor.local_cluster``, without Dask's default ``MALLOC_TRIM_THRESHOLD_``
+in the workers, which costs identify 1.6x CPU time; ``--dask-malloc`` keeps it). Also measured: the
 scheduler overhead per task (trivial tasks through the same path), the cost of moving one
 result back (pickle, the bytes a worker sends), and from these the projected throughput
 for N workers and the task time below which distribution does not pay.
@@ -17,11 +19,25 @@ import argparse
 import pickle
 import time
 import warnings
+from contextlib import contextmanager
 
 import numpy as np
 
 import bayesdsm
-from bayesdsm._executor import as_executor, run_tasks
+from bayesdsm._executor import as_executor, local_cluster, run_tasks
+
+
+@contextmanager
+def plain_cluster(n_workers):
+    from distributed import Client, LocalCluster
+
+    with (
+        LocalCluster(
+            n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        yield client
 
 
 def noop(i):
@@ -59,9 +75,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="4 datasets instead of 16")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--dask-malloc", action="store_true", help="plain LocalCluster (Dask's env)")
     args = ap.parse_args()
-    from distributed import Client, LocalCluster
-
     n = 4 if args.quick else 16
     data = datasets(n)
     opts = {"noise": 1e-3}
@@ -70,12 +85,7 @@ def main():
     import emcee  # noqa: F401
 
     t = time.perf_counter()
-    with (
-        LocalCluster(
-            n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=None
-        ) as cluster,
-        Client(cluster) as client,
-    ):
+    with (plain_cluster if args.dask_malloc else local_cluster)(args.workers) as client:
         t_start = time.perf_counter() - t
         _, t_warm = timed(lambda: client.gather(client.map(warm, range(4 * args.workers), pure=False)))
         print(
@@ -83,8 +93,13 @@ def main():
             f"then first import of bayesdsm/arviz/emcee on the workers: {t_warm:.1f} s"
         )
 
+        c0 = time.process_time()
         serial, t_ser = timed(lambda: bayesdsm.identify_many(data, seed=0, **opts))
+        cpu_ser = time.process_time() - c0
+        w0 = client.run(time.process_time)
         dist, t_dist = timed(lambda: bayesdsm.identify_many(data, seed=0, executor=client, **opts))
+        w1 = client.run(time.process_time)
+        cpu_w = [w1[k] - w0[k] for k in w0]
         t_task = t_ser / n
         print(f"{n} identifications (4-dof, 240 lines, converged={all(r.converged for r in serial)}):")
         print(f"  serial, this process : {t_ser:7.1f} s  ({t_task:.2f} s per task)")

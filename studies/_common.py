@@ -58,6 +58,7 @@ def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterato
         yield None
         return
     import cloudpickle
+    import dask
     from distributed import Client, LocalCluster
 
     # the task wrapper below travels by value: remote workers need not import _common
@@ -66,7 +67,12 @@ def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterato
         with Client(scheduler) as client:
             yield client
         return
+    # without Dask's MALLOC_TRIM_THRESHOLD_=65536 in the workers: it cost identify 1.6x
+    # the CPU time here (every large NumPy temporary mapped and faulted in afresh)
+    key = "distributed.nanny.pre-spawn-environ"
+    env = {k: x for k, x in dask.config.get(key, {}).items() if k != "MALLOC_TRIM_THRESHOLD_"}
     with (
+        dask.config.set({key: env}),
         LocalCluster(
             n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
         ) as local,

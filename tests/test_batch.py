@@ -111,12 +111,10 @@ def test_a_process_pool_gives_the_serial_bits(serial):
 
 def test_dask_local_cluster_gives_the_serial_bits(serial):
     distributed = pytest.importorskip("distributed")
-    with (
-        distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
-        ) as cluster,
-        distributed.Client(cluster) as client,
-    ):
+    # LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None),
+    # closed by the with block even when an assertion fails
+    with _executor.local_cluster(2) as client:
+        assert isinstance(client, distributed.Client)
         got = bd.identify_many(DATA, seed=7, executor=client, progress=True, **CHEAP)
         assert_batches_equal(got, serial)
         assert len(client.scheduler_info()["workers"]) == 2

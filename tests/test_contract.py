@@ -34,6 +34,9 @@ CONTRACT_NAMES = (
     "diagnose",
     "advise_dofs",
     "criticize",
+    "identify_many",
+    "criticize_many",
+    "Failure",
     "BayesDSMWarning",
 )
 

@@ -50,7 +50,9 @@ def as_executor(executor: object, name: str = "executor") -> Executor | None:
 def local_cluster(n_workers: int) -> Iterator[object]:
     """A ``dask.distributed.Client`` of a new ``LocalCluster``, closed on exit.
 
-    ``n_workers`` single-threaded worker processes, no dashboard, and without the
+    ``n_workers`` single-threaded worker processes, the scheduler's HTTP server on a free
+    port (``dashboard_address=None`` still binds the default 8787, and fails when another
+    cluster holds it), and without the
     ``MALLOC_TRIM_THRESHOLD_=65536`` that Dask sets in its workers by default: it turns
     off glibc's dynamic mmap threshold, so every large NumPy temporary is mapped and
     faulted in afresh, which cost identify 1.6× the CPU time here.
@@ -63,7 +65,7 @@ def local_cluster(n_workers: int) -> Iterator[object]:
     with (
         dask.config.set({key: env}),
         LocalCluster(
-            n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None
+            n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0"
         ) as cluster,
         Client(cluster) as client,
     ):

@@ -74,6 +74,9 @@ def identify_many(
 
     Notes
     -----
+    The calling process runs with one BLAS thread for the duration of the batch (and each
+    task sent to another process limits that process while it runs).
+
     Warnings raised inside a task (e.g. ``ConvergenceWarning``) follow the warning
     filters of the process that runs it: in worker processes they go to the worker's
     stderr; a filter that turns them into errors turns the dataset into a ``Failure``.

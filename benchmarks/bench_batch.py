@@ -33,7 +33,7 @@ def plain_cluster(n_workers):
 
     with (
         LocalCluster(
-            n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None
+            n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0"
         ) as cluster,
         Client(cluster) as client,
     ):
@@ -106,6 +106,12 @@ def main():
         print(
             f"  {args.workers} Dask workers       : {t_dist:7.1f} s  ({t_ser / t_dist:.2f}x; "
             f"ideal {args.workers}x; bits identical: {same_bits(serial, dist)})"
+        )
+        print(
+            f"  CPU seconds: serial {cpu_ser:.1f}; per worker "
+            + ", ".join(f"{c:.1f}" for c in cpu_w)
+            + f" -> {cpu_ser / max(cpu_w):.2f}x if every worker has a free core (the wall-clock"
+            " ratio above is what the machine's load left)"
         )
 
         pool = as_executor(client)

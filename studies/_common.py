@@ -74,7 +74,7 @@ def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterato
     with (
         dask.config.set({key: env}),
         LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
         ) as local,
         Client(local) as client,
     ):

@@ -111,8 +111,8 @@ def test_a_process_pool_gives_the_serial_bits(serial):
 
 def test_dask_local_cluster_gives_the_serial_bits(serial):
     distributed = pytest.importorskip("distributed")
-    # LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None),
-    # closed by the with block even when an assertion fails
+    # LocalCluster(n_workers=2, threads_per_worker=1, processes=True), HTTP server on a
+    # free port, closed by the with block even when an assertion fails
     with _executor.local_cluster(2) as client:
         assert isinstance(client, distributed.Client)
         got = bd.identify_many(DATA, seed=7, executor=client, progress=True, **CHEAP)

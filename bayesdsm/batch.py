@@ -109,9 +109,9 @@ def criticize_many(
 def _many(name, datasets, executor, seed, progress, options, desc) -> list:
     items = _datasets(datasets)
     pool = as_executor(executor)
-    seqs = _root(seed).spawn(len(items))
     if not isinstance(progress, bool):
         raise TypeError(f"progress must be a bool; received {progress!r}")
+    seqs = _root(seed).spawn(len(items))  # last: a Generator seed is drawn from only here
     tasks = [(name, i, d, s, options) for i, (d, s) in enumerate(zip(items, seqs, strict=True))]
     return run_tasks(_one, tasks, pool, progress=progress, desc=desc, on_error=_failure)
 

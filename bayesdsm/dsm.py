@@ -63,22 +63,6 @@ def dsm(
     return _fit(inv(m.receptance), m.freqs, damping, p)
 
 
-def checked_inputs(
-    H: object, freqs: object, kind: object, damping: object, order: object
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, int | None]:
-    """The checks of :func:`dsm`, for :func:`bayesdsm.monte_carlo`.
-
-    Returns ``H`` (complex, ``kind`` units), its receptance (non-singular on every line),
-    ``freqs`` and the polynomial order (``None`` unless ``damping="poly"``). A thin
-    wrapper of :func:`bayesdsm._prepare.prepare`, kept until ``noise.monte_carlo``
-    calls ``prepare`` itself.
-    """
-    v.choice("damping", damping, DAMPING_MODELS)
-    p = v.order(order, damping == "poly")
-    m = prepare(H, freqs, kind=kind, n_damping=damping_count(damping, p))
-    return m.H, m.receptance, m.freqs, p
-
-
 def _fit(S: np.ndarray, f: np.ndarray, damping: str, order: int | None) -> DSMResult:
     """Regressions of Eqs. 4 and 14 on a (validated) dynamic stiffness ``S``."""
     parts = fit_arrays(S, v.omega(f), damping, order)

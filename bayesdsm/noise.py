@@ -37,8 +37,8 @@ import numpy as np
 from . import _validate as v
 from ._executor import as_executor, run_tasks
 from ._linalg import inv
-from .dsm import checked_inputs
-from .types import MonteCarloResult, basis
+from ._prepare import damping_count, prepare
+from .types import DAMPING_MODELS, MonteCarloResult, basis
 
 __all__ = ["READINGS", "noise_std", "add_noise", "monte_carlo"]
 
@@ -206,7 +206,10 @@ def monte_carlo(
         For malformed input (before any work), or a ``perturb`` returning an array of
         the wrong shape, dtype or with non-finite values.
     """
-    Hm, _, f, p = checked_inputs(H, freqs, kind, damping, order)
+    v.choice("damping", damping, DAMPING_MODELS)
+    p = v.order(order, damping == "poly")
+    m = prepare(H, freqs, kind=kind, n_damping=damping_count(damping, p))
+    Hm, f = m.H, m.freqs
     v.choice("reading", reading, READINGS)
     n_real = v.positive_int(n_real, "n_real")
     if perturb is not None and not callable(perturb):

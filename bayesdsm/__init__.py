@@ -6,6 +6,7 @@ Convention: ``exp(+jωt)``, receptance ``H(ω) = (K − ω²M + jωC + jD)⁻¹`
 """
 
 from . import io
+from . import modal as modal  # bayesdsm.modal: modal fits of measured rows and columns
 from . import plotting as plotting  # matplotlib is imported lazily, inside its functions
 from .advisor import Advice, Candidate, advise_dofs
 from .beam import FEBeam, fe_beam
@@ -54,5 +55,6 @@ __all__ = [
     "ConvergenceWarning",
     "IllConditionedWarning",
     "io",
+    "modal",
     "__version__",
 ]

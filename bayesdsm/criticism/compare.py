@@ -56,3 +56,43 @@ def delta(elpd_a: np.ndarray, elpd_b: np.ndarray) -> tuple[float, float]:
 def clear(d: float, se: float) -> bool:
     """Whether a difference ``d ± se`` is clear by the rule of this module."""
     return d > max(N_SE * se, ELPD_FLOOR)
+
+
+def block_elpd(R: np.ndarray) -> np.ndarray:
+    """Leave-one-block-out ELPD of each block under complex Gaussian residuals.
+
+    A block is what one fold holds out (e.g. one FRF element of a measured row or column:
+    leave-one-element-out). Likelihood of one line ℓ of block ``k``: the residual ``r`` is
+    complex Gaussian of variance ``s²``, ``log p = −log(π s²) − |r|²/s²``, with one ML
+    scale per model and fold. Compare two models with :func:`delta` on the result (blocks
+    as the units of the SE: correlation within a block is accounted for, between blocks
+    it is not).
+
+    Parameters
+    ----------
+    R : ndarray, complex, shape (n_fold, n_line, n_block)
+        Residuals (weighted as the model's likelihood weighs them) of every block;
+        ``R[k]`` is the model fitted without block ``k`` (``n_fold == n_block``).
+        ``n_fold == 1``: a model whose only fitted quantity is the scale (the same
+        residuals in every fold).
+
+    Returns
+    -------
+    elpd : ndarray, shape (n_block,)
+        ``elpd_k = Σ_ℓ [−log(π s_k²) − |R[k, ℓ, k]|²/s_k²]``, ``s_k²`` the ML scale of
+        fold ``k``: the mean of ``|R[k]|²`` over the lines and the other blocks.
+    """
+    R = np.asarray(R)
+    if R.ndim != 3 or R.shape[2] < 2 or R.shape[0] not in (1, R.shape[2]):
+        raise ValueError(
+            "R must have shape (n_fold, n_line, n_block) with n_block >= 2 and n_fold 1 or "
+            f"n_block; received {R.shape}"
+        )
+    if not np.all(np.isfinite(R)):
+        raise ValueError("R must be finite; received non-finite residuals")
+    n_line, n_el = R.shape[1:]
+    a2 = np.broadcast_to(np.abs(R) ** 2, (n_el, n_line, n_el))
+    k = np.arange(n_el)
+    own = a2[k, :, k].sum(axis=1)  # (n_block,): the held-out block's Σ_ℓ |r|²
+    s2 = (a2.sum(axis=(1, 2)) - own) / (n_line * (n_el - 1))
+    return -n_line * np.log(np.pi * s2) - own / s2

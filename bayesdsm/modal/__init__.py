@@ -25,7 +25,7 @@ Limits: residues are real (a delay or a gain error with a phase is not absorbed 
 :func:`local_poles` and the Levy equation behind it take accelerance.
 """
 
-from .crosstest import CROSSTEST_PARAMS, NEUTRAL, predict_column, predict_column_jac
+from .crosstest import CROSSTEST_PARAMS, NEUTRAL, fit_column, predict_column, predict_column_jac
 from .fit import fit_modes, peaks
 from .model import ModalFit, ModalModel
 from .normalise import mass_normalise
@@ -51,6 +51,7 @@ __all__ = [
     "NEUTRAL",
     "predict_column",
     "predict_column_jac",
+    "fit_column",
     "hanning_kernel",
     "hanning_bias",
     "hanning_table",

@@ -28,8 +28,10 @@ from __future__ import annotations
 from collections.abc import Hashable
 
 import numpy as np
+from scipy.optimize import OptimizeResult, least_squares
 
 from .. import _validate as v
+from ._basis import realify
 from .model import ModalModel, kind_factor
 
 #: The parameter vector ``p`` of :func:`predict_column_jac`, in order.
@@ -175,3 +177,92 @@ def predict_column_jac(
         ]
     )
     return gain * J[4], J
+
+
+def fit_column(
+    model: ModalModel,
+    freqs: np.ndarray,
+    H: np.ndarray,
+    weights: np.ndarray,
+    p0: np.ndarray,
+    *,
+    drive: Hashable,
+    fixed: Hashable,
+    bounds: tuple[np.ndarray, np.ndarray],
+    x_scale: np.ndarray,
+    free: np.ndarray | None = None,
+    keep: np.ndarray | None = None,
+    hanning: tuple[np.ndarray, np.ndarray] | None = None,
+    kind: str = "receptance",
+    max_nfev: int = 60,
+) -> OptimizeResult:
+    """Weighted least squares of the cross-test parameters to a measured column.
+
+    Minimises ``Σ_{k, j∈keep} |w_k (H[k, j] − prediction[k, j])|²`` over the free entries
+    of ``p`` (:func:`predict_column_jac`, analytic Jacobian; ``scipy.optimize.least_squares``,
+    trust region reflective with LSMR).
+
+    Parameters
+    ----------
+    model, freqs, drive, fixed, hanning, kind
+        As in :func:`predict_column`.
+    H : ndarray, complex, shape (n_freq, n_points)
+        The measured column, in ``kind``.
+    weights : ndarray, shape (n_freq,)
+        Line weights ``w_k``.
+    p0 : ndarray, shape (6,)
+        Start of the free entries and value of the others (``CROSSTEST_PARAMS``); the
+        start is clipped into ``bounds``.
+    bounds : tuple of two ndarray, each shape (6,)
+        Lower and upper bounds of every parameter (those of the fixed ones are unused).
+    x_scale : ndarray, shape (6,)
+        Characteristic scale of each parameter.
+    free : ndarray of bool, shape (6,), optional
+        Which parameters are fitted (default all).
+    keep : ndarray of bool, shape (n_points,), optional
+        Elements fitted (default all; leave one out for cross-validation).
+    max_nfev : int
+        Evaluation budget.
+
+    Returns
+    -------
+    scipy.optimize.OptimizeResult
+        ``x`` holds the free parameters, in order.
+    """
+    n_p = len(CROSSTEST_PARAMS)
+    Hm = v.numeric_array(H, "H", ndim=2)
+    W = v.numeric_array(weights, "weights", shape=(Hm.shape[0],), real=True)[:, None]
+    D = W * Hm
+    p_all = _params(p0).copy()
+    sel = np.ones(n_p, bool) if free is None else np.asarray(free, dtype=bool)
+    el = np.ones(D.shape[1], bool) if keep is None else np.asarray(keep, dtype=bool)
+    if sel.shape != (n_p,) or not sel.any():
+        raise ValueError(f"free must be a boolean mask of {n_p} with a True; received {free!r}")
+    if el.shape != (D.shape[1],) or not el.any():
+        raise ValueError(f"keep must be a boolean mask of {D.shape[1]} with a True; received {keep!r}")
+    lo, hi = (np.asarray(b, dtype=float)[sel] for b in bounds)
+    memo: dict = {}
+
+    def both(q):
+        if memo.get("q") is None or not np.array_equal(memo["q"], q):
+            p_all[sel] = q
+            P, J = predict_column_jac(
+                model, freqs, p_all, drive=drive, fixed=fixed, hanning=hanning, kind=kind
+            )
+            Jw = np.moveaxis(W * J[sel][:, :, el], 0, -1)  # (n_line, n_keep, n_free)
+            memo.update(
+                q=q.copy(),
+                r=realify((D - W * P)[:, el]).ravel(),
+                J=-realify(Jw).reshape(-1, Jw.shape[-1]),
+            )
+        return memo
+
+    return least_squares(
+        lambda q: both(q)["r"],
+        np.clip(p_all[sel], lo, hi),
+        jac=lambda q: both(q)["J"],
+        bounds=(lo, hi),
+        x_scale=np.asarray(x_scale, dtype=float)[sel],
+        max_nfev=v.positive_int(max_nfev, "max_nfev"),
+        tr_solver="lsmr",
+    )

@@ -64,6 +64,10 @@ def test_fit_modes_row_as_matrix_and_kind_invariance():
     fa = bm.fit_modes(Ha, f, f0, kind="accelerance", max_nfev=200)
     np.testing.assert_allclose(fit3.natural_hz, fa.natural_hz, rtol=1e-12)
     np.testing.assert_allclose(fit3.residues[:, 0], fa.residues, rtol=0, atol=1e-10)
+    # a (1, n) row normalises like the same row given as (n,)
+    np.testing.assert_allclose(
+        bm.mass_normalise(fit3, 2).shapes, bm.mass_normalise(fa, 2).shapes, rtol=0, atol=1e-9
+    )
 
 
 def _mass_normalised_modes(s, drive):

@@ -12,6 +12,7 @@ import numpy as np
 
 from . import _validate as v
 from ._linalg import inv, lstsq_basis
+from .model.damping import get as get_damping
 from .types import DAMPING_MODELS, DSMResult, basis
 
 __all__ = ["dsm"]
@@ -119,12 +120,5 @@ def fit_arrays(
         "damping": damping,
         "coef_cov": coef_cov,
     }
-    if damping == "viscous":
-        out["C"] = B[..., 0, :, :]
-    elif damping == "structural":
-        out["D"] = B[..., 0, :, :]
-    elif damping == "viscous+structural":
-        out["C"], out["D"] = B[..., 0, :, :], B[..., 1, :, :]
-    else:
-        out["coef"] = B
+    out.update(get_damping(damping).from_coefficients(B))
     return out

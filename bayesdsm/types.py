@@ -11,26 +11,22 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate as v
+from .model.damping import MODELS
+from .model.damping import get as get_damping
 
 __all__ = ["DSMResult", "MonteCarloResult", "DAMPING_MODELS"]
 
 #: Damping models of ``dsm``, ``identify`` and the Monte Carlo driver.
-DAMPING_MODELS = ("viscous", "structural", "viscous+structural", "poly")
+DAMPING_MODELS = tuple(MODELS)
 
 
 def basis(omega: np.ndarray, damping: str, order: int | None) -> np.ndarray:
     """Regression basis of L(ω) for a damping model, shape (n_freq, P).
 
     Columns: viscous ``[ω]``; structural ``[1]``; viscous+structural ``[ω, 1]``;
-    poly ``[1, ω, …, ω^order]``.
+    poly ``[1, ω, …, ω^order]`` (see :meth:`bayesdsm.model.damping.DampingModel.basis`).
     """
-    if damping == "viscous":
-        return omega[:, None]
-    if damping == "structural":
-        return np.ones((omega.size, 1))
-    if damping == "viscous+structural":
-        return np.stack([omega, np.ones_like(omega)], axis=1)
-    return omega[:, None] ** np.arange(int(order) + 1)[None, :]
+    return get_damping(damping).basis(omega, order)
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,13 +82,7 @@ class DSMResult:
         return np.einsum("kp,pij->kij", X, self._stacked())
 
     def _stacked(self) -> np.ndarray:
-        if self.damping == "viscous":
-            return self.C[None]
-        if self.damping == "structural":
-            return self.D[None]
-        if self.damping == "viscous+structural":
-            return np.stack([self.C, self.D])
-        return self.coef
+        return get_damping(self.damping).stacked({"C": self.C, "D": self.D, "coef": self.coef})
 
 
 @dataclass(frozen=True, eq=False)

@@ -12,9 +12,9 @@ import pytest
 import xarray as xr
 
 import bayesdsm
+from bayesdsm.model.layout import Layout
 from bayesdsm.posterior.exact import exact_posterior
 from bayesdsm.posterior.likelihood import FRFLikelihood, dsm_data
-from bayesdsm.posterior.params import Layout
 from bayesdsm.posterior.synthesis import receptance, receptance_direct
 from bayesdsm.systems import System, random_system, seed_4dof
 
@@ -485,7 +485,7 @@ def _close_points_system():
 
 
 def test_projection_leaves_a_positive_definite_matrix_unchanged():
-    from bayesdsm.posterior.identify import _psd
+    from bayesdsm.model.damping import psd_project as _psd
 
     s = _close_points_system()
     assert np.linalg.cond(s.M) > 1e5
@@ -556,7 +556,7 @@ def test_frf_fit_of_an_ill_conditioned_set_reaches_its_optimum():
     layout = Layout(2, (("K", 1), ("M", 1), ("C", 1)), False)
     lik = FRFLikelihood(H, w, 0.01 * np.abs(H0), layout, w[[0, -1]])
     start = layout.pack(modal_start(H, w, [("C", 1)]))
-    theta, _, _ = frf_mode(lik, start)
+    theta, _ = frf_mode(lik, start)
     truth = layout.pack({"K": s.K, "M": s.M, "C": s.C})
 
     def cost(t):

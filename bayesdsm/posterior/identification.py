@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _validate as v
+from ..model import damping
 
 __all__ = ["Identification", "load"]
 
@@ -102,16 +103,8 @@ class Identification:
         """
         f = self.idata["log_likelihood"]["freq"].values if freqs is None else v.freqs(freqs)
         w = v.omega(np.asarray(f, dtype=float))
-        post = self.idata["posterior"]
-        if "L_coef" in post.data_vars:
-            coef = self.draws("L_coef")
-            return np.einsum("kp,spij->skij", w[:, None] ** np.arange(coef.shape[1]), coef)
-        out = 0.0
-        if "C" in post.data_vars:
-            out = out + w[None, :, None, None] * self.draws("C")[:, None]
-        if "D" in post.data_vars:
-            out = out + self.draws("D")[:, None]
-        return np.broadcast_to(out, (out.shape[0], w.size, *out.shape[2:])).copy()
+        dm = damping.get(self.model)
+        return dm.L({b: self.draws(b) for b in dm.names}, w)
 
     def summary(self, prob: float = 0.9):
         """ArviZ summary table (pandas DataFrame): mean, sd, equal-tailed interval, R-hat, ESS."""

@@ -9,18 +9,19 @@ import numpy as np
 from .. import _validate as v
 from ..dsm import dsm
 from ..errors import ConvergenceWarning
+from ..model import damping
+from ..model.datatree import build
+from ..model.layout import Layout
 from ..types import DAMPING_MODELS
 from .identification import Identification
 from .laplace import dsm_mode, frf_mode
 from .likelihood import DSMLikelihood, FRFLikelihood, dsm_data
-from .params import Layout, damping_blocks
 from .sampler import RHAT_MAX, run_ensembles, sampler_options
 from .start import modal_start
 
 __all__ = ["identify"]
 
 LIKELIHOODS = ("frf", "dsm")
-_N_PSD_LINES = 16  # lines on which the poly model's L(ω) must be PSD
 _CHUNK = 256  # parameter sets per batch when computing the pointwise log-likelihood
 
 
@@ -100,7 +101,8 @@ def identify(
     sig_kind = v.noise_std(noise, Hm)
     gen = v.rng(seed)
     n = Hm.shape[-1]
-    blocks = damping_blocks(model, p)
+    dm = damping.get(model)
+    blocks = dm.blocks(p)
     if likelihood == "frf":
         blocks = [("K", 1), ("M", 1), *blocks]
     layout = Layout(n, tuple(blocks), noise is None)
@@ -121,10 +123,9 @@ def identify(
 
     if likelihood == "frf":
         start = dsm(Hr, f, damping=model, order=p)
-        psd = w[[0, -1]] if p is None else np.linspace(w[0], w[-1], _N_PSD_LINES)
-        lik = FRFLikelihood(Hr, w, sigma0, layout, psd)
+        lik = FRFLikelihood(Hr, w, sigma0, layout, dm.psd_lines(w))
         theta_hat, root = _best_frf_mode(
-            lik, layout, [_start_matrices(start, blocks), modal_start(Hr, w, blocks)]
+            lik, layout, [_start_matrices(start, dm), modal_start(Hr, w, blocks)]
         )
         if not np.isfinite(lik(theta_hat))[0]:
             # The unconstrained least-squares optimum lies outside the prior. Net negative
@@ -133,18 +134,20 @@ def identify(
             # optimum's projection onto the support.
             mats = layout.unpack(theta_hat)
             log_scale = mats.pop("log_scale", None)
-            if _net_damping(mats, w) <= 0:
+            if dm.net(mats, w) <= 0:
                 raise ValueError(
                     "the least-squares fit of H has net negative damping (trace of L(ω) "
                     "<= 0 on the band), which the passivity prior excludes: is H "
                     "conjugated (the other sign convention) or a channel reversed? See "
                     "bayesdsm.diagnose"
                 )
-            theta_hat = layout.pack(_feasible(mats), None if log_scale is None else float(log_scale))
+            theta_hat = layout.pack(
+                damping.project(mats), None if log_scale is None else float(log_scale)
+            )
     else:
         y, var = dsm_data(Hr, sigma0)
         lik = DSMLikelihood(y, var, w, layout, model, p)
-        theta_hat, root, _ = dsm_mode(lik)
+        theta_hat, root = dsm_mode(lik)
 
     seedseq = np.random.SeedSequence(int(gen.integers(0, 2**63)))
     run = run_ensembles(lik, theta_hat, root, seedseq, opts, progress)
@@ -157,7 +160,7 @@ def identify(
             ConvergenceWarning,
             stacklevel=2,
         )
-    tree = _datatree(run, lik, layout, Hr, f, p)
+    tree = _datatree(run, lik, layout, Hr, f, converged)
     tree.attrs.update(
         {
             "model": model,
@@ -183,51 +186,6 @@ def identify(
     return Identification(tree)
 
 
-def _sym(a: np.ndarray) -> np.ndarray:
-    return 0.5 * (a + np.swapaxes(a, -1, -2))
-
-
-def _psd(a: np.ndarray) -> np.ndarray:
-    """``a`` if it is positive definite, else its projection onto the PSD cone.
-
-    A matrix that is already positive definite is returned unchanged, however badly
-    conditioned (two close points give a mass or damping matrix of condition number
-    1e5 and more; clipping its small eigenvalues to a relative floor would replace the
-    DSM start by a different system). Only eigenvalues below ``1e-9 × max|λ|`` are
-    raised to that floor (positive, so a projected M stays definite).
-    """
-    a = _sym(a)
-    lam, U = np.linalg.eigh(a)
-    floor = 1e-9 * max(float(np.abs(lam).max()), 1e-300)
-    if lam[0] >= floor:
-        return a
-    return (U * np.clip(lam, floor, None)) @ U.T
-
-
-def _net_damping(mats: dict[str, np.ndarray], w: np.ndarray) -> float:
-    """Mean over the band of the trace of the damping ``L(ω)`` of a parameter set."""
-    total = 0.0
-    if "C" in mats:
-        total += float(np.trace(mats["C"])) * float(np.mean(w))
-    if "D" in mats:
-        total += float(np.trace(mats["D"]))
-    if "L_coef" in mats:
-        powers = np.mean(w[:, None] ** np.arange(mats["L_coef"].shape[0]), axis=0)
-        total += float(np.einsum("p,pii->", powers, mats["L_coef"]))
-    return total
-
-
-def _feasible(mats: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Project symmetric matrices into the prior's support (M PD; C, D, L_coef[0] PSD)."""
-    out = {name: _sym(np.asarray(a, dtype=float)) for name, a in mats.items()}
-    for name in ("M", "C", "D"):
-        if name in out:
-            out[name] = _psd(out[name])
-    if "L_coef" in out:
-        out["L_coef"][0] = _psd(out["L_coef"][0])
-    return out
-
-
 def _best_frf_mode(lik: FRFLikelihood, layout: Layout, starts: list) -> tuple[np.ndarray, np.ndarray]:
     """Least-squares FRF fit from each start; the best optimum inside the prior's support.
 
@@ -239,18 +197,16 @@ def _best_frf_mode(lik: FRFLikelihood, layout: Layout, starts: list) -> tuple[np
     for mats in starts:
         if mats is None:
             continue
-        mats = _feasible(mats)
-        theta_hat, root, _ = frf_mode(lik, layout.pack(mats))
+        theta_hat, root = frf_mode(lik, layout.pack(damping.project(mats)))
         key = (not bool(np.isfinite(lik(theta_hat))[0]), float(np.sum(lik.residuals(theta_hat) ** 2)))
         if best is None or key < best[0]:
             best = (key, theta_hat, root)
     return best[1], best[2]
 
 
-def _start_matrices(start, blocks) -> dict[str, np.ndarray]:
-    """The DSM estimate's matrices of the FRF-domain blocks (projected by ``_best_frf_mode``)."""
-    fields = {"K": start.K, "M": start.M, "C": start.C, "D": start.D, "L_coef": start.coef}
-    return {name: fields[name] for name, _ in blocks}
+def _start_matrices(start, dm: damping.DampingModel) -> dict[str, np.ndarray]:
+    """The DSM estimate's K, M and damping blocks (projected by ``_best_frf_mode``)."""
+    return {"K": start.K, "M": start.M, **dm.fields(start)}
 
 
 def _describe_noise(noise: object) -> str:
@@ -261,34 +217,14 @@ def _describe_noise(noise: object) -> str:
     return "absolute standard deviations (array)"
 
 
-def _datatree(run, lik, layout: Layout, Hr: np.ndarray, f: np.ndarray, p: int | None):
-    import arviz as az
-
+def _datatree(run, lik, layout: Layout, Hr: np.ndarray, f: np.ndarray, converged: bool):
     E, N, d = run.theta.shape
     flat = run.theta.reshape(-1, d)
     mats = layout.unpack(run.theta)
-    post: dict[str, np.ndarray] = {}
-    dims: dict[str, list[str]] = {}
-    for name, _ in layout.blocks:
-        post[name] = mats[name]
-        dims[name] = ["order", "row", "col"] if name == "L_coef" else ["row", "col"]
+    post = {name: mats[name] for name, _ in layout.blocks}
     if layout.log_scale:
         post["noise_scale"] = np.exp(mats["log_scale"])
     ll = np.concatenate([lik.pointwise(flat[i : i + _CHUNK]) for i in range(0, flat.shape[0], _CHUNK)])
-    n = Hr.shape[-1]
-    coords = {"row": np.arange(n), "col": np.arange(n), "freq": f}
-    if p is not None:
-        coords["order"] = np.arange(p + 1)
-    dims["H"] = ["freq"]
-    tree = az.from_dict(
-        {
-            "posterior": post,
-            "log_likelihood": {"H": ll.reshape(E, N, -1)},
-            "sample_stats": {"lp": run.lp},
-        },
-        coords=coords,
-        dims=dims,
+    return build(
+        post, ll.reshape(E, N, -1), f, method="emcee", converged=converged, lp=run.lp, observed=Hr
     )
-    obs = az.from_dict({"observed_data": {"H": Hr}}, coords=coords, dims={"H": ["freq", "row", "col"]})
-    tree["observed_data"] = obs["observed_data"]
-    return tree

@@ -2,7 +2,8 @@
 
 A parameter vector ``θ`` of shape ``(..., n_par)`` holds, block after block, the upper
 triangles (row-major, ``numpy.triu_indices``) of the sampled symmetric matrices, and
-last, where the noise is unknown, ``log s`` (the log of the relative noise level).
+last, where the noise is unknown, ``log s`` (the log of the relative noise level). A
+model that adds parameters (a criticism effect) appends them after ``n_par``.
 """
 
 from __future__ import annotations
@@ -11,18 +12,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Layout", "damping_blocks"]
+__all__ = ["Layout", "sym", "tri"]
 
 
-def damping_blocks(model: str, order: int | None) -> list[tuple[str, int]]:
-    """Damping blocks of a model as ``(name, count)``: count matrices per block."""
-    if model == "viscous":
-        return [("C", 1)]
-    if model == "structural":
-        return [("D", 1)]
-    if model == "viscous+structural":
-        return [("C", 1), ("D", 1)]
-    return [("L_coef", int(order) + 1)]
+def sym(t: np.ndarray, n: int) -> np.ndarray:
+    """Symmetric matrices ``(..., n, n)`` from upper triangles ``(..., n(n+1)/2)``."""
+    iu = np.triu_indices(n)
+    out = np.zeros(t.shape[:-1] + (n, n), dtype=t.dtype)
+    out[..., iu[0], iu[1]] = t
+    out[..., iu[1], iu[0]] = t
+    return out
+
+
+def tri(A: np.ndarray) -> np.ndarray:
+    """Upper triangle ``(..., n(n+1)/2)`` of the symmetric part of ``A`` ``(..., n, n)``."""
+    iu = np.triu_indices(A.shape[-1])
+    return (0.5 * (A + np.swapaxes(A, -1, -2)))[..., iu[0], iu[1]]
 
 
 @dataclass(frozen=True)
@@ -91,6 +96,13 @@ class Layout:
             parts.append(m[:, iu[0], iu[1]].ravel())
         if self.log_scale:
             parts.append(np.array([0.0 if log_scale is None else float(log_scale)]))
+        return np.concatenate(parts)
+
+    def per_block(self, values: dict[str, float]) -> np.ndarray:
+        """A vector ``(n_par,)``: ``values[name]`` on each entry of a block, 1 for ``log s``."""
+        parts = [np.full(c * self.n_tri, float(values[name])) for name, c in self.blocks]
+        if self.log_scale:
+            parts.append(np.ones(1))
         return np.concatenate(parts)
 
     def block_scale(self, theta: np.ndarray) -> np.ndarray:

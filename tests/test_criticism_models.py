@@ -107,19 +107,16 @@ def test_exponential_window_is_mass_proportional_damping(sys4, band):
 
 
 def test_jacobian_matches_an_analytic_derivative(sys4, band):
-    # dH/dK_01 = −H (E_01 + E_10) H for the base model.
+    # dH/dK_01 = −H (E_01 + E_10) H for the base model (scaled parameter: times s_K).
     data, x = setup(sys4, band)
-    J = m.jacobian(m.Effect(data), x)
-    nt = data.nt
-    k01 = nt + 1  # upper-triangle index of (0, 1) in the K block
+    J = m.Effect(data).jacobian_H(x)
+    k01 = data.nt + 1  # upper-triangle index of (0, 1) in the K block
     H = sys4.frf(band)
     E = np.zeros((4, 4))
     E[0, 1] = E[1, 0] = 1.0
-    dH = -(H @ E @ H) * data.scales["K"] * data.w
-    col = np.concatenate([dH.real.ravel(), dH.imag.ravel()])
-    # Forward difference, step 1.5e-8 (≈√ε): truncation and round-off each ~1e-7 relative
-    # for a resonant H (curvature ~1e2 per unit scaled K); 1e-5 leaves a wide margin.
-    assert rel(J[:, k01], col) < 1e-5
+    dH = -(H @ E @ H) * data.scales["K"]
+    # Analytic on both sides: round-off only.
+    assert rel(J[..., k01], dH) < EXACT
 
 
 def test_identification_L_matches_each_model(band):

@@ -1,11 +1,20 @@
-"""Core of the criticism models: data container, base viscous layout, fit, Laplace draws.
+"""The criticism models' extension point on the engine (:mod:`bayesdsm.model`).
 
 Every model is the viscous base ``S(s) = K + s²M + sC`` (``s = jω``, or ``s = σ + jω``
-when a known exponential window of time constant ``1/σ`` was applied) plus the few
-parameters of one effect. Parameters are scaled to order one: the base vector holds
-the upper triangles of ``M/s_M``, ``K/s_K`` and ``C/s_C``; an effect appends its own.
-Forward models take a batch of parameter vectors ``X`` of shape ``(B, P)`` and return
-``H`` of shape ``(B, n_freq, n, n)``, so Jacobians and posterior draws are one call.
+when a known exponential window of time constant ``1/σ`` was applied) on all ``n²``
+elements, plus the few parameters of one effect. Parameters are scaled to order one:
+the base vector is the engine's layout of ``M/s_M``, ``K/s_K`` and ``C/s_C``; an effect
+appends its own. An effect is
+
+- its extra parameters (``n_extra``), starts (``initial``, ``refine``) and estimates;
+- a change of the dynamic stiffness (``delta_S``) and/or of the observed receptance
+  (``observe`` with its derivative ``observe_jvp``), or a whole forward map;
+- optionally the analytic Jacobian columns of its parameters (``extra_jacobian``);
+  otherwise finite differences of the forward map in those columns only.
+
+The base columns use the analytic ``∂H = −H ∂S H``. The fit, the Laplace covariance
+and draws, and the noise floor are the engine's (:mod:`bayesdsm.model.fit`,
+:mod:`bayesdsm.model.noise_model`).
 """
 
 from __future__ import annotations
@@ -13,19 +22,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from .._linalg import inv
+from ..model.fit import laplace_cov, laplace_draws, least_squares, levenberg_marquardt
+from ..model.fit import positive_definite as _pd
+from ..model.forward import FRFModel, unwindow
+from ..model.layout import Layout
+from ..model.noise_model import Diagonal, DiagonalNoise, level2, loglik
 
 #: Forward-difference step on the order-one scaled parameters (≈ √ε).
 FD_STEP = 1.5e-8
 #: Prior standard deviation of every scaled parameter (see :func:`fit`).
 PRIOR_SD = 1.0
-#: Floor of the squared relative noise level when it is estimated (``noise=None``):
-#: r = 1e-9, 180 dB below |H|, far under any measurement but above the round-off of a
-#: synthesised or 15-digit exported H (1e-15 x cond). Without it, exact data give r ~ 1e-15
-#: and every round-off difference between two models scores thousands of ELPD units.
-R2_FLOOR = 1e-18
+_BAD = 1e150  # residual of a parameter vector whose model cannot be evaluated
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,37 +75,27 @@ class Data:
         """Number of entries of a symmetric ``n × n`` matrix's upper triangle."""
         return self.n * (self.n + 1) // 2
 
+    @property
+    def layout(self) -> Layout:
+        """The base parameters' layout: ``M``, ``K``, ``C``."""
+        return Layout(self.n, (("M", 1), ("K", 1), ("C", 1)), False)
 
-def sym(tri: np.ndarray, n: int) -> np.ndarray:
-    """Symmetric matrices ``(..., n, n)`` from upper triangles ``(..., n(n+1)/2)``."""
-    iu = np.triu_indices(n)
-    out = np.zeros(tri.shape[:-1] + (n, n), dtype=tri.dtype)
-    out[..., iu[0], iu[1]] = tri
-    out[..., iu[1], iu[0]] = tri
-    return out
-
-
-def tri(A: np.ndarray) -> np.ndarray:
-    """Upper triangle ``(..., n(n+1)/2)`` of the symmetric part of ``A`` ``(..., n, n)``."""
-    n = A.shape[-1]
-    iu = np.triu_indices(n)
-    As = 0.5 * (A + np.swapaxes(A, -1, -2))
-    return As[..., iu[0], iu[1]]
+    @property
+    def base_scale(self) -> np.ndarray:
+        """Scale of each base parameter, shape ``(3 n(n+1)/2,)``."""
+        return self.layout.per_block(self.scales)
 
 
 def base_mats(X: np.ndarray, data: Data) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``M, K, C`` of shape ``(B, n, n)`` from parameter vectors ``X`` ``(B, P)``."""
-    nt, n, sc = data.nt, data.n, data.scales
-    M = sym(X[:, :nt] * sc["M"], n)
-    K = sym(X[:, nt : 2 * nt] * sc["K"], n)
-    C = sym(X[:, 2 * nt : 3 * nt] * sc["C"], n)
-    return M, K, C
+    sc = data.base_scale
+    mats = data.layout.unpack(X[:, : sc.size] * sc)
+    return mats["M"], mats["K"], mats["C"]
 
 
 def base_x(M: np.ndarray, K: np.ndarray, C: np.ndarray, data: Data) -> np.ndarray:
     """Scaled base parameter vector ``(3 n(n+1)/2,)`` of (symmetrised) ``M, K, C``."""
-    sc = data.scales
-    return np.concatenate([tri(M) / sc["M"], tri(K) / sc["K"], tri(C) / sc["C"]])
+    return data.layout.pack({"M": M, "K": K, "C": C}) / data.base_scale
 
 
 def stiffness(M: np.ndarray, K: np.ndarray, C: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -116,16 +115,23 @@ class Effect:
         Dofs or channels the effect acts on (may be empty).
     nests : tuple of str
         Names of simpler effects this model contains as a special case.
+    damping : str
+        The structure's damping model in ``identify``'s vocabulary.
     """
 
     name = "none"
     nests: tuple[str, ...] = ()
-    extra_names: tuple[str, ...] = ()
+    damping = "viscous"
 
     def __init__(self, data: Data, location: tuple[int, ...] = ()) -> None:
         self.data = data
         self.location = tuple(int(i) for i in location)
+        self.model = FRFModel(
+            data.layout, data.omega, float(data.s[0].real), elements="all", synthesis="solve"
+        )
+        self.whiten = Diagonal(np.sqrt(2.0) * data.w.reshape(data.w.shape[0], -1))
 
+    # --- what an effect defines ------------------------------------------------------
     @property
     def n_extra(self) -> int:
         """Number of parameters added to the base model."""
@@ -140,10 +146,24 @@ class Effect:
         """The effect's own (scaled) parameters, shape ``(B, n_extra)``."""
         return X[:, 3 * self.data.nt :]
 
-    def forward(self, X: np.ndarray) -> np.ndarray:
-        """Receptance ``(B, n_freq, n, n)`` of parameter vectors ``X`` ``(B, P)``."""
-        M, K, C = base_mats(X, self.data)
-        return inv(stiffness(M, K, C, self.data.s))
+    def delta_S(self, X: np.ndarray) -> np.ndarray | None:
+        """The effect's change of ``S``, ``(B, n_freq, n, n)`` (``None``: none)."""
+        return None
+
+    def observe(self, H: np.ndarray, X: np.ndarray) -> np.ndarray:
+        """The measured receptance of the structure's ``H`` ``(B, n_freq, n, n)``."""
+        return H
+
+    def observe_jvp(self, H: np.ndarray, dH: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Derivative of :meth:`observe` at one set: ``dH`` ``(n_freq, n, n, k)`` mapped."""
+        return dH
+
+    def extra_jacobian(self, x: np.ndarray, H: np.ndarray) -> np.ndarray | None:
+        """Analytic ``∂H_obs/∂extra`` ``(n_freq, n, n, n_extra)`` (``None``: differences).
+
+        ``H``: the structure's receptance at ``x`` (before :meth:`observe`).
+        """
+        return None
 
     def initial(self, xb: np.ndarray) -> list[np.ndarray]:
         """Starting vectors for the fit, given the fitted base parameters ``xb``."""
@@ -166,6 +186,88 @@ class Effect:
         _, _, C = base_mats(X, self.data)
         return self.data.omega[None, :, None, None] * C[:, None]
 
+    # --- the forward map and its Jacobian -------------------------------------------
+    def structure(self, X: np.ndarray) -> np.ndarray:
+        """The structure's receptance ``(S + ΔS)⁻¹``, ``(B, n_freq, n, n)``."""
+        M, K, C = base_mats(X, self.data)
+        S = stiffness(M, K, C, self.data.s)
+        dS = self.delta_S(X)
+        return inv(S if dS is None else S + dS)
+
+    def forward(self, X: np.ndarray) -> np.ndarray:
+        """Receptance ``(B, n_freq, n, n)`` of parameter vectors ``X`` ``(B, P)``."""
+        return self.observe(self.structure(X), X)
+
+    def jacobian_H(self, x: np.ndarray) -> np.ndarray:
+        """``∂H_obs/∂x`` of one set, ``(n_freq, n, n, P)`` complex.
+
+        Base columns analytic (``−H ∂S H``, through :meth:`observe_jvp`); the effect's
+        columns from :meth:`extra_jacobian` or forward differences of :meth:`forward`.
+        """
+        F, n = self.data.omega.size, self.data.n
+        H = self.structure(x[None])[0]
+        base = (self.model.jacobian(H) * self.data.base_scale).reshape(F, n, n, -1)
+        base = self.observe_jvp(H, base, x)
+        if not self.n_extra:
+            return base
+        ext = self.extra_jacobian(x, H)
+        if ext is None:
+            ext = fd_jacobian(self, x, np.arange(3 * self.data.nt, x.size))
+        return np.concatenate([base, ext], axis=-1)
+
+    # --- the engine's protocol -------------------------------------------------------
+    def residuals(self, X: np.ndarray) -> np.ndarray:
+        """Whitened residuals ``(B, 2·n_freq·n²)``; ``½‖r‖² = Σ|Ĥ − H|²/σ²``.
+
+        A parameter vector whose model cannot be evaluated (a singular matrix on the
+        way) or overflows gets residuals of 1e150.
+        """
+        X = np.atleast_2d(X)
+        try:
+            with np.errstate(all="ignore"):
+                Hm = self.forward(X)
+        except (ValueError, np.linalg.LinAlgError):
+            if X.shape[0] == 1:
+                return np.full((1, 2 * self.data.H.size), _BAD)
+            return np.concatenate([self.residuals(X[i : i + 1]) for i in range(X.shape[0])])
+        e = Hm - self.data.H[None]
+        e = self.whiten(e.reshape(*e.shape[:2], -1)[..., None])[..., 0]
+        r = np.concatenate([e.real, e.imag], axis=-1).reshape(e.shape[0], -1)
+        return np.where(np.isfinite(r), r, _BAD)
+
+    def normal_equations(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``JᵀJ`` and ``Jᵀr`` of :meth:`residuals` at one set, line by line."""
+        F = self.data.omega.size
+        with np.errstate(all="ignore"):
+            J = self.whiten(self.jacobian_H(x).reshape(F, self.data.n**2, -1))
+            e = self.forward(x[None])[0] - self.data.H
+        e = self.whiten(e.reshape(F, -1)[..., None])[..., 0]
+        J = np.where(np.isfinite(J), J, 0.0)
+        Jh = np.conj(np.swapaxes(J, -1, -2))
+        A = np.einsum("fpm,fmq->pq", Jh, J).real
+        g = np.einsum("fpm,fm->p", Jh, np.where(np.isfinite(e), e, 0.0)).real
+        return A, g
+
+
+def fd_jacobian(effect: Effect, x: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Forward differences of ``H_obs`` in the columns ``cols``: ``(n_freq, n, n, k)``.
+
+    Step ``FD_STEP·max(1, |x|)`` on the order-one scaled parameters (``√ε``-sized, so the
+    truncation and round-off errors are both ~1e-8 relative).
+    """
+    h = FD_STEP * np.maximum(1.0, np.abs(x[cols]))
+    X = np.repeat(x[None], cols.size + 1, axis=0)
+    X[np.arange(1, cols.size + 1), cols] += h
+    with np.errstate(all="ignore"):
+        Hs = effect.forward(X)
+        J = (Hs[1:] - Hs[0][None]) / h[:, None, None, None]
+    return np.moveaxis(np.where(np.isfinite(J), J, 0.0), 0, -1)
+
+
+def sumsq(effect: Effect, X: np.ndarray) -> np.ndarray:
+    """``Σ|Ĥ − H|²/σ²`` of each parameter vector of ``X`` ``(B, P)``: shape ``(B,)``."""
+    return 0.5 * np.sum(effect.residuals(X) ** 2, axis=1)
+
 
 @dataclass(frozen=True, eq=False)
 class Fit:
@@ -176,14 +278,16 @@ class Fit:
     x : ndarray, shape (P,)
         Optimum of the scaled parameters.
     cov : ndarray, shape (P, P)
-        ``r²/2 (JᵀJ)⁻¹`` with ``J`` the Jacobian of the whitened residual.
+        ``(JᵀJ/r² + I/PRIOR_SD²)⁻¹`` with ``J`` the Jacobian of the whitened residual.
     r2 : float
         Squared relative noise level (``1`` if the noise was given).
     sumsq : float
-        ``‖e‖²`` of the whitened residual at the optimum.
+        ``Σ|Ĥ − H|²/σ²`` at the optimum.
     n_obs : int
         Number of real observations (twice the complex elements).
     success : bool
+        The fit stopped on its tolerance and the posterior precision is positive
+        definite.
     """
 
     x: np.ndarray
@@ -194,109 +298,40 @@ class Fit:
     success: bool
 
 
-def _resid(effect: Effect, X: np.ndarray) -> np.ndarray:
-    """Whitened residuals ``(B, 2N)`` (real parts then imaginary parts).
+def fit(effect: Effect, starts: list[np.ndarray], max_iter: int = 100, screen: int = 8) -> Fit:
+    """The engine's least squares from the best of several starts, and its Laplace step.
 
-    A parameter vector whose model cannot be evaluated (a singular matrix on the way)
-    gets residuals of 1e150.
+    With more than one start, each is first run for ``screen`` Levenberg–Marquardt
+    iterations and only the best is carried to convergence.
     """
-    try:
-        Hm = effect.forward(X)
-    except (ValueError, np.linalg.LinAlgError):
-        if X.shape[0] == 1:
-            return np.full((1, 2 * effect.data.H.size), 1e150)
-        return np.concatenate([_resid(effect, X[i : i + 1]) for i in range(X.shape[0])])
-    z = (Hm - effect.data.H[None]) * effect.data.w[None]
-    z = z.reshape(z.shape[0], -1)
-    return np.concatenate([z.real, z.imag], axis=1)
-
-
-def _finite(e: np.ndarray) -> np.ndarray:
-    """Residuals with non-finite values (a wild trial step) replaced by a large value."""
-    return np.where(np.isfinite(e), e, 1e150)
-
-
-def jacobian(effect: Effect, x: np.ndarray, r0: np.ndarray | None = None) -> np.ndarray:
-    """Forward-difference Jacobian ``(2N, P)`` of the whitened residual, one batched call.
-
-    Step ``FD_STEP·max(1, |x|)`` on the order-one scaled parameters (``√ε``-sized, so the
-    truncation and round-off errors are both ~1e-8 relative).
-    """
-    h = FD_STEP * np.maximum(1.0, np.abs(x))
-    X = np.concatenate([x[None], x + np.diag(h)]) if r0 is None else x + np.diag(h)
-    with np.errstate(all="ignore"):
-        R = _resid(effect, X)
-        if r0 is None:
-            r0, R = R[0], R[1:]
-        J = ((R - r0[None]) / h[:, None]).T
-    return np.where(np.isfinite(J), J, 0.0)
-
-
-def sumsq(effect: Effect, X: np.ndarray) -> np.ndarray:
-    """``‖e‖²`` of each parameter vector of ``X`` ``(B, P)``: shape ``(B,)``."""
-    return np.sum(_resid(effect, X) ** 2, axis=1)
-
-
-def fit(effect: Effect, starts: list[np.ndarray], max_nfev: int = 100, screen: int = 8) -> Fit:
-    """Least squares (Levenberg–Marquardt) from the best of several starts.
-
-    With more than one start, each is first run for ``screen`` evaluations and only the
-    best is carried to convergence. The Laplace covariance uses the Gauss–Newton
-    Hessian at the optimum (see below).
-    """
-    finite = [x0 for x0 in starts if np.all(np.isfinite(_resid(effect, x0[None])))]
+    finite = [x0 for x0 in starts if np.all(effect.residuals(x0[None]) < _BAD)]
     starts = finite or starts[:1]
-
-    def run(x0: np.ndarray, nfev: int):
-        with np.errstate(all="ignore"):
-            return least_squares(
-                lambda x: _finite(_resid(effect, x[None])[0]),
-                x0,
-                jac=lambda x: jacobian(effect, x),
-                method="lm",
-                xtol=1e-9,
-                ftol=1e-9,
-                max_nfev=nfev,
-            )
-
+    ones = np.ones(effect.n_params)
     if len(starts) > 1:
-        trial = [run(x0, screen) for x0 in starts]
-        starts = [min(trial, key=lambda r: r.cost).x]
-    best = run(effect.refine(starts[0]), max_nfev)
-    x = best.x
-    J = jacobian(effect, x)
-    e2 = float(2.0 * best.cost)
-    n_obs = J.shape[0]
-    P = x.size
-    if effect.data.noise_known:
-        r2 = 1.0
-    else:
-        r2 = max(e2 / max(n_obs / 2.0 - P / 2.0, 1.0), R2_FLOOR)
-    # Posterior precision: the Gauss–Newton Hessian 2JᵀJ/r² plus a unit-variance
+
+        def fun(u):
+            return effect.residuals(u[None])[0]
+
+        trial = [levenberg_marquardt(fun, effect.normal_equations, x0, screen) for x0 in starts]
+        starts = [min(trial, key=lambda t: float(t[1] @ t[1]))[0]]
+    best = least_squares(effect, effect.refine(starts[0]), ones, max_iter)
+    q = 0.5 * best.cost
+    n_complex = effect.data.H.size
+    P = best.theta.size
+    r2 = 1.0 if effect.data.noise_known else level2(q, n_complex, P / 2.0)
+    # Posterior precision: the Gauss–Newton Hessian JᵀJ/r² plus a unit-variance
     # Gaussian prior on the order-one scaled parameters (centred at the optimum, so it
     # leaves the fit alone), which keeps directions the data do not inform finite.
-    prec = 2.0 * (J.T @ J) / r2 + np.eye(P) / PRIOR_SD**2
-    lam, V = np.linalg.eigh(0.5 * (prec + prec.T))
-    cov = (V / lam) @ V.T
-    return Fit(x=x, cov=0.5 * (cov + cov.T), r2=r2, sumsq=e2, n_obs=n_obs, success=bool(best.success))
+    prior = 1.0 / PRIOR_SD**2
+    ok = best.converged and _pd(best.JtJ / r2 + prior * np.eye(P))
+    cov = laplace_cov(best.JtJ, r2, prior)
+    return Fit(x=best.theta, cov=cov, r2=r2, sumsq=q, n_obs=2 * n_complex, success=bool(ok))
 
 
 def draw(fit_: Fit, rng: np.random.Generator, n_draws: int, noise_known: bool):
-    """Laplace draws: parameters ``(D, P)`` and squared noise levels ``(D,)``.
-
-    ``x ~ N(x̂, cov)``; for unknown noise ``r² = 2‖e‖²/χ²_ν`` with ``ν = n_obs − P`` (the
-    posterior of a Gaussian variance under a flat prior on ``log r``), floored at
-    ``R2_FLOOR``.
-    """
-    lam, V = np.linalg.eigh(fit_.cov)
-    A = V * np.sqrt(np.clip(lam, 0.0, None))
-    X = fit_.x + rng.standard_normal((n_draws, fit_.x.size)) @ A.T
-    if noise_known:
-        r2 = np.ones(n_draws)
-    else:
-        nu = max(fit_.n_obs - fit_.x.size, 1)
-        r2 = np.maximum(2.0 * fit_.sumsq / rng.chisquare(nu, n_draws), R2_FLOOR)
-    return X, r2
+    """Laplace draws: parameters ``(D, P)`` and squared noise levels ``(D,)``."""
+    q = None if noise_known else fit_.sumsq
+    return laplace_draws(fit_.x, fit_.cov, rng, n_draws, q, fit_.n_obs)
 
 
 def pointwise_loglik(effect: Effect, X: np.ndarray, r2: np.ndarray, chunk: int = 64) -> np.ndarray:
@@ -306,18 +341,13 @@ def pointwise_loglik(effect: Effect, X: np.ndarray, r2: np.ndarray, chunk: int =
     ``σ_kij = r/w_kij``.
     """
     data = effect.data
-    const = np.sum(2.0 * np.log(data.w) - np.log(np.pi), axis=(1, 2))  # (F,)
-    nel = data.n * data.n
-    out = np.empty((X.shape[0], data.freqs.size))
+    noise = DiagonalNoise(1.0 / data.w)
+    F = data.freqs.size
+    out = np.empty((X.shape[0], F))
     for a in range(0, X.shape[0], chunk):
         sl = slice(a, a + chunk)
-        with np.errstate(all="ignore"):
-            e = _resid(effect, X[sl])
-            half = e.shape[1] // 2  # real parts, then imaginary parts, line-major
-            q = np.sum(
-                (e[:, :half] ** 2 + e[:, half:] ** 2).reshape(e.shape[0], data.freqs.size, -1), axis=2
-            )
-        out[sl] = const[None] - nel * np.log(r2[sl])[:, None] - q / r2[sl][:, None]
+        q = 0.5 * np.sum(effect.residuals(X[sl]).reshape(-1, F, 2 * data.n**2) ** 2, axis=2)
+        out[sl] = loglik(noise.log_norm, q, noise.n_el, 0.5 * np.log(r2[sl])[:, None])
     # A draw whose model overflows (an unstable trial) explains nothing: give it a
     # finite, very poor log-likelihood instead of NaN so that PSIS still runs.
     bad = ~np.isfinite(out)
@@ -357,10 +387,7 @@ def dsm_starts(effect: Effect, H_corr: np.ndarray, extra: np.ndarray, keep: int 
     if H_corr.shape[0] == 0:
         return []
     p = fit_arrays(inv(H_corr), d.omega, "viscous", None)
-    sig = float(d.s[0].real)
-    M = p["M"]
-    C = p["C"] - 2 * sig * M
-    K = p["K"] - sig * C - sig**2 * M
+    M, K, C = unwindow(p["M"], p["K"], p["C"], float(d.s[0].real))
     xb = np.stack([base_x(M[g], K[g], C[g], d) for g in range(M.shape[0])])
     X = np.concatenate([xb, extra], axis=1)
     cost = sumsq(effect, X)

@@ -10,8 +10,10 @@ import numpy as np
 from .. import _validate as v
 from .._linalg import inv
 from ..dsm import fit_arrays
+from ..model.datatree import build
+from ..model.forward import unwindow
+from ..posterior import Identification
 from . import _model as m
-from ._identification import build
 from .checks import base_checks, channel_candidates
 from .compare import clear, delta, loo_pointwise
 from .delay import ChannelDelay
@@ -190,11 +192,7 @@ def _data(
     w = v.omega(f)
     sig = 1.0 / settings["exponential_window_tau_s"] if "exponential_window_tau_s" in settings else 0.0
     p = fit_arrays(inv(H), w, "viscous", None)
-    Mw, Kw, Cw = (0.5 * (A + A.T) for A in (p["M"], p["K"], p["C"]))
-    # Undo a known window: the data see C' = C + 2σM, K' = K + σC + σ²M.
-    M0 = Mw
-    C0 = Cw - 2 * sig * M0
-    K0 = Kw - sig * C0 - sig**2 * M0
+    M0, K0, C0 = unwindow(*(0.5 * (A + A.T) for A in (p["M"], p["K"], p["C"])), sig)
     sM = float(np.mean(np.abs(np.diag(M0)))) or 1.0
     sK = float(np.mean(np.abs(np.diag(K0)))) or 1.0
     sC = max(float(np.mean(np.abs(np.diag(C0)))), 1e-4 * np.sqrt(sK * sM))
@@ -242,8 +240,17 @@ def _identification(run: _Run):
         post["noise_scale"] = np.sqrt(run.r2)
     post.update(e.posterior_vars(run.X))
     ll = m.pointwise_loglik(e, run.X, run.r2)
-    noise = "known" if d.noise_known else "relative, level estimated"
-    return build(e.name, post, ll, d.freqs, d.n, noise)
+    attrs = {
+        "model": e.damping,
+        "likelihood": "frf",
+        "kind": "receptance",
+        "noise": "known" if d.noise_known else "relative, level estimated",
+        "effect": e.name,
+        "convention": "exp(+jwt); H = (K - w^2 M + j L(w))^-1; L = Imag H^-1 PSD; w in rad/s",
+        "chains": "independent Laplace (Gauss-Newton) draws split into 4 chains",
+    }
+    tree = build(post, ll, d.freqs, method="laplace", converged=run.fit.success, attrs=attrs)
+    return Identification(tree)
 
 
 def _finding(run: _Run, base: _Run) -> Finding:

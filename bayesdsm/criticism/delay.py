@@ -26,11 +26,26 @@ class ChannelDelay(Effect):
     def n_extra(self) -> int:  # noqa: D102
         return 1
 
-    def forward(self, X: np.ndarray) -> np.ndarray:  # noqa: D102
-        H = super().forward(X)
-        tau = self.extra(X)[:, 0] * TAU_SCALE
-        H[:, :, self.location[0], :] *= np.exp(-1j * tau[:, None] * self.data.omega[None])[..., None]
+    def _phase(self, tau: np.ndarray) -> np.ndarray:
+        """``exp(−jωτ)`` of each delay ``(B,)``: ``(B, n_freq)``."""
+        return np.exp(-1j * tau[:, None] * self.data.omega[None])
+
+    def observe(self, H: np.ndarray, X: np.ndarray) -> np.ndarray:  # noqa: D102
+        H = H.copy()
+        H[:, :, self.location[0], :] *= self._phase(self.extra(X)[:, 0] * TAU_SCALE)[..., None]
         return H
+
+    def observe_jvp(self, H: np.ndarray, dH: np.ndarray, x: np.ndarray) -> np.ndarray:  # noqa: D102
+        dH = dH.copy()
+        dH[:, self.location[0]] *= self._phase(x[-1:] * TAU_SCALE)[0][:, None, None]
+        return dH
+
+    def extra_jacobian(self, x: np.ndarray, H: np.ndarray) -> np.ndarray:  # noqa: D102
+        c, w = self.location[0], self.data.omega
+        out = np.zeros((*H.shape, 1), dtype=complex)
+        row = H[:, c, :] * self._phase(x[-1:] * TAU_SCALE)[0][:, None]
+        out[:, c, :, 0] = -1j * w[:, None] * TAU_SCALE * row
+        return out
 
     def initial(self, xb: np.ndarray) -> list[np.ndarray]:  # noqa: D102
         d, c = self.data, self.location[0]

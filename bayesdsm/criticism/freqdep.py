@@ -10,7 +10,8 @@ import numpy as np
 
 from .._linalg import inv
 from ..dsm import fit_arrays
-from ._model import Effect, base_mats, base_x, stiffness, sym, tri
+from ..model.layout import sym, tri
+from ._model import Effect, base_mats, base_x
 
 
 class FrequencyDependentDamping(Effect):
@@ -18,6 +19,7 @@ class FrequencyDependentDamping(Effect):
 
     name = "frequency_dependent_damping"
     nests = ("structural_damping",)
+    damping = "poly"
 
     @property
     def n_extra(self) -> int:  # noqa: D102
@@ -35,9 +37,13 @@ class FrequencyDependentDamping(Effect):
         q = (d.omega / wb) ** 2
         return A0[:, None] + q[None, :, None, None] * A2[:, None]
 
-    def forward(self, X: np.ndarray) -> np.ndarray:  # noqa: D102
-        M, K, C = base_mats(X, self.data)
-        return inv(stiffness(M, K, C, self.data.s) + 1j * self.extra_L(X))
+    def delta_S(self, X: np.ndarray) -> np.ndarray:  # noqa: D102
+        return 1j * self.extra_L(X)
+
+    def extra_jacobian(self, x: np.ndarray, H: np.ndarray) -> np.ndarray:  # noqa: D102
+        G = 1j * self.data.scales["C"] * self._wbar() * self.model.sensitivity(H)  # (F, n², T)
+        q = (self.data.omega / self._wbar()) ** 2
+        return np.concatenate([G, q[:, None, None] * G], axis=-1).reshape(*H.shape, -1)
 
     def initial(self, xb: np.ndarray) -> list[np.ndarray]:  # noqa: D102
         d, wb = self.data, self._wbar()

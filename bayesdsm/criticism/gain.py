@@ -27,11 +27,20 @@ class ChannelGain(Effect):
     def n_extra(self) -> int:  # noqa: D102
         return 1
 
-    def forward(self, X: np.ndarray) -> np.ndarray:  # noqa: D102
-        H = super().forward(X)
-        c = self.location[0]
-        H[:, :, c, :] *= self.extra(X)[:, 0][:, None, None]
+    def observe(self, H: np.ndarray, X: np.ndarray) -> np.ndarray:  # noqa: D102
+        H = H.copy()
+        H[:, :, self.location[0], :] *= self.extra(X)[:, 0][:, None, None]
         return H
+
+    def observe_jvp(self, H: np.ndarray, dH: np.ndarray, x: np.ndarray) -> np.ndarray:  # noqa: D102
+        dH = dH.copy()
+        dH[:, self.location[0]] *= x[-1]
+        return dH
+
+    def extra_jacobian(self, x: np.ndarray, H: np.ndarray) -> np.ndarray:  # noqa: D102
+        out = np.zeros((*H.shape, 1), dtype=complex)
+        out[:, self.location[0], :, 0] = H[:, self.location[0], :]
+        return out
 
     def initial(self, xb: np.ndarray) -> list[np.ndarray]:  # noqa: D102
         d, c = self.data, self.location[0]

@@ -7,7 +7,7 @@ In modal terms, with poles ``λ_r`` and residue matrices ``R_r`` of the first-or
 
 ``s = jω`` (or ``σ + jω`` under a known exponential window). On the DFT lines of the
 record, ``f_k = k/T``, ``e^{−jωT} = 1`` and this is ``Σ_r R_r (1 − e^{λ_r T})/(jω − λ_r)``:
-the DFT-line form of ``bayesdsm.testsim.leakage`` (to reconcile when both land).
+the DFT-line form of ``bayesdsm.testsim.leakage``.
 """
 
 from __future__ import annotations
@@ -16,8 +16,9 @@ import numpy as np
 import scipy.linalg as sla
 
 from .._linalg import inv
+from ..model.layout import tri
 from ..systems import modal_damping
-from ._model import Effect, base_mats, base_x, stiffness, sumsq, tri
+from ._model import Effect, base_mats, base_x, fd_jacobian, stiffness, sumsq
 
 #: Largest number of record lengths tried by the final grid refinement.
 _MAX_GRID = 401
@@ -85,6 +86,10 @@ class Leakage(Effect):
         ex = np.minimum(ex.real, 50.0) + 1j * ex.imag
         fac = -np.expm1(ex) / den
         return np.einsum("bfr,brij->bfij", fac, R)
+
+    def jacobian_H(self, x: np.ndarray) -> np.ndarray:  # noqa: D102
+        # The truncated modal sum is not (S + ΔS)⁻¹: differences in every column.
+        return fd_jacobian(self, x, np.arange(x.size))
 
     def initial(self, xb: np.ndarray) -> list[np.ndarray]:  # noqa: D102
         # The truncation leaves in the base fit's residual a term e^{−jωT} G(ω) with G

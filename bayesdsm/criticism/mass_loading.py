@@ -27,11 +27,28 @@ class MassLoading(Effect):
         """Added mass of each draw, shape ``(B,)`` (kg)."""
         return self.extra(X)[:, 0] * self.data.scales["M"]
 
-    def forward(self, X: np.ndarray) -> np.ndarray:  # noqa: D102
-        H = super().forward(X)
+    def observe(self, H: np.ndarray, X: np.ndarray) -> np.ndarray:  # noqa: D102
         u = self.data.s[None, :] ** 2 * self.added_mass(X)[:, None]  # (B, F)
         diag = np.diagonal(H, axis1=2, axis2=3)  # (B, F, n): H_jj
         return H / (1.0 + u[:, :, None] * diag)[:, :, None, :]
+
+    def observe_jvp(self, H: np.ndarray, dH: np.ndarray, x: np.ndarray) -> np.ndarray:  # noqa: D102
+        # H'_:j = H_:j / d_j, d_j = 1 + u H_jj: dH'_:j = dH_:j / d_j − H_:j u dH_jj / d_j².
+        u = self.data.s**2 * self.added_mass(x[None])[0]  # (F,)
+        d = 1.0 + u[:, None] * np.diagonal(H, axis1=1, axis2=2)  # (F, n)
+        n = H.shape[-1]
+        dd = dH[:, np.arange(n), np.arange(n), :]  # (F, n, P): dH_jj
+        return (
+            dH / d[:, None, :, None]
+            - H[..., None] * (u[:, None, None] * dd / d[..., None] ** 2)[:, None]
+        )
+
+    def extra_jacobian(self, x: np.ndarray, H: np.ndarray) -> np.ndarray:  # noqa: D102
+        du = self.data.s**2 * self.data.scales["M"]  # ∂u/∂x_extra, (F,)
+        u = du * x[-1]
+        Hd = np.diagonal(H, axis1=1, axis2=2)  # (F, n)
+        d = 1.0 + u[:, None] * Hd
+        return (-H * (du[:, None] * Hd / d**2)[:, None, :])[..., None]
 
     def initial(self, xb: np.ndarray) -> list[np.ndarray]:  # noqa: D102
         # Unload the data for a grid of masses, H_:j = H'_:j / (1 − u H'_jj), and start

@@ -11,13 +11,15 @@ import numpy as np
 
 from .._linalg import inv
 from ..dsm import fit_arrays
-from ._model import Effect, base_mats, base_x, stiffness, sym, tri
+from ..model.layout import sym, tri
+from ._model import Effect, base_x
 
 
 class StructuralDamping(Effect):
     """Base model plus a symmetric structural damping matrix ``D`` (N/m)."""
 
     name = "structural_damping"
+    damping = "viscous+structural"
 
     @property
     def n_extra(self) -> int:  # noqa: D102
@@ -30,10 +32,12 @@ class StructuralDamping(Effect):
         """Structural damping matrices ``(B, n, n)`` (N/m)."""
         return sym(self.extra(X) * self._scale(), self.data.n)
 
-    def forward(self, X: np.ndarray) -> np.ndarray:  # noqa: D102
-        M, K, C = base_mats(X, self.data)
-        S = stiffness(M, K, C, self.data.s) + 1j * self.D(X)[:, None]
-        return inv(S)
+    def delta_S(self, X: np.ndarray) -> np.ndarray:  # noqa: D102
+        return 1j * self.D(X)[:, None]
+
+    def extra_jacobian(self, x: np.ndarray, H: np.ndarray) -> np.ndarray:  # noqa: D102
+        G = self.model.sensitivity(H)  # (F, n², T): −H E H per upper-triangle element
+        return (1j * self._scale() * G).reshape(*H.shape, -1)
 
     def initial(self, xb: np.ndarray) -> list[np.ndarray]:  # noqa: D102
         d = self.data

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._linalg import inv
-from ._model import Effect, base_mats, base_x, stiffness, sumsq
+from ._model import Effect, base_x, sumsq
 
 ZETA_GRID = (0.01, 0.04)
 
@@ -44,9 +44,8 @@ class UnmeasuredMode(Effect):
         den = 1.0 + s[..., 0] ** 2 / Om[:, None] ** 2 + 2 * z[:, None] * s[..., 0] / Om[:, None]
         return v[..., :, None] * v[..., None, :] / den[..., None, None]
 
-    def forward(self, X: np.ndarray) -> np.ndarray:  # noqa: D102
-        M, K, C = base_mats(X, self.data)
-        return inv(stiffness(M, K, C, self.data.s) - self.condensed(X))
+    def delta_S(self, X: np.ndarray) -> np.ndarray:  # noqa: D102
+        return -self.condensed(X)
 
     def initial(self, xb: np.ndarray) -> list[np.ndarray]:  # noqa: D102
         # For each (Ω, ζ) on a grid, S_data ≈ K + s²M + sC − R/den is linear in the real

@@ -23,7 +23,7 @@ from .._linalg import inv
 from .damping import phi
 from .layout import Layout
 
-__all__ = ["FRFModel", "Misfit", "normal_equations", "real_jacobian"]
+__all__ = ["FRFModel", "Misfit", "normal_equations", "real_jacobian", "unwindow"]
 
 
 class FRFModel:
@@ -196,3 +196,14 @@ class Misfit:
         """``JᵀJ`` and ``Jᵀr`` at one set, without forming ``J`` (see :func:`normal_equations`)."""
         G, e = self._whitened(theta)
         return normal_equations(G, e, self.model.phi)
+
+
+def unwindow(M: np.ndarray, K: np.ndarray, C: np.ndarray, sigma: float):
+    """The structure's ``M, K, C`` from those seen through an exponential window.
+
+    ``H_w(jω) = H(jω + σ)`` is the FRF of ``(M, C + 2σM, K + σC + σ²M)``: mass-
+    proportional viscous damping. Given the window's ``(M, C_w, K_w)``, returns
+    ``(M, C_w − 2σM, K_w − σC − σ²M)`` (any leading axes).
+    """
+    C0 = C - 2 * sigma * M
+    return M, K - sigma * C0 - sigma**2 * M, C0

@@ -100,16 +100,6 @@ def identify(
         raise TypeError(f"progress must be a bool; received {progress!r}")
     sig_kind = v.noise_std(noise, Hm)
     gen = v.rng(seed)
-    n = Hm.shape[-1]
-    dm = damping.get(model)
-    blocks = dm.blocks(p)
-    if likelihood == "frf":
-        blocks = [("K", 1), ("M", 1), *blocks]
-    layout = Layout(n, tuple(blocks), noise is None)
-    opts = sampler_options(sampler, layout.n_par)
-    n_coef = sum(c for name, c in blocks if name not in ("K", "M"))
-    if f.size < n_coef + 2:
-        raise ValueError(f"freqs has {f.size} lines; the {model!r} model needs at least {n_coef + 2}")
     Hr = v.to_receptance(Hm, f, kind)
     v.nonsingular(Hr, f)
     w = v.omega(f)
@@ -120,6 +110,17 @@ def identify(
         sigma0 = np.abs(Hr)
     else:
         sigma0 = sig_kind / (w**power)[:, None, None]
+    # From here on: validated receptance Hr (n_freq, n, n), f (Hz), w (rad/s), sigma0.
+
+    dm = damping.get(model)
+    blocks = dm.blocks(p)
+    if likelihood == "frf":
+        blocks = [("K", 1), ("M", 1), *blocks]
+    layout = Layout(Hr.shape[-1], tuple(blocks), noise is None)
+    opts = sampler_options(sampler, layout.n_par)
+    n_coef = sum(c for name, c in blocks if name not in ("K", "M"))
+    if f.size < n_coef + 2:
+        raise ValueError(f"freqs has {f.size} lines; the {model!r} model needs at least {n_coef + 2}")
 
     if likelihood == "frf":
         start = dsm(Hr, f, damping=model, order=p)

@@ -88,7 +88,7 @@ class Run:
     acceptance: np.ndarray
 
 
-def _independence_move(emcee, d: int):
+def _independence_move(emcee):
     """Independence Metropolis–Hastings move: standard-normal proposals in whitened space.
 
     Where the Laplace approximation is good (high acceptance) this decorrelates in a
@@ -114,15 +114,14 @@ def _moves(emcee, n_walkers: int, d: int) -> list:
         return [
             (emcee.moves.DEMove(), 0.4),
             (emcee.moves.DESnookerMove(), 0.1),
-            (_independence_move(emcee, d), 0.5),
+            (_independence_move(emcee), 0.5),
         ]
     rw = emcee.moves.GaussianMove(np.full(d, 2.38**2 / d))
-    return [(rw, 0.5), (_independence_move(emcee, d), 0.5)]
+    return [(rw, 0.5), (_independence_move(emcee), 0.5)]
 
 
-def _initial(logp, theta_hat, root, n_walkers, gen) -> np.ndarray:
-    """Dispersed starting walkers (whitened) with finite log-posterior."""
-    d = theta_hat.size
+def _initial(logp, d: int, n_walkers: int, gen) -> np.ndarray:
+    """``n_walkers`` dispersed starting walkers (whitened, dimension ``d``) with finite log-posterior."""
     need, out = n_walkers, []
     for disp in (_DISPERSION, 1.0, 0.5, 0.25, 0.1):
         for _ in range(5):
@@ -176,7 +175,7 @@ def run_ensembles(
     samplers, states = [], []
     for child in children:
         init_seq, move_seq = child.spawn(2)
-        z0 = _initial(logp, theta_hat, root, W, np.random.default_rng(init_seq))
+        z0 = _initial(logp, d, W, np.random.default_rng(init_seq))
         s = emcee.EnsembleSampler(W, d, logp, vectorize=True, moves=_moves(emcee, W, d))
         s.random_state = np.random.RandomState(int(move_seq.generate_state(1)[0])).get_state()
         samplers.append(s)

@@ -34,6 +34,12 @@ from ..model.noise_model import Diagonal, DiagonalNoise, level2, loglik
 FD_STEP = 1.5e-8
 #: Prior standard deviation of every scaled parameter (see :func:`fit`).
 PRIOR_SD = 1.0
+#: Tolerances of the fit: relative gain of the cost and relative step.
+FTOL = XTOL = 1e-9
+#: Iterations of each Levenberg–Marquardt run and re-whitened rounds of a fit: a budget
+#: of about 100 iterations (a model whose own parameters the data leave flat, such as a
+#: hidden mode that is not there, crawls along the flat valley and stops on it).
+MAX_ITER, ROUNDS = 50, 1
 _BAD = 1e150  # residual of a parameter vector whose model cannot be evaluated
 
 
@@ -298,7 +304,7 @@ class Fit:
     success: bool
 
 
-def fit(effect: Effect, starts: list[np.ndarray], max_iter: int = 100, screen: int = 8) -> Fit:
+def fit(effect: Effect, starts: list[np.ndarray], max_iter: int = MAX_ITER, screen: int = 8) -> Fit:
     """The engine's least squares from the best of several starts, and its Laplace step.
 
     With more than one start, each is first run for ``screen`` Levenberg–Marquardt
@@ -312,9 +318,11 @@ def fit(effect: Effect, starts: list[np.ndarray], max_iter: int = 100, screen: i
         def fun(u):
             return effect.residuals(u[None])[0]
 
-        trial = [levenberg_marquardt(fun, effect.normal_equations, x0, screen) for x0 in starts]
+        trial = [
+            levenberg_marquardt(fun, effect.normal_equations, x0, screen, FTOL, XTOL) for x0 in starts
+        ]
         starts = [min(trial, key=lambda t: float(t[1] @ t[1]))[0]]
-    best = least_squares(effect, effect.refine(starts[0]), ones, max_iter)
+    best = least_squares(effect, effect.refine(starts[0]), ones, max_iter, FTOL, XTOL, ROUNDS)
     q = 0.5 * best.cost
     n_complex = effect.data.H.size
     P = best.theta.size

@@ -28,7 +28,8 @@ data plus the priors) with emcee, started and whitened by ``fit``.
 adds parameters, a change of ``S`` or of the observed ``H``, and optionally analytic
 Jacobian columns (finite differences of the forward map in its own columns
 otherwise); its fit and draws are this package's. A modal forward model (poles and
-residues of measured rows and columns) is a second forward model behind ``Misfit``.
+residues of measured rows and columns) is a second implementation of the fit's
+protocol (``residuals``, ``normal_equations``), with the same whitening.
 
 Convention: ``exp(+jωt)``, receptance ``H = (K − ω²M + jωC + jD)⁻¹``,
 ``L = Imag H⁻¹`` PSD when passive, ω in rad/s.

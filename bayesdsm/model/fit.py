@@ -30,6 +30,8 @@ __all__ = [
 
 #: Iteration limit of each Levenberg–Marquardt run.
 MAX_ITER = 100
+#: Default relative cost gain at which a run stops.
+FTOL = 1e-12
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,8 +48,8 @@ class Fit:
         Normal matrix there, in the fit's coordinates ``θ/scale``.
     scale : ndarray, shape (n_free,)
     converged : bool
-        Whether the last Levenberg–Marquardt run stopped on its tolerance (relative
-        gain ≤ 1e-12, or no step lowering the cost) rather than its iteration limit.
+        Whether the last Levenberg–Marquardt run stopped on its tolerance (see
+        :func:`levenberg_marquardt`) rather than its iteration limit.
     """
 
     theta: np.ndarray
@@ -66,7 +68,15 @@ class Fit:
         return laplace_cov(self.JtJ, s2, prior_prec) * np.outer(self.scale, self.scale)
 
 
-def least_squares(problem, theta0: np.ndarray, scale: np.ndarray, max_iter: int = MAX_ITER) -> Fit:
+def least_squares(
+    problem,
+    theta0: np.ndarray,
+    scale: np.ndarray,
+    max_iter: int = MAX_ITER,
+    ftol: float = FTOL,
+    xtol: float = 0.0,
+    rounds: int = 10,
+) -> Fit:
     """Levenberg–Marquardt from ``theta0``, then re-whitened rounds (see :func:`rewhitened`).
 
     Parameters
@@ -79,6 +89,10 @@ def least_squares(problem, theta0: np.ndarray, scale: np.ndarray, max_iter: int 
         Typical magnitude of each free parameter (the fit runs on ``θ/scale``).
     max_iter : int
         Iteration limit of each run.
+    ftol, xtol : float
+        Tolerances of each run (see :func:`levenberg_marquardt`).
+    rounds : int
+        Largest number of re-whitened runs.
     """
     n_par, k = theta0.size, scale.size
 
@@ -93,15 +107,21 @@ def least_squares(problem, theta0: np.ndarray, scale: np.ndarray, max_iter: int 
         A, g = problem.normal_equations(full(u)[0])
         return A * np.outer(scale, scale), g * scale
 
-    u, r, JtJ, ok = levenberg_marquardt(fun, normal, theta0[:k] / scale, max_iter)
-    u, r, JtJ, ok = rewhitened(fun, normal, u, r, JtJ, ok, max_iter=max_iter)
+    tol = {"ftol": ftol, "xtol": xtol}
+    u, r, JtJ, ok = levenberg_marquardt(fun, normal, theta0[:k] / scale, max_iter, **tol)
+    u, r, JtJ, ok = rewhitened(fun, normal, u, r, JtJ, ok, rounds, max_iter, **tol)
     return Fit(full(u)[0], r, JtJ, scale, ok)
 
 
-def levenberg_marquardt(fun, normal, u0, max_iter: int = MAX_ITER):
+def levenberg_marquardt(
+    fun, normal, u0, max_iter: int = MAX_ITER, ftol: float = FTOL, xtol: float = 0.0, to_theta=None
+):
     """Levenberg–Marquardt on the normal equations.
 
-    ``normal(u)`` returns ``(JᵀJ, Jᵀr)``. Returns the optimum, its residual vector,
+    ``normal(u)`` returns ``(JᵀJ, Jᵀr)``. A run stops on its tolerance when no step
+    lowers the cost, when a step gains at most ``ftol`` of the cost, or when a step is
+    at most ``xtol`` of ``‖u‖`` (in the problem's coordinates: ``to_theta(v, point)``
+    maps a point or a step of the run's). Returns the optimum, its residual vector,
     ``JᵀJ`` there and whether it stopped on its tolerance (not on ``max_iter``).
     """
     u, r = u0.copy(), fun(u0)
@@ -125,20 +145,27 @@ def levenberg_marquardt(fun, normal, u0, max_iter: int = MAX_ITER):
             break
         u, r, gain = u + step, r_new, cost - c_new
         cost, lam = c_new, max(lam / 10.0, 1e-12)
-        if gain <= 1e-12 * cost:
+        if gain <= ftol * cost or (xtol > 0 and _small(step, u, xtol, to_theta)):
             converged = True
             break
     return u, r, normal(u)[0], converged
 
 
-def rewhitened(fun, normal, u, r, JtJ, converged, rounds: int = 10, max_iter: int = MAX_ITER):
+def _small(step: np.ndarray, u: np.ndarray, xtol: float, to_theta) -> bool:
+    """Whether a step is at most ``xtol`` of the parameters (after ``to_theta``)."""
+    d, x = (step, u) if to_theta is None else (to_theta(step, False), to_theta(u, True))
+    return bool(np.linalg.norm(d) <= xtol * (np.linalg.norm(x) + xtol))
+
+
+def rewhitened(fun, normal, u, r, JtJ, converged, rounds: int = 10, max_iter: int = MAX_ITER, **tol):
     """Levenberg–Marquardt again in the coordinates whitened by the current ``JᵀJ``.
 
     On an ill-conditioned dof set (nearly parallel mode shapes: normal matrix of
     condition 1e10 after column scaling) a fit crawls along a curved valley and stops
     well above the optimum. Restarting it with ``u = u₀ + B z``, ``Bᵀ JᵀJ B = I``, makes
     the valley locally isotropic. A round that gains less than 1e-9 of the cost ends
-    the loop, so a well-posed fit pays one round.
+    the loop, so a well-posed fit pays one round. ``tol``: as for
+    :func:`levenberg_marquardt`.
     """
     cost = float(r @ r)
     for _ in range(rounds):
@@ -156,7 +183,10 @@ def rewhitened(fun, normal, u, r, JtJ, converged, rounds: int = 10, max_iter: in
             A, g = normal(base + B @ z)
             return B.T @ A @ B, B.T @ g
 
-        z, r_new, _, ok = levenberg_marquardt(fz, nz, np.zeros_like(u), max_iter)
+        def to_u(z, point, base=base, B=B):
+            return base + B @ z if point else B @ z
+
+        z, r_new, _, ok = levenberg_marquardt(fz, nz, np.zeros_like(u), max_iter, to_theta=to_u, **tol)
         c_new = float(r_new @ r_new)
         if not c_new < cost:
             converged = converged and ok
@@ -166,8 +196,6 @@ def rewhitened(fun, normal, u, r, JtJ, converged, rounds: int = 10, max_iter: in
         gained, cost = cost - c_new, c_new
         if gained <= 1e-9 * cost:
             break
-    else:
-        converged = False  # still gaining after every round
     return u, r, JtJ, converged
 
 

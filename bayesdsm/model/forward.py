@@ -8,11 +8,13 @@ FRFs, ``σ = 1/τ`` for records multiplied by a known exponential window ``e^{�
 
     ∂H_ab = −φ_p(ω)(H_ai H_jb + H_aj H_ib)    (halved for i = j),
 
-i.e. ``∂H = −H ∂S H``. A forward model offers :meth:`FRFModel.receptance` (batched over
-parameter sets) and :meth:`FRFModel.sensitivity`; :class:`Misfit` joins one to the data
-and a whitening and is what the fit (:mod:`bayesdsm.model.fit`) minimises through the
-protocol ``residual(θ)``, ``normal_equations(θ)``. A modal model (poles and residues of
-measured rows and columns) would be a second forward model behind the same ``Misfit``.
+i.e. ``∂H = −H ∂S H``. :class:`Misfit` joins the model to data and a whitening and is
+what the fit (:mod:`bayesdsm.model.fit`) minimises through its protocol: ``residuals(θ)``
+(batched) and ``normal_equations(θ)`` (``JᵀJ``, ``Jᵀr`` from a per-line complex Jacobian
+and a per-line whitening). Another forward model — a modal one (poles and residues of
+measured rows and columns), or a criticism effect — offers the same two methods, with
+its own Jacobian of the observed elements and the same whitening
+(:mod:`bayesdsm.model.noise_model`).
 """
 
 from __future__ import annotations

@@ -248,11 +248,13 @@ class Effect:
             J = self.whiten(self.jacobian_H(x).reshape(F, self.data.n**2, -1))
             e = self.forward(x[None])[0] - self.data.H
         e = self.whiten(e.reshape(F, -1)[..., None])[..., 0]
-        J = np.where(np.isfinite(J), J, 0.0)
-        Jh = np.conj(np.swapaxes(J, -1, -2))
-        A = np.einsum("fpm,fmq->pq", Jh, J).real
-        g = np.einsum("fpm,fm->p", Jh, np.where(np.isfinite(e), e, 0.0)).real
-        return A, g
+        # Re Σ_k J_kᴴ J_k and Re Σ_k J_kᴴ e_k: real products per line (small, unthreaded).
+        R = np.concatenate([J.real, J.imag], axis=1)  # (F, 2m, P)
+        R = np.where(np.isfinite(R), R, 0.0)
+        r = np.concatenate([e.real, e.imag], axis=1)[..., None]
+        r = np.where(np.isfinite(r), r, 0.0)
+        Rt = np.swapaxes(R, -1, -2)
+        return np.matmul(Rt, R).sum(axis=0), np.matmul(Rt, r)[..., 0].sum(axis=0)
 
 
 def fd_jacobian(effect: Effect, x: np.ndarray, cols: np.ndarray) -> np.ndarray:

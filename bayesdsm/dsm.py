@@ -13,6 +13,7 @@ import numpy as np
 from . import _validate as v
 from ._linalg import inv, lstsq_basis
 from ._prepare import damping_count, prepare
+from .model.damping import get as get_damping
 from .types import DAMPING_MODELS, DSMResult, basis
 
 __all__ = ["dsm"]
@@ -60,11 +61,15 @@ def dsm(
     v.choice("damping", damping, DAMPING_MODELS)
     p = v.order(order, damping == "poly")
     m = prepare(H, freqs, kind=kind, n_damping=damping_count(damping, p))
-    return _fit(inv(m.receptance), m.freqs, damping, p)
+    return fit_stiffness(inv(m.receptance), m.freqs, damping, p)
 
 
-def _fit(S: np.ndarray, f: np.ndarray, damping: str, order: int | None) -> DSMResult:
-    """Regressions of Eqs. 4 and 14 on a (validated) dynamic stiffness ``S``."""
+def fit_stiffness(S: np.ndarray, f: np.ndarray, damping: str, order: int | None) -> DSMResult:
+    """Regressions of Eqs. 4 and 14 on a validated dynamic stiffness ``S`` (n_freq, n, n).
+
+    What :func:`dsm` does after its input checks; for callers that hold a prepared
+    measurement already (``identify``), so the checks and the inversion run once.
+    """
     parts = fit_arrays(S, v.omega(f), damping, order)
     return DSMResult(freqs=f, S=S, **parts)
 
@@ -100,12 +105,5 @@ def fit_arrays(
         "damping": damping,
         "coef_cov": coef_cov,
     }
-    if damping == "viscous":
-        out["C"] = B[..., 0, :, :]
-    elif damping == "structural":
-        out["D"] = B[..., 0, :, :]
-    elif damping == "viscous+structural":
-        out["C"], out["D"] = B[..., 0, :, :], B[..., 1, :, :]
-    else:
-        out["coef"] = B
+    out.update(get_damping(damping).from_coefficients(B))
     return out

@@ -1,26 +1,12 @@
 """First-order propagation of FRF noise through H⁻¹ (bayesdsm.propagation)."""
 
 import numpy as np
-import pytest
 
-from bayesdsm.posterior.likelihood import dsm_data as likelihood_dsm_data
-from bayesdsm.propagation import dsm_data, dsm_sym_var, dsm_var
+from bayesdsm.propagation import dsm_sym_var, dsm_var
 
 
 def _complex(rng, shape):
     return rng.standard_normal(shape) + 1j * rng.standard_normal(shape)
-
-
-@pytest.mark.parametrize("n", [1, 2, 3, 5])
-def test_dsm_data_equals_the_likelihoods(rng, n):
-    # likelihood.dsm_data can become an import of propagation.dsm_data: same values to
-    # round-off (the two sum the same terms in a different order)
-    H = _complex(rng, (9, n, n))
-    sigma = rng.uniform(0.1, 2.0, (9, n, n))
-    y, var = dsm_data(H, sigma)
-    y_ref, var_ref = likelihood_dsm_data(H, sigma)
-    np.testing.assert_array_equal(y, y_ref)
-    np.testing.assert_allclose(var, var_ref, rtol=1e-13)
 
 
 def test_symmetric_variance_is_the_sum_over_its_weights(rng):

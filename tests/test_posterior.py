@@ -14,7 +14,8 @@ import xarray as xr
 import bayesdsm
 from bayesdsm.model.layout import Layout
 from bayesdsm.posterior.exact import exact_posterior
-from bayesdsm.posterior.likelihood import FRFLikelihood, dsm_data
+from bayesdsm.posterior.likelihood import FRFLikelihood
+from bayesdsm.propagation import dsm_data
 from bayesdsm.posterior.synthesis import receptance, receptance_direct
 from bayesdsm.systems import System, random_system, seed_4dof
 

@@ -15,8 +15,8 @@ import bayesdsm
 from bayesdsm.model.layout import Layout
 from bayesdsm.posterior.exact import exact_posterior
 from bayesdsm.posterior.likelihood import FRFLikelihood
-from bayesdsm.propagation import dsm_data
 from bayesdsm.posterior.synthesis import receptance, receptance_direct
+from bayesdsm.propagation import dsm_data
 from bayesdsm.systems import System, random_system, seed_4dof
 
 Z = 4.5

@@ -16,7 +16,7 @@ from scipy import stats
 
 import bayesdsm
 from bayesdsm.posterior.exact import exact_posterior
-from bayesdsm.posterior.likelihood import dsm_data
+from bayesdsm.propagation import dsm_data
 from bayesdsm.systems import random_system
 
 

@@ -29,7 +29,7 @@ import scipy.linalg as sla
 
 from . import _validate as v
 from .systems import System
-from .testsim.effects import measured_subset
+from .testsim.incompleteness import measured_subset
 
 __all__ = ["FEBeam", "fe_beam", "BEAM_DAMPING"]
 

@@ -6,18 +6,16 @@ Everything follows the package convention ``exp(+jωt)``; time data have the lay
 
 from .effects import (
     add_dynamic_stiffness,
-    add_unmeasured_mode,
     channel_delay,
     channel_gain,
     exponential_window,
     mass_loading,
-    measured_subset,
     remove_exponential_window,
     roving_sensor_mass,
-    unmeasured_mode,
 )
 from .estimate import FRFEstimate, estimate_frf
 from .excitation import TIPS, burst_random, impact, pseudo_random, random
+from .incompleteness import add_unmeasured_mode, measured_subset, unmeasured_mode
 from .leakage import LeakageFRF, impulse_response, leakage_model, seed_leakage, truncated_frf
 from .response import blocks, discrete_frf, periodic_response, simulate
 from .windows import exponential_window_damping, window

@@ -38,6 +38,7 @@ from . import _validate as v
 from ._executor import as_executor, run_tasks
 from ._linalg import inv
 from ._prepare import damping_count, prepare
+from .model.damping import get as get_damping
 from .types import DAMPING_MODELS, MonteCarloResult, basis
 
 __all__ = ["READINGS", "noise_std", "add_noise", "monte_carlo"]
@@ -360,13 +361,8 @@ class _Plan:
         L_std = np.sqrt(np.clip(m2, 0.0, None) / max(self.n_real - 1, 1))
         L_q = np.quantile(self.L_keep, [0.05, 0.5, 0.95], axis=1)
         shape = self.H.shape
-        names = {"viscous": ("C",), "structural": ("D",), "viscous+structural": ("C", "D")}
         mats: dict[str, np.ndarray | None] = {"C": None, "D": None, "coef": None}
-        if self.damping == "poly":
-            mats["coef"] = self.B
-        else:
-            for i, key in enumerate(names[self.damping]):
-                mats[key] = self.B[:, i]
+        mats.update(get_damping(self.damping).from_coefficients(self.B))
         lev = f"{float(level):g}" if np.ndim(level) == 0 else "array"
         desc = (
             f"complex circular Gaussian, reading={reading!r}, level={lev}, added in "

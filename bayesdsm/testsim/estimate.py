@@ -45,6 +45,33 @@ class FRFEstimate:
         ``"H1"``, ``"H2"`` or ``"Hv"``.
     n_averages : int
         Number of averaged segments (blocks × segments per block).
+    fs : float or None
+        Sampling rate in Hz (``None`` if unrecorded, e.g. read from a file without it).
+    nperseg : int or None
+        Samples per segment (per cycle with cyclic averaging); ``freqs`` lie on the grid
+        ``k·fs/nperseg``, ``1 ≤ k ≤ nperseg//2``.
+    overlap : float
+        Overlap of consecutive segments as a fraction in [0, 1).
+    window_force, window_response : window spec or None
+        The specs of :mod:`bayesdsm.testsim.windows` applied to the forces and to the
+        responses, as given to :func:`estimate_frf` (e.g. ``("exponential", 1.0)``);
+        their parameters are in :attr:`window_parameters`.
+    n_effective : float or None
+        Effective number of independent averages (Welch's formula for overlapped
+        windowed segments, :func:`bayesdsm.testsim.windows.effective_averages`);
+        ``n_averages`` when not given. At most ``n_averages``.
+    kind : {"receptance", "mobility", "accelerance"}
+        What ``H`` is (displacement, velocity or acceleration per unit force).
+    cyclic : int
+        Cycles averaged in the time domain per segment.
+
+    Raises
+    ------
+    ValueError
+        On construction, naming the field: shapes that do not match ``(n_freq, n_out,
+        n_in)``, non-finite values, coherence outside [0, 1] beyond round-off, averages
+        ``< 1``, ``n_effective`` outside ``(0, n_averages]``, an unknown ``method`` or
+        ``kind``, or ``freqs`` off the grid ``k·fs/nperseg``.
     """
 
     freqs: np.ndarray
@@ -55,6 +82,184 @@ class FRFEstimate:
     Gyy: np.ndarray
     method: str
     n_averages: int
+    fs: float | None = None
+    nperseg: int | None = None
+    overlap: float = 0.0
+    window_force: object = None
+    window_response: object = None
+    n_effective: float | None = None
+    kind: str = "receptance"
+    cyclic: int = 1
+
+    def __post_init__(self) -> None:
+        _validate_estimate(self)
+
+    @property
+    def window_parameters(self) -> dict[str, float | None]:
+        """The windows' parameters in seconds: ``{"force": …, "response": …}``.
+
+        The force window's width, or the exponential window's ``τ``; ``None`` for
+        ``"rect"``/``"hann"`` or an unrecorded window.
+        """
+        return {
+            side: None if spec is None else win.parse(spec, f"window_{side}")[1]
+            for side, spec in (("force", self.window_force), ("response", self.window_response))
+        }
+
+    def row_covariance(self) -> np.ndarray:
+        """First-order covariance of the H1 errors along each row of ``H``.
+
+        ``C[k, o, j, l] = E[δH_oj conj(δH_ol)] = G_vv,o conj([G_xx⁻¹]_jl) / n_d``, with the
+        output-noise spectrum ``G_vv,o = G_yy,oo (1 − γ²_o)`` (``γ²_o`` the multiple
+        coherence of output ``o``) and ``n_d = n_effective`` (Bendat & Piersol, Random
+        Data, §9.3; Pintelon & Schoukens, System Identification, ch. 2). The errors of
+        one output's row are correlated through ``G_xx⁻¹``; different outputs are
+        independent when their noises are. Spectra enter in the raw (window-power)
+        scaling of the estimator, so different force and response windows are allowed.
+
+        Returns
+        -------
+        ndarray, shape (n_freq, n_out, n_in, n_in), complex
+            Hermitian positive semi-definite per line and output, in (units of H)².
+
+        Raises
+        ------
+        ValueError
+            If ``method`` is not ``"H1"`` (the H2 and Hv error models are not implemented).
+
+        Notes
+        -----
+        Approximations: first order in the noise, a large number of averages, Gaussian
+        signals, no input noise, no bias (leakage, the window's spectral kernel and
+        nonlinearity are not errors of this model), and no correlation between
+        neighbouring lines (which a window causes). The noise spectrum is estimated from
+        the same data: its expectation is ``(1 − n_in/K)`` times the truth, so σ is low
+        by about ``√(1 − n_in/K)`` for ``K`` averages. With few averages (the UFSC hammer
+        test used 3) the H1 errors are far from Gaussian (heavy tails, an F-type
+        distribution of ``|δH|²``): the Gaussian with this covariance is only an
+        approximation there.
+        """
+        if self.method != "H1":
+            raise ValueError(
+                f"method: error statistics are implemented for 'H1' only; this estimate is "
+                f"{self.method!r}"
+            )
+        gvv = np.einsum("koo->ko", self.Gyy).real * (1.0 - self.coherence)
+        scale = self._raw_ratio()
+        inv = np.linalg.inv(self.Gxx)
+        n_d = self.n_effective
+        return (gvv * scale / n_d)[:, :, None, None] * np.conj(inv)[:, None, :, :]
+
+    def std(self) -> np.ndarray:
+        """Standard deviation of the H1 errors, ``σ_oi = √(E|δH_oi|²)``.
+
+        ``σ_oi² = G_vv,o [G_xx⁻¹]_ii / n_d``, the diagonal of :meth:`row_covariance`
+        (same approximations: first order, large ``n_d``, Gaussian; with few averages
+        the H1 errors are far from Gaussian). For circular complex Gaussian errors
+        ``|δH|²/σ²`` is Exp(1), so the median of ``|δH|/σ`` is ``√ln 2 ≈ 0.833``.
+
+        Returns
+        -------
+        ndarray, shape (n_freq, n_out, n_in), float
+            In the units of ``H``.
+
+        Raises
+        ------
+        ValueError
+            If ``method`` is not ``"H1"``.
+        """
+        cov = self.row_covariance()
+        return np.sqrt(np.maximum(np.einsum("koii->koi", cov).real, 0.0))
+
+    def _raw_ratio(self) -> float:
+        """``Σw_y² / Σw_x²``: G_vv/G_xx in the estimator's raw scaling (1 if unrecorded)."""
+        if None in (self.window_force, self.window_response, self.fs, self.nperseg):
+            return 1.0
+        wx = win.window(self.window_force, self.nperseg, self.fs)
+        wy = win.window(self.window_response, self.nperseg, self.fs)
+        return float(np.sum(wy**2) / np.sum(wx**2))
+
+
+_COHERENCE_TOL = 1e-9
+
+
+def _field_array(est: FRFEstimate, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    arr = np.asarray(getattr(est, name))
+    if not np.issubdtype(arr.dtype, np.number):
+        raise ValueError(f"{name} must be numeric; received dtype {arr.dtype}")
+    if arr.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}; received {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite; received {int((~np.isfinite(arr)).sum())} bad")
+    return arr
+
+
+def _count(value: object, name: str, *, integer: bool) -> float:
+    ok = isinstance(value, (int, np.integer)) or (
+        not integer and isinstance(value, (float, np.floating))
+    )
+    if isinstance(value, bool) or not ok or not np.isfinite(value) or value < 1:
+        need = "an int >= 1" if integer else "a finite number >= 1"
+        raise ValueError(f"{name} must be {need}; received {value!r}")
+    return value
+
+
+def _validate_estimate(est: FRFEstimate) -> None:
+    """Cheap consistency checks of an FRFEstimate; ValueError naming the field."""
+    H = np.asarray(est.H)
+    if H.ndim != 3 or 0 in H.shape:
+        raise ValueError(f"H must have shape (n_freq, n_out, n_in); received {H.shape}")
+    n_freq, n_out, n_in = H.shape
+    f = _field_array(est, "freqs", (n_freq,)).astype(float)
+    if np.any(f <= 0) or np.any(np.diff(f) <= 0):
+        raise ValueError("freqs must be > 0 and strictly increasing")
+    _field_array(est, "H", H.shape)
+    coh = _field_array(est, "coherence", (n_freq, n_out))
+    if np.iscomplexobj(coh) or np.any(coh < -_COHERENCE_TOL) or np.any(coh > 1 + _COHERENCE_TOL):
+        raise ValueError(
+            f"coherence must be real in [0, 1]; received values in "
+            f"[{np.min(coh.real)}, {np.max(coh.real)}]"
+        )
+    _field_array(est, "Gxx", (n_freq, n_in, n_in))
+    _field_array(est, "Gyx", (n_freq, n_out, n_in))
+    _field_array(est, "Gyy", (n_freq, n_out, n_out))
+    v.choice("method", est.method, METHODS)
+    v.choice("kind", est.kind, v.KINDS)
+    _count(est.n_averages, "n_averages", integer=True)
+    _count(est.cyclic, "cyclic", integer=True)
+    if est.n_effective is None:
+        object.__setattr__(est, "n_effective", float(est.n_averages))
+    elif (
+        isinstance(est.n_effective, bool)
+        or not isinstance(est.n_effective, (int, float, np.integer, np.floating))
+        or not 0 < est.n_effective <= est.n_averages * (1 + 1e-12)
+    ):
+        raise ValueError(
+            f"n_effective must be in (0, n_averages={est.n_averages}]; received "
+            f"{est.n_effective!r}"
+        )
+    ov = est.overlap
+    if isinstance(ov, bool) or not isinstance(ov, (int, float, np.floating)) or not 0 <= ov < 1:
+        raise ValueError(f"overlap must be a fraction in [0, 1); received {ov!r}")
+    for side in ("force", "response"):
+        if getattr(est, f"window_{side}") is not None:
+            win.parse(getattr(est, f"window_{side}"), f"window_{side}")
+    if est.fs is not None:
+        fs = est.fs
+        if isinstance(fs, bool) or not isinstance(fs, (int, float, np.number)) or not (
+            np.isfinite(fs) and fs > 0
+        ):
+            raise ValueError(f"fs must be a finite number > 0 Hz; received {fs!r}")
+    if est.nperseg is not None:
+        _count(est.nperseg, "nperseg", integer=True)
+    if est.fs is not None and est.nperseg is not None:
+        k = f * est.nperseg / est.fs
+        off = np.abs(k - np.round(k)) > 1e-6 * np.maximum(1.0, k)
+        if np.any(off) or np.round(k[-1]) > est.nperseg // 2:
+            raise ValueError(
+                f"freqs must lie on the grid k·fs/nperseg, 1 <= k <= nperseg//2 (fs={est.fs}, "
+                f"nperseg={est.nperseg}); received freqs in [{f[0]}, {f[-1]}] Hz"
+            )
 
 
 def _window_pair(window: object) -> tuple[object, object]:
@@ -100,6 +305,7 @@ def estimate_frf(
     nperseg: int | None = None,
     overlap: float = 0.5,
     cyclic: int = 1,
+    kind: str = "receptance",
 ) -> FRFEstimate:
     """Estimate the FRF matrix from forces and responses sampled in blocks.
 
@@ -134,11 +340,15 @@ def estimate_frf(
         samples for segments of ``L`` samples, as ``noverlap`` in ``scipy.signal.csd``.
     cyclic : int
         Number of cycles averaged in the time domain per segment.
+    kind : {"receptance", "mobility", "accelerance"}
+        What the responses are (displacement, velocity, acceleration): recorded in the
+        estimate, ``H`` is not converted.
 
     Returns
     -------
     FRFEstimate
-        On the lines ``k fs/nperseg``, ``k = 1 … nperseg//2`` (0 Hz dropped: all > 0).
+        With the windows, ``fs``, ``nperseg``, ``overlap``, ``kind`` and the effective
+        number of averages ``n_effective`` recorded; on the lines ``k fs/nperseg``, ``k = 1 … nperseg//2`` (0 Hz dropped: all > 0).
 
     Raises
     ------
@@ -150,6 +360,7 @@ def estimate_frf(
     fs = v.real(fs, "fs", minimum=0.0, strict=True)
     method = v.choice("method", method, METHODS)
     cyc = v.positive_int(cyclic, "cyclic")
+    kind = v.choice("kind", kind, v.KINDS)
     n_samples, n_in, n_out = x.shape[1], x.shape[2], y.shape[2]
     seg_len = v.positive_int(n_samples // cyc if nperseg is None else nperseg, "nperseg", 2)
     L = seg_len * cyc
@@ -168,6 +379,9 @@ def estimate_frf(
     X = np.fft.rfft(_segments(x, seg_len, step, cyc) * wx[None, :, None], axis=1)[:, 1:]
     Y = np.fft.rfft(_segments(y, seg_len, step, cyc) * wy[None, :, None], axis=1)[:, 1:]
     n_avg = X.shape[0]
+    n_eff = win.effective_averages(
+        (np.tile(wx, cyc), np.tile(wy, cyc)), step, n_avg // x.shape[0], x.shape[0]
+    )
     # Raw averaged products; every estimate below is a ratio of them.
     Sxx = np.einsum("ski,skj->kij", X, X.conj()) / n_avg
     Syx = np.einsum("sko,ski->koi", Y, X.conj()) / n_avg
@@ -206,6 +420,14 @@ def estimate_frf(
         Gyy=Syy * (one / (fs * sy))[:, None, None],
         method=method,
         n_averages=n_avg,
+        fs=fs,
+        nperseg=seg_len,
+        overlap=float(overlap),
+        window_force=wx_spec,
+        window_response=wy_spec,
+        n_effective=float(n_eff),
+        kind=kind,
+        cyclic=cyc,
     )
 
 

@@ -22,7 +22,7 @@ import scipy.signal as ss
 
 from .. import _validate as v
 
-__all__ = ["window", "WINDOWS", "exponential_window_damping"]
+__all__ = ["window", "WINDOWS", "exponential_window_damping", "effective_averages"]
 
 WINDOWS = ("rect", "hann", "force", "exponential")
 _PARAM = {"force": "width", "exponential": "tau"}
@@ -114,3 +114,56 @@ def exponential_window_damping(
     w = 2 * np.pi * f
     lam = -z * w + 1j * w * np.sqrt(1 - z**2) - 1.0 / tau
     return np.abs(lam) / (2 * np.pi), -lam.real / np.abs(lam)
+
+
+def effective_averages(
+    windows: tuple[np.ndarray, ...], step: int, n_segments: int, n_blocks: int = 1
+) -> float:
+    """Welch's effective number of independent averages of overlapped windowed segments.
+
+    For segments ``D = step`` samples apart, the correlation of the spectral products of
+    adjacent white-noise segments is ``ρ(l) = Π_w c_w(l·D)`` over the windows of the
+    product, with ``c_w(d) = Σ_n w[n] w[n+d] / Σ_n w[n]²`` (for an auto-spectrum both
+    factors are the same window: Welch's ``ρ = |Σ w[n] w[n+D]|² / (Σ w[n]²)²``). Then
+    ``n_eff = K / (1 + 2 Σ_{l=1}^{K−1} (1 − l/K) ρ(l))`` per block of ``K`` segments;
+    blocks are independent, so the total is ``n_blocks · n_eff``.
+
+    Parameters
+    ----------
+    windows : tuple of ndarray, each shape (L,)
+        The windows of the two spectra of the product (force and response), or one
+        window for an auto-spectrum. Windows are ``≥ 0``.
+    step : int
+        Samples between the starts of consecutive segments (``L − noverlap``).
+    n_segments : int
+        Segments per block, ``K``.
+    n_blocks : int
+        Independent blocks.
+
+    Returns
+    -------
+    float
+        ``n_eff`` in ``(0, n_blocks·K]``; ``n_blocks·K`` exactly without overlap.
+
+    Notes
+    -----
+    Exact for white Gaussian signals; a good approximation for signals whose spectrum is
+    smooth over the window's bandwidth. Neglects the correlation of lines near 0 Hz and
+    Nyquist with their mirror images.
+    """
+    K = v.positive_int(n_segments, "n_segments")
+    nb = v.positive_int(n_blocks, "n_blocks")
+    D = v.positive_int(step, "step")
+    lags = D * np.arange(1, K)
+    rho = np.ones(lags.size)
+    for w in windows:
+        w = np.asarray(w, dtype=float)
+        n = w.size
+        W = np.fft.rfft(w, 2 * n)
+        acf = np.fft.irfft(np.abs(W) ** 2, 2 * n)[:n]  # Σ w[m] w[m+d], d = 0 … n−1
+        c = np.zeros(lags.size)
+        inside = lags < n
+        c[inside] = acf[lags[inside]] / acf[0]
+        rho = rho * (c if len(windows) > 1 else c**2)
+    ell = np.arange(1, K)
+    return nb * K / (1.0 + 2.0 * np.sum((1.0 - ell / K) * rho))

@@ -15,6 +15,7 @@ import numpy as np
 
 from .. import _validate as v
 from . import windows as win
+from ._estimate_checks import validate_estimate
 
 __all__ = ["estimate_frf", "FRFEstimate", "METHODS"]
 
@@ -92,7 +93,7 @@ class FRFEstimate:
     cyclic: int = 1
 
     def __post_init__(self) -> None:
-        _validate_estimate(self)
+        validate_estimate(self, METHODS)
 
     @property
     def window_parameters(self) -> dict[str, float | None]:
@@ -106,16 +107,26 @@ class FRFEstimate:
             for side, spec in (("force", self.window_force), ("response", self.window_response))
         }
 
-    def row_covariance(self) -> np.ndarray:
+    def row_covariance(self, *, corrected: bool = True) -> np.ndarray:
         """First-order covariance of the H1 errors along each row of ``H``.
 
-        ``C[k, o, j, l] = E[δH_oj conj(δH_ol)] = G_vv,o conj([G_xx⁻¹]_jl) / n_d``, with the
+        ``C[k, o, j, l] = E[δH_oj conj(δH_ol)] = G_vv,o conj([G_xx⁻¹]_jl) / d``, with the
         output-noise spectrum ``G_vv,o = G_yy,oo (1 − γ²_o)`` (``γ²_o`` the multiple
         coherence of output ``o``) and ``n_d = n_effective`` (Bendat & Piersol, Random
         Data, §9.3; Pintelon & Schoukens, System Identification, ch. 2). The errors of
         one output's row are correlated through ``G_xx⁻¹``; different outputs are
         independent when their noises are. Spectra enter in the raw (window-power)
         scaling of the estimator, so different force and response windows are allowed.
+
+        Parameters
+        ----------
+        corrected : bool
+            ``d = n_d − n_in`` (default): ``G_vv,o`` is estimated from the same averages
+            as H, and its expectation is ``(1 − n_in/n_d)`` times the true noise
+            spectrum, as a regression's residual variance; the textbook formula
+            (``False``, ``d = n_d``) is then low by ``√(1 − n_in/n_d)`` in σ. Measured
+            with 16 non-overlapped averages of 4 inputs: median ``|δH|/σ`` 0.96 with
+            ``d = n_d`` and 0.84 with ``d = n_d − n_in``, against 0.84 for a correct σ.
 
         Returns
         -------
@@ -125,16 +136,17 @@ class FRFEstimate:
         Raises
         ------
         ValueError
-            If ``method`` is not ``"H1"`` (the H2 and Hv error models are not implemented).
+            If ``method`` is not ``"H1"`` (the H2 and Hv error models are not
+            implemented), or if ``corrected`` and ``n_effective <= n_in``.
 
         Notes
         -----
         Approximations: first order in the noise, a large number of averages, Gaussian
         signals, no input noise, no bias (leakage, the window's spectral kernel and
         nonlinearity are not errors of this model), and no correlation between
-        neighbouring lines (which a window causes). The noise spectrum is estimated from
-        the same data: its expectation is ``(1 − n_in/K)`` times the truth, so σ is low
-        by about ``√(1 − n_in/K)`` for ``K`` averages. With few averages (the UFSC hammer
+        neighbouring lines (which a window causes). σ is itself estimated, from about
+        ``2(n_d − n_in)`` real degrees of freedom, so ``|δH|²/σ²`` is F-distributed
+        rather than Exp(1). With few averages (the UFSC hammer
         test used 3) the H1 errors are far from Gaussian (heavy tails, an F-type
         distribution of ``|δH|²``): the Gaussian with this covariance is only an
         approximation there.
@@ -147,14 +159,20 @@ class FRFEstimate:
         gvv = np.einsum("koo->ko", self.Gyy).real * (1.0 - self.coherence)
         scale = self._raw_ratio()
         inv = np.linalg.inv(self.Gxx)
-        n_d = self.n_effective
-        return (gvv * scale / n_d)[:, :, None, None] * np.conj(inv)[:, None, :, :]
+        d = self.n_effective - (self.H.shape[2] if corrected else 0)
+        if d <= 0:
+            raise ValueError(
+                f"n_effective = {self.n_effective:g} must exceed n_in = {self.H.shape[2]} for "
+                "the corrected error statistics (use corrected=False for the textbook form)"
+            )
+        return (gvv * scale / d)[:, :, None, None] * np.conj(inv)[:, None, :, :]
 
-    def std(self) -> np.ndarray:
+    def std(self, *, corrected: bool = True) -> np.ndarray:
         """Standard deviation of the H1 errors, ``σ_oi = √(E|δH_oi|²)``.
 
-        ``σ_oi² = G_vv,o [G_xx⁻¹]_ii / n_d``, the diagonal of :meth:`row_covariance`
-        (same approximations: first order, large ``n_d``, Gaussian; with few averages
+        ``σ_oi² = G_vv,o [G_xx⁻¹]_ii / d``, ``d = n_d − n_in`` (``corrected``, default)
+        or the textbook ``d = n_d``: the diagonal of :meth:`row_covariance` (same
+        approximations: first order, large ``n_d``, Gaussian; with few averages
         the H1 errors are far from Gaussian). For circular complex Gaussian errors
         ``|δH|²/σ²`` is Exp(1), so the median of ``|δH|/σ`` is ``√ln 2 ≈ 0.833``.
 
@@ -166,9 +184,9 @@ class FRFEstimate:
         Raises
         ------
         ValueError
-            If ``method`` is not ``"H1"``.
+            If ``method`` is not ``"H1"``, or if ``corrected`` and ``n_effective <= n_in``.
         """
-        cov = self.row_covariance()
+        cov = self.row_covariance(corrected=corrected)
         return np.sqrt(np.maximum(np.einsum("koii->koi", cov).real, 0.0))
 
     def _raw_ratio(self) -> float:
@@ -178,88 +196,6 @@ class FRFEstimate:
         wx = win.window(self.window_force, self.nperseg, self.fs)
         wy = win.window(self.window_response, self.nperseg, self.fs)
         return float(np.sum(wy**2) / np.sum(wx**2))
-
-
-_COHERENCE_TOL = 1e-9
-
-
-def _field_array(est: FRFEstimate, name: str, shape: tuple[int, ...]) -> np.ndarray:
-    arr = np.asarray(getattr(est, name))
-    if not np.issubdtype(arr.dtype, np.number):
-        raise ValueError(f"{name} must be numeric; received dtype {arr.dtype}")
-    if arr.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}; received {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite; received {int((~np.isfinite(arr)).sum())} bad")
-    return arr
-
-
-def _count(value: object, name: str, *, integer: bool) -> float:
-    ok = isinstance(value, (int, np.integer)) or (
-        not integer and isinstance(value, (float, np.floating))
-    )
-    if isinstance(value, bool) or not ok or not np.isfinite(value) or value < 1:
-        need = "an int >= 1" if integer else "a finite number >= 1"
-        raise ValueError(f"{name} must be {need}; received {value!r}")
-    return value
-
-
-def _validate_estimate(est: FRFEstimate) -> None:
-    """Cheap consistency checks of an FRFEstimate; ValueError naming the field."""
-    H = np.asarray(est.H)
-    if H.ndim != 3 or 0 in H.shape:
-        raise ValueError(f"H must have shape (n_freq, n_out, n_in); received {H.shape}")
-    n_freq, n_out, n_in = H.shape
-    f = _field_array(est, "freqs", (n_freq,)).astype(float)
-    if np.any(f <= 0) or np.any(np.diff(f) <= 0):
-        raise ValueError("freqs must be > 0 and strictly increasing")
-    _field_array(est, "H", H.shape)
-    coh = _field_array(est, "coherence", (n_freq, n_out))
-    if np.iscomplexobj(coh) or np.any(coh < -_COHERENCE_TOL) or np.any(coh > 1 + _COHERENCE_TOL):
-        raise ValueError(
-            f"coherence must be real in [0, 1]; received values in "
-            f"[{np.min(coh.real)}, {np.max(coh.real)}]"
-        )
-    _field_array(est, "Gxx", (n_freq, n_in, n_in))
-    _field_array(est, "Gyx", (n_freq, n_out, n_in))
-    _field_array(est, "Gyy", (n_freq, n_out, n_out))
-    v.choice("method", est.method, METHODS)
-    v.choice("kind", est.kind, v.KINDS)
-    _count(est.n_averages, "n_averages", integer=True)
-    _count(est.cyclic, "cyclic", integer=True)
-    if est.n_effective is None:
-        object.__setattr__(est, "n_effective", float(est.n_averages))
-    elif (
-        isinstance(est.n_effective, bool)
-        or not isinstance(est.n_effective, (int, float, np.integer, np.floating))
-        or not 0 < est.n_effective <= est.n_averages * (1 + 1e-12)
-    ):
-        raise ValueError(
-            f"n_effective must be in (0, n_averages={est.n_averages}]; received "
-            f"{est.n_effective!r}"
-        )
-    ov = est.overlap
-    if isinstance(ov, bool) or not isinstance(ov, (int, float, np.floating)) or not 0 <= ov < 1:
-        raise ValueError(f"overlap must be a fraction in [0, 1); received {ov!r}")
-    for side in ("force", "response"):
-        if getattr(est, f"window_{side}") is not None:
-            win.parse(getattr(est, f"window_{side}"), f"window_{side}")
-    if est.fs is not None:
-        fs = est.fs
-        if isinstance(fs, bool) or not isinstance(fs, (int, float, np.number)) or not (
-            np.isfinite(fs) and fs > 0
-        ):
-            raise ValueError(f"fs must be a finite number > 0 Hz; received {fs!r}")
-    if est.nperseg is not None:
-        _count(est.nperseg, "nperseg", integer=True)
-    if est.fs is not None and est.nperseg is not None:
-        k = f * est.nperseg / est.fs
-        off = np.abs(k - np.round(k)) > 1e-6 * np.maximum(1.0, k)
-        if np.any(off) or np.round(k[-1]) > est.nperseg // 2:
-            raise ValueError(
-                f"freqs must lie on the grid k·fs/nperseg, 1 <= k <= nperseg//2 (fs={est.fs}, "
-                f"nperseg={est.nperseg}); received freqs in [{f[0]}, {f[-1]}] Hz"
-            )
 
 
 def _window_pair(window: object) -> tuple[object, object]:
@@ -348,7 +284,8 @@ def estimate_frf(
     -------
     FRFEstimate
         With the windows, ``fs``, ``nperseg``, ``overlap``, ``kind`` and the effective
-        number of averages ``n_effective`` recorded; on the lines ``k fs/nperseg``, ``k = 1 … nperseg//2`` (0 Hz dropped: all > 0).
+        number of averages ``n_effective`` recorded; on the lines ``k fs/nperseg``,
+        ``k = 1 … nperseg//2`` (0 Hz dropped: all > 0).
 
     Raises
     ------

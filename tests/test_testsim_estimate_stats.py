@@ -1,0 +1,165 @@
+"""FRFEstimate's recorded processing, Welch's n_effective and the H1 error statistics."""
+
+import numpy as np
+import pytest
+import scipy.signal as ss
+
+import bayesdsm as bd
+from bayesdsm.testsim import discrete_frf, random, simulate
+from bayesdsm.testsim.windows import effective_averages
+
+
+# --- n_effective ------------------------------------------------------------------------------
+def test_effective_averages_rect_no_overlap_is_exact():
+    for K in (1, 2, 7, 40):
+        assert effective_averages((np.ones(64), np.ones(64)), 64, K) == K
+        assert effective_averages((np.ones(64),), 64, K, n_blocks=3) == 3 * K
+
+
+def test_effective_averages_hann_half_overlap_analytic():
+    # Periodic Hann: Σ w[n] w[n+N/2] / Σ w² = (N/16)/(3N/8) = 1/6 exactly (Harris's
+    # "overlap correlation" 16.7 %); a PSD product correlates with its square, so
+    # Welch's ρ(1) = 1/36 and n_eff = K/(1 + 2(1 − 1/K)/36) → K/1.056, not K/1.33.
+    w = ss.get_window("hann", 256)
+    c1 = np.sum(w[:128] * w[128:]) / np.sum(w**2)
+    assert c1 == pytest.approx(1 / 6, rel=1e-12)
+    for K in (2, 31, 1000):
+        expected = K / (1 + 2 * (1 - 1 / K) / 36)
+        assert effective_averages((w, w), 128, K) == pytest.approx(expected, rel=1e-12)
+
+
+def test_effective_averages_matches_welch_variance(rng):
+    # Truth by simulation: for white Gaussian noise the averaged periodogram has
+    # Var/E² = 1/n_eff on every interior line; 3000 realisations × 30 lines pooled give
+    # the ratio to ~1 % (sd of a variance estimate from ~9e4 near-independent values).
+    n_seg, K, step = 64, 12, 16  # 75 % overlap: adjacent, 2nd and 3rd neighbours overlap
+    x = rng.standard_normal((3000, n_seg + (K - 1) * step))
+    _, p = ss.welch(x, nperseg=n_seg, noverlap=n_seg - step, window="hann", axis=-1)
+    p = p[:, 1:-1]
+    ratio = np.mean(p.var(axis=0) / p.mean(axis=0) ** 2)
+    w = ss.get_window("hann", n_seg)
+    n_eff = effective_averages((w, w), step, K)
+    assert n_eff < 0.8 * K  # overlap matters here
+    assert 1 / ratio == pytest.approx(n_eff, rel=0.05)
+
+
+# --- recorded processing ----------------------------------------------------------------------
+def test_estimate_records_processing(rng):
+    x = rng.standard_normal((2, 1024, 2))
+    y = x @ np.array([[1.0, 0.5], [0.0, 2.0]]) + 0.01 * rng.standard_normal((2, 1024, 2))
+    est = bd.estimate_frf(x, y, 200.0, nperseg=256, overlap=0.5, kind="accelerance")
+    assert (est.fs, est.nperseg, est.overlap, est.kind, est.cyclic) == (
+        200.0,
+        256,
+        0.5,
+        "accelerance",
+        1,
+    )
+    assert est.window_force == est.window_response == "hann"
+    assert est.n_averages == 2 * 7
+    w = ss.get_window("hann", 256)
+    assert est.n_effective == pytest.approx(effective_averages((w, w), 128, 7, 2))
+    np.testing.assert_allclose(est.freqs, np.arange(1, 129) * 200.0 / 256)
+    assert bd.estimate_frf(x, y, 200.0).kind == "receptance"  # default as before
+    pair = bd.estimate_frf(x, y, 200.0, window=(("force", 0.1), ("exponential", 0.5)))
+    assert pair.window_force == ("force", 0.1)
+    assert pair.window_parameters == {"force": 0.1, "response": 0.5}
+    rect = bd.estimate_frf(x, y, 200.0, window="rect", nperseg=128, overlap=0.0)
+    assert rect.n_effective == rect.n_averages == 16
+    with pytest.raises(ValueError, match="kind"):
+        bd.estimate_frf(x, y, 200.0, kind="displacement")
+
+
+def test_std_is_row_covariance_diagonal_and_h1_only(rng):
+    x = rng.standard_normal((1, 4096, 2))
+    y = x @ np.array([[1.0, 0.5, 0.2], [0.0, 2.0, 1.0]]) + 0.1 * rng.standard_normal((1, 4096, 3))
+    est = bd.estimate_frf(x, y, 100.0, nperseg=256)
+    cov = est.row_covariance()
+    assert cov.shape == (est.freqs.size, 3, 2, 2)
+    np.testing.assert_allclose(cov, np.conj(np.swapaxes(cov, -1, -2)), rtol=1e-12, atol=0)
+    assert np.all(np.linalg.eigvalsh(cov) > 0)
+    np.testing.assert_allclose(est.std() ** 2, np.einsum("koii->koi", cov).real, rtol=1e-12)
+    d = est.n_effective
+    np.testing.assert_allclose(est.std(corrected=False) ** 2, est.std() ** 2 * (d - 2) / d)
+    for method in ("H2", "Hv"):
+        other = bd.estimate_frf(x, y, 100.0, nperseg=256, method=method)
+        with pytest.raises(ValueError, match="H1"):
+            other.std()
+        with pytest.raises(ValueError, match="H1"):
+            other.row_covariance()
+
+
+# --- H1 σ against errors of a simulated MIMO random test -------------------------------------
+FS, Q, NPERSEG = 512.0, 8, 2048  # analysis rate, oversampling, 0.25 Hz lines
+
+
+def _random_test(seed, K, overlap, noise=0.01):
+    """Seed 4-dof chain, 4 uncorrelated band-limited forces, accelerations + output noise.
+
+    Simulated at Q·FS and decimated by SciPy's zero-phase FIR on force and response
+    alike (a DAQ's anti-alias filter); output noise is white, ``noise`` × each channel's
+    RMS, added after decimation.
+    """
+    system = bd.seed_4dof()
+    rng = np.random.default_rng(seed)
+    n = int(NPERSEG * (1 + (K - 1) * (1 - overlap)))
+    u = random(n * Q, FS * Q, n_in=4, band=(1.0, 200.0), seed=rng)
+    a = simulate(system, u, FS * Q, output="acceleration")
+    ud = ss.decimate(u, Q, ftype="fir", zero_phase=True, axis=1)
+    ad = ss.decimate(a, Q, ftype="fir", zero_phase=True, axis=1)
+    yd = ad + noise * ad.std(axis=1, keepdims=True) * rng.standard_normal(ad.shape)
+    est = bd.estimate_frf(ud, yd, FS, nperseg=NPERSEG, overlap=overlap, kind="accelerance")
+    # Lines 2–120 Hz, more than 5ζf_r (2.5 half-power bandwidths) from every natural
+    # frequency f_r: nearer the peaks the Hann kernel's bias (0.25 Hz lines against a
+    # 0.7 Hz bandwidth at the first mode) is not small against σ. The undamped natural
+    # frequencies are the truth of the system (ζ = 0.02 for every mode).
+    fn = np.sqrt(np.linalg.eigvals(np.linalg.solve(system.M, system.K)).real) / (2 * np.pi)
+    f = est.freqs
+    far = np.min(np.abs(f[:, None] - fn) / (0.02 * fn), axis=1) > 5
+    sel = (f > 2) & (f < 120) & far
+    # Truth: the exact FRF of the sampled simulation (force linear between samples at
+    # Q·FS). The FIR filter acts identically on both channels and cancels in H on lines
+    # far below its passband edge (~0.8 × 256 Hz), so after decimation the truth is
+    # discrete_frf at the simulation rate, not System.frf and not discrete_frf at FS.
+    H_true = discrete_frf(system, f[sel], FS * Q, output="acceleration")
+    return est, np.abs(est.H[sel] - H_true) / est.std()[sel]
+
+
+def _median_band(r, d):
+    """Band for the pooled median of |e|/σ.
+
+    Centre: σ is estimated from ``d = n_eff − n_in`` complex degrees of freedom, so
+    ``|e|²/σ²`` ~ F(2, 2d) and its median is ``d(2^{1/d} − 1)`` (→ ln 2 as d → ∞).
+    Width: the median of N iid values has sd 1/(2 p(m) √N); for R with R² ~ Exp(1)
+    the density at the median is p(m) = 2m e^{−m²} ≈ 0.83. Hann correlates adjacent
+    lines' errors (amplitude 2/3) and the lines two apart (1/6), so count N/3
+    independent values. ±4 sd: a false failure has probability ~6e-5.
+    """
+    centre = np.sqrt(d * (2 ** (1 / d) - 1))
+    sd = 1 / (2 * 0.83 * np.sqrt(r.size / 3))
+    return centre - 4 * sd, centre + 4 * sd
+
+
+@pytest.mark.parametrize(("K", "overlap"), [(16, 0.0), (31, 0.5)])
+def test_h1_std_describes_errors_of_a_decimated_random_test(K, overlap):
+    est, r = _random_test(seed=3, K=K, overlap=overlap)
+    assert est.n_averages == K
+    lo, hi = _median_band(r, est.n_effective - 4)
+    assert lo < np.median(r) < hi, (np.median(r), lo, hi)
+
+
+def test_textbook_h1_std_is_low_with_few_averages():
+    # 16 averages of 4 inputs: the textbook σ (d = n_d) is low by √(12/16); the
+    # pooled median of |e|/σ then lies above the corrected band.
+    est, r = _random_test(seed=4, K=16, overlap=0.0)
+    r_textbook = r * np.sqrt(est.n_effective / (est.n_effective - 4))
+    assert np.median(r_textbook) > _median_band(r, est.n_effective - 4)[1]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("K", "overlap"), [(8, 0.0), (16, 0.0), (31, 0.5), (15, 0.75)])
+def test_h1_std_describes_errors_pooled_over_seeds(K, overlap):
+    runs = [_random_test(seed=s, K=K, overlap=overlap) for s in range(10, 20)]
+    r = np.concatenate([run[1].ravel() for run in runs])
+    lo, hi = _median_band(r, runs[0][0].n_effective - 4)
+    assert lo < np.median(r) < hi, (np.median(r), lo, hi)

@@ -15,7 +15,10 @@ def _field_array(est: object, name: str, shape: tuple[int, ...]) -> np.ndarray:
     if not np.issubdtype(arr.dtype, np.number):
         raise ValueError(f"{name} must be numeric; received dtype {arr.dtype}")
     if arr.shape != shape:
-        raise ValueError(f"{name} must have shape {shape}; received {arr.shape}")
+        raise ValueError(
+            f"{name} must have shape {shape} to match H of shape (n_freq, n_out, n_in) = "
+            f"{np.shape(est.H)}; received {arr.shape}"
+        )
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite; received {int((~np.isfinite(arr)).sum())} bad")
     return arr

@@ -42,7 +42,10 @@ def validate_estimate(est: object, methods: tuple[str, ...]) -> None:
     n_freq, n_out, n_in = H.shape
     f = _field_array(est, "freqs", (n_freq,)).astype(float)
     if np.any(f <= 0) or np.any(np.diff(f) <= 0):
-        raise ValueError("freqs must be > 0 and strictly increasing")
+        raise ValueError(
+            f"freqs must be > 0 and strictly increasing; received min {f.min()} Hz, "
+            f"smallest step {np.diff(f).min() if f.size > 1 else 0.0} Hz"
+        )
     _field_array(est, "H", H.shape)
     coh = _field_array(est, "coherence", (n_freq, n_out))
     if np.iscomplexobj(coh) or np.any(coh < -_COHERENCE_TOL) or np.any(coh > 1 + _COHERENCE_TOL):

@@ -15,6 +15,7 @@ import numpy as np
 
 from .. import _validate as v
 from . import windows as win
+from ._estimate_checks import validate_estimate
 
 __all__ = ["estimate_frf", "FRFEstimate", "METHODS"]
 
@@ -45,6 +46,33 @@ class FRFEstimate:
         ``"H1"``, ``"H2"`` or ``"Hv"``.
     n_averages : int
         Number of averaged segments (blocks × segments per block).
+    fs : float or None
+        Sampling rate in Hz (``None`` if unrecorded, e.g. read from a file without it).
+    nperseg : int or None
+        Samples per segment (per cycle with cyclic averaging); ``freqs`` lie on the grid
+        ``k·fs/nperseg``, ``1 ≤ k ≤ nperseg//2``.
+    overlap : float
+        Overlap of consecutive segments as a fraction in [0, 1).
+    window_force, window_response : window spec or None
+        The specs of :mod:`bayesdsm.testsim.windows` applied to the forces and to the
+        responses, as given to :func:`estimate_frf` (e.g. ``("exponential", 1.0)``);
+        their parameters are in :attr:`window_parameters`.
+    n_effective : float or None
+        Effective number of independent averages (Welch's formula for overlapped
+        windowed segments, :func:`bayesdsm.testsim.windows.effective_averages`);
+        ``n_averages`` when not given. At most ``n_averages``.
+    kind : {"receptance", "mobility", "accelerance"}
+        What ``H`` is (displacement, velocity or acceleration per unit force).
+    cyclic : int
+        Cycles averaged in the time domain per segment.
+
+    Raises
+    ------
+    ValueError
+        On construction, naming the field: shapes that do not match ``(n_freq, n_out,
+        n_in)``, non-finite values, coherence outside [0, 1] beyond round-off, averages
+        ``< 1``, ``n_effective`` outside ``(0, n_averages]``, an unknown ``method`` or
+        ``kind``, or ``freqs`` off the grid ``k·fs/nperseg``.
     """
 
     freqs: np.ndarray
@@ -55,6 +83,119 @@ class FRFEstimate:
     Gyy: np.ndarray
     method: str
     n_averages: int
+    fs: float | None = None
+    nperseg: int | None = None
+    overlap: float = 0.0
+    window_force: object = None
+    window_response: object = None
+    n_effective: float | None = None
+    kind: str = "receptance"
+    cyclic: int = 1
+
+    def __post_init__(self) -> None:
+        validate_estimate(self, METHODS)
+
+    @property
+    def window_parameters(self) -> dict[str, float | None]:
+        """The windows' parameters in seconds: ``{"force": …, "response": …}``.
+
+        The force window's width, or the exponential window's ``τ``; ``None`` for
+        ``"rect"``/``"hann"`` or an unrecorded window.
+        """
+        return {
+            side: None if spec is None else win.parse(spec, f"window_{side}")[1]
+            for side, spec in (("force", self.window_force), ("response", self.window_response))
+        }
+
+    def row_covariance(self, *, corrected: bool = True) -> np.ndarray:
+        """First-order covariance of the H1 errors along each row of ``H``.
+
+        ``C[k, o, j, l] = E[δH_oj conj(δH_ol)] = G_vv,o conj([G_xx⁻¹]_jl) / d``, with the
+        output-noise spectrum ``G_vv,o = G_yy,oo (1 − γ²_o)`` (``γ²_o`` the multiple
+        coherence of output ``o``) and ``n_d = n_effective`` (Bendat & Piersol, Random
+        Data, §9.3; Pintelon & Schoukens, System Identification, ch. 2). The errors of
+        one output's row are correlated through ``G_xx⁻¹``; different outputs are
+        independent when their noises are. Spectra enter in the raw (window-power)
+        scaling of the estimator, so different force and response windows are allowed.
+
+        Parameters
+        ----------
+        corrected : bool
+            ``d = n_d − n_in`` (default): ``G_vv,o`` is estimated from the same averages
+            as H, and its expectation is ``(1 − n_in/n_d)`` times the true noise
+            spectrum, as a regression's residual variance; the textbook formula
+            (``False``, ``d = n_d``) is then low by ``√(1 − n_in/n_d)`` in σ. Measured
+            with 16 non-overlapped averages of 4 inputs: median ``|δH|/σ`` 0.96 with
+            ``d = n_d`` and 0.84 with ``d = n_d − n_in``, against 0.84 for a correct σ.
+
+        Returns
+        -------
+        ndarray, shape (n_freq, n_out, n_in, n_in), complex
+            Hermitian positive semi-definite per line and output, in (units of H)².
+
+        Raises
+        ------
+        ValueError
+            If ``method`` is not ``"H1"`` (the H2 and Hv error models are not
+            implemented), or if ``corrected`` and ``n_effective <= n_in``.
+
+        Notes
+        -----
+        Approximations: first order in the noise, a large number of averages, Gaussian
+        signals, no input noise, no bias (leakage, the window's spectral kernel and
+        nonlinearity are not errors of this model), and no correlation between
+        neighbouring lines (which a window causes). σ is itself estimated, from about
+        ``2(n_d − n_in)`` real degrees of freedom, so ``|δH|²/σ²`` is F-distributed
+        rather than Exp(1). With few averages (the UFSC hammer
+        test used 3) the H1 errors are far from Gaussian (heavy tails, an F-type
+        distribution of ``|δH|²``): the Gaussian with this covariance is only an
+        approximation there.
+        """
+        if self.method != "H1":
+            raise ValueError(
+                f"method: error statistics are implemented for 'H1' only; this estimate is "
+                f"{self.method!r}"
+            )
+        gvv = np.einsum("koo->ko", self.Gyy).real * (1.0 - self.coherence)
+        scale = self._raw_ratio()
+        inv = np.linalg.inv(self.Gxx)
+        d = self.n_effective - (self.H.shape[2] if corrected else 0)
+        if d <= 0:
+            raise ValueError(
+                f"n_effective = {self.n_effective:g} must exceed n_in = {self.H.shape[2]} for "
+                "the corrected error statistics (use corrected=False for the textbook form)"
+            )
+        return (gvv * scale / d)[:, :, None, None] * np.conj(inv)[:, None, :, :]
+
+    def std(self, *, corrected: bool = True) -> np.ndarray:
+        """Standard deviation of the H1 errors, ``σ_oi = √(E|δH_oi|²)``.
+
+        ``σ_oi² = G_vv,o [G_xx⁻¹]_ii / d``, ``d = n_d − n_in`` (``corrected``, default)
+        or the textbook ``d = n_d``: the diagonal of :meth:`row_covariance` (same
+        approximations: first order, large ``n_d``, Gaussian; with few averages
+        the H1 errors are far from Gaussian). For circular complex Gaussian errors
+        ``|δH|²/σ²`` is Exp(1), so the median of ``|δH|/σ`` is ``√ln 2 ≈ 0.833``.
+
+        Returns
+        -------
+        ndarray, shape (n_freq, n_out, n_in), float
+            In the units of ``H``.
+
+        Raises
+        ------
+        ValueError
+            If ``method`` is not ``"H1"``, or if ``corrected`` and ``n_effective <= n_in``.
+        """
+        cov = self.row_covariance(corrected=corrected)
+        return np.sqrt(np.maximum(np.einsum("koii->koi", cov).real, 0.0))
+
+    def _raw_ratio(self) -> float:
+        """``Σw_y² / Σw_x²``: G_vv/G_xx in the estimator's raw scaling (1 if unrecorded)."""
+        if None in (self.window_force, self.window_response, self.fs, self.nperseg):
+            return 1.0
+        wx = win.window(self.window_force, self.nperseg, self.fs)
+        wy = win.window(self.window_response, self.nperseg, self.fs)
+        return float(np.sum(wy**2) / np.sum(wx**2))
 
 
 def _window_pair(window: object) -> tuple[object, object]:
@@ -100,6 +241,7 @@ def estimate_frf(
     nperseg: int | None = None,
     overlap: float = 0.5,
     cyclic: int = 1,
+    kind: str = "receptance",
 ) -> FRFEstimate:
     """Estimate the FRF matrix from forces and responses sampled in blocks.
 
@@ -134,11 +276,16 @@ def estimate_frf(
         samples for segments of ``L`` samples, as ``noverlap`` in ``scipy.signal.csd``.
     cyclic : int
         Number of cycles averaged in the time domain per segment.
+    kind : {"receptance", "mobility", "accelerance"}
+        What the responses are (displacement, velocity, acceleration): recorded in the
+        estimate, ``H`` is not converted.
 
     Returns
     -------
     FRFEstimate
-        On the lines ``k fs/nperseg``, ``k = 1 … nperseg//2`` (0 Hz dropped: all > 0).
+        With the windows, ``fs``, ``nperseg``, ``overlap``, ``kind`` and the effective
+        number of averages ``n_effective`` recorded; on the lines ``k fs/nperseg``,
+        ``k = 1 … nperseg//2`` (0 Hz dropped: all > 0).
 
     Raises
     ------
@@ -150,6 +297,7 @@ def estimate_frf(
     fs = v.real(fs, "fs", minimum=0.0, strict=True)
     method = v.choice("method", method, METHODS)
     cyc = v.positive_int(cyclic, "cyclic")
+    kind = v.choice("kind", kind, v.KINDS)
     n_samples, n_in, n_out = x.shape[1], x.shape[2], y.shape[2]
     seg_len = v.positive_int(n_samples // cyc if nperseg is None else nperseg, "nperseg", 2)
     L = seg_len * cyc
@@ -168,6 +316,9 @@ def estimate_frf(
     X = np.fft.rfft(_segments(x, seg_len, step, cyc) * wx[None, :, None], axis=1)[:, 1:]
     Y = np.fft.rfft(_segments(y, seg_len, step, cyc) * wy[None, :, None], axis=1)[:, 1:]
     n_avg = X.shape[0]
+    n_eff = win.effective_averages(
+        (np.tile(wx, cyc), np.tile(wy, cyc)), step, n_avg // x.shape[0], x.shape[0]
+    )
     # Raw averaged products; every estimate below is a ratio of them.
     Sxx = np.einsum("ski,skj->kij", X, X.conj()) / n_avg
     Syx = np.einsum("sko,ski->koi", Y, X.conj()) / n_avg
@@ -206,6 +357,14 @@ def estimate_frf(
         Gyy=Syy * (one / (fs * sy))[:, None, None],
         method=method,
         n_averages=n_avg,
+        fs=fs,
+        nperseg=seg_len,
+        overlap=float(overlap),
+        window_force=wx_spec,
+        window_response=wy_spec,
+        n_effective=float(n_eff),
+        kind=kind,
+        cyclic=cyc,
     )
 
 

@@ -23,6 +23,8 @@ from ._model import Effect, base_mats, base_x, fd_jacobian, stiffness, sumsq
 
 #: Largest number of record lengths tried by the final grid refinement.
 _MAX_GRID = 401
+#: Bound on ``|ln T|`` in the forward model: beyond e^50 s no record truncates anything.
+_LN_T_MAX = 50.0
 
 
 def modal(M: np.ndarray, K: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -70,7 +72,7 @@ class Leakage(Effect):
 
     def T(self, X: np.ndarray) -> np.ndarray:
         """Record length of each draw, shape ``(B,)`` (s)."""
-        return np.exp(np.clip(self.extra(X)[:, 0], -50, 50))
+        return np.exp(np.clip(self.extra(X)[:, 0], -_LN_T_MAX, _LN_T_MAX))
 
     def forward(self, X: np.ndarray) -> np.ndarray:  # noqa: D102
         M, K, C = base_mats(X, self.data)
@@ -175,6 +177,11 @@ class Leakage(Effect):
         be needed (noise-free or barely truncated data) leaks too little for the phase to
         matter, and an unbounded grid exhausted memory (seen: 54924 × 800 lines).
         """
+        if not x[-1] < _LN_T_MAX:
+            # The fit ran along the flat direction of an absent truncation (seen: ln T =
+            # 3445): the forward model clips ln T there, so every grid point costs the
+            # same, and exp(ln T) would overflow.
+            return x
         T = float(np.exp(x[-1]))
         n = int(min(np.ceil(0.04 * T * self.data.omega[-1] / 0.1) + 1, _MAX_GRID))
         grid = np.log(T * np.linspace(0.98, 1.02, n))

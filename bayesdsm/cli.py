@@ -127,16 +127,24 @@ def _identify_parser(sub: argparse._SubParsersAction) -> None:
             "units and direction signs applied explicitly), assemble the square matrix of "
             "--points (reciprocity only with --reciprocity), diagnose, identify the damping "
             "(deterministic DSM always; the Bayesian posterior and the criticism unless "
-            "skipped), and write a markdown report, plots, JSON and netCDF to --out."
+            "skipped), and write a markdown report, plots, JSON and netCDF to --out. "
+            "Several --group and/or --points: one job per group x point set, each in "
+            "--out/<group folder>__<points>/, with summary.md and summary.json in --out; "
+            "job k seeded by child k of SeedSequence(--seed). Exit status: 0 on success; 1 if "
+            "reading, assembling or the DSM failed or, with several jobs, if any job failed "
+            "or lost an analysis step it was asked for (after writing the other jobs and "
+            "the summary, which lists it); 2 for a usage error, or Dask missing for "
+            "--workers or --scheduler."
         ),
     )
-    p.add_argument("files", nargs="+", type=Path, help="FRF files or folders")
+    p.add_argument("files", nargs="*", type=Path, help="FRF files or folders (or --group)")
     p.add_argument(
         "--points",
         nargs="+",
+        action="append",
         type=_point,
         required=True,
-        help="point ids (or dofs such as 3:+Z) of the square matrix",
+        help="point ids (or dofs such as 3:+Z) of the square matrix; repeat for several point sets",
     )
     p.add_argument("--out", required=True, type=Path, help="output directory")
     p.add_argument(
@@ -173,12 +181,71 @@ def _identify_parser(sub: argparse._SubParsersAction) -> None:
         help="analysis steps not to run (e.g. the slow identify)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--group",
+        nargs="+",
+        action="append",
+        type=Path,
+        metavar="FILE",
+        help="a file group (files or folders) instead of FILES; repeat for several",
+    )
+    where = p.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=_positive_int,
+        metavar="N",
+        help="run the jobs on a local Dask cluster of N processes (needs bayesdsm[distributed])",
+    )
+    where.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the jobs on the Dask cluster at ADDRESS, e.g. tcp://host:8786",
+    )
     p.set_defaults(func=cmd_identify)
+
+
+def _positive_int(text: str) -> int:
+    val = _nonnegative_int(text)
+    if val < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1; received {text!r}")
+    return val
+
+
+def cmd_identify_many(args: argparse.Namespace, groups: list[list[Path]]) -> int:
+    """Every group x point set, each into its own folder, and a summary; print the rows."""
+    from .pipeline import campaign
+
+    try:
+        jobs = campaign.plan(args, groups, args.points)
+        where = campaign.connect(args.workers, args.scheduler)
+    except (ValueError, TypeError, ImportError) as exc:
+        print(f"bayesdsm identify: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        with where as executor:
+            s = campaign.run(jobs, args.out, executor=executor, progress=not args.quiet)
+    except OSError as exc:  # e.g. no scheduler at that address
+        print(f"bayesdsm identify: error: {exc}", file=sys.stderr)
+        return 1
+    for r in s["jobs"]:
+        what = f"{r['lines']} lines" if r["status"] == "ok" else f"{r['status']}: {r['message']}"
+        print(f"bayesdsm identify: {r['label']}: {what}")
+    n_bad = len(s["failures"])
+    print(f"wrote {len(jobs)} job folders, summary.md and summary.json to {args.out}; {n_bad} failed")
+    return 1 if n_bad else 0
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
     """Run the identify chain with a progress bar; print where the outputs went."""
     from tqdm import tqdm
+
+    if bool(args.files) == bool(args.group):
+        print("bayesdsm identify: error: give FILES or --group, exactly one of them", file=sys.stderr)
+        return 2
+    groups = args.group or [args.files]
+    if len(groups) * len(args.points) > 1:
+        return cmd_identify_many(args, groups)
+    args = argparse.Namespace(**{**vars(args), "files": groups[0], "points": args.points[0]})
 
     bar = tqdm(
         total=len(identify_run.STEPS),

@@ -4,7 +4,9 @@ Inputs: synthetic Testlab exports of a 3-dof chain (every element measured, 0.1 
 complex noise): group ``beamA`` holds points 1-3, group ``beamB`` points 1-2 only, so
 the job ``beamB`` × (1 2 3) must fail while the others complete. The posterior runs
 with a cheap sampler (a few seconds per job; its convergence is not the point), patched
-into the chain, so the tests that run it use this process or forked ones.
+into the chain, so the tests that run it use this process or forked ones. The plots
+(seconds per job) are replaced by empty files of their names: the chain that draws them
+is the one of a single run, tested with its plots in ``test_cli_identify``.
 """
 
 import functools
@@ -26,9 +28,10 @@ from bayesdsm.pipeline import campaign, identify_run
 pytest.importorskip("matplotlib")
 pytest.importorskip("tqdm")
 
-CHEAP = {"n_ensembles": 2, "max_steps": 50, "max_draws": 10, "min_ess": 1}
-BAND = ["--band", "1", "100"]
-JOB_FILES = ("identify.md", "identify.json", "frf.nc", "identify_frf.png", "identify_L.png")
+CHEAP = {"n_ensembles": 2, "max_steps": 50, "max_draws": 10, "min_ess": 1}  # ~1 s a job
+BAND = ["--band", "5", "60"]
+PLOTS = ["identify_frf.png", "identify_L.png", "identify_damping.png"]
+JOB_FILES = ("identify.md", "identify.json", "frf.nc", *PLOTS)
 
 
 @pytest.fixture(scope="module")
@@ -57,6 +60,16 @@ def cheap_identify(monkeypatch):
     monkeypatch.setattr(identify_run, "identify", functools.partial(bd.identify, **CHEAP))
 
 
+@pytest.fixture
+def no_plots(monkeypatch):
+    def names_only(out, *args):
+        for name in PLOTS:
+            (out / name).write_bytes(b"")
+        return PLOTS
+
+    monkeypatch.setattr(identify_run, "plots", names_only)
+
+
 def _run(argv, capsys):
     code = cli.main(argv)
     cap = capsys.readouterr()
@@ -64,52 +77,45 @@ def _run(argv, capsys):
 
 
 def test_campaign_writes_a_folder_per_job_and_a_summary_listing_the_failures(
-    groups, tmp_path, capsys, monkeypatch
+    groups, tmp_path, capsys, monkeypatch, no_plots
 ):
-    # identify (cheap) runs on the 2 x 2 jobs and refuses the 3 x 3 ones: a failed step;
-    # beamB has no point 3: that job cannot be assembled
-    def identify_or_refuse(H, *args, **kwargs):
+    # diagnose refuses the 3 x 3 matrices: a failed step; beamB has no point 3: that job
+    # cannot be assembled
+    def diagnose_or_refuse(H, *args, **kwargs):
         if H.shape[-1] == 3:
-            raise ValueError("the data may indicate negative damping")
-        return bd.identify(H, *args, **CHEAP, **kwargs)
+            raise ValueError("the data may indicate a mixed-up channel")
+        return bd.diagnose(H, *args, **kwargs)
 
-    monkeypatch.setattr(identify_run, "identify", identify_or_refuse)
+    monkeypatch.setattr(identify_run, "diagnose", diagnose_or_refuse)
     out = tmp_path / "camp"
     argv = ["identify", "--group", str(groups["beamA"]), "--group", str(groups["beamB"])]
     argv += ["--points", "1", "2", "--points", "1", "2", "3", *BAND, "--out", str(out)]
-    code, text, err = _run([*argv, "--skip", "diagnose", "criticize", "--quiet"], capsys)
+    code, text, err = _run([*argv, "--skip", "identify", "criticize", "--quiet"], capsys)
     assert code == 1, err
     labels = ["beamA__1-2", "beamA__1-2-3", "beamB__1-2", "beamB__1-2-3"]
     s = json.loads((out / "summary.json").read_text())
     assert [r["label"] for r in s["jobs"]] == labels
     assert [r["status"] for r in s["jobs"]] == ["ok", "failed step", "ok", "ValueError"]
-    assert [r["lines"] for r in s["jobs"]] == [100, 100, 100, None]
+    assert [r["lines"] for r in s["jobs"]] == [56, 56, 56, None]
     assert [f["label"] for f in s["failures"]] == labels[1::2]
-    assert "negative damping" in s["failures"][0]["message"]
+    assert s["jobs"][1]["failed_steps"] == {"diagnose": "the data may indicate a mixed-up channel"}
+    assert "mixed-up channel" in s["failures"][0]["message"]
     assert "point 3" in s["failures"][1]["message"] and "Traceback" in s["failures"][1]["traceback"]
+    assert all(r["rhat_max"] is None and r["converged"] is None for r in s["jobs"])  # no posterior
     md = (out / "summary.md").read_text()
     assert "## Failures" in md and "`beamB__1-2-3`: ValueError" in md
     for label, (group, points) in zip(
         labels[:3], [("beamA", [1, 2]), ("beamA", [1, 2, 3]), ("beamB", [1, 2])], strict=True
     ):
         for name in JOB_FILES:
-            assert (out / label / name).stat().st_size > 0, (label, name)
+            assert (out / label / name).is_file(), (label, name)
         # each job is the chain on its own group and points: its DSM is the package's,
         # called directly on that matrix, bit for bit (JSON floats round-trip exactly)
-        d = bio.assemble(bio.read(groups[group]), rows=points, cols=points, band=(1.0, 100.0))
+        d = bio.assemble(bio.read(groups[group]), rows=points, cols=points, band=(5.0, 60.0))
         job = json.loads((out / label / "identify.json").read_text())
         np.testing.assert_array_equal(np.array(job["dsm"]["C"]), bd.dsm(d.H, d.freqs, kind=d.kind).C)
-    # the posterior's diagnostics are those of the job's identification.nc
-    for row in (s["jobs"][0], s["jobs"][2]):
-        idn = bd.load(out / row["label"] / "identification.nc")
-        assert (row["converged"], row["rhat_max"], row["ess_min"]) == (
-            idn.converged,
-            idn.rhat_max,
-            idn.ess_min,
-        )
-        assert row["seconds"] > 0
-    assert s["jobs"][1]["failed_steps"] == {"identify": "the data may indicate negative damping"}
-    assert s["jobs"][1]["rhat_max"] is None
+        assert job["points"] == [str(p) for p in points]
+        assert s["jobs"][labels.index(label)]["seconds"] > 0
     assert not (out / labels[3] / "identify.json").exists()
     assert "beamB__1-2-3: ValueError" in text and "2 failed" in text
 
@@ -166,12 +172,17 @@ def test_campaign_bits_do_not_depend_on_the_executor(
         capsys,
     )
     assert code == 0, err
+    # the rows carry the posterior's diagnostics, as its identification.nc has them
+    for row in runs["serial"]["jobs"]:
+        idn = bd.load(tmp_path / "serial" / row["label"] / "identification.nc")
+        got = (row["status"], row["converged"], row["rhat_max"], row["ess_min"])
+        assert got == ("ok", idn.converged, idn.rhat_max, idn.ess_min)
     alone = bd.load(tmp_path / "alone" / "identification.nc")
     job = bd.load(tmp_path / "serial" / labels[1] / "identification.nc")
     np.testing.assert_array_equal(alone.draws("C"), job.draws("C"))
 
 
-def test_one_job_keeps_todays_layout_and_seed(groups, tmp_path, capsys):
+def test_one_job_keeps_todays_layout(groups, tmp_path, capsys, no_plots):
     # --group with one --points is one job: the files go to --out itself, as from FILES
     common = ["--points", "1", "2", *BAND, "--skip", "diagnose", "identify", "criticize", "--quiet"]
     code, _, err = _run(

@@ -246,8 +246,8 @@ def test_labels_are_sanitised_and_unique(tmp_path):
     groups = [[a], [b], [a / "FRF 1-1.txt"]]  # a file: its folder names the group
     assert campaign.labels(groups, [[1, "3:+Z"]]) == [
         "my_beam_2__1-3_+Z",
-        "my_beam_2__1-3_+Z-2",
-        "my_beam_2__1-3_+Z-3",
+        "my_beam_2__1-3_+Z__2",
+        "my_beam_2__1-3_+Z__3",
     ]
 
 

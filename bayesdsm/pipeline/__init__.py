@@ -2,6 +2,8 @@
 
 - :mod:`~bayesdsm.pipeline.identify_run`: :func:`run_identify` (files → assembled
   matrix → diagnosis, DSM, posterior, criticism → JSON, markdown, plots, netCDF).
+- :mod:`~bayesdsm.pipeline.campaign`: that chain on every file group × point set, one
+  folder per job and a summary, serially or on a Dask cluster.
 - :mod:`~bayesdsm.pipeline.demo`: :func:`run_demo`, the seed's 4-dof chain.
 - :mod:`~bayesdsm.pipeline.outputs`: the JSON and plots of ``bayesdsm diagnose`` and
   ``bayesdsm advise``.

@@ -62,7 +62,7 @@ def labels(groups: Sequence[Sequence[str | Path]], point_sets: Sequence[Sequence
 
     The group folder is the group's first entry when that is a folder, else the folder
     holding it. Characters other than letters, digits, ``.``, ``+`` and ``-`` become
-    ``_``; a name met again gets ``-2``, ``-3``, ...
+    ``_``; a name met again gets ``__2``, ``__3``, ...
     """
     out: list[str] = []
     for g in groups:
@@ -71,7 +71,7 @@ def labels(groups: Sequence[Sequence[str | Path]], point_sets: Sequence[Sequence
             label, n = base, 1
             while label in out:
                 n += 1
-                label = f"{base}-{n}"
+                label = f"{base}__{n}"
             out.append(label)
     return out
 
@@ -198,12 +198,13 @@ def run(
     Returns
     -------
     dict
-        What ``summary.json`` holds: ``jobs``, one row per job in job order (``label``,
-        ``files``, ``points``, ``seed``, ``status`` (``"ok"``, the exception's type
-        name, or ``"failed step"`` when an analysis step asked for failed), ``lines``,
-        ``converged``, ``rhat_max``, ``ess_min`` (``None`` where the posterior did not
-        run), ``failed_steps``, ``seconds``), and ``failures``: ``label``, ``status``,
-        ``message`` (and ``traceback`` for an exception) of each job not ``"ok"``.
+        What ``summary.json`` holds: ``jobs``, one row per job in job order (``index``,
+        ``label``, ``files``, ``points``, ``seed``, ``status`` (``"ok"``, the exception's
+        type name, or ``"failed step"`` when an analysis step asked for failed),
+        ``lines``, ``converged``, ``rhat_max``, ``ess_min`` (``None`` where the posterior
+        did not run), ``failed_steps``, ``seconds``), and ``failures``: ``index``,
+        ``label``, ``status``, ``message`` (and ``traceback`` for an exception) of each
+        job not ``"ok"``.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -215,8 +216,9 @@ def run(
     rows = run_tasks(
         _job, tasks, as_executor(executor), progress=progress, desc="bayesdsm identify", on_error=lost
     )
+    rows = [{"index": k, **r} for k, r in enumerate(rows)]
     failures = [
-        {k: r[k] for k in ("label", "status", "message", "traceback") if k in r}
+        {k: r[k] for k in ("index", "label", "status", "message", "traceback") if k in r}
         for r in rows
         if r["status"] != "ok"
     ]

@@ -194,12 +194,12 @@ def _identify_parser(sub: argparse._SubParsersAction) -> None:
         "--workers",
         type=_positive_int,
         metavar="N",
-        help="run the jobs on a local Dask cluster of N processes (needs bayesdsm[distributed])",
+        help="run several jobs on a new local Dask cluster of N processes (needs bayesdsm[distributed])",
     )
     where.add_argument(
         "--scheduler",
         metavar="ADDRESS",
-        help="run the jobs on the Dask cluster at ADDRESS, e.g. tcp://host:8786",
+        help="run several jobs on the running Dask cluster at ADDRESS, e.g. tcp://host:8786",
     )
     p.set_defaults(func=cmd_identify)
 

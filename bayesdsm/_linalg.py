@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["inv", "lstsq_basis"]
+__all__ = ["inv", "lstsq_basis", "ldexp"]
 
 
 def inv(A: np.ndarray) -> np.ndarray:
@@ -46,3 +46,17 @@ def lstsq_basis(X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     XtX_inv = np.linalg.pinv(Xs.T @ Xs) / np.outer(scale, scale)
     resid = Y - np.matmul(X, B)
     return B, XtX_inv, resid
+
+
+def ldexp(x: np.ndarray, e: object) -> np.ndarray:
+    """``x · 2^e`` exactly (barring overflow and subnormals), also for complex ``x``.
+
+    ``e`` is an int or an int array broadcastable to ``x``.
+    """
+    x = np.asarray(x)
+    if not np.iscomplexobj(x):
+        return np.ldexp(x, e)
+    out = np.empty(np.broadcast_shapes(x.shape, np.shape(e)), dtype=x.dtype)
+    out.real = np.ldexp(x.real, e)
+    out.imag = np.ldexp(x.imag, e)
+    return out

@@ -17,9 +17,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate as v
+from ._convention import warn_convention
+from ._linalg import ldexp
 from .types import basis
 
-__all__ = ["Measurement", "prepare", "min_lines", "damping_count"]
+__all__ = ["Measurement", "prepare", "min_lines", "damping_count", "MAX_EXP"]
+
+#: Largest ``|e|`` of a receptance whose magnitudes reach ``2^e`` (2^1000 ≈ 1e301): its
+#: inverse, and ``K``, ``M``, ``C`` derived from it, must stay inside float64's range
+#: (2^±1022) with room for the matrix's condition number.
+MAX_EXP = 1000
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,6 +55,16 @@ class Measurement:
     noise_level : float or None
         The relative level ``r`` when ``noise`` was a float (then
         ``noise_std = r·|H| / ω^p = r·|H_receptance|``), else ``None``.
+    h_exp : int
+        Exponent ``e`` of the power of two ``2^e`` nearest above ``max |H_receptance|``:
+        ``H_receptance · 2^−e`` has magnitudes ≤ 1 and is exact (a power-of-two scaling),
+        the form the callers invert and regress, so that results do not depend on the
+        units of ``H``.
+    f_exp : int
+        The same exponent for ``max ω``.
+    dofs : tuple or None
+        Point ids (``Dof``) of the rows when ``H`` was an :class:`bayesdsm.io.FRFData`
+        (rows equal columns for a square matrix), else ``None``.
     """
 
     H: np.ndarray
@@ -58,6 +75,13 @@ class Measurement:
     power: int
     noise_std: np.ndarray | None
     noise_level: float | None
+    h_exp: int = 0
+    f_exp: int = 0
+    dofs: tuple | None = None
+
+    def scaled(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(H_receptance · 2^−h_exp, ω · 2^−f_exp)``: exact, magnitudes ≤ 1."""
+        return ldexp(self.receptance, -self.h_exp), ldexp(self.omega, -self.f_exp)
 
     @property
     def n_freq(self) -> int:
@@ -118,9 +142,43 @@ def min_lines(n_damping: int) -> int:
     return int(n_damping) + 2
 
 
+def _exp2(x: np.ndarray) -> int:
+    """``e`` with ``max|x| ≤ 2^e`` (0 for an all-zero ``x``)."""
+    top = float(np.max(np.abs(x)))
+    return int(np.frexp(top)[1]) if top > 0 else 0
+
+
+def _unpack(H: object, freqs: object, kind: object, square: bool) -> tuple:
+    """``H, freqs, kind, dofs`` from an :class:`bayesdsm.io.FRFData` or as given."""
+    from .io.records import FRFData
+
+    if not isinstance(H, FRFData):
+        if freqs is None:
+            raise TypeError("freqs must be given (1-D, Hz) unless H is an FRFData; received None")
+        return H, freqs, kind, None
+    data = H
+    if freqs is not None and not np.array_equal(np.asarray(freqs), data.freqs):
+        raise ValueError("freqs must be None (or FRFData.freqs) when H is an FRFData")
+    if kind not in ("receptance", data.kind):
+        raise ValueError(
+            f"kind={kind!r} disagrees with FRFData.kind={data.kind!r}; convert with "
+            f"FRFData.to({kind!r}) or leave kind at its default"
+        )
+    rows, cols = tuple(data.rows), tuple(data.cols)
+    if square and rows != cols:
+        shape = "a row" if len(rows) == 1 else "a column" if len(cols) == 1 else "a block"
+        raise ValueError(
+            f"H must be a square FRF matrix with the same points as rows and columns; the "
+            f"FRFData is {shape} ({len(rows)} x {len(cols)}: rows "
+            f"{', '.join(map(str, rows))}; cols {', '.join(map(str, cols))}). Assemble it "
+            f"with rows == cols (io.assemble(records, points, points, reciprocity=...))"
+        )
+    return data.H, data.freqs, data.kind, rows
+
+
 def prepare(
     H: object,
-    freqs: object,
+    freqs: object = None,
     *,
     kind: object = "receptance",
     noise: object = None,
@@ -132,13 +190,16 @@ def prepare(
 
     Parameters
     ----------
-    H : array_like, shape (n_freq, n_out, n_in), complex
+    H : array_like, shape (n_freq, n_out, n_in), complex, or FRFData
         Measured FRF, ``H[k, i, j]`` the response at dof ``i`` to a unit force at dof
-        ``j`` on line ``k``, convention ``exp(+jωt)``.
-    freqs : array_like, shape (n_freq,)
-        Lines in Hz, strictly increasing, > 0.
+        ``j`` on line ``k``, convention ``exp(+jωt)``. An :class:`bayesdsm.io.FRFData`
+        gives ``H``, ``freqs``, ``kind`` and the point ids; a square matrix is then
+        one with the same points as rows and columns.
+    freqs : array_like, shape (n_freq,), or None
+        Lines in Hz, strictly increasing, > 0. ``None`` (only) with an ``FRFData``.
     kind : {"receptance", "mobility", "accelerance"}
         Units of ``H``: m/N, (m/s)/N, (m/s²)/N; ``H_receptance = H / (jω)^p``, p = 0, 1, 2.
+        With an ``FRFData``: its kind (the default ``"receptance"`` or the same kind).
     noise : None, float or array_like
         ``None``: unknown. A float ``r``: complex noise of standard deviation ``r·|H|``
         on every line and element (real and imaginary parts each ``r·|H|/√2``). An
@@ -152,6 +213,8 @@ def prepare(
         Require ``n_out == n_in``.
     nonsingular : bool
         Reject a receptance that is singular on some line (for callers that invert it).
+        Then (square matrices) the sign and unit test of :mod:`bayesdsm._convention`
+        runs too and warns when the data look conjugated or of another kind.
 
     Returns
     -------
@@ -166,14 +229,23 @@ def prepare(
         ``H`` not 3-D, empty, not square (where required) or not finite; ``freqs`` not
         1-D, not finite, not > 0, not strictly increasing or not one per line; an
         unknown ``kind``; ``noise`` not finite and > 0 or not broadcastable to ``H``;
-        fewer lines than :func:`min_lines`; a singular line (where rejected).
+        fewer lines than :func:`min_lines`; a singular line (where rejected); ``freqs``
+        whose ``ω²`` (or ``H`` whose receptance or inverse) is not representable in
+        floating point.
+
+    Warns
+    -----
+    ConventionWarning
+        Where ``nonsingular`` and square: the data fail the passivity or light-damping
+        vote of :func:`bayesdsm._convention.convention`.
     """
+    H, freqs, kind, dofs = _unpack(H, freqs, kind, square)
     Hm = v.frf(H, square=square)
     f = v.freqs(freqs, Hm.shape[0])
     kind = v.choice("kind", kind, v.KINDS)
     p = v.KIND_POWER[kind]
     sd = v.noise_spec(noise, Hm)
-    level = float(noise) if sd is not None and np.isscalar(noise) else None
+    level = float(noise) if sd is not None and np.ndim(noise) == 0 else None
     if n_damping is not None and f.size < min_lines(n_damping):
         need = min_lines(n_damping)
         raise ValueError(
@@ -181,11 +253,28 @@ def prepare(
             f"coefficient(s) per element and K, M needs at least {need}"
         )
     w = v.omega(f)
+    tiny = np.finfo(float).tiny
+    with np.errstate(over="ignore", under="ignore"):
+        representable = bool(np.isfinite(w[-1] ** 2) and w[0] ** 2 >= tiny)
+    if not representable:
+        raise ValueError(
+            f"freqs spans {f[0]:.3g} to {f[-1]:.3g} Hz: ω² is not representable in "
+            f"floating point; give freqs in Hz (rescale the data)"
+        )
     Hr = v.to_receptance(Hm, f, kind)
+    e = _exp2(Hr)
+    if not np.all(np.isfinite(Hr)) or abs(e) > MAX_EXP:
+        raise ValueError(
+            f"H as receptance has magnitudes up to 2^{e} (limit 2^±{MAX_EXP}): its inverse "
+            f"is not representable in floating point; rescale H (other units)"
+        )
     if nonsingular:
-        v.nonsingular(Hr, f)
+        v.nonsingular(ldexp(Hr, -e), f)
     if sd is not None:
         sd = sd / (w**p)[:, None, None]
+    if nonsingular and Hr.shape[1] == Hr.shape[2]:
+        Sn = np.linalg.inv(ldexp(Hr, -e))
+        warn_convention(Sn, None if sd is None else ldexp(sd, -e), kind, stacklevel=4)
     return Measurement(
         H=Hm,
         receptance=Hr,
@@ -195,4 +284,7 @@ def prepare(
         power=p,
         noise_std=sd,
         noise_level=level,
+        h_exp=e,
+        f_exp=_exp2(w),
+        dofs=dofs,
     )

@@ -150,13 +150,16 @@ def noise_spec(noise: object, H: np.ndarray, name: str = "noise") -> np.ndarray 
 
     ``None`` means "estimate it". A float ``r`` means ``r·|H|`` on every line and element
     (real and imaginary parts each ``r·|H|/√2``). An array is broadcast to ``H.shape``
-    and taken as absolute standard deviations.
+    and taken as absolute standard deviations. A 0-d array counts as a float (relative);
+    a string is refused (``TypeError``), not parsed.
     """
     if noise is None:
         return None
-    if isinstance(noise, bool):
-        raise TypeError(f"{name} must be None, a float or an array; received {noise!r}")
-    if np.isscalar(noise):
+    if isinstance(noise, (bool, str, bytes)) or np.iscomplexobj(noise):
+        raise TypeError(f"{name} must be None, a float or an array; received {noise!r:.80}")
+    if isinstance(noise, (int, float, np.number)) or (
+        isinstance(noise, np.ndarray) and noise.ndim == 0
+    ):  # a float, or a 0-d array: the same relative level
         try:
             r = float(noise)  # type: ignore[arg-type]
         except (TypeError, ValueError) as exc:
@@ -331,9 +334,9 @@ def level(
     value: object, shape: tuple[int, ...], *, absolute: bool, name: str = "level"
 ) -> float | np.ndarray:
     """A noise level: a float >= 0, or (``absolute``) also an array broadcastable to ``shape``."""
-    if isinstance(value, bool):
-        raise TypeError(f"{name} must be a float >= 0; received {value!r}")
-    if absolute and not np.isscalar(value):
+    if isinstance(value, (bool, str, bytes)):
+        raise TypeError(f"{name} must be a float >= 0; received {value!r:.80}")
+    if absolute and np.ndim(value) != 0:
         return std_array(value, shape, name=name)
     try:
         lev = float(value)  # type: ignore[arg-type]

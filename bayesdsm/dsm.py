@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from . import _validate as v
-from ._linalg import inv, lstsq_basis
-from ._prepare import damping_count, prepare
+from ._linalg import inv, ldexp, lstsq_basis
+from ._prepare import Measurement, damping_count, prepare
 from .types import DAMPING_MODELS, DSMResult, basis
 
 __all__ = ["dsm"]
@@ -60,7 +60,7 @@ def dsm(
     v.choice("damping", damping, DAMPING_MODELS)
     p = v.order(order, damping == "poly")
     m = prepare(H, freqs, kind=kind, n_damping=damping_count(damping, p))
-    return _fit(inv(m.receptance), m.freqs, damping, p)
+    return _fit_scaled(m, damping, p)
 
 
 def checked_inputs(
@@ -79,10 +79,54 @@ def checked_inputs(
     return m.H, m.receptance, m.freqs, p
 
 
-def _fit(S: np.ndarray, f: np.ndarray, damping: str, order: int | None) -> DSMResult:
-    """Regressions of Eqs. 4 and 14 on a (validated) dynamic stiffness ``S``."""
-    parts = fit_arrays(S, v.omega(f), damping, order)
-    return DSMResult(freqs=f, S=S, **parts)
+def _fit_scaled(m: Measurement, damping: str, order: int | None) -> DSMResult:
+    """Eqs. 2, 4 and 14 on the power-of-two normalised receptance, scaled back exactly.
+
+    With ``Ĥ = 2^−e H`` and ``ω̂ = 2^−g ω`` (:meth:`Measurement.scaled`), ``Ŝ = 2^e S``
+    and the regressions on ``ω̂`` give ``K̂ = 2^e K``, ``M̂ = 2^(e+2g) M`` and, for the
+    damping basis function ``ω^q``, coefficients ``2^(e+qg)`` times the true ones. The
+    scalings are exact in floating point, so the result does not depend on the units
+    of ``H`` or ``freqs`` (to rounding), and a result that cannot be represented is
+    refused instead of returned as ``inf``, 0 or NaN.
+    """
+    Hn, wn = m.scaled()
+    e, g = m.h_exp, m.f_exp
+    Sn = inv(Hn)
+    parts = fit_arrays(Sn, wn, damping, order)
+    q = _basis_powers(damping, order)
+    shift = {"K": -e, "M": -e - 2 * g, "L": -e}
+    out: dict[str, object] = {"damping": damping}
+    for key, val in parts.items():
+        if key == "damping" or val is None:
+            out[key] = val
+        elif key == "coef_cov":
+            s_ = -e - g * q
+            out[key] = ldexp(ldexp(val, s_[:, None]), s_[None, :])
+        elif key in shift:
+            out[key] = ldexp(val, shift[key])
+        elif key == "coef":
+            out[key] = ldexp(val, (-e - g * q)[:, None, None])
+        else:  # C: the basis ω (q = 1); D: the constant (q = 0)
+            out[key] = ldexp(val, -e - g if key == "C" else -e)
+    S = ldexp(Sn, -e)
+    for key, val in (("S", S), *out.items()):
+        if isinstance(val, np.ndarray) and not np.all(np.isfinite(val)):
+            raise ValueError(
+                f"H and freqs give a {key} that is not representable in floating point "
+                f"(H up to 2^{e}, ω up to 2^{g}); rescale H or freqs"
+            )
+    return DSMResult(freqs=m.freqs, S=S, **out)
+
+
+def _basis_powers(damping: str, order: int | None) -> np.ndarray:
+    """Power ``q`` of ω of each damping basis function (``ωC``: 1, ``D``: 0, poly: 0..order)."""
+    if damping == "viscous":
+        return np.array([1])
+    if damping == "structural":
+        return np.array([0])
+    if damping == "viscous+structural":
+        return np.array([1, 0])
+    return np.arange(order + 1)
 
 
 def fit_arrays(

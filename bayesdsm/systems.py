@@ -59,14 +59,14 @@ class System:
     info: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        M = np.asarray(self.M, dtype=float)
+        M = v.numeric_array(self.M, "M", real=True)
         n = M.shape[0] if M.ndim == 2 else -1
         if M.ndim != 2 or M.shape != (n, n) or n < 1:
             raise ValueError(f"M must be a square 2-D array; received shape {M.shape}")
         mats = {"M": M}
         for key in ("K", "C", "D"):
             val = getattr(self, key)
-            arr = np.zeros((n, n)) if val is None else np.asarray(val, dtype=float)
+            arr = np.zeros((n, n)) if val is None else v.numeric_array(val, key, real=True)
             if arr.shape != (n, n):
                 raise ValueError(f"{key} must have shape {(n, n)} like M; received {arr.shape}")
             if not np.all(np.isfinite(arr)):

@@ -286,7 +286,9 @@ def test_random_chains_raise_no_weak_mode(seed, rng):
 def test_conjugated_data_are_detected(kind, rng):
     H = noisy(bd.seed_4dof().frf(F, kind), 1e-4, rng)
     assert of_kind(bd.diagnose(H, F, kind=kind), "conjugated") == []
-    (fl,) = of_kind(bd.diagnose(H.conj(), F, kind=kind), "conjugated")
+    with pytest.warns(bd.ConventionWarning, match="conjugated"):
+        d = bd.diagnose(H.conj(), F, kind=kind)
+    (fl,) = of_kind(d, "conjugated")
     assert fl.dofs == (0, 1, 2, 3)
     assert "conj" in fl.message
     # a conjugated mobility keeps Imag H_r < 0 but turns the mass negative
@@ -296,7 +298,8 @@ def test_conjugated_data_are_detected(kind, rng):
 def test_accelerance_labelled_receptance_looks_conjugated():
     # -ω²H has Imag > 0 on the diagonal: the convention check catches the wrong kind too.
     Ha = bd.seed_4dof().frf(F, "accelerance")
-    assert of_kind(bd.diagnose(Ha, F, noise=1e-4), "conjugated")
+    with pytest.warns(bd.ConventionWarning, match="accelerance read as receptance"):
+        assert of_kind(bd.diagnose(Ha, F, noise=1e-4), "conjugated")
 
 
 # ----------------------------------------------------------------------------- CLI

@@ -60,6 +60,7 @@ def test_structural_and_combined_recovery(kind):
 
 
 @pytest.mark.parametrize("order", [0, 1, 2, 3])
+@pytest.mark.filterwarnings("ignore::bayesdsm.ConventionWarning")  # random, active L on purpose
 def test_poly_recovery_and_covariance(order):
     s0 = random_system(3, seed=5)
     rng = np.random.default_rng(order)

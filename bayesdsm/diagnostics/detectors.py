@@ -11,6 +11,7 @@ import numpy as np
 from scipy.signal import find_peaks, peak_widths
 
 from .. import _validate as v
+from .._convention import PASSIVE_VOTE, convention
 from ..propagation import dsm_std
 from .types import Flag
 
@@ -272,23 +273,25 @@ def weak_modes(H: np.ndarray, sv: np.ndarray, f: np.ndarray, floor: np.ndarray |
 
 
 def conjugated(
-    Hr: np.ndarray,
     S: np.ndarray,
+    sigma: np.ndarray | None,
     ok: np.ndarray,
     reliable: np.ndarray,
     f: np.ndarray,
     kind: str,
     f_lim: float | None,
 ) -> list[Flag]:
-    """Sign checks of the receptance: Imag H_ii < 0 (damping) and a positive mass.
+    """The sign and unit test of :mod:`bayesdsm._convention`, plus a positive mass.
 
-    Conjugating a receptance or accelerance flips ``Imag H_r``; conjugating a mobility
-    gives ``H_r → −conj H_r``, which keeps ``Imag H_r`` but flips ``Real S``: a negative
-    mass in ``Real S ≈ K − ω²M``.
+    The passivity vote (``tr Imag S ≥ 0``, each line weighted by its reliability) and
+    the light-damping vote (``‖Real S‖ > ‖Imag S‖`` on most lines) see conjugation of a
+    receptance or accelerance and every error of the kind; a few noisy lines cannot
+    outvote the band. Conjugating a mobility gives ``S → −conj S``, which keeps both but
+    flips ``Real S``: a negative mass in ``Real S ≈ K − ω²M``, fitted on the reliable
+    lines below half the limiting frequency. The dofs named are those whose own
+    ``Imag S_ii`` votes negative (all dofs for the other failures).
     """
-    d = np.diagonal(Hr, axis1=1, axis2=2).imag
-    total = np.sum(np.abs(d))
-    sign = float(np.sum(d) / total) if total > 0 else -1.0
+    vote, swapped, per_dof, problem = convention(S[ok], None if sigma is None else sigma[ok])
     mass = 1.0
     # constant M and K only describe the lines well below an incompleteness limit, and
     # only lines that are not noise-dominated say anything about the sign
@@ -299,27 +302,25 @@ def conjugated(
         rs = np.diagonal(S[use].real, axis1=1, axis2=2)
         coef, *_ = np.linalg.lstsq(X / np.linalg.norm(X, axis=0), rs, rcond=None)
         mass = float(np.sum(coef[1]))
-    if sign > 0:
-        dofs = tuple(int(i) for i in np.flatnonzero(np.sum(d, axis=0) > 0))
-        what = (
-            f"the driving-point FRFs have mostly positive imaginary parts (sign index "
-            f"{sign:+.2f}, −1 expected for a passive structure in exp(+jωt))"
-        )
+    n = S.shape[1]
+    if problem is not None:
+        neg = tuple(int(i) for i in np.flatnonzero(per_dof < -PASSIVE_VOTE))
+        dofs = neg if vote < -PASSIVE_VOTE and neg else tuple(range(n))
+        what = problem
     elif mass < 0:
-        dofs = tuple(range(Hr.shape[1]))
+        dofs = tuple(range(n))
         what = (
             "Real H⁻¹ rises with ω² (negative mass), as a conjugated mobility gives once "
-            "converted to receptance"
+            "converted to receptance: the data look conjugated"
         )
     else:
         return []
     return [
         Flag(
             "conjugated",
-            f"As {kind}, {what}: the data look conjugated (exp(−jωt) convention or a conjugated "
-            f"cross-spectrum) or are of another kind (a rigid-body drift cut by a short record "
-            f"also does this); use H.conj() or the right kind=, otherwise damping or mass come "
-            f"out negative.",
+            f"As {kind}, {what} (a rigid-body drift cut by a short record can also do "
+            f"this); use H.conj() or the right kind=, otherwise damping or mass come out "
+            f"negative.",
             None,
             dofs,
         )

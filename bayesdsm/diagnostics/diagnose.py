@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+import warnings
+from dataclasses import replace
+
 import numpy as np
 
 from .. import _validate as v
+from .._linalg import ldexp
+from ..errors import ConventionWarning
 from .._prepare import prepare
 from . import detectors as det
 from .noise_estimate import noise_floor, receptance_noise
@@ -15,7 +20,7 @@ __all__ = ["diagnose"]
 
 def diagnose(
     H: np.ndarray,
-    freqs: np.ndarray,
+    freqs: np.ndarray | None = None,
     *,
     kind: str = "receptance",
     noise: float | np.ndarray | None = None,
@@ -25,9 +30,10 @@ def diagnose(
     Parameters
     ----------
     H : ndarray, shape (n_freq, n, n), complex
-        Measured FRF matrix, convention ``exp(+jωt)``; frequency first.
-    freqs : ndarray, shape (n_freq,)
-        Lines in Hz, strictly increasing, > 0.
+        Measured FRF matrix, convention ``exp(+jωt)``; frequency first. Or an
+        :class:`bayesdsm.io.FRFData` (``freqs`` and ``kind`` from it).
+    freqs : ndarray, shape (n_freq,), optional
+        Lines in Hz, strictly increasing, > 0 (omit with an ``FRFData``).
     kind : {"receptance", "mobility", "accelerance"}
         Units of ``H``; everything is evaluated on the receptance ``H / (jω)^p``.
     noise : None, float or ndarray
@@ -38,6 +44,11 @@ def diagnose(
     Returns
     -------
     Diagnosis
+
+    Warns
+    -----
+    ConventionWarning
+        When the data look conjugated or of another kind (the ``"conjugated"`` flag).
 
     Raises
     ------
@@ -80,16 +91,32 @@ def diagnose(
     cross make peaks with ratios near 1) and ``σ_i`` is above 3 noise floors. The dofs
     named are those of the largest singular vector of the mode's local bump in H.
 
-    *Conjugation.* A passive receptance has ``−Imag H = H L Hᴴ`` PSD, so its driving-point
-    imaginary parts are negative. The sign ``Σ Imag H_ii / Σ |Imag H_ii|`` is ≈ −1 for
-    good data and ≈ +1 for a conjugated receptance or accelerance (or accelerance
-    labelled as receptance). A conjugated mobility becomes ``−conj H`` as receptance:
-    ``Imag`` keeps its sign but the mass of ``Real H⁻¹ ≈ K − ω²M`` turns negative,
-    which is checked too (trace of the M fitted below half the limiting frequency).
+    *Conjugation and kind* (:mod:`bayesdsm._convention`): on each line ``tr Imag H⁻¹``
+    must be ≥ 0 (passivity) and ``‖Real H⁻¹‖ > ‖Imag H⁻¹‖`` (light damping). Each line
+    votes with the sign of ``tr Imag H⁻¹``, weighted by ``min(1, |tr Imag H⁻¹| / 2 sd)``
+    (first-order sd, so noisy lines weigh little): a mean below −0.25 means conjugated
+    data or an even kind error (accelerance read as receptance); more than half of the
+    lines damping-dominated means an odd kind error (mobility read as receptance). A
+    conjugated mobility (``H⁻¹ → −conj H⁻¹``) passes both but gives a negative mass in
+    ``Real H⁻¹ ≈ K − ω²M`` (fitted on reliable lines below half the limiting
+    frequency), which is checked too. Any of these raises the ``"conjugated"`` flag and
+    a :class:`~bayesdsm.ConventionWarning`.
+
+    *Scale.* Everything is computed on ``2^−e H`` (``2^e`` the power of two above
+    ``max |H|``, an exact scaling) and scaled back: the result does not depend on the
+    units of ``H``.
     """
-    m = prepare(H, freqs, kind=kind, noise=noise, nonsingular=False)
-    if not np.any(m.H):
-        raise ValueError(f"H is identically zero (shape {m.shape}): nothing to diagnose")
+    m0 = prepare(H, freqs, kind=kind, noise=noise, nonsingular=False)
+    if not np.any(m0.H):
+        raise ValueError(f"H is identically zero (shape {m0.shape}): nothing to diagnose")
+    # work on 2^−e H (exact): singular values scale back exactly, ratios do not change
+    e = m0.h_exp
+    m = replace(
+        m0,
+        H=ldexp(m0.H, -e),
+        receptance=ldexp(m0.receptance, -e),
+        noise_std=None if m0.noise_std is None else ldexp(m0.noise_std, -e),
+    )
     sigma, level, model = receptance_noise(m)
     Hr, f = m.receptance, m.freqs
 
@@ -113,16 +140,19 @@ def diagnose(
         flags.append(det.incompleteness(f_lim, f, Vh))
     flags += det.weak_modes(Hr, sv, f, floor)
     reliable = np.ones(f.size, dtype=bool) if floor is None else sv[:, -1] >= det.RELIABLE * floor
-    flags += det.conjugated(Hr, S, ok, reliable, f, m.kind, f_lim)
+    conj = det.conjugated(S, sigma, ok, reliable, f, m.kind, f_lim)
+    if conj:
+        warnings.warn(conj[0].message, ConventionWarning, stacklevel=2)
+    flags += conj
     flags.sort(key=lambda fl: FLAG_KINDS.index(fl.kind))
     ill = bool(floor is not None and np.any(sv[:, -1] < floor))
     return Diagnosis(
         freqs=f,
-        singular_values=sv,
-        dsm_singular_values=dsm_sv,
+        singular_values=ldexp(sv, e),
+        dsm_singular_values=ldexp(dsm_sv, -e),
         condition=cond,
-        noise_floor=floor,
-        noise_std=sigma,
+        noise_floor=None if floor is None else ldexp(floor, e),
+        noise_std=None if sigma is None else ldexp(sigma, e),
         noise_level=level,
         noise_model=model,
         limiting_frequency=f_lim,

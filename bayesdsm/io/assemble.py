@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Sequence, Iterable
 
 import numpy as np
 
@@ -127,6 +127,8 @@ def assemble(
         do not share one frequency grid (no interpolation is done: use ``band`` when
         the grids share lines); if kinds differ and ``kind`` is not given.
     """
+    if isinstance(records, (str, bytes)) or not isinstance(records, (FRFRecord, Iterable)):
+        raise TypeError(f"records must be a non-empty sequence of FRFRecord; received {records!r:.100}")
     recs = list(records) if not isinstance(records, FRFRecord) else [records]
     if not recs or not all(isinstance(r, FRFRecord) for r in recs):
         raise TypeError(f"records must be a non-empty sequence of FRFRecord; received {records!r:.100}")

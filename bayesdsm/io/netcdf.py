@@ -85,7 +85,8 @@ def read_netcdf(path: str | os.PathLike) -> FRFData:
     Raises
     ------
     ValueError
-        If the file does not exist or is not a bayesdsm FRF netCDF.
+        If the file does not exist, is not a bayesdsm FRF netCDF, or misses or garbles a
+        field (a variable, the kind, the metadata JSON); the message names the file.
     """
     import xarray as xr
 
@@ -106,6 +107,18 @@ def read_netcdf(path: str | os.PathLike) -> FRFData:
             f"{path}: format_version {ds.attrs['format_version']} is newer than "
             f"this bayesdsm reads ({FORMAT_VERSION})"
         )
+    try:
+        return _frfdata(ds)
+    except (KeyError, IndexError, TypeError, ValueError, AttributeError) as exc:
+        # json.JSONDecodeError is a ValueError; FRFData's own checks raise ValueError too
+        raise ValueError(
+            f"{path}: a garbled or incomplete bayesdsm FRF file ({type(exc).__name__}: "
+            f"{str(exc)[:200]})"
+        ) from exc
+
+
+def _frfdata(ds: object) -> FRFData:
+    """The FRFData held by a dataset that :func:`write_netcdf` wrote."""
     H = np.empty(ds["H_real"].shape, dtype=np.complex128)
     H.real, H.imag = ds["H_real"].values, ds["H_imag"].values  # exact, keeps signed zeros
     rows = tuple(

@@ -34,7 +34,10 @@ def _split_number(text: str | None) -> tuple[float | None, str]:
     m = _NUMBER.match(text)
     if m is None:
         return None, text.strip()
-    return float(m.group(1)), m.group(2)
+    val = float(m.group(1))
+    if not np.isfinite(val):
+        raise ValueError(f"header value {text!r} is not a finite number")
+    return val, m.group(2)
 
 
 def _hz(header: dict, key: str) -> float | None:
@@ -131,6 +134,13 @@ def _parse(text: str, path: str) -> tuple[dict[str, str], np.ndarray]:
         raise ValueError(
             f"{path}: data lines after line {first + 1} must be 'f<TAB>re<TAB>im' numbers ({exc})"
         ) from None
+    bad = ~np.isfinite(data)
+    if np.any(bad):
+        row = int(np.argwhere(bad)[0][0])
+        raise ValueError(
+            f"{path}: data line {first + row + 1} holds a non-finite value ({block[row].strip()!r}"
+            f"); fix or remove the line (it is not dropped silently)"
+        )
     return header, data
 
 
@@ -181,8 +191,10 @@ def read_testlab(
     Raises
     ------
     ValueError
-        If the file is malformed, its unit is not an FRF unit, its quantity disagrees
-        with its unit, or no line is left in ``0 < f <= span``.
+        If the file is malformed (a header number that is not finite, a data value
+        that is NaN or infinite: the line is named, never dropped silently), its unit
+        is not an FRF unit, its quantity disagrees with its unit, or no line is left in
+        ``0 < f <= span``. The message starts with the file's path.
 
     Notes
     -----
@@ -191,6 +203,17 @@ def read_testlab(
     accelerance) and notes the fraction of lines where it holds: a low fraction points
     to a reversed sign or a conjugated FRF.
     """
+    try:
+        return _read_testlab(path, kind, directions)
+    except ValueError as exc:
+        where = os.fspath(path) if isinstance(path, (str, os.PathLike)) else None
+        if where is None or str(exc).startswith((where, "path", "kind", "directions")):
+            raise
+        raise ValueError(f"{where}: {exc}") from None
+
+
+def _read_testlab(path: str | os.PathLike, kind: str | None, directions: str) -> FRFRecord:
+    """The body of :func:`read_testlab`."""
     v.choice("directions", directions, DIRECTIONS)
     if kind is not None:
         v.choice("kind", kind, v.KINDS)

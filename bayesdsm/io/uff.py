@@ -127,6 +127,14 @@ def _record(s: dict, path: str, n: int, skipped: int) -> FRFRecord:
         )
     x = np.asarray(s["x"], dtype=float)
     H = np.asarray(s["data"]).astype(np.complex128)
+    declared = s.get("num_pts")
+    if declared is not None and not (int(declared) == x.size == H.size):
+        raise ValueError(
+            f"{where}: the header (record 7) says {int(declared)} points; the dataset holds "
+            f"{x.size} abscissa and {H.size} ordinate values (a truncated or edited file)"
+        )
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(H))):
+        raise ValueError(f"{where}: non-finite abscissa or ordinate values")
     keep = x > 0
     if not np.all(keep):
         notes.append(f"dropped {int(np.sum(~keep))} line(s) at f <= 0 Hz (freqs must be > 0)")

@@ -172,7 +172,7 @@ class Advice:
 
 def advise_dofs(
     H: np.ndarray,
-    freqs: np.ndarray,
+    freqs: np.ndarray | None = None,
     *,
     kind: str = "receptance",
     noise: float | np.ndarray | None = None,
@@ -184,10 +184,11 @@ def advise_dofs(
 
     Parameters
     ----------
-    H : ndarray, shape (n_freq, n, n), complex
-        Measured square FRF matrix, convention ``exp(+jωt)``.
-    freqs : ndarray, shape (n_freq,)
-        Lines in Hz.
+    H : ndarray, shape (n_freq, n, n), complex, or FRFData
+        Measured square FRF matrix, convention ``exp(+jωt)``; an
+        :class:`bayesdsm.io.FRFData` gives ``freqs`` and ``kind`` too.
+    freqs : ndarray, shape (n_freq,), optional
+        Lines in Hz (omit with an ``FRFData``).
     kind : {"receptance", "mobility", "accelerance"}
         Units of ``H``.
     noise : None, float or ndarray

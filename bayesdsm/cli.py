@@ -6,8 +6,17 @@ subcommand by writing both and listing the parser function in ``SUBCOMMANDS``. T
 itself (the analysis chain, the files written) is done by :mod:`bayesdsm.pipeline`; a
 command parses, calls, and prints.
 
-Exit status: 0 on success; 1 when ``identify`` cannot read, assemble or fit its input;
-2 for a usage error or a bad input file of ``diagnose``, ``advise`` or ``criticize``.
+Exit status (also in ``bayesdsm --help``): :data:`EXIT_CODES`.
+
+- 0: the main result exists (written, with its report).
+- 1: ``identify`` could not read, assemble or fit its input; nothing is written (a
+  failed run leaves no output folder behind).
+- 2: a usage error (every bad flag value is named, in one line), or a bad input file of
+  ``diagnose``, ``advise`` or ``criticize``.
+- 3: ``identify`` ran but a requested analysis step (diagnose, the posterior, the
+  criticism) failed; the other outputs are written and the report says why.
+- 4: reserved for a result judged inadequate by its model check (not raised yet:
+  :func:`bayesdsm.pipeline.identify_run.adequacy_exit` is the hook).
 """
 
 from __future__ import annotations
@@ -21,29 +30,23 @@ from pathlib import Path
 import numpy as np
 
 from . import _validate as v
+from . import cliargs
 from .pipeline import identify_run
 
-__all__ = ["main"]
+__all__ = ["main", "EXIT_CODES"]
+
+#: Exit status of ``bayesdsm`` (see the module docstring).
+EXIT_CODES = {
+    0: "the main result exists",
+    1: "identify: input could not be read, assembled or fitted (nothing written)",
+    2: "usage error, or a bad input file of diagnose / advise / criticize",
+    3: "identify: a requested analysis step failed (the rest is written)",
+    4: "reserved: the result's model check failed (inadequate)",
+}
 
 
-def _positive_float(text: str) -> float:
-    try:
-        val = float(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected a number; received {text!r}") from exc
-    if not np.isfinite(val) or val <= 0:
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0; received {text!r}")
-    return val
-
-
-def _nonnegative_int(text: str) -> int:
-    try:
-        val = int(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected an integer; received {text!r}") from exc
-    if val < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0; received {text!r}")
-    return val
+_positive_float = cliargs.positive_float
+_nonnegative_int = cliargs.nonnegative_int
 
 
 # --------------------------------------------------------------------------- demo
@@ -103,19 +106,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- identify
 
 
-def _point(text: str) -> int | str:
-    """A point id (``3``) or a dof (``3:+Z``)."""
-    return int(text) if text.isdigit() else text
-
-
-def _band(text: str) -> float:
-    try:
-        val = float(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected a frequency in Hz; received {text!r}") from exc
-    if not np.isfinite(val) or val < 0:
-        raise argparse.ArgumentTypeError(f"expected a finite frequency >= 0; received {text!r}")
-    return val
+_band = cliargs.frequency
 
 
 def _identify_parser(sub: argparse._SubParsersAction) -> None:
@@ -129,14 +120,18 @@ def _identify_parser(sub: argparse._SubParsersAction) -> None:
             "(deterministic DSM always; the Bayesian posterior and the criticism unless "
             "skipped), and write a markdown report, plots, JSON and netCDF to --out."
         ),
+        epilog="exit status: " + "; ".join(f"{k} {t}" for k, t in EXIT_CODES.items()),
     )
     p.add_argument("files", nargs="+", type=Path, help="FRF files or folders")
     p.add_argument(
         "--points",
         nargs="+",
-        type=_point,
+        type=cliargs.point,
         required=True,
-        help="point ids (or dofs such as 3:+Z) of the square matrix",
+        help="point ids (3) or dofs (3:+Z) of the square matrix, in order. Reverse a "
+        "sensor's direction with a minus: -3, or the opposite signed axis of the one "
+        "measured (3:-Z when the files give 3:+Z); its row and column of H change sign "
+        "and the dof is reported as 3:-Z",
     )
     p.add_argument("--out", required=True, type=Path, help="output directory")
     p.add_argument(
@@ -172,6 +167,19 @@ def _identify_parser(sub: argparse._SubParsersAction) -> None:
         default=[],
         help="analysis steps not to run (e.g. the slow identify)",
     )
+    p.add_argument(
+        "--kind",
+        choices=v.KINDS,
+        default=None,
+        help="convert H to this kind (default: the files' own kind)",
+    )
+    p.add_argument(
+        "--window-tau",
+        type=_positive_float,
+        default=None,
+        metavar="TAU_S",
+        help="known exponential-window time constant of the test (s), for the criticism",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_identify)
 
@@ -200,7 +208,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         summary = identify_run.run(args, progress)
     except (ValueError, TypeError, OSError) as exc:
         bar.close()
-        print(f"bayesdsm identify: error: {exc}", file=sys.stderr)
+        print(f"bayesdsm identify: error: {_one_line(exc)}", file=sys.stderr)
         return 1
     bar.update(1)
     bar.close()
@@ -213,14 +221,10 @@ def cmd_identify(args: argparse.Namespace) -> int:
         f"ran {', '.join(summary['ran'])}"
     )
     print(f"wrote identify.md, identify.json, frf.nc and {len(summary['plots'])} plots to {args.out}")
-    return 0
+    return int(summary["exit_code"])
 
 
 # --------------------------------------------------------------------------- diagnose / advise
-
-
-def _noise_arg(text: str) -> float:
-    return _positive_float(text)
 
 
 def _common_file_args(p: argparse.ArgumentParser) -> None:
@@ -239,7 +243,7 @@ def _common_file_args(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--noise",
-        type=_noise_arg,
+        type=_positive_float,
         default=None,
         help="relative noise r (sd r|H|); default: estimated from the data",
     )
@@ -293,32 +297,24 @@ def _advise_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_advise)
 
 
-def _load(path: Path) -> tuple[np.ndarray, np.ndarray, str]:
-    """``H``, ``freqs`` and ``kind`` of FILE: an ``.npz`` or a bayesdsm FRF netCDF."""
-    from . import io as bio
-
-    if not path.is_file():
-        raise ValueError(f"FILE must be an existing .npz or .nc file; received {str(path)!r}")
-    if path.suffix.lower() == ".nc":
-        data = bio.read_netcdf(path)
-        return np.asarray(data.H), np.asarray(data.freqs), str(data.kind)
-    if path.suffix.lower() != ".npz":
-        raise ValueError(
-            f"FILE must be an .npz file with arrays H and freqs, or a bayesdsm FRF netCDF "
-            f"(.nc, e.g. the frf.nc that `bayesdsm identify` writes); received {path.name!r}"
-        )
-    return bio.read_npz(path)
-
-
 def _open(args: argparse.Namespace, command: str) -> tuple[np.ndarray, np.ndarray, str, Path]:
-    H, f, kind = _load(args.file)
+    from .pipeline.outputs import load_matrix
+
+    H, f, kind = load_matrix(args.file)
     out = args.out if args.out is not None else Path(f"{args.file.stem}_{command}")
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {str(out)!r} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     return H, f, args.kind or kind, out
 
 
+def _one_line(exc: BaseException) -> str:
+    """An exception's message on one line."""
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
 def _fail(command: str, exc: Exception) -> int:
-    print(f"bayesdsm {command}: error: {exc}", file=sys.stderr)
+    print(f"bayesdsm {command}: error: {_one_line(exc)}", file=sys.stderr)
     return 2
 
 
@@ -427,7 +423,9 @@ SUBCOMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every subcommand registered."""
     parser = argparse.ArgumentParser(
-        prog="bayesdsm", description="Damping-matrix identification from FRF matrices."
+        prog="bayesdsm",
+        description="Damping-matrix identification from FRF matrices.",
+        epilog="exit status: " + "; ".join(f"{k} {t}" for k, t in EXIT_CODES.items()),
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for register in SUBCOMMANDS:
@@ -437,7 +435,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``bayesdsm`` console script; returns the exit status."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    errors = cliargs.collect_errors(args)
+    if errors:
+        parser.error("; ".join(errors))
     return int(args.func(args))
 
 

@@ -20,7 +20,7 @@ __all__ = ["dsm"]
 
 def dsm(
     H: np.ndarray,
-    freqs: np.ndarray,
+    freqs: np.ndarray | None = None,
     *,
     kind: str = "receptance",
     damping: str = "viscous",
@@ -30,12 +30,14 @@ def dsm(
 
     Parameters
     ----------
-    H : ndarray, shape (n_freq, n, n), complex
+    H : ndarray, shape (n_freq, n, n), complex, or FRFData
         Measured FRF matrix; ``H[k, i, j]`` is the response at dof ``i`` to a unit force
         at dof ``j`` on line ``k``. Convention ``exp(+jωt)``: a conjugated FRF flips the
-        sign of the identified damping (see :func:`bayesdsm.diagnose`).
-    freqs : ndarray, shape (n_freq,)
-        Frequencies in Hz, strictly increasing, > 0.
+        sign of the identified damping (a :class:`~bayesdsm.ConventionWarning` says so,
+        see :mod:`bayesdsm._convention`). An :class:`bayesdsm.io.FRFData` gives
+        ``freqs`` and ``kind`` too; it must have the same points as rows and columns.
+    freqs : ndarray, shape (n_freq,), optional
+        Frequencies in Hz, strictly increasing, > 0 (omit with an ``FRFData``).
     kind : {"receptance", "mobility", "accelerance"}
         Units of ``H``: m/N, (m/s)/N or (m/s²)/N. Converted to receptance by ``(jω)^-p``.
     damping : {"viscous", "structural", "viscous+structural", "poly"}
@@ -48,14 +50,22 @@ def dsm(
     -------
     DSMResult
         ``S``, ``L``, the damping matrices, ``K``, ``M`` and the coefficient covariance.
-        Matrices are not symmetrised (as in the seed's Eq. 4).
+        Matrices are not symmetrised (as in the seed's Eq. 4). Computed on the
+        power-of-two normalised ``H`` and ``ω`` and scaled back exactly, so ``aH`` gives
+        ``S/a, K/a, M/a, C/a`` and ``b·freqs`` gives ``C/b, M/b²`` to rounding.
+
+    Warns
+    -----
+    ConventionWarning
+        When ``H`` looks conjugated or of another kind than ``kind``.
 
     Raises
     ------
     ValueError
         For a malformed or singular ``H``, a bad frequency grid, an unknown option, or
         fewer lines than :func:`bayesdsm._prepare.min_lines` (the damping coefficients
-        per element + 2).
+        per element + 2), or a scale of ``H`` or ``freqs`` whose results cannot be
+        represented in floating point.
     """
     v.choice("damping", damping, DAMPING_MODELS)
     p = v.order(order, damping == "poly")

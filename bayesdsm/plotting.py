@@ -10,6 +10,7 @@ from 1).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -56,6 +57,7 @@ def spatial_plot(
     fig: Figure | None = None,
     title: str | None = None,
     labels: tuple[str, str] = ("data", "reference"),
+    dofs: Sequence[str] | None = None,
 ) -> Figure:
     """The seed's "spatial plot": a grid of one quantity per element against frequency.
 
@@ -81,6 +83,9 @@ def spatial_plot(
         Figure title.
     labels : (str, str)
         Legend labels of ``Y`` and ``ref``.
+    dofs : sequence of str, optional
+        Point ids of the rows (= columns): panel titles ``"response / force"`` instead
+        of ``[i, j]``.
 
     Returns
     -------
@@ -125,7 +130,7 @@ def spatial_plot(
                 ax.plot(f, r[:, i, j], color="k", lw=0.9, ls="--", label=labels[1])
             if part == "abs":
                 ax.set_yscale("log")
-            ax.set_title(f"[{i}, {j}]", fontsize=8, pad=2)
+            ax.set_title(f"[{i}, {j}]" if dofs is None else f"{dofs[i]} / {dofs[j]}", fontsize=8, pad=2)
             ax.tick_params(labelsize=7)
             if i == n_out - 1:
                 ax.set_xlabel("frequency (Hz)", fontsize=8)
@@ -202,7 +207,13 @@ def singular_value_plot(
     return ax
 
 
-def matrix_plot(C: np.ndarray, *, ref: np.ndarray | None = None, ax: Axes | None = None) -> Axes:
+def matrix_plot(
+    C: np.ndarray,
+    *,
+    ref: np.ndarray | None = None,
+    ax: Axes | None = None,
+    dofs: Sequence[str] | None = None,
+) -> Axes:
     """Heat map of a real matrix with its values written in the cells.
 
     Parameters
@@ -213,6 +224,8 @@ def matrix_plot(C: np.ndarray, *, ref: np.ndarray | None = None, ax: Axes | None
         A reference (e.g. the truth), written in parentheses under each value.
     ax : matplotlib Axes, optional
         Axes to draw into; a new pyplot figure is made if omitted.
+    dofs : sequence of str, optional
+        Point ids of the rows and columns, as tick labels.
 
     Returns
     -------
@@ -237,10 +250,10 @@ def matrix_plot(C: np.ndarray, *, ref: np.ndarray | None = None, ax: Axes | None
             text = f"{A[i, j]:.3g}" if R is None else f"{A[i, j]:.3g}\n({R[i, j]:.3g})"
             color = "w" if abs(A[i, j]) > 0.6 * vmax else "k"
             ax.text(j, i, text, ha="center", va="center", fontsize=8, color=color)
-    ax.set_xticks(range(A.shape[1]))
-    ax.set_yticks(range(A.shape[0]))
-    ax.set_xlabel("column")
-    ax.set_ylabel("row")
+    ax.set_xticks(range(A.shape[1]), None if dofs is None else list(dofs)[: A.shape[1]])
+    ax.set_yticks(range(A.shape[0]), None if dofs is None else list(dofs)[: A.shape[0]])
+    ax.set_xlabel("column" if dofs is None else "force dof")
+    ax.set_ylabel("row" if dofs is None else "response dof")
     if R is not None:
         ax.set_title("value (reference)", fontsize=9)
     return ax
@@ -256,6 +269,8 @@ def forest_plot(
     other_label: str = "DSM regression",
     normalize: bool = True,
     ax: Axes | None = None,
+    dofs: Sequence[str] | None = None,
+    unit: str | None = None,
 ) -> Axes:
     """Forest plot of the upper triangle of a matrix: posterior means with intervals.
 
@@ -274,6 +289,10 @@ def forest_plot(
         diagonal element, so that elements of different size share one axis.
     ax : matplotlib Axes, optional
         Axes to draw into; a new pyplot figure is made if omitted.
+    dofs : sequence of str, optional
+        Point ids of the rows (= columns), used as element labels ``"3:+Z / 4:+Z"``.
+    unit : str, optional
+        Unit of the values, for the axis label when not normalised.
 
     Returns
     -------
@@ -307,8 +326,12 @@ def forest_plot(
         ax.plot(f(t), y, "kx", label="truth")
     if o is not None:
         ax.plot(f(o), y, "o", mfc="none", color="C3", ms=5, label=other_label)
-    ax.set_yticks(y, [f"[{i}, {j}]" for i, j in zip(*iu, strict=True)])
-    ax.set_xlabel("(estimate − truth) / max |diag|" if normalize and t is not None else "value")
+    names = [
+        f"[{i}, {j}]" if dofs is None else f"{dofs[i]} / {dofs[j]}" for i, j in zip(*iu, strict=True)
+    ]
+    ax.set_yticks(y, names)
+    value = "value" if unit is None else f"value ({unit})"
+    ax.set_xlabel("(estimate − truth) / max |diag|" if normalize and t is not None else value)
     ax.axvline(0.0, color="0.6", lw=0.8)
     ax.legend(fontsize=7, loc="best")
     return ax

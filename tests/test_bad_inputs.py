@@ -68,8 +68,18 @@ API = [
     ("dsm-H-zero", lambda: bd.dsm(np.zeros_like(H), F), VE, "H"),
     ("dsm-H-1e-305", lambda: bd.dsm(H * 1e-305, F), VE, "H"),
     ("dsm-H-1e306", lambda: bd.dsm(H * 1e306, F), VE, "H"),
-    ("dsm-H-mixed-scales", lambda: bd.dsm(H * np.geomspace(1e-300, 1e300, 40)[:, None, None], F), VE, "H"),
-    ("dsm-H-offdiag-zero-accel-1e300", lambda: bd.dsm(_offdiag_zero(), F * 1e300, kind="accelerance"), VE, "freqs"),
+    (
+        "dsm-H-mixed-scales",
+        lambda: bd.dsm(H * np.geomspace(1e-300, 1e300, 40)[:, None, None], F),
+        VE,
+        "H",
+    ),
+    (
+        "dsm-H-offdiag-zero-accel-1e300",
+        lambda: bd.dsm(_offdiag_zero(), F * 1e300, kind="accelerance"),
+        VE,
+        "freqs",
+    ),
     # --- dsm: freqs
     ("dsm-f-short", lambda: bd.dsm(H, F[:-1]), VE, "freqs"),
     ("dsm-f-2d", lambda: bd.dsm(H, F[:, None]), VE, "freqs"),
@@ -136,10 +146,30 @@ API = [
     # --- estimate_frf
     ("est-fs-zero", lambda: bd.estimate_frf(np.ones((2, 256, 1)), np.ones((2, 256, 1)), 0.0), VE, "fs"),
     ("est-fs-str", lambda: bd.estimate_frf(np.ones((2, 256, 1)), np.ones((2, 256, 1)), "1"), TE, "fs"),
-    ("est-method-bad", lambda: bd.estimate_frf(np.ones((2, 256, 1)), np.ones((2, 256, 1)), 1.0, method="H9"), VE, "method"),
-    ("est-overlap-bad", lambda: bd.estimate_frf(np.ones((2, 256, 1)), np.ones((2, 256, 1)), 1.0, overlap=1.0), VE, "overlap"),
-    ("est-forces-nan", lambda: bd.estimate_frf(np.full((2, 256, 1), np.nan), np.ones((2, 256, 1)), 1.0), VE, "forces"),
-    ("est-length-mismatch", lambda: bd.estimate_frf(np.ones((2, 256, 1)), np.ones((2, 200, 1)), 1.0), VE, "responses"),
+    (
+        "est-method-bad",
+        lambda: bd.estimate_frf(np.ones((2, 256, 1)), np.ones((2, 256, 1)), 1.0, method="H9"),
+        VE,
+        "method",
+    ),
+    (
+        "est-overlap-bad",
+        lambda: bd.estimate_frf(np.ones((2, 256, 1)), np.ones((2, 256, 1)), 1.0, overlap=1.0),
+        VE,
+        "overlap",
+    ),
+    (
+        "est-forces-nan",
+        lambda: bd.estimate_frf(np.full((2, 256, 1), np.nan), np.ones((2, 256, 1)), 1.0),
+        VE,
+        "forces",
+    ),
+    (
+        "est-length-mismatch",
+        lambda: bd.estimate_frf(np.ones((2, 256, 1)), np.ones((2, 200, 1)), 1.0),
+        VE,
+        "responses",
+    ),
     # --- System, seed_4dof, modal_damping
     ("System-M-indefinite", lambda: bd.System(np.diag([1.0, -1.0]), np.eye(2)), VE, "M"),
     ("System-M-singular", lambda: bd.System(np.diag([1.0, 0.0]), np.eye(2)), VE, "M"),
@@ -228,7 +258,13 @@ def _nc(tmp_path, edit):
 
     f = np.linspace(1.0, 10.0, 6)
     data = bio.FRFData(
-        SYS.frf(f)[:, :2, :2], f, "receptance", ["1:+Z", "2:+Z"], ["1:+Z", "2:+Z"], np.zeros((2, 2), bool), {}
+        SYS.frf(f)[:, :2, :2],
+        f,
+        "receptance",
+        ["1:+Z", "2:+Z"],
+        ["1:+Z", "2:+Z"],
+        np.zeros((2, 2), bool),
+        {},
     )
     p = tmp_path / "good.nc"
     bio.write_netcdf(data, p)
@@ -294,7 +330,11 @@ READERS = [
     ("nc-missing-rows", lambda p: _nc(p, _drop_var("row_node")), "bad.nc"),
     ("nc-not-netcdf", lambda p: _text(p / "z.nc", "hello"), "z.nc"),
     ("testlab-span-1e999", lambda p: _testlab_edit(p, _replace_header("Span", "1e999 Hz")), "FRF 1-1"),
-    ("testlab-lines-1e999", lambda p: _testlab_edit(p, _replace_header("Number of lines", "1e999")), "FRF 1-1"),
+    (
+        "testlab-lines-1e999",
+        lambda p: _testlab_edit(p, _replace_header("Number of lines", "1e999")),
+        "FRF 1-1",
+    ),
     ("testlab-nan-line", lambda p: _testlab_edit(p, _nan_data_line), "FRF 1-1"),
     ("testlab-unit-bad", lambda p: _testlab(p, unit="furlong/N"), "FRF 1-1"),
     ("testlab-truncated", lambda p: _testlab_edit(p, lambda ls: ls[:30]), "FRF 1-1"),
@@ -341,14 +381,32 @@ CLI = [
     ("cli-diagnose-real-H", lambda p: ["diagnose", _npz(p, H=H.real, freqs=F)]),
     ("cli-diagnose-garbled-nc", lambda p: ["diagnose", _text(p / "x.nc", "garbage").as_posix()]),
     ("cli-diagnose-noise-bad", lambda p: ["diagnose", _npz(p, H=H, freqs=F), "--noise", "abc"]),
-    ("cli-diagnose-out-is-file", lambda p: ["diagnose", _npz(p, H=H, freqs=F), "--out", _text(p / "f", "").as_posix()]),
+    (
+        "cli-diagnose-out-is-file",
+        lambda p: ["diagnose", _npz(p, H=H, freqs=F), "--out", _text(p / "f", "").as_posix()],
+    ),
     ("cli-advise-nonsquare", lambda p: ["advise", _npz(p, H=H[:, :2, :3], freqs=F)]),
     ("cli-criticize-f-1e300", lambda p: ["criticize", _npz(p, H=H, freqs=F * 1e300)]),
-    ("cli-identify-missing", lambda p: ["identify", str(p / "none.txt"), "--points", "1", "--out", str(p / "o"), "--quiet"]),
-    ("cli-identify-points-bad", lambda p: ["identify", "x.txt", "--points", "1:Q", "--out", str(p / "o"), "--quiet"]),
-    ("cli-identify-band-bad", lambda p: ["identify", "x.txt", "--points", "1", "--band", "a", "b", "--out", "o"]),
-    ("cli-identify-kind-bad", lambda p: ["identify", "x.txt", "--points", "1", "--kind", "x", "--out", "o"]),
-    ("cli-identify-tau-bad", lambda p: ["identify", "x.txt", "--points", "1", "--window-tau", "-1", "--out", "o"]),
+    (
+        "cli-identify-missing",
+        lambda p: ["identify", str(p / "none.txt"), "--points", "1", "--out", str(p / "o"), "--quiet"],
+    ),
+    (
+        "cli-identify-points-bad",
+        lambda p: ["identify", "x.txt", "--points", "1:Q", "--out", str(p / "o"), "--quiet"],
+    ),
+    (
+        "cli-identify-band-bad",
+        lambda p: ["identify", "x.txt", "--points", "1", "--band", "a", "b", "--out", "o"],
+    ),
+    (
+        "cli-identify-kind-bad",
+        lambda p: ["identify", "x.txt", "--points", "1", "--kind", "x", "--out", "o"],
+    ),
+    (
+        "cli-identify-tau-bad",
+        lambda p: ["identify", "x.txt", "--points", "1", "--window-tau", "-1", "--out", "o"],
+    ),
     ("cli-demo-noise-bad", lambda p: ["demo", "--out", str(p / "o"), "--noise", "nan"]),
 ]
 

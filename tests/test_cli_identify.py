@@ -250,9 +250,10 @@ def test_identify_reports_a_failing_step_and_carries_on(exports, tmp_path, capsy
         ],
         capsys,
     )
-    assert code == 0, err
+    assert code == 3, err  # the posterior was asked for and does not exist: not a success
     s = json.loads((out / "identify.json").read_text())
-    assert s["failed"] == {"identify": "the data may indicate negative damping"}
+    assert s["failed"] == {"identify": "ValueError: the data may indicate negative damping"}
+    assert s["exit_code"] == 3
     assert "identify" not in s["ran"] and "dsm" in s["ran"]
     assert "identify failed" in text
     assert "Failed: identify" in (out / "identify.md").read_text()

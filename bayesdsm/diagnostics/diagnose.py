@@ -9,8 +9,8 @@ import numpy as np
 
 from .. import _validate as v
 from .._linalg import ldexp
-from ..errors import ConventionWarning
 from .._prepare import prepare
+from ..errors import ConventionWarning
 from . import detectors as det
 from .noise_estimate import noise_floor, receptance_noise
 from .types import FLAG_KINDS, Diagnosis, Flag

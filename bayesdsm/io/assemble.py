@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence, Iterable
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 

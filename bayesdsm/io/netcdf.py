@@ -112,8 +112,7 @@ def read_netcdf(path: str | os.PathLike) -> FRFData:
     except (KeyError, IndexError, TypeError, ValueError, AttributeError) as exc:
         # json.JSONDecodeError is a ValueError; FRFData's own checks raise ValueError too
         raise ValueError(
-            f"{path}: a garbled or incomplete bayesdsm FRF file ({type(exc).__name__}: "
-            f"{str(exc)[:200]})"
+            f"{path}: a garbled or incomplete bayesdsm FRF file ({type(exc).__name__}: {str(exc)[:200]})"
         ) from exc
 
 

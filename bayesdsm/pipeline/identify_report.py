@@ -14,7 +14,7 @@ def format_matrix(A: np.ndarray, fmt: str = "{:8.3f}") -> list[str]:
     return ["  ".join(fmt.format(x) for x in row) for row in A]
 
 
-def plots(out: Path, f: np.ndarray, data, r) -> list[str]:
+def plots(out: Path, f: np.ndarray, data, r, idn=None) -> list[str]:
     """Write ``identify_frf.png``, ``identify_L.png`` and ``identify_damping.png``.
 
     Parameters
@@ -24,9 +24,12 @@ def plots(out: Path, f: np.ndarray, data, r) -> list[str]:
     f : ndarray, shape (n_freq,)
         Lines in Hz.
     data : bayesdsm.io.FRFData
-        The assembled matrix.
+        The assembled matrix (its point ids label every panel).
     r : DSMResult
         The deterministic DSM of ``data``.
+    idn : Identification, optional
+        The posterior: ``identify_damping.png`` then shows its 90 % interval and mean
+        per element, with the DSM estimate; otherwise the DSM matrix alone.
 
     Returns
     -------
@@ -35,11 +38,13 @@ def plots(out: Path, f: np.ndarray, data, r) -> list[str]:
     """
     from matplotlib.figure import Figure
 
-    from ..plotting import matrix_plot, spatial_plot
+    from ..plotting import forest_plot, matrix_plot, spatial_plot
 
+    dofs = [str(d) for d in data.rows]
+    unit = _KIND_UNIT[data.kind]
     names = ["identify_frf.png", "identify_L.png", "identify_damping.png"]
     fig = Figure(figsize=(8, 6), layout="constrained")
-    spatial_plot(f, data.H, fig=fig, title=f"|H| ({data.kind}) as assembled")
+    spatial_plot(f, data.H, fig=fig, title=f"|H| ({data.kind}, {unit}) as assembled", dofs=dofs)
     fig.savefig(out / names[0], dpi=110)
     fig = Figure(figsize=(8, 6), layout="constrained")
     spatial_plot(
@@ -50,18 +55,34 @@ def plots(out: Path, f: np.ndarray, data, r) -> list[str]:
         fig=fig,
         labels=("Imag H⁻¹", "fitted model"),
         title=f"L(ω) = Imag H⁻¹ (N/m) and the {r.damping} fit",
+        dofs=dofs,
     )
     fig.savefig(out / names[1], dpi=110)
-    A = r.C if r.C is not None else r.D
-    fig = Figure(figsize=(5.5, 4.4), layout="constrained")
-    ax = matrix_plot(A, ax=fig.subplots())
-    ax.set_title(("C (N s/m)" if r.C is not None else "D (N/m)") + ", deterministic DSM", fontsize=9)
+    name, A = ("C", r.C) if r.C is not None else ("D", r.D)
+    unit_A = "N s/m" if name == "C" else "N/m"
+    if idn is not None:
+        lo, hi = (np.asarray(x) for x in idn.interval(name, 0.9))
+        fig = Figure(figsize=(6.0, 0.3 * len(dofs) * (len(dofs) + 1) / 2 + 1.6), layout="constrained")
+        ax = forest_plot(
+            np.asarray(idn.mean(name)), lo, hi, other=A, normalize=False, ax=fig.subplots(),
+            dofs=dofs, unit=unit_A,
+        )  # fmt: skip
+        ax.set_title(f"{name} ({unit_A}): posterior mean and 90 % interval; DSM", fontsize=9)
+    else:
+        fig = Figure(figsize=(5.5, 4.4), layout="constrained")
+        ax = matrix_plot(A, ax=fig.subplots(), dofs=dofs)
+        ax.set_title(f"{name} ({unit_A}), deterministic DSM (no posterior)", fontsize=9)
     fig.savefig(out / names[2], dpi=110)
     return names
 
 
+#: Units of ``H`` of each kind.
+_KIND_UNIT = {"receptance": "m/N", "mobility": "(m/s)/N", "accelerance": "(m/s²)/N"}
+
+
 def markdown(s: dict) -> str:
     """The markdown report ``identify.md`` of a summary from :func:`.identify_run.run`."""
+    dofs = ", ".join(s["dofs"])
     L = [
         "# bayesdsm identify",
         "",
@@ -83,13 +104,17 @@ def markdown(s: dict) -> str:
     L += [f"Failed: {k}: {v}" for k, v in s["failed"].items()]
     d = s["dsm"]
     name, A = ("C (N s/m)", d["C"]) if d["C"] is not None else ("D (N/m)", d["D"])
-    L += ["", f"## Deterministic DSM ({d['damping']})", "", f"{name}:", "", "```"]
-    L += format_matrix(np.array(A), "{:11.4g}") + [
-        "```",
-        "",
-        f"Lines where L(ω) is not positive semidefinite: {d['fraction_lines_L_not_psd']:.0%} "
-        "(a passive structure has none; many suggest a sign, conjugation or mixing problem).",
-    ]
+    L += ["", f"## Deterministic DSM ({d['damping']})", "", f"{name}, rows and columns {dofs}:"]
+    L += (
+        ["", "```"]
+        + format_matrix(np.array(A), "{:11.4g}")
+        + [
+            "```",
+            "",
+            f"Lines where L(ω) is not positive semidefinite: {d['fraction_lines_L_not_psd']:.0%} "
+            "(a passive structure has none; many suggest a sign, conjugation or mixing problem).",
+        ]
+    )
     if "diagnose" in s:
         dg = s["diagnose"]
         L += [
@@ -101,7 +126,9 @@ def markdown(s: dict) -> str:
         L += [f"- {x['kind']}: {x['message']}" for x in dg["flags"]]
     if "identify" in s:
         idn = s["identify"]
-        L += ["", "## Posterior of the damping matrix (mean, 90 % equal-tailed interval)", "", "```"]
+        unit = "N s/m" if s["dsm"]["C"] is not None else "N/m"
+        L += ["", f"## Posterior of the damping matrix ({unit}; mean, 90 % equal-tailed interval)"]
+        L += ["", f"Rows and columns: {dofs}.", "", "```"]
         for key in ("mean", "lo90", "hi90"):
             L += [f"{key:>5} {row}" for row in format_matrix(np.array(idn[key]), "{:11.4g}")] + [""]
         L += ["```", f"converged: {idn['converged']}"]

@@ -5,14 +5,23 @@ assembles the square FRF matrix of the points asked for, runs the analysis steps
 writes ``frf.nc``, ``identify.json``, ``identify.md``, the plots and (when the posterior
 ran) ``identification.nc`` into the output directory. It prints nothing; progress is
 reported through a callback.
+
+Outputs are written into a temporary sibling folder (``.<out>.*.tmp``) and moved into
+``out`` only when the run succeeds: a failed run leaves no empty or half-written folder.
+Warnings are collected once per distinct message, with their counts. The summary's
+``exit_code`` is the command line's exit status (0, or 3 when a requested analysis step
+failed; :func:`adequacy_exit` is the hook for the model check's code 4).
 """
 
 from __future__ import annotations
 
 import json
+import shutil
+import tempfile
 import warnings
+from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +35,10 @@ from ..posterior import identify
 from ..types import DAMPING_MODELS
 from .identify_report import markdown, plots
 
-__all__ = ["IdentifyOptions", "run", "STEPS", "OPTIONAL_STEPS"]
+__all__ = ["IdentifyOptions", "run", "STEPS", "OPTIONAL_STEPS", "UNITS", "adequacy_exit"]
+
+#: Units of every matrix the chain reports (JSON ``units``, report, plots).
+UNITS = {"C": "N s/m", "D": "N/m", "K": "N/m", "M": "kg", "L": "N/m", "freqs": "Hz"}
 
 #: The chain's steps, in order (the argument of the ``progress`` callback).
 STEPS = ("read", "assemble", "diagnose", "dsm", "identify", "criticize", "write")
@@ -60,6 +72,10 @@ class IdentifyOptions:
         Seed of the posterior and of the criticism.
     skip : sequence of str
         Steps of :data:`OPTIONAL_STEPS` not to run.
+    kind : {"receptance", "mobility", "accelerance"} or None
+        Convert the assembled ``H`` to this kind (``None``: the files' own).
+    window_tau : float or None
+        Known exponential-window time constant (s), passed to the criticism.
     """
 
     files: Sequence[str | Path]
@@ -71,6 +87,8 @@ class IdentifyOptions:
     damping: str = "viscous"
     seed: int = 0
     skip: Sequence[str] = ()
+    kind: str | None = None
+    window_tau: float | None = None
 
 
 def _options(options: object) -> IdentifyOptions:
@@ -78,15 +96,96 @@ def _options(options: object) -> IdentifyOptions:
     if isinstance(options, IdentifyOptions):
         o = options
     else:
+        given = {
+            fd.name: getattr(options, fd.name)
+            for fd in fields(IdentifyOptions)
+            if hasattr(options, fd.name)
+        }
         try:
-            o = IdentifyOptions(**{fd.name: getattr(options, fd.name) for fd in fields(IdentifyOptions)})
-        except AttributeError as exc:
+            o = IdentifyOptions(**given)
+        except TypeError as exc:
             raise TypeError(f"options must have the attributes of IdentifyOptions: {exc}") from exc
     v.choice("damping", o.damping, DAMPING)
     for step in o.skip:
         v.choice("skip", step, OPTIONAL_STEPS)
-    v.path(o.out, "out")
+    if o.kind is not None:
+        v.choice("kind", o.kind, v.KINDS)
+    if o.window_tau is not None:
+        v.real(o.window_tau, "window_tau", minimum=0.0, strict=True)
+    out = Path(v.path(o.out, "out"))
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out: {str(out)!r} exists and is not a folder")
     return o
+
+
+def _points(points: Sequence[int | str]) -> tuple[list[int | str], list[bool]]:
+    """Points as :func:`bayesdsm.io.assemble` takes them, and which ones to reverse.
+
+    ``-3`` is point 3 reversed. A dof ``"3:-Z"`` is kept as asked; :func:`_assemble`
+    reverses it only when the records hold ``3:+Z`` instead.
+    """
+    out, flip = [], []
+    for p in points:
+        if isinstance(p, (int, np.integer)) and not isinstance(p, bool) and p < 0:
+            out.append(-int(p))
+            flip.append(True)
+        elif isinstance(p, str) and p.lstrip("-").isdigit():
+            out.append(abs(int(p)))
+            flip.append(p.startswith("-"))
+        else:
+            out.append(p)
+            flip.append(False)
+    return out, flip
+
+
+def _opposite(d: bio.Dof) -> bio.Dof:
+    return bio.Dof(d.node, ("-" if d.direction.startswith("+") else "+") + d.direction[1:])
+
+
+def _assemble(records: list, o: IdentifyOptions) -> bio.FRFData:
+    """Assemble the square matrix of ``o.points``, reversing the points asked for.
+
+    A reversed point's row and column of ``H`` change sign (``H_ij → s_i s_j H_ij``) and
+    its dof is reported with the opposite direction; a note says so.
+    """
+    pts, flip = _points(o.points)
+    held = {r.response for r in records} | {r.reference for r in records}
+    for k, p in enumerate(pts):
+        if isinstance(p, str) and not flip[k]:
+            d = bio.dof(p, "points")
+            if d not in held and _opposite(d) in held:
+                pts[k], flip[k] = str(_opposite(d)), True
+    kw = dict(reciprocity=o.reciprocity, band=None if o.band is None else tuple(o.band))
+    data = bio.assemble(records, rows=pts, cols=pts, duplicates=o.duplicates, kind=o.kind, **kw)
+    if not any(flip):
+        return data
+    s = np.where(flip, -1.0, 1.0)
+    dofs = tuple(_opposite(d) if f else d for d, f in zip(data.rows, flip, strict=True))
+    md = dict(data.metadata)
+    md["notes"] = [
+        *md.get("notes", []),
+        *(
+            f"{d}: direction reversed (--points): its row and column of H change sign"
+            for d, f in zip(dofs, flip, strict=True)
+            if f
+        ),
+    ]
+    return replace(data, H=data.H * s[:, None] * s[None, :], rows=dofs, cols=dofs, metadata=md)
+
+
+def adequacy_exit(results: dict) -> int | None:
+    """Hook for the model check: the exit code of an inadequate result, else ``None``.
+
+    Returns ``None`` until :class:`bayesdsm.Identification` carries its model check;
+    then 4 where the posterior's result is judged inadequate.
+    """
+    return None
+
+
+def _counted(messages: list[str]) -> list[str]:
+    """Each distinct message once, in first-seen order, with ``(×n)`` when repeated."""
+    counts = Counter(messages)
+    return [m if counts[m] == 1 else f"{m} (×{counts[m]})" for m in dict.fromkeys(messages)]
 
 
 def _json_safe(obj: object) -> object:
@@ -121,7 +220,29 @@ def run(options: object, progress: Callable[[str], None] | None = None) -> dict:
     o = _options(options)
     step_started = progress if progress is not None else (lambda step: None)
     out = Path(o.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    try:
+        summary = _run(o, step_started, tmp)
+        _publish(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return summary
+
+
+def _publish(tmp: Path, out: Path) -> None:
+    """Move the finished outputs of ``tmp`` into ``out`` (renamed when it is new)."""
+    if not out.exists():
+        tmp.rename(out)
+        return
+    for item in tmp.iterdir():
+        item.replace(out / item.name)
+    tmp.rmdir()
+
+
+def _run(o: IdentifyOptions, step_started: Callable[[str], None], out: Path) -> dict:
+    """The chain of :func:`run`, writing into the folder ``out``."""
     summary: dict = {
         "files": [str(f) for f in o.files],
         "points": [str(p) for p in o.points],
@@ -129,25 +250,20 @@ def run(options: object, progress: Callable[[str], None] | None = None) -> dict:
         "failed": {},
         "not_requested": list(o.skip),
         "notes": [],
+        "units": UNITS,
     }
+    notes: list[str] = []
 
     step_started("read")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         records = bio.read(o.files)
-    summary["notes"] += [str(w.message) for w in caught]
+    notes += [str(w.message) for w in caught]
     summary["n_records"] = len(records)
     summary["ran"].append("read")
 
     step_started("assemble")
-    data = bio.assemble(
-        records,
-        rows=o.points,
-        cols=o.points,
-        reciprocity=o.reciprocity,
-        band=None if o.band is None else tuple(o.band),
-        duplicates=o.duplicates,
-    )
+    data = _assemble(records, o)
     H, f, kind = data.H, data.freqs, data.kind
     md = data.metadata
     summary.update(
@@ -163,11 +279,12 @@ def run(options: object, progress: Callable[[str], None] | None = None) -> dict:
     summary["ran"].append("assemble")
     bio.write_netcdf(data, out / "frf.nc")
 
+    settings = None if o.window_tau is None else {"exponential_window_tau_s": o.window_tau}
     calls = {
         "diagnose": lambda: diagnose(H, f, kind=kind),
         "dsm": lambda: dsm(H, f, kind=kind, damping=o.damping),
         "identify": lambda: identify(H, f, kind=kind, model=o.damping, seed=o.seed),
-        "criticize": lambda: criticize(H, f, kind=kind, seed=o.seed),
+        "criticize": lambda: criticize(H, f, kind=kind, seed=o.seed, settings=settings),
     }
     results: dict = {}
     for step, call in calls.items():
@@ -178,19 +295,24 @@ def run(options: object, progress: Callable[[str], None] | None = None) -> dict:
             warnings.simplefilter("always")
             try:
                 results[step] = call()
-            except ValueError as exc:
+            except Exception as exc:  # noqa: BLE001 - a failed step is reported, not hidden
                 if step == "dsm":
                     raise
-                # e.g. identify refusing non-passive data: the data's verdict, reported, not fatal
-                summary["failed"][step] = str(exc)
+                # e.g. identify refusing non-passive data, or the sampler failing: the
+                # step's verdict, reported in the summary and the exit status
+                why = " ".join(str(exc).split()) or "no message"
+                summary["failed"][step] = f"{type(exc).__name__}: {why}"
                 continue
             finally:
-                summary["notes"] += [f"{step}: {w.message}" for w in caught]
+                notes += [f"{step}: {w.message}" for w in caught]
         summary["ran"].append(step)
 
     step_started("write")
+    summary["notes"] = _counted(notes)
     summary.update(_results(results, o.damping, out))
-    summary["plots"] = plots(out, f, data, results["dsm"])
+    summary["plots"] = plots(out, f, data, results["dsm"], results.get("identify"))
+    code = adequacy_exit(results)
+    summary["exit_code"] = 3 if summary["failed"] else 0 if code is None else code
     summary = _json_safe(summary)
     (out / "identify.json").write_text(json.dumps(summary, indent=2))
     (out / "identify.md").write_text(markdown(summary))

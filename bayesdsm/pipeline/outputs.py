@@ -10,7 +10,7 @@ import numpy as np
 from ..advisor import Advice, Candidate
 from ..diagnostics import Diagnosis
 
-__all__ = ["write_diagnosis", "write_advice"]
+__all__ = ["write_diagnosis", "write_advice", "load_matrix"]
 
 
 def write_diagnosis(d: Diagnosis, out: Path, *, source: str, kind: str) -> dict:
@@ -119,3 +119,20 @@ def write_advice(adv: Advice, out: Path, *, source: str, kind: str, max_error: f
     }
     (out / "advise.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def load_matrix(path: Path) -> tuple[np.ndarray, np.ndarray, str]:
+    """``H``, ``freqs`` and ``kind`` of FILE: an ``.npz`` or a bayesdsm FRF netCDF."""
+    from .. import io as bio
+
+    if not path.is_file():
+        raise ValueError(f"FILE must be an existing .npz or .nc file; received {str(path)!r}")
+    if path.suffix.lower() == ".nc":
+        data = bio.read_netcdf(path)
+        return np.asarray(data.H), np.asarray(data.freqs), str(data.kind)
+    if path.suffix.lower() != ".npz":
+        raise ValueError(
+            f"FILE must be an .npz file with arrays H and freqs, or a bayesdsm FRF netCDF "
+            f"(.nc, e.g. the frf.nc that `bayesdsm identify` writes); received {path.name!r}"
+        )
+    return bio.read_npz(path)

@@ -8,6 +8,17 @@ its noise to receptance, checks that there are enough lines for the model fitted
 call it first, so that they reject the same bad input with the same message, before
 any work. Every check raises ``ValueError`` or ``TypeError`` naming the argument and
 what was received.
+
+``H`` may be an :class:`bayesdsm.io.FRFData`: ``freqs``, ``kind`` and the point ids come
+from it. ``dsm``, ``diagnose`` and ``advise_dofs`` take ``freqs`` as optional for that;
+``identify`` and ``criticize`` pass their arguments through unchanged, so they accept
+``identify(data, None)`` now (``freqs`` becomes optional in their signatures with the
+new posterior engine).
+
+Scale: the returned :class:`Measurement` carries the power-of-two exponents of
+``max |H_receptance|`` and ``max ω`` (:meth:`Measurement.scaled`), so that callers can
+invert and regress on exactly rescaled data and results do not depend on units; scales
+whose ``ω²`` or inverse cannot be represented are refused.
 """
 
 from __future__ import annotations

@@ -83,7 +83,8 @@ def test_dsm_fields_and_shapes(kind, damping, order):
 def test_conjugated_frf_flips_the_sign_of_L():
     """``L = Imag H⁻¹`` of a passive receptance is PSD; ``conj(H)`` gives ``−L`` exactly."""
     L = bd.dsm(H4, F4).L
-    Lc = bd.dsm(np.conj(H4), F4).L
+    with pytest.warns(bd.ConventionWarning, match="conjugated"):
+        Lc = bd.dsm(np.conj(H4), F4).L
     eig = np.linalg.eigvalsh(0.5 * (L + np.swapaxes(L, 1, 2)))
     # PSD up to round-off of the inverse (relative 1e-9 of the largest eigenvalue per line)
     assert np.all(eig >= -1e-9 * np.abs(eig).max(axis=1, keepdims=True))
@@ -276,7 +277,8 @@ def test_diagnose_works_on_the_receptance_of_any_kind(kind):
 
 
 def test_diagnose_flags_a_conjugated_receptance():
-    d = bd.diagnose(np.conj(H4), F4, noise=1e-4)
+    with pytest.warns(bd.ConventionWarning, match="conjugated"):
+        d = bd.diagnose(np.conj(H4), F4, noise=1e-4)
     assert "conjugated" in {fl.kind for fl in d.flags}
     assert "conjugated" not in {fl.kind for fl in bd.diagnose(H4, F4, noise=1e-4).flags}
 

@@ -286,8 +286,11 @@ def test_random_chains_raise_no_weak_mode(seed, rng):
 def test_conjugated_data_are_detected(kind, rng):
     H = noisy(bd.seed_4dof().frf(F, kind), 1e-4, rng)
     assert of_kind(bd.diagnose(H, F, kind=kind), "conjugated") == []
-    with pytest.warns(bd.ConventionWarning, match="conjugated"):
+    if kind == "mobility":  # H⁻¹ -> −conj H⁻¹ passes both votes: a flag, no warning
         d = bd.diagnose(H.conj(), F, kind=kind)
+    else:
+        with pytest.warns(bd.ConventionWarning, match="conjugated"):
+            d = bd.diagnose(H.conj(), F, kind=kind)
     (fl,) = of_kind(d, "conjugated")
     assert fl.dofs == (0, 1, 2, 3)
     assert "conj" in fl.message

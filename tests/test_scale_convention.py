@@ -197,3 +197,17 @@ def test_frfdata_row_or_column_is_named(rows, cols, word):
 def test_freqs_required_without_frfdata():
     with pytest.raises(TypeError, match="freqs"):
         bd.dsm(H)
+
+
+UFSC = __import__("pathlib").Path("/work/shared/data/ufsc-beam")
+
+
+@pytest.mark.skipif(not (UFSC / "hammer").is_dir(), reason="UFSC beam data not available")
+def test_ufsc_driving_points_vote_with_the_bulk_of_the_band():
+    # hammer 3-3 is passive on 86 % of its lines (its lowest lines are far noisier);
+    # shaker 2-2 on 5 % (the reader notes it too): only the second is a convention problem
+    ham = bio.assemble(bio.read(UFSC / "hammer" / "FRF 3-3.txt"), [3], [3])
+    assert _warned(lambda: bd.dsm(ham)) == []
+    shk = bio.assemble(bio.read(UFSC / "shaker" / "FRF 2-2.txt"), [2], [2], band=(1, 800))
+    (w,) = _warned(lambda: bd.dsm(shk))
+    assert "conjugated" in str(w.message)

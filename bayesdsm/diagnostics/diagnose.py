@@ -48,7 +48,7 @@ def diagnose(
     Warns
     -----
     ConventionWarning
-        When the data look conjugated or of another kind (the ``"conjugated"`` flag).
+        When the data fail the passivity or light-damping vote (``"conjugated"`` flag).
 
     Raises
     ------
@@ -99,8 +99,9 @@ def diagnose(
     lines damping-dominated means an odd kind error (mobility read as receptance). A
     conjugated mobility (``H⁻¹ → −conj H⁻¹``) passes both but gives a negative mass in
     ``Real H⁻¹ ≈ K − ω²M`` (fitted on reliable lines below half the limiting
-    frequency), which is checked too. Any of these raises the ``"conjugated"`` flag and
-    a :class:`~bayesdsm.ConventionWarning`.
+    frequency), which is checked too. Any of these raises the ``"conjugated"`` flag; the
+    two votes also a :class:`~bayesdsm.ConventionWarning` (the mass sign alone does not:
+    a suspension resonance among the lowest lines can bend ``Real H⁻¹`` upwards too).
 
     *Scale.* Everything is computed on ``2^−e H`` (``2^e`` the power of two above
     ``max |H|``, an exact scaling) and scaled back: the result does not depend on the
@@ -141,7 +142,9 @@ def diagnose(
     flags += det.weak_modes(Hr, sv, f, floor)
     reliable = np.ones(f.size, dtype=bool) if floor is None else sv[:, -1] >= det.RELIABLE * floor
     conj = det.conjugated(S, sigma, ok, reliable, f, m.kind, f_lim)
-    if conj:
+    if conj and "negative mass" not in conj[0].message:
+        # the votes of bayesdsm._convention; the mass sign alone is a flag, not a warning
+        # (a suspension resonance in the lowest lines also bends Real H⁻¹ upwards)
         warnings.warn(conj[0].message, ConventionWarning, stacklevel=2)
     flags += conj
     flags.sort(key=lambda fl: FLAG_KINDS.index(fl.kind))

@@ -308,12 +308,15 @@ def _replace_header(key, value):
     return edit
 
 
-def _nan_data_line(lines):
-    k = next(i for i, ln in enumerate(lines) if ln.strip().startswith("5.0000"))
-    parts = lines[k].split("\t")
-    parts[1] = "nan"
-    lines[k] = "\t".join(parts)
-    return lines
+def _nan_in_data(column):
+    def edit(lines):
+        k = next(i for i, ln in enumerate(lines) if ln.strip().startswith("5.0000"))
+        parts = lines[k].split("\t")
+        parts[column] = "nan"
+        lines[k] = "\t".join(parts)
+        return lines
+
+    return edit
 
 
 READERS = [
@@ -335,7 +338,9 @@ READERS = [
         lambda p: _testlab_edit(p, _replace_header("Number of lines", "1e999")),
         "FRF 1-1",
     ),
-    ("testlab-nan-line", lambda p: _testlab_edit(p, _nan_data_line), "FRF 1-1"),
+    ("testlab-nan-line", lambda p: _testlab_edit(p, _nan_in_data(1)), "FRF 1-1.*line"),
+    ("testlab-nan-frequency", lambda p: _testlab_edit(p, _nan_in_data(0)), "FRF 1-1.*line"),
+    ("testlab-inf-imag", lambda p: _testlab_edit(p, lambda ls: _nan_in_data(2)(ls)), "FRF 1-1"),
     ("testlab-unit-bad", lambda p: _testlab(p, unit="furlong/N"), "FRF 1-1"),
     ("testlab-truncated", lambda p: _testlab_edit(p, lambda ls: ls[:30]), "FRF 1-1"),
     ("testlab-short-row", lambda p: _testlab_edit(p, lambda ls: ls[:-40] + ["5.0\t1.0"]), "FRF 1-1"),
@@ -408,6 +413,31 @@ CLI = [
         lambda p: ["identify", "x.txt", "--points", "1", "--window-tau", "-1", "--out", "o"],
     ),
     ("cli-demo-noise-bad", lambda p: ["demo", "--out", str(p / "o"), "--noise", "nan"]),
+    (
+        "cli-identify-garbage-file",
+        lambda p: [
+            "identify",
+            _text(p / "g.txt", "garbage").as_posix(),
+            "--points",
+            "1",
+            "--out",
+            str(p / "o"),
+            "--quiet",
+        ],
+    ),
+    (
+        "cli-identify-out-is-file",
+        lambda p: [
+            "identify",
+            _text(p / "g.txt", "x").as_posix(),
+            "--points",
+            "1",
+            "--out",
+            _text(p / "f", "").as_posix(),
+            "--quiet",
+        ],
+    ),
+    ("cli-criticize-missing", lambda p: ["criticize", str(p / "none.npz")]),
 ]
 
 

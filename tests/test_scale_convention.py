@@ -211,3 +211,14 @@ def test_ufsc_driving_points_vote_with_the_bulk_of_the_band():
     shk = bio.assemble(bio.read(UFSC / "shaker" / "FRF 2-2.txt"), [2], [2], band=(1, 800))
     (w,) = _warned(lambda: bd.dsm(shk))
     assert "conjugated" in str(w.message)
+
+
+def test_prepare_takes_freqs_kind_and_point_ids_from_frfdata():
+    from bayesdsm._prepare import prepare
+
+    pts = ["1:+Z", "2:+Z", "3:+Z", "4:+Z"]
+    m = prepare(_data(pts, pts))
+    assert m.kind == "accelerance" and [str(d) for d in m.dofs] == pts
+    np.testing.assert_allclose(m.receptance, H, rtol=1e-12)
+    with pytest.raises(ValueError, match="freqs must be None"):
+        prepare(_data(pts, pts), F * 2)

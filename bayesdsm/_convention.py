@@ -24,9 +24,11 @@ bulk of the band: each line votes with the sign of ``tr Imag S``, weighted, when
 noise is known, by its reliability ``min(1, |tr Imag S| / (2 sd))`` with ``sd`` the
 first-order standard deviation of ``tr Imag S`` (:func:`bayesdsm.propagation.dsm_var`),
 so that a line whose sign noise could have made weighs less. The data are flagged when
-the weighted mean sign is below ``-PASSIVE_VOTE`` or when more than ``SWAP_FRACTION`` of
-the lines have ``‖Imag S‖ > ‖Real S‖``. A heavily damped structure (damping ratios of
-order 1) can fail property 2 legitimately.
+the weighted mean sign is below ``-PASSIVE_VOTE``, or when more than ``SWAP_FRACTION`` of
+the lines have ``‖Imag S‖ > ‖Real S‖`` while the passivity vote is below
+``SWAP_PASSIVE``. A heavily damped structure (damping ratios of order 1) fails property
+2 legitimately but stays passive, so it passes. Not seen: an odd kind error on a band
+lying wholly above the resonances (``Imag S`` of the swapped data is then positive too).
 """
 
 from __future__ import annotations
@@ -38,13 +40,17 @@ import numpy as np
 from .errors import ConventionWarning
 from .propagation import dsm_var
 
-__all__ = ["convention", "warn_convention", "PASSIVE_VOTE", "SWAP_FRACTION"]
+__all__ = ["convention", "warn_convention", "PASSIVE_VOTE", "SWAP_FRACTION", "SWAP_PASSIVE"]
 
 #: The data look active when the reliability-weighted mean sign of ``tr Imag S`` is below
 #: minus this (good data: near +1; noise-only lines average to 0).
 PASSIVE_VOTE = 0.25
-#: ... or look of another kind when more than this fraction of lines is damping-dominated.
+#: ... or look of another kind when more than this fraction of lines is damping-dominated
+#: and the passivity vote is below ``SWAP_PASSIVE``: an odd kind error turns
+#: ``K − ω²M`` into ``Imag S``, whose sign changes at the resonances, while a genuinely
+#: heavily damped structure stays passive on every line.
 SWAP_FRACTION = 0.5
+SWAP_PASSIVE = 0.5
 
 
 def convention(
@@ -90,7 +96,7 @@ def convention(
     im = np.linalg.norm(S.imag, axis=(-2, -1))
     swapped = float(np.mean(im > re)) if t.size else 0.0
     problem = None
-    if swapped > SWAP_FRACTION:
+    if swapped > SWAP_FRACTION and vote < SWAP_PASSIVE:
         problem = (
             f"Imag H⁻¹ outweighs Real H⁻¹ on {swapped:.0%} of the lines (a lightly damped "
             f"structure has K − ω²M dominate): the data look one power of jω off the declared "

@@ -407,7 +407,7 @@ def test_conjugated_frf_violates_the_passivity_prior():
     s = random_system(2, seed=15)
     f = band(s, 40)
     H = noisy(s.frf(f), 1e-3, np.random.default_rng(15))
-    with pytest.raises(ValueError, match="negative damping"):
+    with pytest.warns(bayesdsm.ConventionWarning), pytest.raises(ValueError, match="negative damping"):
         bayesdsm.identify(np.conj(H), f, noise=1e-3, seed=1)
 
 

@@ -222,3 +222,10 @@ def test_prepare_takes_freqs_kind_and_point_ids_from_frfdata():
     np.testing.assert_allclose(m.receptance, H, rtol=1e-12)
     with pytest.raises(ValueError, match="freqs must be None"):
         prepare(_data(pts, pts), F * 2)
+
+
+def test_heavily_damped_passive_structure_is_not_flagged():
+    # C = 0.01 K: damping ratios 0.06-3 across 1-90 Hz, Imag H⁻¹ dominates, yet passive
+    M, K = np.diag([1.0, 2.0]), np.array([[3e5, -2e5], [-2e5, 2e5]])
+    f = np.linspace(1, 90, 50)
+    assert _warned(lambda: bd.dsm(bd.System(M, K, 0.01 * K).frf(f), f)) == []

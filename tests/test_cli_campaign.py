@@ -98,7 +98,9 @@ def test_campaign_writes_a_folder_per_job_and_a_summary_listing_the_failures(
     assert [r["status"] for r in s["jobs"]] == ["ok", "failed step", "ok", "ValueError"]
     assert [r["lines"] for r in s["jobs"]] == [56, 56, 56, None]
     assert [f["label"] for f in s["failures"]] == labels[1::2]
-    assert s["jobs"][1]["failed_steps"] == {"diagnose": "the data may indicate a mixed-up channel"}
+    assert s["jobs"][1]["failed_steps"] == {
+        "diagnose": "ValueError: the data may indicate a mixed-up channel"
+    }
     assert "mixed-up channel" in s["failures"][0]["message"]
     assert "point 3" in s["failures"][1]["message"] and "Traceback" in s["failures"][1]["traceback"]
     assert all(r["rhat_max"] is None and r["converged"] is None for r in s["jobs"])  # no posterior

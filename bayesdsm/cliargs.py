@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
+    "EXIT_CODES",
+    "one_line",
     "Bad",
     "lenient",
     "collect_errors",
@@ -23,6 +25,21 @@ __all__ = [
     "frequency",
     "point",
 ]
+
+
+#: Exit status of ``bayesdsm`` (see :mod:`bayesdsm.cli`).
+EXIT_CODES = {
+    0: "the main result exists",
+    1: "identify: input could not be read, assembled or fitted (nothing written)",
+    2: "usage error, or a bad input file of diagnose / advise / criticize",
+    3: "identify: a requested analysis step failed (the rest is written)",
+    4: "reserved: the result's model check failed (inadequate)",
+}
+
+
+def one_line(exc: BaseException) -> str:
+    """An exception's message on one line."""
+    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,13 @@ from .beam import FEBeam, fe_beam
 from .criticism import Critique, criticize
 from .diagnostics import Diagnosis, Flag, diagnose
 from .dsm import dsm
-from .errors import BayesDSMWarning, ConventionWarning, ConvergenceWarning, IllConditionedWarning
+from .errors import (
+    BayesDSMWarning,
+    ConventionWarning,
+    ConvergenceWarning,
+    IllConditionedWarning,
+    ModelInadequacyWarning,
+)
 from .noise import add_noise, monte_carlo, noise_std
 from .posterior import Identification, identify, load
 from .systems import System, chain, modal_damping, proportional_damping, seed_4dof, seed_6dof
@@ -56,6 +62,7 @@ __all__ = [
     "MonteCarloResult",
     "BayesDSMWarning",
     "ConventionWarning",
+    "ModelInadequacyWarning",
     "ConvergenceWarning",
     "IllConditionedWarning",
     "io",

@@ -9,6 +9,7 @@ __all__ = [
     "ConvergenceWarning",
     "IllConditionedWarning",
     "ConventionWarning",
+    "ModelInadequacyWarning",
 ]
 
 
@@ -26,3 +27,7 @@ class IllConditionedWarning(BayesDSMWarning):
 
 class ConventionWarning(BayesDSMWarning):
     """The data look like they follow another sign or unit convention."""
+
+
+class ModelInadequacyWarning(BayesDSMWarning):
+    """The identified model does not explain the data: its estimates are not credible."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -9,8 +10,9 @@ import numpy as np
 
 from .. import _validate as v
 from ..model import damping
+from .adequacy import Adequacy
 
-__all__ = ["Identification", "load"]
+__all__ = ["Identification", "load", "store_adequacy"]
 
 _SAMPLE_DIMS = ("chain", "draw")
 
@@ -28,8 +30,12 @@ class Identification:
         where the noise was estimated), ``log_likelihood`` (``"H"``, dims
         ``("chain", "draw", "freq")``: one value per frequency line), ``observed_data``
         (``"H"``, the receptance, dims ``("freq", "row", "col")``) and ``sample_stats``
-        (``"lp"``). Chains are independent emcee ensembles, each ensemble's walkers
-        pooled walker after walker. Root attributes record the model, likelihood, noise,
+        (``"lp"``) and, for a result of :func:`bayesdsm.identify`, ``adequacy`` (the
+        model check: ``"misfit"`` and ``"rho"`` ``(band, row, col)``, ``"band_lo"``,
+        ``"band_hi"`` (Hz); attributes ``adequate``, ``reasons`` (JSON list),
+        ``reference``, ``threshold``, ``noise_level``, ``limiting_frequency``, NaN for
+        none). Chains are independent emcee ensembles, each ensemble's walkers pooled
+        walker after walker. Root attributes record the model, likelihood, noise,
         convergence and sampler settings.
     """
 
@@ -65,6 +71,49 @@ class Identification:
     def var_names(self) -> list[str]:
         """Names of the posterior variables."""
         return list(self.idata["posterior"].data_vars)
+
+    # --- model check -----------------------------------------------------------------
+    @property
+    def adequacy(self) -> Adequacy | None:
+        """The posterior predictive model check of :func:`bayesdsm.identify`.
+
+        ``None`` for a result not made by :func:`bayesdsm.identify` (not checked).
+        """
+        if "adequacy" not in self.idata.children:
+            return None
+        g = self.idata["adequacy"]
+        a = g.attrs
+
+        def opt(x: float) -> float | None:
+            return None if np.isnan(float(x)) else float(x)
+
+        return Adequacy(
+            adequate=bool(int(a["adequate"])),
+            reasons=tuple(json.loads(a["reasons"])),
+            bands=np.stack([g["band_lo"].values, g["band_hi"].values], axis=1),
+            misfit=g["misfit"].values,
+            rho=g["rho"].values,
+            reference=float(a["reference"]),
+            threshold=float(a["threshold"]),
+            noise_level=opt(a["noise_level"]),
+            limiting_frequency=opt(a["limiting_frequency"]),
+        )
+
+    @property
+    def adequate(self) -> bool:
+        """Whether the model explains the data (:attr:`adequacy`); ``False`` when unchecked."""
+        a = self.adequacy
+        return bool(a is not None and a.adequate)
+
+    @property
+    def verdict(self) -> str:
+        """One paragraph: adequate or not, and why (what to do)."""
+        a = self.adequacy
+        if a is None:
+            return "Model check: not made; do not take these estimates as credible unchecked."
+        if a.adequate:
+            return "Model check: adequate (the model explains the data to within the noise)."
+        return "Model check: INADEQUATE, estimates not credible: " + "; ".join(a.reasons) + "."
 
     # --- draws and summaries ---------------------------------------------------------
     def _var(self, name: str):
@@ -107,10 +156,17 @@ class Identification:
         return dm.L({b: self.draws(b) for b in dm.names}, w)
 
     def summary(self, prob: float = 0.9):
-        """ArviZ summary table (pandas DataFrame): mean, sd, equal-tailed interval, R-hat, ESS."""
+        """ArviZ summary table (pandas DataFrame): mean, sd, equal-tailed interval, R-hat, ESS.
+
+        The table opens with the model check's :attr:`verdict` (its index name, and
+        ``attrs["verdict"]``).
+        """
         import arviz as az
 
-        return az.summary(self.idata, ci_prob=v.probability(prob), ci_kind="eti")
+        table = az.summary(self.idata, ci_prob=v.probability(prob), ci_kind="eti")
+        table.attrs["verdict"] = self.verdict
+        table.index.name = self.verdict
+        return table
 
     def to_netcdf(self, path: str | Path) -> Path:
         """Write the DataTree to a netCDF-4 file (h5netcdf engine); returns the path."""
@@ -120,7 +176,8 @@ class Identification:
 
     def __repr__(self) -> str:
         return (
-            f"Identification(model={self.model!r}, likelihood={self.likelihood!r}, "
+            f"Identification(adequate={self.adequate}, model={self.model!r}, "
+            f"likelihood={self.likelihood!r}, "
             f"variables={self.var_names}, converged={self.converged}, "
             f"rhat_max={self.rhat_max:.4f}, ess_min={self.ess_min:.0f})"
         )
@@ -148,3 +205,31 @@ def load(path: str | Path) -> Identification:
     if not need <= set(tree.attrs) or "posterior" not in tree.children:
         raise ValueError(f"path {str(path)!r} was not written by Identification.to_netcdf")
     return Identification(tree)
+
+
+def store_adequacy(tree, adequacy: Adequacy) -> None:
+    """Write ``adequacy`` into ``tree`` (group ``adequacy`` and root ``adequate``)."""
+    import xarray as xr
+
+    nan = float("nan")
+    ds = xr.Dataset(
+        {
+            "misfit": (("band", "row", "col"), adequacy.misfit),
+            "rho": (("band", "row", "col"), adequacy.rho),
+            "band_lo": ("band", adequacy.bands[:, 0]),
+            "band_hi": ("band", adequacy.bands[:, 1]),
+        },
+        attrs={
+            "adequate": int(adequacy.adequate),
+            "reasons": json.dumps(list(adequacy.reasons)),
+            "reference": adequacy.reference,
+            "threshold": adequacy.threshold,
+            "noise_level": nan if adequacy.noise_level is None else adequacy.noise_level,
+            "limiting_frequency": nan
+            if adequacy.limiting_frequency is None
+            else adequacy.limiting_frequency,
+            "means": "mean |(H - H_model)/sigma|^2 per band, element; see bayesdsm.posterior.adequacy",
+        },
+    )
+    tree["adequacy"] = xr.DataTree(ds)
+    tree.attrs["adequate"] = int(adequacy.adequate)

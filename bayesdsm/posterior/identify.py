@@ -10,13 +10,14 @@ from .. import _validate as v
 from .._linalg import inv
 from .._prepare import damping_count, prepare
 from ..dsm import fit_stiffness
-from ..errors import ConvergenceWarning
+from ..errors import ConvergenceWarning, ModelInadequacyWarning
 from ..model import damping
 from ..model.datatree import build
 from ..model.layout import Layout
 from ..propagation import dsm_data
 from ..types import DAMPING_MODELS
-from .identification import Identification
+from .adequacy import check
+from .identification import Identification, store_adequacy
 from .laplace import dsm_mode, frf_mode
 from .likelihood import DSMLikelihood, FRFLikelihood
 from .sampler import RHAT_MAX, run_ensembles, sampler_options
@@ -111,8 +112,8 @@ def identify(
     layout = Layout(Hr.shape[-1], tuple(blocks), noise is None)
     opts = sampler_options(sampler, layout.n_par)
 
+    start = fit_stiffness(inv(Hr), f, model, p)
     if likelihood == "frf":
-        start = fit_stiffness(inv(Hr), f, model, p)
         lik = FRFLikelihood(Hr, w, sigma0, layout, dm.psd_lines(w))
         theta_hat, root = _best_frf_mode(
             lik, layout, [_start_matrices(start, dm), modal_start(Hr, w, blocks)]
@@ -173,7 +174,26 @@ def identify(
             "chains": "independent emcee ensembles; walkers of one ensemble pooled walker-major",
         }
     )
+    adequacy = _check(run, layout, start, Hr, f, sigma0, model, noise is not None)
+    store_adequacy(tree, adequacy)
+    if not adequacy.adequate:
+        warnings.warn(
+            "the identified model does not explain the data, so its estimates are not "
+            "credible: " + "; ".join(adequacy.reasons),
+            ModelInadequacyWarning,
+            stacklevel=2,
+        )
     return Identification(tree)
+
+
+def _check(run, layout: Layout, start, Hr, f, sigma0, model: str, noise_given: bool):
+    """The posterior predictive check (:func:`.adequacy.check`) of the run's draws."""
+    mats = {k: a.reshape(-1, *a.shape[2:]) for k, a in layout.unpack(run.theta).items()}
+    log_s = mats.pop("log_scale", None)
+    mats.setdefault("K", start.K)  # the DSM likelihood samples the damping only
+    mats.setdefault("M", start.M)
+    level = None if log_s is None else float(np.mean(np.exp(log_s)))
+    return check(Hr, f, sigma0, mats, model, level, noise_given)
 
 
 def _best_frf_mode(lik: FRFLikelihood, layout: Layout, starts: list) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,242 @@
+"""Posterior predictive check of an identification: whether the model explains the data.
+
+From the posterior mean (K, M and the damping; for the DSM likelihood, which samples the
+damping only, K and M of the DSM fit) the receptance ``Ĥ = (K − ω²M + jL(ω))⁻¹`` is
+synthesised on the lines and the residuals standardised by the noise model the
+likelihood used, ``e = (H − Ĥ)/σ`` with ``σ`` the given std, or ``s̄·|H|`` with ``s̄``
+the posterior mean of ``noise_scale`` when the level was estimated (receptance domain).
+Their mean ``|e|²`` per band (``N_BANDS`` bands of equal line count) and element is ≈ 1
+for an adequate model.
+
+The model is called inadequate when one of these rules fails, each with its reason:
+
+(a) *Estimated noise level* ``s̄ > NOISE_MAX`` (0.1, i.e. −20 dB). The random error of a
+    usable FRF estimate is a few per cent (H1 with coherence 0.9 and 20 averages gives
+    ``√((1−γ²)/(2nγ²)) ≈ 5 %``); a level of ``s`` means the model misses a fraction ``s``
+    of ``|H|``, which is the size of the damping's share of H itself off resonance, so
+    no damping estimate from such a fit is credible.
+(b) *Misfit concentrated in a band or element.* Under the model ``2n·mean|e|²`` of ``n``
+    complex residuals is ``χ²₂ₙ``; a band-element cell is flagged when its mean ``|e|²``
+    exceeds the reference (1 for a given noise, the global mean for an estimated level)
+    by more than both the ``χ²`` quantile at a Bonferroni-corrected false-alarm rate
+    ``ALPHA/(bands·elements)`` (so that the check's false-alarm rate under the model is
+    at most ``ALPHA`` = 1 %) and ``MISFIT_FLOOR`` (a factor 4): an error model that is
+    not exactly the one assumed (H1 errors are neither exactly relative nor exactly
+    absolute, the level drifts over the band) moves cell means by factors of order 1,
+    which is not a model inadequacy; a missing mode or effect moves them by orders of
+    magnitude. A cell must also have *smooth* residuals, lag-1 correlation along
+    frequency ``ρ = Re Σ e_k ē_(k+1) / Σ|e_k|² > RHO_MIN`` (0.5): noise independent
+    between lines has ``ρ ≈ 0`` (≈ 1/√n spread) whatever its variance profile, and a
+    Hann-windowed H1 error has negative correlation between neighbouring lines, while
+    a model error is a smooth function of frequency (``ρ → 1``). Without it, data with
+    absolute noise fitted with the relative (estimated) error model fail on every
+    element whose ``|H|`` falls far below its band average (the ratio is then the
+    ratio of ``mean 1/|H|²``, independent of the noise level).
+(c) *Non-passive damping.* The posterior mean's net damping (trace of ``L(ω)`` over the
+    band) is not positive, or ``L(ω)`` has a negative eigenvalue at a band edge in more
+    than ``NONPSD_PROB`` (95 %) of the draws: the data then exclude a passive viscous
+    damping (the FRF likelihood's prior forbids both; the DSM likelihood's flat prior
+    does not).
+(d) *Incompleteness.* The limiting frequency of the dof set
+    (:func:`bayesdsm.diagnostics.limiting_frequency`, the lowest anti-resonance of the
+    smallest singular value of H, with the floor of the given noise, or of the estimated
+    relative level capped at ``NOISE_MAX``, so that noise makes no dips) lies
+    inside the band: there the reduced dynamic stiffness has a pole, which constant
+    K, M cannot represent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..diagnostics.detectors import limiting_frequency
+from ..diagnostics.noise_estimate import noise_floor
+from ..model import damping
+
+__all__ = [
+    "Adequacy",
+    "check",
+    "NOISE_MAX",
+    "ALPHA",
+    "MISFIT_FLOOR",
+    "RHO_MIN",
+    "NONPSD_PROB",
+    "N_BANDS",
+]
+
+#: Largest credible estimated relative noise level (rule a).
+NOISE_MAX = 0.1
+#: False-alarm rate of rule (b) under the model, Bonferroni-corrected over cells.
+ALPHA = 0.01
+#: Smallest band-element misfit ratio called inadequate (rule b).
+MISFIT_FLOOR = 4.0
+#: Smallest lag-1 correlation of a failing cell's residuals along frequency (rule b).
+RHO_MIN = 0.5
+#: Posterior probability of a non-PSD L(ω) that is called non-passive (rule c).
+NONPSD_PROB = 0.95
+#: Number of frequency bands of equal line count (fewer when there are < 8 lines each).
+N_BANDS = 8
+_MIN_LINES = 8
+
+
+@dataclass(frozen=True, eq=False)
+class Adequacy:
+    """The model check of an :class:`~bayesdsm.Identification` (see module docstring).
+
+    Attributes
+    ----------
+    adequate : bool
+        No rule failed.
+    reasons : tuple of str
+        One sentence per failed rule, saying what to do.
+    bands : ndarray, shape (n_band, 2)
+        First and last line of each band (Hz).
+    misfit : ndarray, shape (n_band, n, n)
+        Mean ``|e|²`` of each band and element (≈ 1 for an adequate model).
+    reference : float
+        What ``misfit`` is compared with: 1 (noise given) or its global mean (estimated).
+    rho : ndarray, shape (n_band, n, n)
+        Lag-1 correlation of the standardised residuals along frequency per cell.
+    threshold : float
+        The ratio ``misfit/reference`` above which a cell fails (rule b).
+    noise_level : float or None
+        Posterior mean of the relative noise level when it was estimated.
+    limiting_frequency : float or None
+        The dof set's limiting frequency (Hz), ``None`` when there is none.
+    """
+
+    adequate: bool
+    reasons: tuple[str, ...]
+    bands: np.ndarray
+    misfit: np.ndarray
+    rho: np.ndarray
+    reference: float
+    threshold: float
+    noise_level: float | None
+    limiting_frequency: float | None
+
+
+def check(
+    H: np.ndarray,
+    freqs: np.ndarray,
+    sigma: np.ndarray,
+    mats: dict[str, np.ndarray],
+    model: str,
+    noise_level: float | None,
+    noise_given: bool,
+) -> Adequacy:
+    """Posterior predictive check of the mean model ``mats`` against the receptance ``H``.
+
+    Parameters
+    ----------
+    H : ndarray, shape (n_freq, n, n), complex
+        Measured receptance (m/N).
+    freqs : ndarray, shape (n_freq,)
+        Lines (Hz).
+    sigma : ndarray, shape (n_freq, n, n)
+        The likelihood's noise std (m/N), or ``|H|`` when the level is estimated.
+    mats : dict of str to ndarray
+        Posterior draws ``(n_draw, ...)`` of ``K``, ``M`` (``(n_draw, n, n)`` or one
+        ``(n, n)`` matrix each) and of the damping blocks of ``model``.
+    model : str
+        Damping model.
+    noise_level : float or None
+        Posterior mean of ``noise_scale`` when estimated, else ``None``.
+    noise_given : bool
+        Whether ``sigma`` is the given noise (it then sets the singular values' floor).
+    """
+    f = np.asarray(freqs, dtype=float)
+    w = 2.0 * np.pi * f
+    dm = damping.get(model)
+    mean = {k: (a.mean(axis=0) if a.ndim > 2 + (k == "L_coef") else a) for k, a in mats.items()}
+    L = dm.L({b: mean[b][None] for b in dm.names}, w)[0]
+    S = mean["K"][None] - w[:, None, None] ** 2 * mean["M"][None] + 1j * L
+    e = (H - np.linalg.inv(S)) / (sigma * (noise_level or 1.0))
+    e2 = np.abs(e) ** 2
+
+    n_b = int(min(N_BANDS, max(1, f.size // _MIN_LINES)))
+    starts = np.array([ix[0] for ix in np.array_split(np.arange(f.size), n_b)])
+    counts = np.diff(np.append(starts, f.size))
+    misfit = np.add.reduceat(e2, starts, axis=0) / counts[:, None, None]
+    lag = np.zeros(e2.shape)
+    lag[:-1] = np.real(e[1:] * np.conj(e[:-1]))
+    rho = np.add.reduceat(lag, starts, axis=0) / np.maximum(misfit * counts[:, None, None], 1e-300)
+    bands = np.stack([f[starts], f[starts + counts - 1]], axis=1)
+    ref = 1.0 if noise_level is None else float(e2.mean())
+    threshold = max(_chi2_ratio(ALPHA / misfit.size, int(counts.min())), MISFIT_FLOOR)
+
+    reasons = []
+    if noise_level is not None and noise_level > NOISE_MAX:
+        reasons.append(
+            f"the estimated noise level is {noise_level:.3g} (above {NOISE_MAX}): the model "
+            f"misses {100 * min(noise_level, 1.0):.0f} % of |H| on {f[0]:.4g}-{f[-1]:.4g} Hz, so no "
+            f"damping estimate from it is credible; fit a narrower band, measure more dofs "
+            f"or model the missing effect"
+        )
+    bad = (misfit / ref > threshold) & (rho > RHO_MIN)
+    if bad.any():
+        b, i, j = np.nonzero(bad)
+        cells = sorted(set(zip(b.tolist(), zip(i.tolist(), j.tolist(), strict=True), strict=True)))
+        worst = np.unravel_index(np.argmax(misfit), misfit.shape)
+        lo, hi = bands[b.min(), 0], bands[b.max(), 1]
+        els = sorted({el for _, el in cells})
+        reasons.append(
+            f"the misfit is {misfit[worst] / ref:.3g} times the noise in band "
+            f"{bands[worst[0], 0]:.4g}-{bands[worst[0], 1]:.4g} Hz, element {worst[1:]} "
+            f"(threshold {threshold:.3g}; {len(cells)} band-element cells fail, in "
+            f"{lo:.4g}-{hi:.4g} Hz, elements {els[:6]}{' ...' if len(els) > 6 else ''}): "
+            f"an unmodelled mode or effect there; exclude that band, measure more dofs, or "
+            f"model the effect (a frequency-dependent damping: model='poly')"
+        )
+    reasons += _passivity(mats, mean, dm, w)
+    level = 1.0 if noise_given else min(noise_level or 0.0, NOISE_MAX)
+    floor = noise_floor(level * sigma) if (noise_given or noise_level is not None) else None
+    f_lim = limiting_frequency(np.linalg.svd(H, compute_uv=False)[:, -1], f, floor)
+    if f_lim is not None and f_lim < f[-1]:
+        reasons.append(
+            f"the band {f[0]:.4g}-{f[-1]:.4g} Hz contains the limiting frequency "
+            f"{f_lim:.4g} Hz of these {H.shape[-1]} dofs (a pole of their reduced dynamic "
+            f"stiffness, which constant K and M cannot represent): fit below about "
+            f"{f_lim / 3:.4g} Hz or measure more dofs"
+        )
+    return Adequacy(
+        adequate=not reasons,
+        reasons=tuple(reasons),
+        bands=bands,
+        misfit=misfit,
+        rho=rho,
+        reference=ref,
+        threshold=float(threshold),
+        noise_level=None if noise_level is None else float(noise_level),
+        limiting_frequency=f_lim,
+    )
+
+
+def _chi2_ratio(alpha: float, n: int) -> float:
+    """Upper ``alpha`` quantile of ``χ²₂ₙ/(2n)``: of a mean of ``n`` values ``|e|²``."""
+    from scipy.stats import chi2
+
+    return float(chi2.isf(alpha, 2 * n) / (2 * n))
+
+
+def _passivity(mats: dict, mean: dict, dm: damping.DampingModel, w: np.ndarray) -> list[str]:
+    """Rule (c): the reasons a damping is not passive (net negative, or non-PSD)."""
+    out = []
+    net = dm.net({b: mean[b] for b in dm.names}, w)
+    if net <= 0:
+        out.append(
+            f"the posterior mean damping is net negative (mean trace of L(w) {net:.3g} N/m): "
+            f"is H conjugated or a channel reversed? See bayesdsm.diagnose"
+        )
+    draws = {b: (mats[b] if mats[b].ndim > 2 + (b == "L_coef") else mats[b][None]) for b in dm.names}
+    lam = np.linalg.eigvalsh(dm.L(draws, dm.psd_lines(w))).min(axis=(-2, -1))  # (n_draw,)
+    p = float(np.mean(lam < 0))
+    if not out and p > NONPSD_PROB:
+        out.append(
+            f"L(w) has a negative eigenvalue in {100 * p:.0f} % of the posterior draws (not "
+            f"passive): the data exclude a PSD {dm.name} damping on this band; use the 'frf' "
+            f"likelihood (PSD prior), a narrower band, or other dofs"
+        )
+    return out

@@ -1,12 +1,12 @@
 """Posterior predictive check of an identification: whether the model explains the data.
 
-From the posterior mean (K, M and the damping; for the DSM likelihood, which samples the
-damping only, K and M of the DSM fit) the receptance ``Ĥ = (K − ω²M + jL(ω))⁻¹`` is
-synthesised on the lines and the residuals standardised by the noise model the
-likelihood used, ``e = (H − Ĥ)/σ`` with ``σ`` the given std, or ``s̄·|H|`` with ``s̄``
-the posterior mean of ``noise_scale`` when the level was estimated (receptance domain).
-Their mean ``|e|²`` per band (``N_BANDS`` bands of equal line count) and element is ≈ 1
-for an adequate model.
+From the FRF likelihood's mode (K, M and the damping; for the DSM likelihood, which
+samples the damping only, its posterior mean with K and M of the DSM fit) the
+receptance ``Ĥ = (K − ω²M + jL(ω))⁻¹`` is synthesised on the lines and the residuals
+standardised by the noise model the likelihood used, ``e = (H − Ĥ)/σ`` with ``σ`` the
+given std, or ``s̄·|H|`` with ``s̄`` the posterior mean of ``noise_scale`` when the level
+was estimated (receptance domain). Their mean ``|e|²`` per band (``N_BANDS`` bands of
+equal line count) and element is ≈ 1 for an adequate model.
 
 The model is called inadequate when one of these rules fails, each with its reason:
 
@@ -24,7 +24,8 @@ The model is called inadequate when one of these rules fails, each with its reas
     not exactly the one assumed (H1 errors are neither exactly relative nor exactly
     absolute, the level drifts over the band) moves cell means by factors of order 1,
     which is not a model inadequacy; a missing mode or effect moves them by orders of
-    magnitude. A cell must also have *smooth* residuals, lag-1 correlation along
+    magnitude. Not applied to the DSM likelihood (see :func:`check`). A cell must also
+    have *smooth* residuals, lag-1 correlation along
     frequency ``ρ = Re Σ e_k ē_(k+1) / Σ|e_k|² > RHO_MIN`` (0.5): noise independent
     between lines has ``ρ ≈ 0`` (≈ 1/√n spread) whatever its variance profile, and a
     Hann-windowed H1 error has negative correlation between neighbouring lines, while
@@ -126,8 +127,10 @@ def check(
     model: str,
     noise_level: float | None,
     noise_given: bool,
+    point: dict[str, np.ndarray] | None = None,
+    judge_misfit: bool = True,
 ) -> Adequacy:
-    """Posterior predictive check of the mean model ``mats`` against the receptance ``H``.
+    """Posterior predictive check of the model ``mats`` against the receptance ``H``.
 
     Parameters
     ----------
@@ -146,13 +149,24 @@ def check(
         Posterior mean of ``noise_scale`` when estimated, else ``None``.
     noise_given : bool
         Whether ``sigma`` is the given noise (it then sets the singular values' floor).
+    point : dict of str to ndarray, optional
+        One parameter set (``K``, ``M``, damping, each ``(n, n)`` or ``(P, n, n)``) at
+        which ``H`` is synthesised; default the posterior mean of ``mats``.
+        :func:`bayesdsm.identify` passes the FRF likelihood's mode: the misfit of the
+        best fit is what judges the model, and a short or unconverged chain's mean can
+        sit off it where H is most sensitive (near resonances).
+    judge_misfit : bool
+        Apply rule (b). ``False`` for the DSM likelihood, which samples no K, M: its
+        table is that of the DSM fit's K, M, whose resonances are shifted by the
+        noise far more than an FRF fit's, so it is reported but not judged.
     """
     f = np.asarray(freqs, dtype=float)
     w = 2.0 * np.pi * f
     dm = damping.get(model)
     mean = {k: (a.mean(axis=0) if a.ndim > 2 + (k == "L_coef") else a) for k, a in mats.items()}
-    L = dm.L({b: mean[b][None] for b in dm.names}, w)[0]
-    S = mean["K"][None] - w[:, None, None] ** 2 * mean["M"][None] + 1j * L
+    pt = mean if point is None else point
+    L = dm.L({b: pt[b][None] for b in dm.names}, w)[0]
+    S = pt["K"][None] - w[:, None, None] ** 2 * pt["M"][None] + 1j * L
     e = (H - np.linalg.inv(S)) / (sigma * (noise_level or 1.0))
     e2 = np.abs(e) ** 2
 
@@ -175,11 +189,11 @@ def check(
             f"damping estimate from it is credible; fit a narrower band, measure more dofs "
             f"or model the missing effect"
         )
-    bad = (misfit / ref > threshold) & (rho > RHO_MIN)
+    bad = (misfit / ref > threshold) & (rho > RHO_MIN) & judge_misfit
     if bad.any():
         b, i, j = np.nonzero(bad)
         cells = sorted(set(zip(b.tolist(), zip(i.tolist(), j.tolist(), strict=True), strict=True)))
-        worst = np.unravel_index(np.argmax(misfit), misfit.shape)
+        worst = tuple(int(x) for x in np.unravel_index(np.argmax(misfit), misfit.shape))
         lo, hi = bands[b.min(), 0], bands[b.max(), 1]
         els = sorted({el for _, el in cells})
         reasons.append(

@@ -174,7 +174,7 @@ def identify(
             "chains": "independent emcee ensembles; walkers of one ensemble pooled walker-major",
         }
     )
-    adequacy = _check(run, layout, start, Hr, f, sigma0, model, noise is not None)
+    adequacy = _check(run, layout, start, theta_hat, likelihood, Hr, f, sigma0, model, noise)
     store_adequacy(tree, adequacy)
     if not adequacy.adequate:
         warnings.warn(
@@ -186,14 +186,20 @@ def identify(
     return Identification(tree)
 
 
-def _check(run, layout: Layout, start, Hr, f, sigma0, model: str, noise_given: bool):
-    """The posterior predictive check (:func:`.adequacy.check`) of the run's draws."""
+def _check(run, layout: Layout, start, theta_hat, likelihood: str, Hr, f, sigma0, model, noise):
+    """The posterior predictive check (:func:`.adequacy.check`) of the run's draws.
+
+    The FRF likelihood is checked at its mode ``theta_hat``, the DSM likelihood at its
+    posterior mean with the DSM fit's K, M (it samples the damping only).
+    """
     mats = {k: a.reshape(-1, *a.shape[2:]) for k, a in layout.unpack(run.theta).items()}
     log_s = mats.pop("log_scale", None)
-    mats.setdefault("K", start.K)  # the DSM likelihood samples the damping only
+    mats.setdefault("K", start.K)
     mats.setdefault("M", start.M)
     level = None if log_s is None else float(np.mean(np.exp(log_s)))
-    return check(Hr, f, sigma0, mats, model, level, noise_given)
+    frf = likelihood == "frf"
+    point = layout.unpack(theta_hat) if frf else None
+    return check(Hr, f, sigma0, mats, model, level, noise is not None, point, judge_misfit=frf)
 
 
 def _best_frf_mode(lik: FRFLikelihood, layout: Layout, starts: list) -> tuple[np.ndarray, np.ndarray]:

@@ -67,12 +67,18 @@ def collect_errors(args: argparse.Namespace) -> list[str]:
     """One message per option holding a :class:`Bad` value, in the namespace's order."""
     out = []
     for dest, val in vars(args).items():
-        vals = val if isinstance(val, (list, tuple)) else [val]
-        for item in vals:
+        for item in _flat(val):
             if isinstance(item, Bad):
                 flag = dest if dest in ("files", "file") else "--" + dest.replace("_", "-")
                 out.append(f"argument {flag}: {item.reason}")
     return out
+
+
+def _flat(val: object) -> list:
+    """The values of an option: nested lists (an ``append`` of ``nargs``) flattened."""
+    if isinstance(val, (list, tuple)):
+        return [item for v in val for item in _flat(v)]
+    return [val]
 
 
 def _number(text: str) -> float:

@@ -119,7 +119,9 @@ def test_dsm_likelihood_non_psd_damping_is_inadequate():
 
 def test_dsm_likelihood_of_conjugated_data_is_net_negative():
     H = bayesdsm.seed_4dof().frf(F)
-    res = _inadequate(_noisy(H, 1e-3 * np.abs(H), 0).conj(), likelihood="dsm", noise=1e-3)
+    # prepare's convention check sees the conjugation first; the model check must too
+    with pytest.warns(bayesdsm.ConventionWarning):
+        res = _inadequate(_noisy(H, 1e-3 * np.abs(H), 0).conj(), likelihood="dsm", noise=1e-3)
     assert np.trace(res.mean("C")) < 0
     assert any("net negative" in r and "conjugated" in r for r in res.adequacy.reasons)
 

@@ -129,6 +129,7 @@ def check(
     noise_given: bool,
     point: dict[str, np.ndarray] | None = None,
     judge_misfit: bool = True,
+    relative_level: float | None = None,
 ) -> Adequacy:
     """Posterior predictive check of the model ``mats`` against the receptance ``H``.
 
@@ -159,6 +160,10 @@ def check(
         Apply rule (b). ``False`` for the DSM likelihood, which samples no K, M: its
         table is that of the DSM fit's K, M, whose resonances are shifted by the
         noise far more than an FRF fit's, so it is reported but not judged.
+    relative_level : float, optional
+        For an estimated error model other than the relative one (``sigma`` its
+        estimate, passed as a given noise): its median ``σ/|H|``, which rule (a) judges
+        in place of ``noise_level`` (for the relative model the two are the same).
     """
     f = np.asarray(freqs, dtype=float)
     w = 2.0 * np.pi * f
@@ -182,10 +187,11 @@ def check(
     threshold = max(_chi2_ratio(ALPHA / misfit.size, int(counts.min())), MISFIT_FLOOR)
 
     reasons = []
-    if noise_level is not None and noise_level > NOISE_MAX:
+    judged = noise_level if relative_level is None else relative_level
+    if judged is not None and judged > NOISE_MAX:
         reasons.append(
-            f"the estimated noise level is {noise_level:.3g} (above {NOISE_MAX}): the model "
-            f"misses {100 * min(noise_level, 1.0):.0f} % of |H| on {f[0]:.4g}-{f[-1]:.4g} Hz, so no "
+            f"the estimated noise level is {judged:.3g} (above {NOISE_MAX}): the model "
+            f"misses {100 * min(judged, 1.0):.0f} % of |H| on {f[0]:.4g}-{f[-1]:.4g} Hz, so no "
             f"damping estimate from it is credible; fit a narrower band, measure more dofs "
             f"or model the missing effect"
         )

@@ -27,7 +27,9 @@ class Identification:
         ArviZ 1.x DataTree with groups ``posterior`` (``"C"``, ``"D"``, ``"L_coef"``,
         ``"K"``, ``"M"`` where sampled, dims ``("chain", "draw", "row", "col")``;
         ``L_coef`` has ``("chain", "draw", "order", "row", "col")``; ``"noise_scale"``
-        where the noise was estimated), ``log_likelihood`` (``"H"``, dims
+        where the relative level was estimated; ``"noise_params"``, dims ``("chain",
+        "draw", "noise_param")``, the log-std parameters of another estimated error
+        model), ``log_likelihood`` (``"H"``, dims
         ``("chain", "draw", "freq")``: one value per frequency line), ``observed_data``
         (``"H"``, the receptance, dims ``("freq", "row", "col")``) and ``sample_stats``
         (``"lp"``) and, for a result of :func:`bayesdsm.identify`, ``adequacy`` (the
@@ -35,8 +37,8 @@ class Identification:
         ``"band_hi"`` (Hz); attributes ``adequate``, ``reasons`` (JSON list),
         ``reference``, ``threshold``, ``noise_level``, ``limiting_frequency``, NaN for
         none). Chains are independent emcee ensembles, each ensemble's walkers pooled
-        walker after walker. Root attributes record the model, likelihood, noise,
-        convergence and sampler settings.
+        walker after walker. Root attributes record the model, likelihood, noise (and
+        ``noise_model``, ``noise_model_reason``), convergence and sampler settings.
     """
 
     idata: object
@@ -66,6 +68,27 @@ class Identification:
     def likelihood(self) -> str:
         """``"frf"`` or ``"dsm"``."""
         return str(self.idata.attrs["likelihood"])
+
+    @property
+    def noise_model(self) -> str:
+        """The error model used (see :func:`bayesdsm.identify`'s ``noise``).
+
+        ``"given"``, ``"relative"``, ``"absolute"``, ``"mixture"`` or ``"smooth"``. For a
+        tree written before error models were recorded: ``"relative"`` where
+        ``noise_scale`` was sampled, else ``"given"``.
+        """
+        if "noise_model" in self.idata.attrs:
+            return str(self.idata.attrs["noise_model"])
+        return "relative" if "noise_scale" in self.idata["posterior"].data_vars else "given"
+
+    @property
+    def noise_model_reason(self) -> str:
+        """Why :attr:`noise_model` was used.
+
+        The block PSIS-LOO comparison (ΔELPD ± SE and Pareto k per candidate) when the
+        data chose it, else how it was given.
+        """
+        return str(self.idata.attrs.get("noise_model_reason", "not recorded"))
 
     @property
     def var_names(self) -> list[str]:

@@ -1,38 +1,54 @@
-"""``bayesdsm.identify``: posterior distributions of the damping (and K, M) by emcee."""
+"""``bayesdsm.identify``: posterior distributions of the damping (and K, M) by emcee.
+
+Where the noise is unknown (``noise=None``) the error model is chosen by the data
+(:mod:`bayesdsm.posterior.noise_choice`); a name forces one; a float or an array gives
+the noise (``"given"``).
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
+from collections.abc import Mapping
 
 import numpy as np
 
 from .. import _validate as v
 from .._linalg import inv
-from .._prepare import damping_count, prepare
+from .._prepare import Measurement, damping_count, min_lines, prepare
 from ..dsm import fit_stiffness
 from ..errors import ConvergenceWarning, ModelInadequacyWarning
 from ..model import damping
 from ..model.datatree import build
+from ..model.error_models import ERROR_MODELS
+from ..model.forward import unwindow
 from ..model.layout import Layout
 from ..propagation import dsm_data
 from ..types import DAMPING_MODELS
 from .adequacy import check
 from .identification import Identification, store_adequacy
-from .laplace import dsm_mode, frf_mode
+from .laplace import dsm_mode
 from .likelihood import DSMLikelihood, FRFLikelihood
+from .noise_choice import Candidate, error_mode, frf_fit, select
 from .sampler import RHAT_MAX, run_ensembles, sampler_options
 from .start import modal_start
 
-__all__ = ["identify"]
+__all__ = ["identify", "NOISE_MODELS", "SETTINGS"]
 
 LIKELIHOODS = ("frf", "dsm")
+#: Names ``noise`` accepts (error models fitted with the matrices).
+NOISE_MODELS = ERROR_MODELS
+#: Keys of ``settings`` (as :func:`bayesdsm.criticize`).
+SETTINGS = ("exponential_window_tau_s",)
 _CHUNK = 256  # parameter sets per batch when computing the pointwise log-likelihood
 
 
 def identify(
     H: np.ndarray,
-    freqs: np.ndarray,
+    freqs: np.ndarray | None = None,
     *,
+    band: tuple[float, float] | None = None,
+    settings: Mapping | None = None,
     kind: str = "receptance",
     model: str = "viscous",
     likelihood: str = "frf",
@@ -46,11 +62,19 @@ def identify(
 
     Parameters
     ----------
-    H : ndarray, shape (n_freq, n, n), complex
+    H : ndarray, shape (n_freq, n, n), complex, or FRFData
         Measured FRF matrix, convention ``exp(+jωt)``: ``H = (K − ω²M + jL(ω))⁻¹`` for
         receptance. A conjugated FRF flips the sign of L and violates the PSD prior.
-    freqs : ndarray, shape (n_freq,)
-        Frequencies in Hz, strictly increasing, > 0.
+        An :class:`bayesdsm.io.FRFData` gives ``freqs`` and ``kind`` too.
+    freqs : ndarray, shape (n_freq,), optional
+        Frequencies in Hz, strictly increasing, > 0; ``None`` only with an ``FRFData``.
+    band : (float, float), optional
+        ``(f_lo, f_hi)`` in Hz: only the lines with ``f_lo <= f <= f_hi`` are used.
+    settings : dict, optional
+        ``{"exponential_window_tau_s": τ}``: the records were multiplied by a known
+        exponential window ``e^{−t/τ}`` (an impact test); the model is evaluated at
+        ``s = 1/τ + jω``, so the posterior is of the structure's own M, K, C, as in
+        :func:`bayesdsm.criticize`. Needs ``model="viscous"`` and ``likelihood="frf"``.
     kind : {"receptance", "mobility", "accelerance"}
         Units of ``H``; converted to receptance by ``(jω)^-p``.
     model : {"viscous", "structural", "viscous+structural", "poly"}
@@ -62,11 +86,18 @@ def identify(
         ``"dsm"``: Gaussian on the symmetrised ``Imag H⁻¹`` of every line, variance
         propagated to first order (``δS = −S δH S``); damping only, flat prior, so the
         posterior is exactly Gaussian when the noise is known.
-    noise : None, float or array
-        ``None``: the relative noise level ``s`` (std ``s·|H|``) is a parameter (flat
-        prior on ``log s``; ``"noise_scale"`` in the posterior). A float ``r``: complex
-        noise of std ``r·|H|`` per element and line. An array broadcastable to ``H``:
-        absolute standard deviations in the units of ``kind``.
+    noise : None, str, float or array
+        ``None``: unknown; every error model of :data:`NOISE_MODELS` is fitted and the
+        data choose one by block PSIS-LOO (:mod:`bayesdsm.posterior.noise_choice`;
+        ``likelihood="dsm"``: relative only). A name forces that model: ``"relative"``
+        (std ``s·|H|``, ``s`` sampled, ``"noise_scale"`` in the posterior),
+        ``"absolute"`` (``a_ij`` per element, constant in frequency), ``"mixture"``
+        (``√(a_ij² + r²|H_ij|²)``) or ``"smooth"`` (per output channel, a quadratic in
+        ``log f`` of ``log σ``); see :mod:`bayesdsm.model.error_models` (``|H|`` is the
+        data's; priors flat on the log parameters in a wide box). The parameters of
+        the last three are sampled as ``"noise_params"``. A float ``r``: complex noise
+        of std ``r·|H|`` per element and line. An array broadcastable to ``H``:
+        absolute standard deviations in the units of ``kind`` (both ``"given"``).
     order : int, optional
         Polynomial order; required for, and only for, ``model="poly"``.
     seed : int or numpy.random.Generator, optional
@@ -74,14 +105,17 @@ def identify(
     progress : bool
         Show a progress bar.
     **sampler
-        ``n_walkers`` (even; default max(32, min(2·n_par + 2, n_par + 34))),
-        ``n_ensembles`` (4), ``max_steps`` (20000 per ensemble), ``min_ess`` (400),
-        ``max_draws`` (kept per chain, 1000).
+        ``n_walkers`` (even; default max(32, min(2·n_par + 2, n_par + 34)); raised to
+        ``n_par + 2`` where the chosen error model needs it), ``n_ensembles`` (4),
+        ``max_steps`` (20000 per ensemble), ``min_ess`` (400), ``max_draws`` (kept
+        per chain, 1000).
 
     Returns
     -------
     Identification
-        Posterior draws in an ArviZ DataTree, with convergence diagnostics.
+        Posterior draws in an ArviZ DataTree, with convergence diagnostics;
+        ``noise_model`` and ``noise_model_reason`` say which error model was used and
+        why.
 
     Warns
     -----
@@ -91,8 +125,8 @@ def identify(
     Raises
     ------
     ValueError, TypeError
-        For malformed or singular ``H``, a bad frequency grid, unknown options or
-        sampler arguments, before any work.
+        For malformed or singular ``H``, a bad frequency grid, ``band`` or
+        ``settings``, unknown options or sampler arguments, before any work.
     """
     v.choice("model", model, DAMPING_MODELS)
     v.choice("likelihood", likelihood, LIKELIHOODS)
@@ -100,7 +134,13 @@ def identify(
     if not isinstance(progress, bool):
         raise TypeError(f"progress must be a bool; received {progress!r}")
     gen = v.rng(seed)
-    meas = prepare(H, freqs, kind=kind, noise=noise, n_damping=damping_count(model, p))
+    forced, noise_arg = _noise_name(noise, likelihood)
+    decay = _decay(settings, model, likelihood)
+    lims = _band(band)
+    n_damping = damping_count(model, p)
+    meas = prepare(H, freqs, kind=kind, noise=noise_arg, n_damping=n_damping)
+    if lims is not None:
+        meas = _in_band(meas, lims, n_damping)
     Hr, f, w = meas.receptance, meas.freqs, meas.omega
     sigma0 = meas.noise_template()
     # From here on: validated receptance Hr (n_freq, n, n), f (Hz), w (rad/s), sigma0.
@@ -109,38 +149,24 @@ def identify(
     blocks = dm.blocks(p)
     if likelihood == "frf":
         blocks = [("K", 1), ("M", 1), *blocks]
-    layout = Layout(Hr.shape[-1], tuple(blocks), noise is None)
-    opts = sampler_options(sampler, layout.n_par)
+    known = meas.noise_std is not None
+    layout = Layout(Hr.shape[-1], tuple(blocks), not known)
+    sampler_options(sampler, layout.n_par)  # refuse bad options before any work
 
     start = fit_stiffness(inv(Hr), f, model, p)
+    seedseq = np.random.SeedSequence(int(gen.integers(0, 2**63)))
     if likelihood == "frf":
-        lik = FRFLikelihood(Hr, w, sigma0, layout, dm.psd_lines(w))
-        theta_hat, root = _best_frf_mode(
-            lik, layout, [_start_matrices(start, dm), modal_start(Hr, w, blocks)]
+        cand, reason = _frf_candidate(
+            Hr, f, w, sigma0, layout, dm, start, blocks, known, forced, decay, seedseq
         )
-        if not np.isfinite(lik(theta_hat))[0]:
-            # The unconstrained least-squares optimum lies outside the prior. Net negative
-            # damping (a conjugated FRF, a reversed channel) is refused; otherwise (noise
-            # pulls a PSD damping slightly off the cone) the walkers are centred on the
-            # optimum's projection onto the support.
-            mats = layout.unpack(theta_hat)
-            log_scale = mats.pop("log_scale", None)
-            if dm.net(mats, w) <= 0:
-                raise ValueError(
-                    "the least-squares fit of H has net negative damping (trace of L(ω) "
-                    "<= 0 on the band), which the passivity prior excludes: is H "
-                    "conjugated (the other sign convention) or a channel reversed? See "
-                    "bayesdsm.diagnose"
-                )
-            theta_hat = layout.pack(
-                damping.project(mats), None if log_scale is None else float(log_scale)
-            )
     else:
         y, var = dsm_data(Hr, sigma0)
         lik = DSMLikelihood(y, var, w, layout, model, p)
-        theta_hat, root = dsm_mode(lik)
+        cand = Candidate("given" if known else "relative", lik, *dsm_mode(lik))
+        reason = "noise given" if known else "likelihood='dsm' has the relative error model only"
+    lik, theta_hat, root = cand.lik, cand.theta_hat, cand.root
+    opts = sampler_options(_walkers(sampler, theta_hat.size), theta_hat.size)
 
-    seedseq = np.random.SeedSequence(int(gen.integers(0, 2**63)))
     run = run_ensembles(lik, theta_hat, root, seedseq, opts, progress)
     converged = bool(run.rhat.max() <= RHAT_MAX and run.ess.min() >= opts["min_ess"])
     if not converged:
@@ -151,13 +177,17 @@ def identify(
             ConvergenceWarning,
             stacklevel=2,
         )
-    tree = _datatree(run, lik, layout, Hr, f, converged)
+    tree = _datatree(run, lik, layout if cand.error is None else cand.lik.layout, Hr, f, converged)
+    if cand.error is not None:
+        _store_noise_params(tree, run, cand)
     tree.attrs.update(
         {
             "model": model,
             "likelihood": likelihood,
             "kind": kind,
-            "noise": meas.describe_noise(),
+            "noise": _describe(meas, cand),
+            "noise_model": cand.name,
+            "noise_model_reason": reason,
             "order": -1 if p is None else p,
             "converged": int(converged),
             "rhat_max": float(run.rhat.max()),
@@ -174,7 +204,11 @@ def identify(
             "chains": "independent emcee ensembles; walkers of one ensemble pooled walker-major",
         }
     )
-    adequacy = _check(run, layout, start, theta_hat, likelihood, Hr, f, sigma0, model, noise)
+    if lims is not None:
+        tree.attrs["band"] = np.asarray(lims, dtype=float)
+    if decay:
+        tree.attrs["exponential_window_tau_s"] = 1.0 / decay
+    adequacy = _check(run, cand, start, likelihood, Hr, f, sigma0, model, known)
     store_adequacy(tree, adequacy)
     if not adequacy.adequate:
         warnings.warn(
@@ -186,49 +220,182 @@ def identify(
     return Identification(tree)
 
 
-def _check(run, layout: Layout, start, theta_hat, likelihood: str, Hr, f, sigma0, model, noise):
+def _frf_candidate(Hr, f, w, sigma0, layout, dm, start, blocks, known, forced, decay, seedseq):
+    """The FRF likelihood of the error model used, at its mode, and why it was used.
+
+    The one place the likelihood is built (a given noise, the relative model, the
+    others and their choice), so that another data type can branch here.
+    """
+    lik = FRFLikelihood(Hr, w, sigma0, layout, dm.psd_lines(w), decay)
+    starts = [_start_matrices(start, dm, decay)]
+    if not decay:
+        starts.append(modal_start(Hr, w, blocks))
+    theta_hat, root = frf_fit(lik, layout, dm, w, starts)
+    if known:
+        return Candidate("given", lik, theta_hat, root), "noise given (standard deviations known)"
+    rel = Candidate("relative", lik, theta_hat, root)
+    if forced == "relative":
+        return rel, "forced: noise='relative'"
+    base = Layout(layout.n, layout.blocks, False)
+    names = [forced] if forced else [m for m in NOISE_MODELS if m != "relative"]
+    others = [error_mode(Hr, f, w, base, dm, m, theta_hat[: base.n_par], decay) for m in names]
+    if forced:
+        return others[0], f"forced: noise={forced!r}"
+    return select([rel, *others], seedseq)
+
+
+def _check(run, cand: Candidate, start, likelihood: str, Hr, f, sigma0, model, known: bool):
     """The posterior predictive check (:func:`.adequacy.check`) of the run's draws.
 
-    The FRF likelihood is checked at its mode ``theta_hat``, the DSM likelihood at its
-    posterior mean with the DSM fit's K, M (it samples the damping only).
+    The FRF likelihood is checked at its mode, the DSM likelihood at its posterior mean
+    with the DSM fit's K, M (it samples the damping only). An error model with
+    parameters ``η`` is checked with its ``σ`` at their posterior mean, as a given
+    noise, and rule (a) reads its median ``σ/|H|`` (for the relative model, ``s``).
     """
-    mats = {k: a.reshape(-1, *a.shape[2:]) for k, a in layout.unpack(run.theta).items()}
+    layout = cand.lik.layout
+    n0 = layout.n_par
+    mats = {k: a.reshape(-1, *a.shape[2:]) for k, a in layout.unpack(run.theta[..., :n0]).items()}
     log_s = mats.pop("log_scale", None)
     mats.setdefault("K", start.K)
     mats.setdefault("M", start.M)
-    level = None if log_s is None else float(np.mean(np.exp(log_s)))
     frf = likelihood == "frf"
-    point = layout.unpack(theta_hat) if frf else None
-    return check(Hr, f, sigma0, mats, model, level, noise is not None, point, judge_misfit=frf)
+    point = layout.unpack(cand.theta_hat[:n0]) if frf else None
+    if point is not None:
+        point.pop("log_scale", None)
+    if cand.error is not None:
+        eta = run.theta[..., n0:].reshape(-1, cand.error.k).mean(axis=0)
+        sigma = cand.error.sigma(eta)
+        ratio = float(np.median(sigma / np.abs(Hr)))
+        return check(
+            Hr, f, sigma, mats, model, None, True, point, judge_misfit=frf, relative_level=ratio
+        )
+    level = None if log_s is None else float(np.mean(np.exp(log_s)))
+    return check(Hr, f, sigma0, mats, model, level, known, point, judge_misfit=frf)
 
 
-def _best_frf_mode(lik: FRFLikelihood, layout: Layout, starts: list) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares FRF fit from each start; the best optimum inside the prior's support.
+def _noise_name(noise: object, likelihood: str) -> tuple[str | None, object]:
+    """``(forced error model or None, the noise prepare reads)``; a name means unknown."""
+    if not isinstance(noise, str):
+        return None, noise
+    if noise not in NOISE_MODELS:
+        raise TypeError(
+            f"noise must be None, one of {list(NOISE_MODELS)}, a float or an array; "
+            f"received {noise!r:.80}"
+        )
+    if likelihood == "dsm" and noise != "relative":
+        raise ValueError(
+            f"noise={noise!r} needs likelihood='frf'; the DSM likelihood has the relative "
+            f"error model only"
+        )
+    return noise, None
 
-    ``starts``: dicts of matrices (``None`` entries skipped). Optima inside the support
-    are preferred to those outside; among them, the lowest misfit wins (the first
-    start on a tie).
+
+def _decay(settings: Mapping | None, model: str, likelihood: str) -> float:
+    """``1/τ`` of ``settings["exponential_window_tau_s"]`` (0 for none), validated."""
+    if settings is None:
+        return 0.0
+    if not isinstance(settings, Mapping):
+        raise TypeError(f"settings must be a dict; received {type(settings).__name__}")
+    for k in settings:
+        v.choice("settings key", k, SETTINGS)
+    if not settings:
+        return 0.0
+    val = settings["exponential_window_tau_s"]
+    try:
+        tau = float(val)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(
+            f"settings['exponential_window_tau_s'] must be a float; received {val!r}"
+        ) from exc
+    if not np.isfinite(tau) or tau <= 0:
+        raise ValueError(f"settings['exponential_window_tau_s'] must be finite and > 0; received {tau}")
+    if model != "viscous" or likelihood != "frf":
+        raise ValueError(
+            "settings (an exponential window) needs model='viscous' and likelihood='frf'; "
+            f"received model={model!r}, likelihood={likelihood!r}"
+        )
+    return 1.0 / tau
+
+
+def _band(band: object) -> tuple[float, float] | None:
+    """``band`` as ``(f_lo, f_hi)``, finite, ``0 <= f_lo < f_hi`` (Hz), or ``None``."""
+    if band is None:
+        return None
+    try:
+        lo, hi = (float(x) for x in band)  # type: ignore[union-attr]
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"band must be (f_lo, f_hi) in Hz; received {band!r:.80}") from exc
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
+        raise ValueError(f"band must be finite with 0 <= f_lo < f_hi (Hz); received {band!r:.80}")
+    return lo, hi
+
+
+def _in_band(meas: Measurement, lims: tuple[float, float], n_damping: int) -> Measurement:
+    """The measurement on the lines inside ``lims`` (ValueError naming ``band`` if too few)."""
+    keep = (meas.freqs >= lims[0]) & (meas.freqs <= lims[1])
+    need = min_lines(n_damping)
+    if keep.sum() < need:
+        raise ValueError(
+            f"band={lims!r} keeps {int(keep.sum())} of the {meas.freqs.size} lines "
+            f"({meas.freqs[0]:.4g}-{meas.freqs[-1]:.4g} Hz); the model needs at least {need}"
+        )
+    sd = None if meas.noise_std is None else meas.noise_std[keep]
+    return dataclasses.replace(
+        meas,
+        H=meas.H[keep],
+        receptance=meas.receptance[keep],
+        freqs=meas.freqs[keep],
+        omega=meas.omega[keep],
+        noise_std=sd,
+    )
+
+
+def _walkers(sampler: dict, n_par: int) -> dict:
+    """``sampler`` with ``n_walkers`` raised to the smallest even count ≥ ``n_par + 2``."""
+    w = sampler.get("n_walkers")
+    if w is None or int(w) >= n_par + 2:
+        return sampler
+    need = n_par + 2 + (n_par % 2)
+    return {**sampler, "n_walkers": need}
+
+
+def _describe(meas: Measurement, cand: Candidate) -> str:
+    if cand.error is None:
+        return meas.describe_noise()
+    return f"estimated: error model {cand.name!r} (bayesdsm.model.error_models), noise_params sampled"
+
+
+def _store_noise_params(tree, run, cand: Candidate) -> None:
+    """Posterior ``noise_params`` ``(chain, draw, noise_param)`` of the error model."""
+    import xarray as xr
+
+    n0 = cand.lik.n_theta
+    k = cand.error.k
+    da = xr.DataArray(
+        run.theta[..., n0:],
+        dims=("chain", "draw", "noise_param"),
+        coords={"noise_param": np.arange(k)},
+        attrs={"meaning": f"log-std parameters of the {cand.name!r} error model"},
+    )
+    tree["posterior"]["noise_params"] = da
+
+
+def _start_matrices(start, dm: damping.DampingModel, decay: float = 0.0) -> dict[str, np.ndarray]:
+    """The DSM estimate's K, M and damping blocks (projected by ``frf_fit``).
+
+    With an exponential window (``decay = 1/τ``) the DSM estimate is of the windowed
+    system; its viscous K, M, C are unwindowed (:func:`~bayesdsm.model.forward.unwindow`).
     """
-    best = None
-    for mats in starts:
-        if mats is None:
-            continue
-        theta_hat, root = frf_mode(lik, layout.pack(damping.project(mats)))
-        key = (not bool(np.isfinite(lik(theta_hat))[0]), float(np.sum(lik.residuals(theta_hat) ** 2)))
-        if best is None or key < best[0]:
-            best = (key, theta_hat, root)
-    return best[1], best[2]
-
-
-def _start_matrices(start, dm: damping.DampingModel) -> dict[str, np.ndarray]:
-    """The DSM estimate's K, M and damping blocks (projected by ``_best_frf_mode``)."""
-    return {"K": start.K, "M": start.M, **dm.fields(start)}
+    mats = {"K": start.K, "M": start.M, **dm.fields(start)}
+    if decay:
+        mats["M"], mats["K"], mats["C"] = unwindow(mats["M"], mats["K"], mats["C"], decay)
+    return mats
 
 
 def _datatree(run, lik, layout: Layout, Hr: np.ndarray, f: np.ndarray, converged: bool):
     E, N, d = run.theta.shape
     flat = run.theta.reshape(-1, d)
-    mats = layout.unpack(run.theta)
+    mats = layout.unpack(run.theta[..., : layout.n_par])
     post = {name: mats[name] for name, _ in layout.blocks}
     if layout.log_scale:
         post["noise_scale"] = np.exp(mats["log_scale"])

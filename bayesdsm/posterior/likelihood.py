@@ -5,6 +5,8 @@
 each ``σ²/2``). ``DSMLikelihood``: Gaussian on the upper triangle of the symmetrised
 ``L_obs = Imag H_obs⁻¹`` with the first-order variance of ``δS = −S δH S``. Where the
 noise is unknown, ``σ = s·σ₀`` with ``log s`` a parameter (flat prior on ``log s``).
+``ErrorModelLikelihood``: the same complex Gaussian with ``σ(η)`` of an error model of
+:mod:`bayesdsm.model.error_models`, ``η`` sampled with the matrices.
 """
 
 from __future__ import annotations
@@ -12,11 +14,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..model import damping
+from ..model.error_models import ErrorModel, complex_normal_loglik
 from ..model.forward import FRFModel, Misfit
 from ..model.layout import Layout
 from ..model.noise_model import Diagonal, DiagonalNoise, loglik
 
-__all__ = ["FRFLikelihood", "DSMLikelihood"]
+__all__ = ["FRFLikelihood", "ErrorModelLikelihood", "DSMLikelihood"]
 
 _LOG_2PI = np.log(2.0 * np.pi)
 _CHUNK = 64  # parameter sets per synthesis call
@@ -43,6 +46,10 @@ class FRFLikelihood(Misfit):
         Circular frequencies on which ``L(ω)`` must be positive semidefinite
         (``DampingModel.psd_lines``: the band's ends for the linear models; a grid for
         ``poly``).
+    decay : float
+        ``1/τ`` of a known exponential window on the records (1/s): the model is
+        evaluated at ``s = 1/τ + jω`` (:class:`~bayesdsm.model.forward.FRFModel`), so that
+        the parameters are the structure's matrices; 0 for none.
 
     Notes
     -----
@@ -51,10 +58,10 @@ class FRFLikelihood(Misfit):
     ``log s``.
     """
 
-    def __init__(self, H, w, sigma0, layout: Layout, psd_lines):
+    def __init__(self, H, w, sigma0, layout: Layout, psd_lines, decay: float = 0.0):
         noise = DiagonalNoise(sigma0)
         c, self.prec, self.misfit0 = noise.symmetric_pairs(H)
-        super().__init__(FRFModel(layout, w), c, Diagonal(np.sqrt(2.0 * self.prec)))
+        super().__init__(FRFModel(layout, w, decay), c, Diagonal(np.sqrt(2.0 * self.prec)))
         self.c = c
         self.log_norm = noise.log_norm
         self.H = H
@@ -98,6 +105,65 @@ class FRFLikelihood(Misfit):
     def __call__(self, theta: np.ndarray) -> np.ndarray:
         """Log-posterior (up to a constant) of each parameter set: (W,)."""
         return self.pointwise(theta).sum(axis=-1)
+
+
+class ErrorModelLikelihood(FRFLikelihood):
+    """Complex Gaussian likelihood of the receptance with an error model ``σ(η)``.
+
+    ``θ = (matrices, η)``: the layout's ``n_par`` entries, then the error model's ``k``.
+    The whitened residual of :class:`FRFLikelihood` (for the fit of the matrices) is
+    that of the error model at ``eta_hat``; :meth:`pointwise` uses each set's own ``η``
+    on all ``n²`` elements (no symmetric-pair reduction: with ``σ_ij ≠ σ_ji`` it would
+    depend on ``η``).
+
+    Parameters
+    ----------
+    H, w, layout, psd_lines, decay
+        As :class:`FRFLikelihood` (``layout`` without ``log s``).
+    error : ErrorModel
+        The error model (on ``|H|`` of these data).
+    eta_hat : ndarray, shape (k,)
+        Its parameters at the mode.
+
+    Notes
+    -----
+    Priors: those of :class:`FRFLikelihood` on the matrices; flat on ``η`` inside the
+    error model's box (:mod:`bayesdsm.model.error_models`).
+    """
+
+    def __init__(self, H, w, layout: Layout, psd_lines, error: ErrorModel, eta_hat, decay: float = 0.0):
+        super().__init__(H, w, error.sigma(eta_hat), layout, psd_lines, decay)
+        self.error = error
+        self.n_theta = layout.n_par
+        self.full = error.pair.ravel()  # upper-triangle index of every element, row-major
+        self.Hflat = H.reshape(H.shape[0], -1)
+
+    def pointwise(self, theta: np.ndarray) -> np.ndarray:
+        """Log-likelihood per line (W, n_freq); ``-inf`` rows where the prior is zero."""
+        theta = np.atleast_2d(theta)
+        mats = self.layout.unpack(theta[:, : self.n_theta])
+        eta = theta[:, self.n_theta :]
+        ok = self.feasible(mats) & self.error.inside(eta)
+        out = np.full((theta.shape[0], self.w.size), -np.inf)
+        if not ok.any():
+            return out
+        sub = {k: val[ok] for k, val in mats.items()}
+        eta = eta[ok]
+        ll = np.empty((int(ok.sum()), self.w.size))
+        for start in range(0, ll.shape[0], _CHUNK):
+            part = {k: val[start : start + _CHUNK] for k, val in sub.items()}
+            try:
+                Hm = self.model.receptance(part)[..., self.full]  # (w, F, n²)
+            except np.linalg.LinAlgError:
+                ll[start : start + _CHUNK] = -np.inf
+                continue
+            e = self.Hflat[None] - Hm
+            lv = self.error.log_var(eta[start : start + _CHUNK])
+            lv = lv.reshape(*lv.shape[:-2], -1)
+            ll[start : start + _CHUNK] = complex_normal_loglik(e.real**2 + e.imag**2, lv).sum(axis=-1)
+        ll[~np.isfinite(ll)] = -np.inf
+        out[ok] = ll
+        return out
 
 
 class DSMLikelihood:

@@ -1,0 +1,193 @@
+"""The error model of ``identify(noise=None)``: fit every candidate, choose by block LOO.
+
+Each candidate of :data:`bayesdsm.model.error_models.ERROR_MODELS` is fitted at its
+mode: the matrices by the engine's least squares with the whitening of the current
+``η``, alternated with the maximum-likelihood ``η`` given the residuals
+(:func:`error_mode`). Its Laplace approximation (matrices: Gauss–Newton covariance;
+``η``: the inverse expected information, orthogonal to the matrices) gives
+:data:`N_DRAWS` draws, and PSIS-LOO scores it on blocks of :data:`BLOCK_LINES` adjacent
+lines: a window correlates the errors of neighbouring lines (Hann: 2/3 and 1/6 for the
+first and second neighbour), so leaving out one line does not leave out its
+information, and per-line LOO is not valid; with six-line blocks the correlation
+across a block's edge touches 2 of its 6 lines.
+
+Rule (:func:`select`): the model of highest ELPD is the reference; the chosen model is
+the simplest (fewest noise parameters; ties in the order of ``ERROR_MODELS``) whose
+ELPD is within ``max(SELECT_SE·SE, SELECT_FLOOR)`` of it, SE the standard error of
+the blockwise difference. Two standard errors and a floor of 4 (Sivula, Magnusson &
+Vehtari 2022: below |ΔELPD| ≈ 4 the normal approximation is unreliable) keep a simpler
+model unless the data clearly want the richer one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model import damping
+from ..model.error_models import ERROR_MODELS, ErrorModel, fisher, fit_eta, make
+from ..model.fit import sqrt_cov_scaled
+from ..model.layout import Layout
+from .laplace import frf_mode
+from .likelihood import ErrorModelLikelihood, FRFLikelihood
+
+__all__ = ["Candidate", "error_mode", "select", "frf_fit", "BLOCK_LINES", "N_DRAWS"]
+
+#: Adjacent lines per left-out block of the LOO comparison.
+BLOCK_LINES = 6
+#: Laplace draws per candidate for the comparison.
+N_DRAWS = 400
+#: Standard errors, and ELPD floor, within which the simpler model is kept.
+SELECT_SE = 2.0
+SELECT_FLOOR = 4.0
+_ALTERNATE = 6  # largest number of (matrices, η) alternations
+_ETA_TOL = 1e-3  # their stopping change of η (log units)
+#: Largest Laplace sd of an ``η`` (log units): a level at its prior's bound (the ``a`` of
+#: a mixture on relative noise) has almost no information, and draws spread over
+#: decades would reach where it matters although its posterior stays at the bound.
+_ETA_SD_MAX = 0.5
+
+
+@dataclass(eq=False)
+class Candidate:
+    """A fitted error model: its likelihood, mode and Laplace root.
+
+    ``name``: the error model (``"given"`` for a given noise); ``error``: the
+    :class:`~bayesdsm.model.error_models.ErrorModel` (``None`` for ``"relative"``
+    and ``"given"``, sampled through :class:`FRFLikelihood`).
+    """
+
+    name: str
+    lik: FRFLikelihood
+    theta_hat: np.ndarray
+    root: np.ndarray
+    error: ErrorModel | None = None
+
+    @property
+    def eta_hat(self) -> np.ndarray | None:
+        """The error model's parameters at the mode (``None`` without one)."""
+        return None if self.error is None else self.theta_hat[self.lik.n_theta :]
+
+
+def frf_fit(lik: FRFLikelihood, layout: Layout, dm, w: np.ndarray, starts: list):
+    """Least-squares mode of ``lik`` from the best of ``starts``, inside the prior.
+
+    Returns ``(theta_hat, root)``. Where the unconstrained optimum lies outside the
+    prior: net negative damping (a conjugated FRF, a reversed channel) is refused
+    (``ValueError``); otherwise (noise pulls a PSD damping slightly off the cone) the
+    mode is projected onto the support.
+    """
+    best = None
+    for mats in starts:
+        if mats is None:
+            continue
+        theta_hat, root = frf_mode(lik, layout.pack(damping.project(mats)))
+        key = (not bool(np.isfinite(lik(theta_hat))[0]), float(np.sum(lik.residuals(theta_hat) ** 2)))
+        if best is None or key < best[0]:
+            best = (key, theta_hat, root)
+    theta_hat, root = best[1], best[2]
+    if not np.isfinite(lik(theta_hat))[0]:
+        mats = layout.unpack(theta_hat)
+        log_scale = mats.pop("log_scale", None)
+        if dm.net(mats, w) <= 0:
+            raise ValueError(
+                "the least-squares fit of H has net negative damping (trace of L(ω) "
+                "<= 0 on the band), which the passivity prior excludes: is H "
+                "conjugated (the other sign convention) or a channel reversed? See "
+                "bayesdsm.diagnose"
+            )
+        theta_hat = layout.pack(damping.project(mats), None if log_scale is None else float(log_scale))
+    return theta_hat, root
+
+
+def error_mode(
+    H, f, w, layout: Layout, dm, name: str, theta0: np.ndarray, decay: float = 0.0
+) -> Candidate:
+    """Joint mode of the matrices and the error model ``name``, and its Laplace root.
+
+    ``layout``: the matrices only (no ``log s``); ``theta0``: their start (the
+    relative model's mode). Alternates the least-squares fit of the matrices at fixed
+    ``η`` with the maximum-likelihood ``η`` at fixed matrices until ``η`` moves less
+    than 1e-3 (at most 6 times).
+    """
+    err = make(name, np.abs(H), f)
+    theta, eta = np.asarray(theta0, dtype=float), None
+    psd = dm.psd_lines(w)
+    for _ in range(_ALTERNATE):
+        e2 = _residual2(H, w, layout, theta, decay)
+        new = fit_eta(err, e2, eta)
+        moved = np.inf if eta is None else float(np.max(np.abs(new - eta)))
+        eta = new
+        lik = FRFLikelihood(H, w, err.sigma(eta), layout, psd, decay)
+        theta, root = frf_fit(lik, layout, dm, w, [layout.unpack(theta)])
+        if moved < _ETA_TOL:
+            break
+    info = fisher(err, eta)
+    cov = np.linalg.pinv(info, hermitian=True)
+    sd = np.minimum(np.sqrt(np.clip(np.diag(cov), 0.0, None)), _ETA_SD_MAX)
+    corr = cov / np.outer(np.sqrt(np.diag(cov)), np.sqrt(np.diag(cov)))
+    root_eta = sqrt_cov_scaled(corr * np.outer(sd, sd), sd)
+    P, k = root.shape[0], err.k
+    joint = np.zeros((P + k, P + k))
+    joint[:P, :P], joint[P:, P:] = root, root_eta
+    full = ErrorModelLikelihood(H, w, layout, psd, err, eta, decay)
+    return Candidate(name, full, np.concatenate([theta, eta]), joint, err)
+
+
+def _residual2(H, w, layout: Layout, theta: np.ndarray, decay: float) -> np.ndarray:
+    """``|H − Ĥ(θ)|²`` of every element and line (n_freq, n, n)."""
+    from ..model.forward import FRFModel
+
+    Hm = FRFModel(layout, w, decay).receptance(layout.unpack(theta[None]), full=True)[0]
+    return np.abs(H - Hm) ** 2
+
+
+def block_loglik(cand: Candidate, seedseq: np.random.SeedSequence, n_draws: int = N_DRAWS):
+    """Laplace draws' log-likelihood per block of lines: ``(4, n_draws/4, n_block)``.
+
+    Draws outside the prior's support are dropped (the Laplace approximation of a
+    truncated posterior), and the rest trimmed to a multiple of 4 chains.
+    """
+    rng = np.random.default_rng(seedseq)
+    z = rng.standard_normal((n_draws, cand.theta_hat.size))
+    X = cand.theta_hat[None] + z @ cand.root.T
+    if cand.error is not None:
+        n0 = cand.lik.n_theta
+        X[:, n0:] = np.clip(X[:, n0:], cand.error.lo, cand.error.hi)
+    ll = np.concatenate([cand.lik.pointwise(X[i : i + 64]) for i in range(0, n_draws, 64)])
+    ll = ll[np.all(np.isfinite(ll), axis=1)]
+    ll = ll[: 4 * (ll.shape[0] // 4)]
+    if ll.shape[0] < 40:
+        raise ValueError(
+            f"the Laplace draws of the {cand.name!r} error model fall outside the prior "
+            f"(M positive definite, L(ω) PSD) in {n_draws - ll.shape[0]} of {n_draws} cases"
+        )
+    starts = np.arange(0, ll.shape[1], BLOCK_LINES)
+    return np.add.reduceat(ll, starts, axis=1).reshape(4, -1, starts.size)
+
+
+def select(cands: list[Candidate], seedseq: np.random.SeedSequence) -> tuple[Candidate, str]:
+    """The chosen candidate by block PSIS-LOO (module docstring) and the comparison text."""
+    from ..criticism.compare import delta, loo_pointwise
+
+    elpd, kmax = {}, {}
+    for i, c in enumerate(cands):
+        child = np.random.SeedSequence(seedseq.entropy, spawn_key=(7919, i))
+        elpd[c.name], kmax[c.name] = loo_pointwise(block_loglik(c, child))
+    best = max(elpd, key=lambda k: elpd[k].sum())
+    order = sorted(cands, key=lambda c: (c.theta_hat.size, ERROR_MODELS.index(c.name)))
+    rows, chosen = [], None
+    for c in order:
+        d, se = (0.0, 0.0) if c.name == best else delta(elpd[c.name], elpd[best])
+        rows.append(f"{c.name} {d:+.1f} ± {se:.1f} (Pareto k max {kmax[c.name]:.2f})")
+        if chosen is None and -d <= max(SELECT_SE * se, SELECT_FLOOR):
+            chosen = c
+    n_block = elpd[best].size
+    reason = (
+        f"{chosen.name!r} chosen by PSIS-LOO over {n_block} blocks of {BLOCK_LINES} adjacent "
+        f"lines ({N_DRAWS} Laplace draws each): ΔELPD against the best ({best!r}): "
+        + "; ".join(rows)
+        + f". Rule: the simplest model within max({SELECT_SE:g} SE, {SELECT_FLOOR:g}) of the best"
+    )
+    return chosen, reason

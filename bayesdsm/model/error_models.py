@@ -10,14 +10,16 @@ error (real and imaginary parts ``σ²/2`` each):
   per element, shared by the symmetric pair ``(i, j), (j, i)`` (the reading of noise
   given as a fraction of each element's range, the seed paper's); ``η = log a`` on the
   upper triangle (``numpy.triu_indices`` order).
-- :class:`Mixture` (``"mixture"``): ``σ²_ij = a_ij² + r²|H_ij|²``, ``a`` per element
-  (pair-shared) and one common ``r``; ``η = (log a, log r)``. It nests both.
 - :class:`Smooth` (``"smooth"``): ``log σ_ij(f) = Σ_p b_ip P_p(x(f))``, a level per
   output channel ``i`` (row), varying smoothly with frequency: Legendre polynomials
   ``P_0..P_{SMOOTH_DEGREE}`` of ``x``, ``log f`` mapped onto ``[−1, 1]`` over the lines.
   It matches an H1 estimate with output noise, ``σ_ij ≈ √(G_vv,i [G_xx⁻¹]_jj / d)``,
   which in receptance falls like ``1/ω²`` for white acceleration noise; ``η = b``
   channel-major.
+- :class:`Mixture` (``"mixture"``): ``σ²_ij(f) = σ_i(f)² + r²|H_ij|²``, the smooth
+  level plus a relative part with one common ``r``; ``η = (b, log r)``. It nests the
+  relative and the smooth models. On an H1 estimate the relative part takes the error
+  near resonances that the window's kernel (leakage, bias) adds to the output noise.
 
 ``|H|`` is the *data's* magnitude (not the model's), so that for fixed ``η`` the
 likelihood is an ordinary weighted least squares in ``θ`` (Gaussian in ``H(θ)``) and the
@@ -26,7 +28,7 @@ fit's whitening does not move with ``θ``.
 Prior (all models): flat on every ``η`` inside a wide box, zero outside (proper, so
 that a level the data do not bound, ``a`` of a mixture on relative noise, stays
 finite): a log level between ``1e-9`` and ``10`` times its scale (``|H|`` for ``s`` and
-``r``; the largest ``|H|`` of the element, or of the channel, for ``a`` and ``b_i0``),
+``r``; the largest ``|H|`` of the element, or of the row, for ``a`` and ``b_i0``),
 the smooth model's shape coefficients in ``[−30, 30]``.
 """
 
@@ -179,39 +181,6 @@ class Absolute(ErrorModel):
         return 0.5 * np.log(m[self.iu])
 
 
-class Mixture(ErrorModel):
-    """``σ²_ij = a_ij² + r²|H_ij|²``; ``η = (log a (upper triangle), log r)``."""
-
-    name = "mixture"
-
-    def __init__(self, A, freqs) -> None:
-        super().__init__(A, freqs)
-        self.lo = np.append(self.top_pair + _LO, _LO)
-        self.hi = np.append(self.top_pair + _HI, _HI)
-
-    def log_var(self, eta):
-        """See :meth:`ErrorModel.log_var`."""
-        eta = np.asarray(eta)
-        la = 2.0 * eta[..., :-1][..., self.pair][..., None, :, :]
-        lr = 2.0 * eta[..., -1, None, None, None] + self.logA2
-        return np.logaddexp(la, lr)
-
-    def jac(self, eta):
-        """See :meth:`ErrorModel.jac`."""
-        la = 2.0 * eta[:-1][self.pair][None]
-        wa = np.exp(la - self.log_var(eta))  # share of the absolute part
-        J = np.zeros((self.F, self.n, self.n, self.k))
-        ii, jj = np.meshgrid(np.arange(self.n), np.arange(self.n), indexing="ij")
-        J[:, ii, jj, self.pair] = 2.0 * wa
-        J[..., -1] = 2.0 * (1.0 - wa)
-        return J
-
-    def start(self, e2):
-        """See :meth:`ErrorModel.start`."""
-        a = Absolute.start(self, e2) - 0.5 * np.log(2.0)
-        return np.append(a, Relative.start(self, e2)[0] - 0.5 * np.log(2.0))
-
-
 class Smooth(ErrorModel):
     """``log σ_ij(f) = Σ_p b_ip P_p(x(f))`` per output channel ``i``; ``η = b`` (n, degree+1)."""
 
@@ -239,13 +208,47 @@ class Smooth(ErrorModel):
         J = np.zeros((self.F, self.n, self.n, self.n, self.p))
         for i in range(self.n):  # over channels, not lines
             J[:, i, :, i, :] = 2.0 * self.P[:, None, :]
-        return J.reshape(self.F, self.n, self.n, self.k)
+        return J.reshape(self.F, self.n, self.n, self.n * self.p)
 
     def start(self, e2):
         """See :meth:`ErrorModel.start`."""
         y = np.log(e2.mean(axis=2))  # (F, n): log of each channel's mean |e|²
         coef, *_ = np.linalg.lstsq(self.P, 0.5 * y, rcond=None)  # (p, n)
         return coef.T.ravel()
+
+
+class Mixture(Smooth):
+    """``σ²_ij(f) = σ_i(f)² + r²|H_ij|²``: the smooth level plus a relative part.
+
+    ``η = (b (n, degree+1) as :class:`Smooth`, log r)``.
+    """
+
+    name = "mixture"
+
+    def __init__(self, A, freqs, degree: int = SMOOTH_DEGREE) -> None:
+        super().__init__(A, freqs, degree)
+        self.lo, self.hi = np.append(self.lo, _LO), np.append(self.hi, _HI)
+
+    def log_var(self, eta):
+        """See :meth:`ErrorModel.log_var`."""
+        eta = np.asarray(eta)
+        smooth = Smooth.log_var(self, eta[..., :-1])
+        rel = 2.0 * eta[..., -1, None, None, None] + self.logA2
+        return np.logaddexp(smooth, rel)
+
+    def jac(self, eta):
+        """See :meth:`ErrorModel.jac`."""
+        share = np.exp(Smooth.log_var(self, eta[:-1]) - self.log_var(eta))  # smooth part's
+        J = np.empty((self.F, self.n, self.n, self.k))
+        J[..., :-1] = Smooth.jac(self, eta[:-1]) * share[..., None]
+        J[..., -1] = 2.0 * (1.0 - share)
+        return J
+
+    def start(self, e2):
+        """See :meth:`ErrorModel.start`."""
+        b = Smooth.start(self, e2)
+        b[:: self.p] -= 0.5 * np.log(2.0)
+        return np.append(b, Relative.start(self, e2)[0] - 0.5 * np.log(2.0))
 
 
 _CLASSES = {c.name: c for c in (Relative, Absolute, Mixture, Smooth)}

@@ -103,7 +103,8 @@ class Adequacy:
     threshold : float
         The ratio ``misfit/reference`` above which a cell fails (rule b).
     noise_level : float or None
-        Posterior mean of the relative noise level when it was estimated.
+        Posterior mean of the relative noise level when it was estimated (for another
+        estimated error model, its median ``σ/|H|``: what rule (a) judged).
     limiting_frequency : float or None
         The dof set's limiting frequency (Hz), ``None`` when there is none.
     """
@@ -229,7 +230,7 @@ def check(
         rho=rho,
         reference=ref,
         threshold=float(threshold),
-        noise_level=None if noise_level is None else float(noise_level),
+        noise_level=None if judged is None else float(judged),
         limiting_frequency=f_lim,
     )
 

@@ -20,7 +20,6 @@ from ..dsm import fit_stiffness
 from ..errors import ConvergenceWarning, ModelInadequacyWarning
 from ..model import damping
 from ..model.datatree import build
-from ..model.error_models import ERROR_MODELS
 from ..model.forward import unwindow
 from ..model.layout import Layout
 from ..propagation import dsm_data
@@ -29,15 +28,13 @@ from .adequacy import check
 from .identification import Identification, store_adequacy
 from .laplace import dsm_mode
 from .likelihood import DSMLikelihood, FRFLikelihood
-from .noise_choice import Candidate, error_mode, frf_fit, select
+from .noise_choice import NOISE_MODELS, Candidate, error_mode, frf_fit, local_mode, select
 from .sampler import RHAT_MAX, run_ensembles, sampler_options
 from .start import modal_start
 
 __all__ = ["identify", "NOISE_MODELS", "SETTINGS"]
 
 LIKELIHOODS = ("frf", "dsm")
-#: Names ``noise`` accepts (error models fitted with the matrices).
-NOISE_MODELS = ERROR_MODELS
 #: Keys of ``settings`` (as :func:`bayesdsm.criticize`).
 SETTINGS = ("exponential_window_tau_s",)
 _CHUNK = 256  # parameter sets per batch when computing the pointwise log-likelihood
@@ -238,10 +235,22 @@ def _frf_candidate(Hr, f, w, sigma0, layout, dm, start, blocks, known, forced, d
         return rel, "forced: noise='relative'"
     base = Layout(layout.n, layout.blocks, False)
     names = [forced] if forced else [m for m in NOISE_MODELS if m != "relative"]
-    others = [error_mode(Hr, f, w, base, dm, m, theta_hat[: base.n_par], decay) for m in names]
+    theta0 = theta_hat[: base.n_par]
+    others, failed = [], []
+    for m in names:
+        try:
+            if m == "local":
+                others.append(local_mode(Hr, f, w, base, dm, theta0, decay))
+            else:
+                others.append(error_mode(Hr, f, w, base, dm, m, theta0, decay))
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            if forced:
+                raise
+            failed.append(f"{m} not fitted ({str(exc)[:80]})")
     if forced:
         return others[0], f"forced: noise={forced!r}"
-    return select([rel, *others], seedseq)
+    chosen, reason = select([rel, *others], seedseq)
+    return chosen, reason + "".join(f"; {x}" for x in failed)
 
 
 def _check(run, cand: Candidate, start, likelihood: str, Hr, f, sigma0, model, known: bool):
@@ -262,9 +271,12 @@ def _check(run, cand: Candidate, start, likelihood: str, Hr, f, sigma0, model, k
     point = layout.unpack(cand.theta_hat[:n0]) if frf else None
     if point is not None:
         point.pop("log_scale", None)
-    if cand.error is not None:
-        eta = run.theta[..., n0:].reshape(-1, cand.error.k).mean(axis=0)
-        sigma = cand.error.sigma(eta)
+    if cand.error is not None or cand.name == "local":
+        if cand.error is None:
+            sigma = cand.lik.sigma0
+        else:
+            eta = run.theta[..., n0:].reshape(-1, cand.error.k).mean(axis=0)
+            sigma = cand.error.sigma(eta)
         ratio = float(np.median(sigma / np.abs(Hr)))
         return check(
             Hr, f, sigma, mats, model, None, True, point, judge_misfit=frf, relative_level=ratio
@@ -360,6 +372,8 @@ def _walkers(sampler: dict, n_par: int) -> dict:
 
 
 def _describe(meas: Measurement, cand: Candidate) -> str:
+    if cand.name == "local":
+        return "estimated: error model 'local' (local mean of the squared residuals, plug-in)"
     if cand.error is None:
         return meas.describe_noise()
     return f"estimated: error model {cand.name!r} (bayesdsm.model.error_models), noise_params sampled"

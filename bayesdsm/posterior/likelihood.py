@@ -60,6 +60,7 @@ class FRFLikelihood(Misfit):
 
     def __init__(self, H, w, sigma0, layout: Layout, psd_lines, decay: float = 0.0):
         noise = DiagonalNoise(sigma0)
+        self.sigma0 = sigma0
         c, self.prec, self.misfit0 = noise.symmetric_pairs(H)
         super().__init__(FRFModel(layout, w, decay), c, Diagonal(np.sqrt(2.0 * self.prec)))
         self.c = c

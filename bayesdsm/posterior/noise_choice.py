@@ -32,10 +32,26 @@ from ..model.layout import Layout
 from .laplace import frf_mode
 from .likelihood import ErrorModelLikelihood, FRFLikelihood
 
-__all__ = ["Candidate", "error_mode", "select", "frf_fit", "BLOCK_LINES", "N_DRAWS"]
+__all__ = [
+    "Candidate",
+    "error_mode",
+    "local_mode",
+    "select",
+    "frf_fit",
+    "NOISE_MODELS",
+    "BLOCK_LINES",
+    "LOCAL_LINES",
+    "N_DRAWS",
+]
+
+#: Every error model ``noise`` names, simplest first: the parametric ones of
+#: :mod:`bayesdsm.model.error_models` and ``"local"`` (:func:`local_mode`).
+NOISE_MODELS = (*ERROR_MODELS, "local")
 
 #: Adjacent lines per left-out block of the LOO comparison.
 BLOCK_LINES = 6
+#: Adjacent lines over which the ``"local"`` model averages the squared residuals.
+LOCAL_LINES = 9
 #: Laplace draws per candidate for the comparison.
 N_DRAWS = 400
 #: Standard errors, and ELPD floor, within which the simpler model is kept.
@@ -63,6 +79,8 @@ class Candidate:
     theta_hat: np.ndarray
     root: np.ndarray
     error: ErrorModel | None = None
+    n_noise: int = 1  # noise parameters (the choice's measure of simplicity)
+    holdout: np.ndarray | None = None  # "local": σ² of each block from its neighbours
 
     @property
     def eta_hat(self) -> np.ndarray | None:
@@ -132,7 +150,59 @@ def error_mode(
     joint = np.zeros((P + k, P + k))
     joint[:P, :P], joint[P:, P:] = root, root_eta
     full = ErrorModelLikelihood(H, w, layout, psd, err, eta, decay)
-    return Candidate(name, full, np.concatenate([theta, eta]), joint, err)
+    return Candidate(name, full, np.concatenate([theta, eta]), joint, err, err.k)
+
+
+def local_mode(H, f, w, layout: Layout, dm, theta0: np.ndarray, decay: float = 0.0) -> Candidate:
+    """The ``"local"`` error model: ``σ²`` the local mean of the squared residuals.
+
+    ``σ²_ij(f_k)`` is the mean of ``|e|²`` of the pair ``(i, j), (j, i)`` over the
+    :data:`LOCAL_LINES` lines centred on ``f_k`` (fewer at the band's ends), at the
+    fit's residuals, alternated with the fit as :func:`error_mode` does. It follows an
+    H1 estimate's error wherever it goes (output noise falling like ``1/ω²``, leakage at
+    the resonances), but it is a plug-in estimate (an empirical-Bayes step): the
+    posterior treats it as given, so the uncertainty of ``σ`` itself (about
+    ``1/√(2·LOCAL_LINES)`` ≈ 24 % in ``σ²``) is not propagated. In the comparison each
+    block is scored with ``σ²`` from the lines next to it (``holdout``), never its own.
+    """
+    theta = np.asarray(theta0, dtype=float)
+    psd = dm.psd_lines(w)
+    for _ in range(_ALTERNATE):
+        e2 = _residual2(H, w, layout, theta, decay)
+        e2 = 0.5 * (e2 + np.swapaxes(e2, -1, -2))
+        s2 = np.maximum(_moving_mean(e2, LOCAL_LINES), np.finfo(float).tiny)
+        lik = FRFLikelihood(H, w, np.sqrt(s2), layout, psd, decay)
+        new, root = frf_fit(lik, layout, dm, w, [layout.unpack(theta)])
+        step = np.max(np.abs(new - theta) / np.maximum(np.abs(theta), 1e-300))
+        theta = new
+        if step < 1e-6:
+            break
+    n_noise = int(np.ceil(H.shape[0] / LOCAL_LINES)) * layout.n_tri
+    return Candidate("local", lik, theta, root, None, n_noise, _holdout(e2))
+
+
+def _moving_mean(x: np.ndarray, m: int) -> np.ndarray:
+    """Mean over the ``m`` lines centred on each line (axis 0; fewer at the ends)."""
+    c = np.concatenate([np.zeros((1, *x.shape[1:])), np.cumsum(x, axis=0)])
+    k = np.arange(x.shape[0])
+    lo, hi = np.maximum(k - m // 2, 0), np.minimum(k + m // 2 + 1, x.shape[0])
+    return (c[hi] - c[lo]) / (hi - lo)[:, None, None]
+
+
+def _holdout(e2: np.ndarray) -> np.ndarray:
+    """``σ²`` of each line from the lines next to its block, not the block's own.
+
+    The mean of ``e2`` over the ``LOCAL_LINES // 2`` lines each side of the line's
+    block of :data:`BLOCK_LINES` (one side at the band's ends): shape (n_freq, n, n).
+    """
+    F, h = e2.shape[0], LOCAL_LINES // 2
+    c = np.concatenate([np.zeros((1, *e2.shape[1:])), np.cumsum(e2, axis=0)])
+    s = np.arange(0, F, BLOCK_LINES)
+    e = np.minimum(s + BLOCK_LINES, F)
+    lo, hi = np.maximum(s - h, 0), np.minimum(e + h, F)
+    n = (s - lo) + (hi - e)
+    mean = ((c[s] - c[lo]) + (c[hi] - c[e])) / n[:, None, None]
+    return np.maximum(np.repeat(mean, e - s, axis=0), np.finfo(float).tiny)
 
 
 def _residual2(H, w, layout: Layout, theta: np.ndarray, decay: float) -> np.ndarray:
@@ -155,7 +225,10 @@ def block_loglik(cand: Candidate, seedseq: np.random.SeedSequence, n_draws: int 
     if cand.error is not None:
         n0 = cand.lik.n_theta
         X[:, n0:] = np.clip(X[:, n0:], cand.error.lo, cand.error.hi)
-    ll = np.concatenate([cand.lik.pointwise(X[i : i + 64]) for i in range(0, n_draws, 64)])
+    if cand.holdout is None:
+        ll = np.concatenate([cand.lik.pointwise(X[i : i + 64]) for i in range(0, n_draws, 64)])
+    else:
+        ll = _holdout_loglik(cand, X)
     ll = ll[np.all(np.isfinite(ll), axis=1)]
     ll = ll[: 4 * (ll.shape[0] // 4)]
     if ll.shape[0] < 40:
@@ -167,6 +240,27 @@ def block_loglik(cand: Candidate, seedseq: np.random.SeedSequence, n_draws: int 
     return np.add.reduceat(ll, starts, axis=1).reshape(4, -1, starts.size)
 
 
+def _holdout_loglik(cand: Candidate, X: np.ndarray) -> np.ndarray:
+    """Per-line log-likelihood ``(D, n_freq)`` of draws ``X`` with the held-out ``σ²``."""
+    from ..model.error_models import complex_normal_loglik
+
+    lik = cand.lik
+    n = lik.H.shape[-1]
+    pair = np.zeros((n, n), dtype=int)
+    iu = np.triu_indices(n)
+    pair[iu] = np.arange(iu[0].size)
+    pair[iu[1], iu[0]] = np.arange(iu[0].size)
+    lv = np.log(cand.holdout.reshape(cand.holdout.shape[0], -1))
+    out = []
+    for i in range(0, X.shape[0], 64):
+        mats = lik.layout.unpack(X[i : i + 64])
+        ok = lik.feasible(mats)
+        e = lik.H.reshape(lik.H.shape[0], -1)[None] - lik.model.receptance(mats)[..., pair.ravel()]
+        ll = complex_normal_loglik(e.real**2 + e.imag**2, lv).sum(axis=-1)
+        out.append(np.where(ok[:, None], ll, -np.inf))
+    return np.concatenate(out)
+
+
 def select(cands: list[Candidate], seedseq: np.random.SeedSequence) -> tuple[Candidate, str]:
     """The chosen candidate by block PSIS-LOO (module docstring) and the comparison text."""
     from ..criticism.compare import delta, loo_pointwise
@@ -176,7 +270,7 @@ def select(cands: list[Candidate], seedseq: np.random.SeedSequence) -> tuple[Can
         child = np.random.SeedSequence(seedseq.entropy, spawn_key=(7919, i))
         elpd[c.name], kmax[c.name] = loo_pointwise(block_loglik(c, child))
     best = max(elpd, key=lambda k: elpd[k].sum())
-    order = sorted(cands, key=lambda c: (c.theta_hat.size, ERROR_MODELS.index(c.name)))
+    order = sorted(cands, key=lambda c: (c.n_noise, NOISE_MODELS.index(c.name)))
     rows, chosen = [], None
     for c in order:
         d, se = (0.0, 0.0) if c.name == best else delta(elpd[c.name], elpd[best])

@@ -59,6 +59,7 @@ SELECT_SE = 2.0
 SELECT_FLOOR = 4.0
 _ALTERNATE = 6  # largest number of (matrices, η) alternations
 _ETA_TOL = 1e-3  # their stopping change of η (log units)
+_DRAW_ROUNDS = 8  # largest number of rounds of Laplace draws to find N_DRAWS inside the prior
 #: Largest Laplace sd of an ``η`` (log units): a level at its prior's bound (the ``a`` of
 #: a mixture on relative noise) has almost no information, and draws spread over
 #: decades would reach where it matters although its posterior stays at the bound.
@@ -220,21 +221,28 @@ def block_loglik(cand: Candidate, seedseq: np.random.SeedSequence, n_draws: int 
     truncated posterior), and the rest trimmed to a multiple of 4 chains.
     """
     rng = np.random.default_rng(seedseq)
-    z = rng.standard_normal((n_draws, cand.theta_hat.size))
-    X = cand.theta_hat[None] + z @ cand.root.T
-    if cand.error is not None:
-        n0 = cand.lik.n_theta
-        X[:, n0:] = np.clip(X[:, n0:], cand.error.lo, cand.error.hi)
-    if cand.holdout is None:
-        ll = np.concatenate([cand.lik.pointwise(X[i : i + 64]) for i in range(0, n_draws, 64)])
-    else:
-        ll = _holdout_loglik(cand, X)
-    ll = ll[np.all(np.isfinite(ll), axis=1)]
+    parts, have = [], 0
+    for _ in range(_DRAW_ROUNDS):  # rejection: the Laplace approximation truncated to the prior
+        z = rng.standard_normal((n_draws, cand.theta_hat.size))
+        X = cand.theta_hat[None] + z @ cand.root.T
+        if cand.error is not None:
+            n0 = cand.lik.n_theta
+            X[:, n0:] = np.clip(X[:, n0:], cand.error.lo, cand.error.hi)
+        if cand.holdout is None:
+            ll = np.concatenate([cand.lik.pointwise(X[i : i + 64]) for i in range(0, n_draws, 64)])
+        else:
+            ll = _holdout_loglik(cand, X)
+        parts.append(ll[np.all(np.isfinite(ll), axis=1)])
+        have += parts[-1].shape[0]
+        if have >= n_draws:
+            break
+    ll = np.concatenate(parts)[:n_draws]
     ll = ll[: 4 * (ll.shape[0] // 4)]
     if ll.shape[0] < 40:
         raise ValueError(
             f"the Laplace draws of the {cand.name!r} error model fall outside the prior "
-            f"(M positive definite, L(ω) PSD) in {n_draws - ll.shape[0]} of {n_draws} cases"
+            f"(M positive definite, L(ω) PSD) in all but {ll.shape[0]} of "
+            f"{_DRAW_ROUNDS * n_draws} cases"
         )
     starts = np.arange(0, ll.shape[1], BLOCK_LINES)
     return np.add.reduceat(ll, starts, axis=1).reshape(4, -1, starts.size)
@@ -265,10 +273,16 @@ def select(cands: list[Candidate], seedseq: np.random.SeedSequence) -> tuple[Can
     """The chosen candidate by block PSIS-LOO (module docstring) and the comparison text."""
     from ..criticism.compare import delta, loo_pointwise
 
-    elpd, kmax = {}, {}
+    elpd, kmax, failed = {}, {}, []
     for i, c in enumerate(cands):
         child = np.random.SeedSequence(seedseq.entropy, spawn_key=(7919, i))
-        elpd[c.name], kmax[c.name] = loo_pointwise(block_loglik(c, child))
+        try:
+            elpd[c.name], kmax[c.name] = loo_pointwise(block_loglik(c, child))
+        except ValueError as exc:
+            failed.append(f"{c.name} not scored ({exc})")
+    cands = [c for c in cands if c.name in elpd]
+    if not cands:
+        raise ValueError("no error model could be scored: " + "; ".join(failed))
     best = max(elpd, key=lambda k: elpd[k].sum())
     order = sorted(cands, key=lambda c: (c.n_noise, NOISE_MODELS.index(c.name)))
     rows, chosen = [], None
@@ -283,5 +297,6 @@ def select(cands: list[Candidate], seedseq: np.random.SeedSequence) -> tuple[Can
         f"lines ({N_DRAWS} Laplace draws each): ΔELPD against the best ({best!r}): "
         + "; ".join(rows)
         + f". Rule: the simplest model within max({SELECT_SE:g} SE, {SELECT_FLOOR:g}) of the best"
+        + "".join(f"; {x}" for x in failed)
     )
     return chosen, reason

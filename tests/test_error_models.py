@@ -225,3 +225,77 @@ def test_frfdata_needs_no_freqs():
     data = FRFData(H, F30, "receptance", pts, pts, np.ones((4, 4), dtype=bool))
     res = _run(H=data, f=None, noise=1e-4)
     np.testing.assert_array_equal(res.idata["log_likelihood"]["freq"].values, F30)
+
+
+# --- (iii) a time-domain H1 test --------------------------------------------------------------
+@pytest.fixture(scope="module")
+def h1_modes():
+    """C error at the mode of each error model on one decimated MIMO random H1 test.
+
+    Seed 4-dof, four random forces, simulated at 8 × 512 Hz and decimated by a
+    zero-phase FIR (a DAQ's anti-alias filter), 1 % output noise on acceleration, Hann,
+    H1, 16 averages of 2048 samples; 2-120 Hz every 2nd line, resonances included (the
+    window's bias and leakage there are part of the error H alone carries). Oracle: the
+    same fit given ``FRFEstimate.std()``, shown to describe these errors
+    (tests/test_testsim_estimate_stats.py).
+    """
+    import scipy.signal as ss
+
+    from bayesdsm._linalg import inv
+    from bayesdsm.dsm import fit_stiffness
+    from bayesdsm.posterior import noise_choice as nc
+    from bayesdsm.testsim import random, simulate
+
+    system = bd.seed_4dof()
+    fs, q, nseg, K = 512.0, 8, 2048, 16
+    rng = np.random.default_rng(11)
+    u = random(nseg * K * q, fs * q, n_in=4, band=(1.0, 200.0), seed=rng)
+    a = simulate(system, u, fs * q, output="acceleration")
+    ud = ss.decimate(u, q, ftype="fir", zero_phase=True, axis=1)
+    ad = ss.decimate(a, q, ftype="fir", zero_phase=True, axis=1)
+    yd = ad + 0.01 * ad.std(axis=1, keepdims=True) * rng.standard_normal(ad.shape)
+    est = bd.estimate_frf(ud, yd, fs, nperseg=nseg, overlap=0.0, kind="accelerance")
+    sel = np.flatnonzero((est.freqs >= 2) & (est.freqs <= 120))[::2]
+    f = est.freqs[sel]
+    w = 2 * np.pi * f
+    Hr = est.H[sel] / (1j * w[:, None, None]) ** 2
+    sd = est.std()[sel] / w[:, None, None] ** 2
+    dm = damping.get("viscous")
+    blocks = [("K", 1), ("M", 1), *dm.blocks(None)]
+    layout = Layout(4, tuple(blocks), True)
+    base = Layout(4, layout.blocks, False)
+    start = fit_stiffness(inv(Hr), f, "viscous", None)
+
+    def cand(noise_known, sigma, forced, lay=layout):
+        return ident_mod._frf_candidate(
+            Hr, f, w, sigma, lay, dm, start, blocks, noise_known, forced, 0.0,
+            np.random.SeedSequence(3),
+        )  # fmt: skip
+
+    def err(c):
+        lay = c.lik.layout
+        return float(np.abs(lay.unpack(c.theta_hat[: lay.n_par])["C"] - system.C).max())
+
+    chosen, _ = cand(False, np.abs(Hr), None)
+    rel, _ = cand(False, np.abs(Hr), "relative")
+    local = nc.local_mode(Hr, f, w, base, dm, rel.theta_hat[: base.n_par])
+    oracle, _ = cand(True, sd, None, base)
+    return {
+        "none": err(chosen),
+        "chosen": chosen.name,
+        "relative": err(rel),
+        "local": err(local),
+        "oracle": err(oracle),
+        "dsm": float(np.abs(bd.dsm(Hr, f).C - system.C).max()),
+    }
+
+
+def test_h1_noise_none_beats_relative_and_dsm_and_nears_the_oracle(h1_modes):
+    # The issue's targets for noise=None on H alone: within 1.5 x the oracle, never worse
+    # than the DSM regression; and better than the old relative model. Measured on three
+    # 31-average MIMO sets (0.1 % noise, 237 lines, at the mode): chosen 'local' each
+    # time, none/oracle 1.29, 1.23, 1.05; DSM 3.7-8 x worse; relative 2.6-10.7 x worse.
+    r = h1_modes
+    assert r["chosen"] == "local", r
+    assert r["none"] <= 1.5 * r["oracle"], r
+    assert r["none"] < r["dsm"] and r["none"] < r["relative"], r

@@ -11,12 +11,19 @@ first and second neighbour), so leaving out one line does not leave out its
 information, and per-line LOO is not valid; with six-line blocks the correlation
 across a block's edge touches 2 of its 6 lines.
 
-Rule (:func:`select`): the model of highest ELPD is the reference; the chosen model is
-the simplest (fewest noise parameters; ties in the order of ``ERROR_MODELS``) whose
-ELPD is within ``max(SELECT_SE·SE, SELECT_FLOOR)`` of it, SE the standard error of
-the blockwise difference. Two standard errors and a floor of 4 (Sivula, Magnusson &
-Vehtari 2022: below |ΔELPD| ≈ 4 the normal approximation is unreliable) keep a simpler
-model unless the data clearly want the richer one.
+Rule (:func:`select`): from the simplest candidate (fewest noise parameters; ties in
+the order of :data:`NOISE_MODELS`) up, a richer one replaces the current choice when it
+is better in more blocks than a one-sided sign test at ``SIGN_ALPHA`` (2.5 %, as two
+standard errors) allows, and its median blockwise gain times the number of blocks
+exceeds ``SELECT_FLOOR`` (4; Sivula, Magnusson & Vehtari 2022: below |ΔELPD| ≈ 4 a
+difference is not reliable). Not the sum of the blockwise differences with its
+standard error: on H1 estimates a few blocks at the resonances, where the window's
+bias makes every model's error spike over two or three lines, have Pareto k ≫ 0.7
+(PSIS fails there) and differences of thousands of units of either sign; they set the
+sum and its SE, while the sign test and the median read the other blocks. Measured on
+three MIMO random H1 tests: the local model is best in 26-29 of 40 blocks, the sum
+rule chose the mixture or relative model (C error 5-12 × the oracle's), this one the
+local model (1.05-1.3 ×). ΔELPD ± SE are reported with the blocks won.
 """
 
 from __future__ import annotations
@@ -54,8 +61,8 @@ BLOCK_LINES = 6
 LOCAL_LINES = 9
 #: Laplace draws per candidate for the comparison.
 N_DRAWS = 400
-#: Standard errors, and ELPD floor, within which the simpler model is kept.
-SELECT_SE = 2.0
+#: One-sided false-switch rate of the sign test, and the ELPD floor, of :func:`select`.
+SIGN_ALPHA = 0.025
 SELECT_FLOOR = 4.0
 _ALTERNATE = 6  # largest number of (matrices, η) alternations
 _ETA_TOL = 1e-3  # their stopping change of η (log units)
@@ -269,6 +276,16 @@ def _holdout_loglik(cand: Candidate, X: np.ndarray) -> np.ndarray:
     return np.concatenate(out)
 
 
+def _clearly_better(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether blockwise ELPDs ``a`` beat ``b`` clearly (the rule of :func:`select`)."""
+    from scipy.stats import binom
+
+    d = a - b
+    n = d.size
+    need = binom.isf(SIGN_ALPHA, n, 0.5)  # wins beyond this have probability <= alpha by chance
+    return bool(np.sum(d > 0) > need and n * np.median(d) > SELECT_FLOOR)
+
+
 def select(cands: list[Candidate], seedseq: np.random.SeedSequence) -> tuple[Candidate, str]:
     """The chosen candidate by block PSIS-LOO (module docstring) and the comparison text."""
     from ..criticism.compare import delta, loo_pointwise
@@ -283,20 +300,26 @@ def select(cands: list[Candidate], seedseq: np.random.SeedSequence) -> tuple[Can
     cands = [c for c in cands if c.name in elpd]
     if not cands:
         raise ValueError("no error model could be scored: " + "; ".join(failed))
-    best = max(elpd, key=lambda k: elpd[k].sum())
     order = sorted(cands, key=lambda c: (c.n_noise, NOISE_MODELS.index(c.name)))
-    rows, chosen = [], None
-    for c in order:
-        d, se = (0.0, 0.0) if c.name == best else delta(elpd[c.name], elpd[best])
-        rows.append(f"{c.name} {d:+.1f} ± {se:.1f} (Pareto k max {kmax[c.name]:.2f})")
-        if chosen is None and -d <= max(SELECT_SE * se, SELECT_FLOOR):
+    chosen = order[0]
+    for c in order[1:]:  # a richer model replaces the choice only when clearly better
+        if _clearly_better(elpd[c.name], elpd[chosen.name]):
             chosen = c
-    n_block = elpd[best].size
+    rows = []
+    for c in order:
+        d, se = (0.0, 0.0) if c is chosen else delta(elpd[c.name], elpd[chosen.name])
+        won = int(np.sum(elpd[c.name] > elpd[chosen.name]))
+        rows.append(
+            f"{c.name} {d:+.1f} ± {se:.1f}, better in {won} blocks (Pareto k max {kmax[c.name]:.2f})"
+        )
+    n_block = elpd[chosen.name].size
     reason = (
         f"{chosen.name!r} chosen by PSIS-LOO over {n_block} blocks of {BLOCK_LINES} adjacent "
-        f"lines ({N_DRAWS} Laplace draws each): ΔELPD against the best ({best!r}): "
+        f"lines ({N_DRAWS} Laplace draws each): ΔELPD against it: "
         + "; ".join(rows)
-        + f". Rule: the simplest model within max({SELECT_SE:g} SE, {SELECT_FLOOR:g}) of the best"
+        + f". Rule: from the simplest model up, a richer one replaces the choice when it is "
+        f"better in more blocks than a one-sided sign test at {SIGN_ALPHA:g} allows and its "
+        f"median blockwise gain times the number of blocks exceeds {SELECT_FLOOR:g}"
         + "".join(f"; {x}" for x in failed)
     )
     return chosen, reason

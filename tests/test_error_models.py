@@ -163,6 +163,9 @@ def test_noise_names_are_accepted_and_recorded(tmp_path):
     assert back.noise_model == "absolute" and back.noise_model_reason == res.noise_model_reason
     assert _run(H, noise=1e-3).noise_model == "given"
     assert _run(H, noise="relative").noise_model == "relative"
+    local = _run(H, noise="local")
+    assert local.noise_model == "local" and "noise_params" not in local.var_names
+    assert local.adequacy.noise_level is not None  # rule (a) reads its median σ/|H|
     for bad in ("0.01", "Absolute", "given"):
         with pytest.raises(TypeError, match="noise"):
             bd.identify(H, F30, noise=bad)

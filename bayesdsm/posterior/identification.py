@@ -73,7 +73,7 @@ class Identification:
     def noise_model(self) -> str:
         """The error model used (see :func:`bayesdsm.identify`'s ``noise``).
 
-        ``"given"``, ``"relative"``, ``"absolute"``, ``"mixture"`` or ``"smooth"``. For a
+        ``"given"``, ``"relative"``, ``"absolute"``, ``"mixture"``, ``"smooth"`` or ``"local"``. For a
         tree written before error models were recorded: ``"relative"`` where
         ``noise_scale`` was sampled, else ``"given"``.
         """

@@ -86,15 +86,21 @@ def identify(
     noise : None, str, float or array
         ``None``: unknown; every error model of :data:`NOISE_MODELS` is fitted and the
         data choose one by block PSIS-LOO (:mod:`bayesdsm.posterior.noise_choice`;
-        ``likelihood="dsm"``: relative only). A name forces that model: ``"relative"``
-        (std ``s·|H|``, ``s`` sampled, ``"noise_scale"`` in the posterior),
-        ``"absolute"`` (``a_ij`` per element, constant in frequency), ``"mixture"``
-        (``√(a_ij² + r²|H_ij|²)``) or ``"smooth"`` (per output channel, a quadratic in
-        ``log f`` of ``log σ``); see :mod:`bayesdsm.model.error_models` (``|H|`` is the
-        data's; priors flat on the log parameters in a wide box). The parameters of
-        the last three are sampled as ``"noise_params"``. A float ``r``: complex noise
-        of std ``r·|H|`` per element and line. An array broadcastable to ``H``:
-        absolute standard deviations in the units of ``kind`` (both ``"given"``).
+        ``likelihood="dsm"``: relative only). A name forces that model (see
+        :mod:`bayesdsm.model.error_models`; ``|H|`` is the data's; priors flat on the
+        log parameters in a wide box):
+
+        - ``"relative"``: std ``s·|H|``, ``s`` sampled (``"noise_scale"``);
+        - ``"absolute"``: ``a_ij`` per element (pair-shared), constant in frequency;
+        - ``"smooth"``: per output channel, ``log σ`` a quadratic in ``log f``;
+        - ``"mixture"``: ``√(σ_i(f)² + r²|H_ij|²)``, the smooth level plus a relative part;
+        - ``"local"``: ``σ²`` the local mean of the squared residuals over 9 lines, a
+          plug-in estimate then treated as given (its own uncertainty not propagated).
+
+        The parameters of ``"absolute"``, ``"smooth"`` and ``"mixture"`` are sampled as
+        ``"noise_params"``. A float ``r``: complex noise of std ``r·|H|`` per element and
+        line. An array broadcastable to ``H``: absolute standard deviations in the
+        units of ``kind`` (both ``"given"``).
     order : int, optional
         Polynomial order; required for, and only for, ``model="poly"``.
     seed : int or numpy.random.Generator, optional
@@ -174,7 +180,7 @@ def identify(
             ConvergenceWarning,
             stacklevel=2,
         )
-    tree = _datatree(run, lik, layout if cand.error is None else cand.lik.layout, Hr, f, converged)
+    tree = _datatree(run, lik, cand.lik.layout, Hr, f, converged)
     if cand.error is not None:
         _store_noise_params(tree, run, cand)
     tree.attrs.update(

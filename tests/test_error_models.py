@@ -107,7 +107,7 @@ def test_error_model_likelihood_equals_scipy_at_the_truth(rng):
 
 
 # --- (ii) the choice ------------------------------------------------------------------------
-def _choose(H, f):
+def _choose(H, f, full=False):
     """The error model identify(noise=None) would sample, without sampling."""
     from bayesdsm._linalg import inv
     from bayesdsm.dsm import fit_stiffness
@@ -120,7 +120,7 @@ def _choose(H, f):
         H, f, 2 * np.pi * f, np.abs(H), layout, dm, start, blocks, False, None, 0.0,
         np.random.SeedSequence(3),
     )  # fmt: skip
-    return cand.name, reason
+    return cand if full else (cand.name, reason)
 
 
 @pytest.mark.parametrize("reading", ["range", "line"])
@@ -139,6 +139,10 @@ def test_choice_recovers_the_noise_model_over_seeds(reading):
     want = {"range": "absolute", "line": "relative"}[reading]
     got = [_choose(H0 + _cnoise(sd, np.random.default_rng(seed)), f)[0] for seed in range(10)]
     hits = sum(g == want for g in got)
+    # the chosen model's σ at its mode is the truth to within its estimation error
+    H = H0 + _cnoise(sd, np.random.default_rng(0))
+    cand = _choose(H, f, full=True)
+    assert np.median(np.abs(np.log(cand.sigma / sd))) < 0.1
     assert hits >= (10 if reading == "range" else 9), got
 
 

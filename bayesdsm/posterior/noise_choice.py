@@ -91,6 +91,20 @@ class Candidate:
     holdout: np.ndarray | None = None  # "local": σ² of each block from its neighbours
 
     @property
+    def sigma(self) -> np.ndarray:
+        """``σ`` of every element and line at the mode, shape (n_freq, n, n) (receptance).
+
+        For the relative model ``ŝ·|H|``. What another consumer of the same data (the
+        base fit of :func:`bayesdsm.criticize`) can take as a given noise so that it
+        weighs the data as the identification did.
+        """
+        if self.error is not None:
+            return self.error.sigma(self.eta_hat)
+        if self.lik.layout.log_scale:
+            return self.lik.sigma0 * np.exp(self.theta_hat[-1])
+        return self.lik.sigma0
+
+    @property
     def eta_hat(self) -> np.ndarray | None:
         """The error model's parameters at the mode (``None`` without one)."""
         return None if self.error is None else self.theta_hat[self.lik.n_theta :]

@@ -153,7 +153,7 @@ def test_campaign_bits_do_not_depend_on_the_executor(
     assert [r["seed"] for r in runs["workers"]["jobs"]] == seeds
     for label in labels:
         a, b = (bd.load(tmp_path / name / label / "identification.nc") for name in runs)
-        for var in ("C", "K", "M", "noise_scale"):
+        for var in a.var_names:  # C, K, M and the chosen error model's parameters
             np.testing.assert_array_equal(a.draws(var), b.draws(var))
         ja, jb = (json.loads((tmp_path / n / label / "identify.json").read_text()) for n in runs)
         assert ja["identify"] == jb["identify"]

@@ -76,6 +76,17 @@ class Measurement:
     dofs : tuple or None
         Point ids (``Dof``) of the rows when ``H`` was an :class:`bayesdsm.io.FRFData`
         (rows equal columns for a square matrix), else ``None``.
+    row_cov : ndarray, shape (n_freq, n_out, n_in, n_in), complex, or None
+        When ``H`` was an H1 :class:`bayesdsm.testsim.FRFEstimate`: the covariance of
+        the receptance errors along each row, ``FRFEstimate.row_covariance() / ω^{2p}``
+        on the kept lines (``noise_std`` is the square root of its diagonal).
+    kernel : (ndarray, ndarray) or None
+        With an estimate of the Hann window: offsets (Hz) and weights of its power kernel
+        (:func:`bayesdsm.posterior.estimate_likelihood.window_kernel`), the window's bias.
+    line_step : int
+        With an estimate: every ``line_step``-th of its lines is kept (1 otherwise), so
+        that the kept lines' errors are nearly uncorrelated
+        (:func:`bayesdsm.posterior.estimate_likelihood.line_step`).
     """
 
     H: np.ndarray
@@ -89,6 +100,9 @@ class Measurement:
     h_exp: int = 0
     f_exp: int = 0
     dofs: tuple | None = None
+    row_cov: np.ndarray | None = None
+    kernel: tuple | None = None
+    line_step: int = 1
 
     def scaled(self) -> tuple[np.ndarray, np.ndarray]:
         """``(H_receptance · 2^−h_exp, ω · 2^−f_exp)``: exact, magnitudes ≤ 1."""
@@ -124,6 +138,12 @@ class Measurement:
 
     def describe_noise(self) -> str:
         """One line saying how the noise was given (for provenance attributes)."""
+        if self.row_cov is not None:
+            step = f", every {self.line_step}th line" if self.line_step > 1 else ""
+            return (
+                "FRFEstimate: H1 row covariance (d = n_eff - n_in) times noise_scale^2"
+                f"{step}{', Hann bias kernel' if self.kernel is not None else ''}"
+            )
         if self.noise_std is None:
             return "estimated: std = noise_scale * |H|"
         if self.noise_level is not None:
@@ -157,6 +177,32 @@ def _exp2(x: np.ndarray) -> int:
     """``e`` with ``max|x| ≤ 2^e`` (0 for an all-zero ``x``)."""
     top = float(np.max(np.abs(x)))
     return int(np.frexp(top)[1]) if top > 0 else 0
+
+
+def _from_estimate(est, freqs: object, kind: object, noise: object) -> tuple:
+    """``H, freqs, kind, row_cov, kernel, step`` of an H1 :class:`~bayesdsm.testsim.FRFEstimate`.
+
+    Kind: the estimate's unless another is given (the default ``"receptance"`` counts as
+    not given). Every ``step``-th line is kept; ``row_cov`` in the units of ``kind``.
+    """
+    from .posterior.estimate_likelihood import bias_kernel, line_step
+
+    if est.method != "H1":
+        raise ValueError(
+            f"H: an FRFEstimate of method {est.method!r}: identify uses the H1 error "
+            "statistics only; estimate with method='H1'"
+        )
+    if freqs is not None and not np.array_equal(np.asarray(freqs), est.freqs):
+        raise ValueError("freqs must be None (or FRFEstimate.freqs) when H is an FRFEstimate")
+    if noise is not None:
+        raise ValueError(
+            f"noise must be None when H is an FRFEstimate (its error covariance comes from "
+            f"the estimate, with a sampled scale); received {noise!r}"
+        )
+    kind = est.kind if kind in (None, "receptance") else kind
+    step = line_step(est)
+    keep = slice(None, None, step)
+    return est.H[keep], est.freqs[keep], kind, est.row_covariance()[keep], bias_kernel(est), step
 
 
 def _unpack(H: object, freqs: object, kind: object, square: bool) -> tuple:
@@ -250,7 +296,14 @@ def prepare(
         Where ``nonsingular`` and square: the data fail the passivity or light-damping
         vote of :func:`bayesdsm._convention.convention`.
     """
-    H, freqs, kind, dofs = _unpack(H, freqs, kind, square)
+    from .testsim import FRFEstimate
+
+    cov, kernel, step = None, None, 1
+    if isinstance(H, FRFEstimate):
+        H, freqs, kind, cov, kernel, step = _from_estimate(H, freqs, kind, noise)
+        dofs = None
+    else:
+        H, freqs, kind, dofs = _unpack(H, freqs, kind, square)
     Hm = v.frf(H, square=square)
     f = v.freqs(freqs, Hm.shape[0])
     kind = v.choice("kind", kind, v.KINDS)
@@ -281,6 +334,9 @@ def prepare(
         )
     if nonsingular:
         v.nonsingular(ldexp(Hr, -e), f)
+    if cov is not None:  # the same (jω)^-p on every element of a line
+        sd = np.sqrt(np.einsum("koii->koi", cov).real)
+        cov = cov / (w ** (2 * p))[:, None, None, None]
     if sd is not None:
         sd = sd / (w**p)[:, None, None]
     if nonsingular and Hr.shape[1] == Hr.shape[2]:
@@ -298,4 +354,7 @@ def prepare(
         h_exp=e,
         f_exp=_exp2(w),
         dofs=dofs,
+        row_cov=cov,
+        kernel=kernel,
+        line_step=step,
     )

@@ -260,7 +260,9 @@ def assemble(
         "notes": notes,
     }
     metadata = json.loads(json.dumps(metadata))  # JSON types only: lossless through netCDF
-    return FRFData(H, f_ref, out_kind, R, C, reciprocal, metadata)
+    averages = {e["acquisition"].get("averages") for e in elements}  # one common count or None
+    n_avg = averages.pop() if len(averages) == 1 else None
+    return FRFData(H, f_ref, out_kind, R, C, reciprocal, metadata, n_averages=n_avg)
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:

@@ -76,6 +76,10 @@ def write_netcdf(data: FRFData, path: str | os.PathLike) -> None:
             "bayesdsm_version": __version__,
         },
     )
+    if data.coherence is not None:  # optional: files without it read as None
+        ds["coherence"] = (("freq", "row"), np.ascontiguousarray(data.coherence))
+    if data.n_averages is not None:
+        ds.attrs["n_averages"] = int(data.n_averages)
     ds.to_netcdf(os.fspath(path), engine="h5netcdf")
 
 
@@ -136,4 +140,6 @@ def _frfdata(ds: object) -> FRFData:
         cols,
         ds["reciprocal"].values.astype(bool),
         json.loads(ds.attrs["metadata"]),
+        coherence=ds["coherence"].values if "coherence" in ds else None,
+        n_averages=int(ds.attrs["n_averages"]) if "n_averages" in ds.attrs else None,
     )

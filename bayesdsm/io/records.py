@@ -247,6 +247,11 @@ class FRFData:
         ``"measured"`` or ``"reciprocity"``, source, acquisition summary, what the reader
         applied), ``"differences"`` (acquisition fields that differ between the records
         used), ``"notes"``.
+    coherence : ndarray, shape (n_freq, n_out), or None
+        Multiple coherence of each response with all references, in [0, 1], where the
+        file carries it (Testlab can export it; the UFSC files do not); ``None`` else.
+    n_averages : int or None
+        Number of averages of the estimate, where the file carries it.
     """
 
     H: np.ndarray
@@ -256,6 +261,8 @@ class FRFData:
     cols: tuple
     reciprocal: np.ndarray
     metadata: dict = field(default_factory=dict)
+    coherence: np.ndarray | None = None
+    n_averages: int | None = None
 
     def __post_init__(self) -> None:
         H = v.frf(self.H, "FRFData.H", square=False)
@@ -273,6 +280,24 @@ class FRFData:
             raise ValueError(f"FRFData.reciprocal must have shape {H.shape[1:]}; received {rec.shape}")
         for name, val in (("H", H), ("freqs", f), ("rows", rows), ("cols", cols), ("reciprocal", rec)):
             object.__setattr__(self, name, val)
+        if self.coherence is not None:
+            coh = np.asarray(self.coherence, dtype=float)
+            if coh.shape != H.shape[:2] or not np.all(np.isfinite(coh)):
+                raise ValueError(
+                    f"FRFData.coherence must be finite of shape {H.shape[:2]} (n_freq, n_out); "
+                    f"received shape {coh.shape}"
+                )
+            if coh.min() < -1e-9 or coh.max() > 1 + 1e-9:
+                raise ValueError(
+                    f"FRFData.coherence must lie in [0, 1]; received values in "
+                    f"[{coh.min():.6g}, {coh.max():.6g}]"
+                )
+            object.__setattr__(self, "coherence", coh)
+        if self.n_averages is not None:
+            n_avg = self.n_averages
+            if isinstance(n_avg, bool) or not isinstance(n_avg, (int, np.integer)) or n_avg < 1:
+                raise ValueError(f"FRFData.n_averages must be an int >= 1 or None; received {n_avg!r}")
+            object.__setattr__(self, "n_averages", int(n_avg))
 
     def __iter__(self):
         return iter((self.H, self.freqs, self.metadata))

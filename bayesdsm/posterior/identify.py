@@ -17,6 +17,7 @@ from ..model.layout import Layout
 from ..propagation import dsm_data
 from ..types import DAMPING_MODELS
 from .adequacy import check
+from .estimate_likelihood import check_estimate, from_measurement
 from .identification import Identification, store_adequacy
 from .laplace import dsm_mode, frf_mode
 from .likelihood import DSMLikelihood, FRFLikelihood
@@ -114,7 +115,10 @@ def identify(
 
     start = fit_stiffness(inv(Hr), f, model, p)
     if likelihood == "frf":
-        lik = FRFLikelihood(Hr, w, sigma0, layout, dm.psd_lines(w))
+        # An FRFEstimate: its row covariance, thinned lines and window bias (estlik).
+        lik = from_measurement(meas, layout, dm.psd_lines(w)) or FRFLikelihood(
+            Hr, w, sigma0, layout, dm.psd_lines(w)
+        )
         theta_hat, root = _best_frf_mode(
             lik, layout, [_start_matrices(start, dm), modal_start(Hr, w, blocks)]
         )
@@ -174,7 +178,10 @@ def identify(
             "chains": "independent emcee ensembles; walkers of one ensemble pooled walker-major",
         }
     )
-    adequacy = _check(run, layout, start, theta_hat, likelihood, Hr, f, sigma0, model, noise)
+    if meas.row_cov is not None and likelihood == "frf":  # judged on the estimate's covariance
+        adequacy = check_estimate(run.theta, layout, theta_hat, Hr, f, sigma0, model)
+    else:
+        adequacy = _check(run, layout, start, theta_hat, likelihood, Hr, f, sigma0, model, noise)
     store_adequacy(tree, adequacy)
     if not adequacy.adequate:
         warnings.warn(

@@ -1,0 +1,360 @@
+"""Likelihood of an H1 :class:`~bayesdsm.testsim.FRFEstimate`: row covariance, lines, bias.
+
+What the estimate knows enters in three ways.
+
+- **The error covariance along a row.** ``FRFEstimate.row_covariance`` gives
+  ``E[δH_oj conj(δH_ol)] = G_vv,o conj([G_xx⁻¹]_jl)/d`` per line and output row; the
+  residual of all ``n_out × n_in`` elements (not reduced to symmetric pairs) is whitened
+  per line and row by the inverse Cholesky factor of that covariance
+  (:class:`bayesdsm.model.noise_model.PerLine`). Converted to receptance by
+  ``|ω|^{−2p}`` per line (the factor ``(jω)^{−p}`` is common to a line's elements).
+- **The correlation between neighbouring lines.** A window correlates the DFT bins of
+  the noise and of the force: for white signals ``c_k = Σ w_n² e^{−j2πkn/N} / Σ w_n²``
+  (Hann: ``c_1 = −2/3``, ``c_2 = 1/6``), so the H1 errors of lines ``k`` apart
+  correlate by about ``ρ_k = c_k^{(y)} conj(c_k^{(x)})`` (Hann: 4/9 and 1/36; measured on a
+  simulated test: see ``tests/test_estimate_likelihood.py``). The lines are *thinned*
+  (every ``step``-th kept, :func:`line_step`), not modelled by a banded whitening:
+  with Hann every second line is kept, and then the remaining correlation is
+  ``|ρ_2| ≈ 0.03``. For a quantity smooth over a few lines the discarded lines carry
+  little: the long-run variance of the full set is ``(1 + 2Σρ_k)/F ≈ 1.94/F`` against
+  ``2.06/F`` for the thinned set.
+- **The window's bias.** For a stationary force with a spectrum flat over the window's
+  kernel, ``G_yx(f) = ∫ H(f − ν) G_xx |W(ν)|² dν`` and ``G_xx,w = G_xx ∫|W|²``, so
+  ``E Ĥ1(f) ≈ ∫ H(f − ν)|W(ν)|² dν / ∫|W|²``: the model FRF seen through the window's
+  power kernel (:func:`window_kernel`; ``W`` the DFT of the sampled window). The model
+  is evaluated at sub-bin offsets and averaged with the kernel's weights. Applied for
+  the Hann window on both channels (whose kernel falls off fast enough to truncate at
+  ±3 lines); other windows get no bias model.
+
+Approximations: first order in the noise, Gaussian errors. With few averages
+(``n_eff − n_in`` small, below ~10) the H1 errors are not Gaussian: their squared
+magnitudes are F-distributed (heavy tails), the noise spectrum in the covariance is
+itself estimated from ``~2(n_eff − n_in)`` degrees of freedom, and the Gaussian with
+this covariance is only an approximation (intervals too narrow where a few lines
+dominate). The UFSC hammer test used 3 averages.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._linalg import inv
+from ..model import damping
+from ..model.forward import FRFModel, Misfit
+from ..model.layout import Layout
+from ..model.noise_model import PerLine, loglik
+from ..testsim import windows as win
+from .likelihood import FRFLikelihood
+
+__all__ = [
+    "EstimateLikelihood",
+    "window_kernel",
+    "line_correlation",
+    "line_step",
+    "bias_kernel",
+    "hann_pole_factors",
+    "from_measurement",
+    "check_estimate",
+]
+
+_LOG_PI = np.log(np.pi)
+_CHUNK = 64  # parameter sets per synthesis call
+#: Largest correlation left between kept lines by :func:`line_step`.
+LINE_RHO_MAX = 0.05
+#: Kernel samples per line spacing and half-width in lines of :func:`window_kernel`.
+NFINE, HALF_BINS = 3, 3
+
+
+def _dtft(w: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """``Σ_n w_n e^{−j2πkn/N}`` at (fractional) bins ``k``."""
+    n = np.arange(w.size)
+    return np.exp(-2j * np.pi * np.outer(k, n) / w.size) @ w
+
+
+def window_kernel(
+    window: object, nperseg: int, fs: float, *, nfine: int = NFINE, half_bins: int = HALF_BINS
+) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets ``ν`` (Hz) and weights of the window's power kernel ``|W(ν)|²``.
+
+    ``W(ν) = Σ_n w_n e^{−j2πνn/fs}`` for the sampled window of ``nperseg`` samples;
+    ``E Ĥ1(f) ≈ Σ_i K_i H(f − ν_i)`` for a force spectrum flat over the kernel.
+
+    Parameters
+    ----------
+    window : window spec
+        As :func:`bayesdsm.testsim.windows.window`.
+    nperseg : int
+        Samples per segment.
+    fs : float
+        Sampling rate (Hz).
+    nfine : int
+        Samples per line spacing ``Δf = fs/nperseg`` (the trapezoid rule on a pole at
+        distance ``d`` from the real axis errs by ~``exp(−2π d·nfine/Δf)``: 8e-5 for
+        ``nfine = 3`` with one line per half-power bandwidth).
+    half_bins : int
+        Half-width in lines (Hann: the power beyond ±3 lines is ~1e-4 of the total).
+
+    Returns
+    -------
+    nu, K : ndarray, shape (2·half_bins·nfine + 1,)
+        ``K`` sums to 1.
+    """
+    w = win.window(window, nperseg, fs)
+    k = np.arange(-half_bins * nfine, half_bins * nfine + 1) / nfine
+    K = np.abs(_dtft(w, k)) ** 2
+    return k * fs / nperseg, K / K.sum()
+
+
+def line_correlation(
+    window_force: object, window_response: object, nperseg: int, fs: float, lags
+) -> np.ndarray:
+    """Approximate correlation ``ρ_k`` of the H1 errors of lines ``k`` apart (white signals).
+
+    ``ρ_k = c_k^{(y)} conj(c_k^{(x)})``, ``c_k = Σ w_n² e^{−j2πkn/N} / Σ w_n²`` of the
+    response and force windows. Returns an array of the shape of ``lags``.
+    """
+    out = []
+    for spec in (window_response, window_force):
+        w2 = win.window(spec, nperseg, fs) ** 2
+        out.append(_dtft(w2, np.asarray(lags, dtype=float).ravel()) / w2.sum())
+    return (out[0] * np.conj(out[1])).reshape(np.shape(lags))
+
+
+def line_step(est, rho_max: float = LINE_RHO_MAX) -> int:
+    """Smallest line step whose kept lines correlate by at most ``rho_max`` (1 to 8).
+
+    Unrecorded windows (``None``) are taken as uncorrelated lines (step 1).
+    """
+    if None in (est.window_force, est.window_response, est.nperseg, est.fs):
+        return 1
+    lags = np.arange(1, 9)
+    rho = np.abs(line_correlation(est.window_force, est.window_response, est.nperseg, est.fs, lags))
+    for s in lags:
+        if np.all(rho[s - 1 :: s] <= rho_max):
+            return int(s)
+    return int(lags[-1])
+
+
+def bias_kernel(est) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """``(nu, weights, T)`` of an estimate with the Hann window on both channels, else None.
+
+    :func:`window_kernel` and the record length ``T = nperseg/fs`` (s).
+    """
+    if est.window_force != "hann" or est.window_response != "hann" or est.nperseg is None:
+        return None
+    return (*window_kernel("hann", est.nperseg, est.fs), est.nperseg / est.fs)
+
+
+class EstimateLikelihood(Misfit):
+    """Complex Gaussian likelihood of all elements, correlated along rows, with the priors.
+
+    Parameters
+    ----------
+    H : ndarray, shape (n_freq, n_out, n_in), complex
+        Measured receptance (``n_out = n_in = n``).
+    w : ndarray, shape (n_freq,)
+        Circular frequencies (rad/s).
+    cov : ndarray, shape (n_freq, n_out, n_in, n_in), complex
+        ``E[δH_oj conj(δH_ol)]`` of the receptance errors (Hermitian positive definite per
+        line and row); multiplied by ``s²`` when the layout samples ``log s``.
+    layout : Layout
+        Blocks ``K``, ``M`` and the damping blocks (and ``log s``).
+    psd_lines : ndarray
+        Circular frequencies on which ``L(ω)`` must be PSD (as :class:`FRFLikelihood`).
+    kernel : (nu, weights, record_s) or None
+        The Hann window's power kernel (:func:`bias_kernel`): offsets (Hz) and weights
+        (:func:`window_kernel`) and the record length ``T = nperseg/fs`` (s). The model
+        is then ``∫K(ν) H(ω − 2πν) dν``, exact in the pole–residue form
+        (:func:`hann_pole_factors`), its Jacobian by central differences; ``None``:
+        no bias model. The lines must lie on the grid ``k/T``.
+
+    Notes
+    -----
+    ``log p = Σ_k Σ_o [−n_in log π − log det Σ_ko − e_koᴴ Σ_ko⁻¹ e_ko]``; the whitening is
+    ``√2 L_ko⁻¹`` with ``Σ_ko = L_ko L_koᴴ``, so ``½‖r‖²`` is the misfit. Priors as
+    :class:`FRFLikelihood` (the same :meth:`feasible`): flat, ``M`` positive definite,
+    ``L(ω)`` PSD on ``psd_lines``; flat on ``log s``.
+    """
+
+    feasible = FRFLikelihood.feasible  # the same priors, M PD and L PSD on psd_lines
+
+    def __init__(self, H, w, cov, layout: Layout, psd_lines, kernel=None):
+        F, n_out, n_in = H.shape
+        chol = np.linalg.cholesky(cov)  # (F, o, j, l), lower
+        Linv = inv(chol)
+        m = n_out * n_in
+        self.root = np.sqrt(2.0) * Linv  # (F, n_out, n_in, n_in): the row blocks
+        factor = np.zeros((F, m, m), dtype=complex)
+        for o in range(n_out):  # block diagonal over rows (n_out blocks)
+            sl = slice(o * n_in, (o + 1) * n_in)
+            factor[:, sl, sl] = self.root[:, o]
+        self.kernel = kernel
+        if kernel is None:
+            model = FRFModel(layout, w, elements="all")
+        else:
+            nu, self.weights, self.record_s = kernel
+            self.fine = FRFModel(layout, (w[:, None] - 2 * np.pi * nu[None, :]).ravel(), elements="all")
+            model = FRFModel(layout, w, elements="all")
+        super().__init__(model, H.reshape(F, m), PerLine(factor))
+        self.H, self.w, self.layout = H, w, layout
+        self.n_el = m
+        logdet = 2.0 * np.sum(np.log(np.abs(np.einsum("kojj->koj", chol))), axis=(1, 2))
+        self.log_norm = -(m * _LOG_PI + logdet)
+        self.misfit0 = np.zeros(F)
+        self.n_obs = H.size
+        self.damping = damping.of_blocks(layout.blocks)
+        self.psd_lines = np.asarray(psd_lines, dtype=float)
+
+    # --- the model ------------------------------------------------------------------
+    def model_frf(self, mats: dict) -> np.ndarray:
+        """Model receptance seen by the estimator: (W, n_freq, n·n), row-major elements."""
+        if self.kernel is None:
+            return self.model.receptance(mats)
+        return _smoothed(self.w, self.kernel, mats, self.fine, self.record_s)
+
+    def whitened(self, mats: dict) -> np.ndarray:
+        """Whitened complex residual (W, n_freq, m): ``√2 L_ko⁻¹ e_ko`` row by row."""
+        F, n_out, n_in = self.H.shape
+        e = (self.model_frf(mats) - self.data[None]).reshape(-1, F, n_out, n_in, 1)
+        return np.matmul(self.root[None], e).reshape(-1, F, n_out * n_in)
+
+    def residuals(self, theta: np.ndarray) -> np.ndarray:
+        """Whitened real residuals (W, 2·n_freq·m), line after line (real, then imaginary)."""
+        e = self.whitened(self.layout.unpack(np.atleast_2d(theta)))
+        return np.concatenate([e.real, e.imag], axis=-1).reshape(e.shape[0], -1)
+
+    def normal_equations(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``JᵀJ`` and ``Jᵀr`` at one set.
+
+        Without a kernel: the engine's analytic per-line Jacobian (``∂H = −H ∂S H``,
+        whitened by the row factors). With the kernel: central differences of
+        :meth:`residuals`, all ``2·n_par + 1`` sets in one batch (step ``1e-6`` of each
+        parameter's block scale).
+        """
+        if self.kernel is None:
+            return super().normal_equations(theta)
+        theta = np.atleast_2d(theta)[0]
+        P = self.layout.n_par - int(self.layout.log_scale)
+        h = 1e-6 * self.layout.block_scale(theta)[:P]
+        sets = np.repeat(theta[None], 2 * P + 1, axis=0)
+        idx = np.arange(P)
+        sets[1 + idx, idx] += h
+        sets[1 + P + idx, idx] -= h
+        r = self.residuals(sets)
+        Jt = (r[1 : 1 + P] - r[1 + P :]) / (2 * h[:, None])  # (P, N): Jᵀ
+        return np.einsum("pn,qn->pq", Jt, Jt), Jt @ r[0]
+
+    # --- the posterior ----------------------------------------------------------------
+    def pointwise(self, theta: np.ndarray) -> np.ndarray:
+        """Log-likelihood per line (W, n_freq); ``-inf`` rows where the prior is zero."""
+        theta = np.atleast_2d(theta)
+        mats = self.layout.unpack(theta)
+        ok = self.feasible(mats)
+        out = np.full((theta.shape[0], self.w.size), -np.inf)
+        if not ok.any():
+            return out
+        sub = {k: val[ok] for k, val in mats.items()}
+        q = np.empty((int(ok.sum()), self.w.size))
+        for start in range(0, q.shape[0], _CHUNK):
+            part = {k: val[start : start + _CHUNK] for k, val in sub.items()}
+            try:
+                e = self.whitened(part)
+            except np.linalg.LinAlgError:  # a defective or singular set: zero density
+                q[start : start + _CHUNK] = np.inf
+                continue
+            q[start : start + _CHUNK] = 0.5 * np.sum(e.real**2 + e.imag**2, axis=-1)
+        q[~np.isfinite(q)] = np.inf
+        log_s = sub["log_scale"][:, None] if self.layout.log_scale else None
+        out[ok] = loglik(self.log_norm, q, self.n_el, log_s)
+        return out
+
+    def __call__(self, theta: np.ndarray) -> np.ndarray:
+        """Log-posterior (up to a constant) of each parameter set: (W,)."""
+        return self.pointwise(theta).sum(axis=-1)
+
+
+def hann_pole_factors(lam: np.ndarray, w: np.ndarray, record_s: float) -> np.ndarray:
+    """Pole factors ``1/(jω − λ)`` seen through the Hann window's power kernel, exactly.
+
+    ``∫ |W(ν)|² /(j2π(f − ν) − λ) dν / ∫|W|²`` is the transform of ``e^{λt}`` times the
+    window's autocorrelation ``a(t)``: for ``w(t) = sin²(πt/T)`` on ``[0, T]``,
+    ``a(t) = ¼[(T − t)(1 + ½ cos θt) + (3/(2θ)) sin θt]``, ``θ = 2π/T``, ``a(0) = 3T/8``,
+    so with ``β = λ − jω``, ``I₀(b) = (e^{bT} − 1)/b`` and ``I₁(b) = (e^{bT} − 1 − bT)/b²``
+    (``e^{±jθT} = 1``)::
+
+        g = [I₁(β) + ¼(I₁(β + jθ) + I₁(β − jθ)) + (3/(4jθ))(I₀(β + jθ) − I₀(β − jθ))] / (3T/2)
+
+    (continuous window and model; the sampled window differs by ~(f/fs)²).
+
+    Parameters
+    ----------
+    lam : ndarray, shape (W, r), complex
+        Poles (rad/s).
+    w : ndarray, shape (n_freq,)
+        rad/s.
+    record_s : float
+        ``T = nperseg/fs``.
+
+    Returns
+    -------
+    ndarray, shape (W, n_freq, r), complex
+    """
+    T = float(record_s)
+    beta = lam[:, None, :] - 1j * w[None, :, None]  # (W, F, r)
+    th = 2j * np.pi / T
+    E1 = np.exp(lam * T)[:, None, :] * np.exp(-1j * w * T)[None, :, None] - 1.0
+    X = E1 - beta * T
+    ib, ip, im = 1.0 / beta, 1.0 / (beta + th), 1.0 / (beta - th)
+    # I₁(β ± jθ) = (X ∓ 2πj)/(β ± jθ)²; (3/(4jθ))(I₀(β + jθ) − I₀(β − jθ)) = −(3/2) E1 ip im.
+    g = X * ib * ib + 0.25 * ((X - 2j * np.pi) * ip * ip + (X + 2j * np.pi) * im * im)
+    g -= 1.5 * E1 * ip * im
+    return g / (1.5 * T)
+
+
+def _smoothed(w, kernel, mats, fine: FRFModel, record_s: float) -> np.ndarray:
+    """``∫ K(ν) H(ω − 2πν) dν`` of a batch: (W, n_freq, n·n).
+
+    Pole–residue form ``H = Σ_r R_r/(jω − λ_r)``: the Hann kernel acts exactly on the
+    scalar pole factors (:func:`hann_pole_factors`) before the residues are summed. The
+    polynomial model, rigid-body and defective sets use the sampled kernel on the fine
+    grid (a batched solve).
+    """
+    from ..modal.decomposition import pole_residue
+
+    nu, K = kernel[:2]
+    W, n = mats["K"].shape[0], mats["K"].shape[-1]
+    if "L_coef" not in mats:
+        try:
+            pr = pole_residue(mats["M"], mats["K"], mats.get("C"), mats.get("D"))
+        except np.linalg.LinAlgError:
+            pr = None
+        if pr is not None and pr.poles.shape[-1] == 2 * n and not np.any(pr.rigid):
+            g = hann_pole_factors(pr.poles, w, record_s)
+            R = (pr.left[:, :, :, None] * pr.right[:, :, None, :]).reshape(W, 2 * n, n * n)
+            return np.matmul(g, R)
+    H = fine.receptance(mats)  # (W, F·q, n·n)
+    return np.einsum("wfqm,q->wfm", H.reshape(W, w.size, K.size, -1), K)
+
+
+def check_estimate(theta, layout: Layout, theta_hat, H, freqs, sigma0, model: str):
+    """The posterior predictive check (:func:`.adequacy.check`) on the estimate's errors.
+
+    ``theta``: draws (..., n_par); ``sigma0``: the estimate's std (receptance), times the
+    posterior mean of the sampled scale, judged as a given noise (not a relative level).
+    """
+    from .adequacy import check
+
+    mats = {k: a.reshape(-1, *a.shape[theta.ndim - 1 :]) for k, a in layout.unpack(theta).items()}
+    log_s = mats.pop("log_scale", None)
+    s = 1.0 if log_s is None else float(np.mean(np.exp(log_s)))
+    return check(H, freqs, sigma0 * s, mats, model, None, True, layout.unpack(theta_hat))
+
+
+def from_measurement(meas, layout: Layout, psd_lines) -> EstimateLikelihood | None:
+    """The likelihood of a :class:`bayesdsm._prepare.Measurement` made from an FRFEstimate.
+
+    ``None`` when the measurement carries no row covariance (plain H).
+    """
+    if getattr(meas, "row_cov", None) is None:
+        return None
+    return EstimateLikelihood(meas.receptance, meas.omega, meas.row_cov, layout, psd_lines, meas.kernel)

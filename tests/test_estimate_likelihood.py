@@ -1,0 +1,221 @@
+"""identify(FRFEstimate): the row-covariance likelihood, thinned lines, the Hann bias model."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from estimator_aware import band, neighbour_correlation, random_test, run_seed
+
+import bayesdsm as bd
+from bayesdsm._prepare import prepare
+from bayesdsm.model import damping
+from bayesdsm.model.forward import FRFModel, Misfit
+from bayesdsm.model.layout import Layout
+from bayesdsm.model.noise_model import Diagonal
+from bayesdsm.posterior import estimate_likelihood as el
+from bayesdsm.posterior.likelihood import FRFLikelihood
+from bayesdsm.testsim import discrete_frf
+
+LAYOUT = Layout(4, (("K", 1), ("M", 1), ("C", 1)), False)
+
+
+def _truth(f):
+    s = bd.seed_4dof()
+    w = 2 * np.pi * f
+    H = np.linalg.inv(s.K[None] - w[:, None, None] ** 2 * s.M + 1j * w[:, None, None] * s.C)
+    return s, w, H, LAYOUT.pack({"K": s.K, "M": s.M, "C": s.C})
+
+
+def _random_cov(rng, F, n):
+    A = rng.standard_normal((F, n, n, n)) + 1j * rng.standard_normal((F, n, n, n))
+    return 1e-12 * (A @ np.conj(np.swapaxes(A, -1, -2)) + 0.5 * np.eye(n))
+
+
+def test_loglik_at_truth_is_the_analytic_complex_gaussian(rng):
+    # log p = Σ_k Σ_o [−n log π − log det Σ_ko − e_koᴴ Σ_ko⁻¹ e_ko], by direct linear algebra.
+    f = np.linspace(2.0, 60.0, 30)
+    s, w, H, theta = _truth(f)
+    cov = _random_cov(rng, f.size, 4)
+    psd = damping.get("viscous").psd_lines(w)
+    lik = el.EstimateLikelihood(H, w, cov, LAYOUT, psd)
+    exact = -np.sum(4 * np.log(np.pi) + np.log(np.linalg.det(cov).real), axis=1)
+    np.testing.assert_allclose(lik.pointwise(theta)[0], exact, rtol=1e-12)
+    e = 1e-6 * (rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape))
+    lik = el.EstimateLikelihood(H + e, w, cov, LAYOUT, psd)
+    quad = np.einsum("koj,koj->ko", np.conj(e), np.linalg.solve(cov, e[..., None])[..., 0]).real
+    np.testing.assert_allclose(lik.pointwise(theta)[0], exact + quad.sum(axis=1) * -1, rtol=1e-10)
+
+
+def test_diagonal_covariance_reproduces_diagonal_whitening(rng):
+    f = np.linspace(2.0, 60.0, 25)
+    s, w, H, theta = _truth(f)
+    H = H * (1 + 0.01 * (rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape)))
+    sigma = 0.01 * np.abs(H) * (0.5 + rng.random(H.shape))
+    cov = np.zeros((*H.shape, 4), dtype=complex)
+    cov[..., np.arange(4), np.arange(4)] = sigma**2
+    psd = damping.get("viscous").psd_lines(w)
+    lik = el.EstimateLikelihood(H, w, cov, LAYOUT, psd)
+    ref = Misfit(
+        FRFModel(LAYOUT, w, elements="all"),
+        H.reshape(f.size, 16),
+        Diagonal(np.sqrt(2) / sigma.reshape(f.size, 16)),
+    )
+    sets = theta[None] * (1 + 1e-3 * rng.standard_normal((5, theta.size)))
+    np.testing.assert_allclose(lik.residuals(sets), ref.residuals(sets), rtol=1e-9, atol=1e-9)
+    (A, g), (A0, g0) = lik.normal_equations(theta), ref.normal_equations(theta)
+    d = np.sqrt(np.diag(A0))
+    np.testing.assert_allclose(A / np.outer(d, d), A0 / np.outer(d, d), rtol=0, atol=1e-10)
+    np.testing.assert_allclose(g / d, g0 / d, rtol=0, atol=1e-10 * np.abs(g0 / d).max())
+    # and the same log-likelihood as FRFLikelihood (its symmetric-pair reduction is exact here)
+    np.testing.assert_allclose(
+        lik.pointwise(sets), FRFLikelihood(H, w, sigma, LAYOUT, psd).pointwise(sets), rtol=1e-9
+    )
+
+
+def test_kernel_jacobian_matches_its_residuals(rng):
+    f = np.arange(8, 240) * 0.25
+    s, w, H, theta = _truth(f)
+    cov = _random_cov(rng, f.size, 4)
+    lik = el.EstimateLikelihood(
+        H,
+        w,
+        cov,
+        LAYOUT,
+        damping.get("viscous").psd_lines(w),
+        (*el.window_kernel("hann", 2048, 512.0), 4.0),
+    )
+    A, g = lik.normal_equations(theta)
+    d = np.sqrt(np.diag(A))
+    assert np.all(np.linalg.eigvalsh(A / np.outer(d, d)) > 0)
+    # Jᵀr is half the gradient of ‖r‖²: checked by central differences along random
+    # directions (the whitening makes ‖r‖² ~ 1e9 here: the noise-free H lacks the bias).
+    for _ in range(3):
+        v = 1e-6 * np.abs(theta) * rng.standard_normal(theta.size)
+        rp, rm = lik.residuals(np.stack([theta + v, theta - v]))
+        assert (rp @ rp - rm @ rm) / 4 == pytest.approx(g @ v, rel=1e-6)
+
+
+def test_hann_pole_factors_equal_the_kernel_convolution():
+    # Analytic truth: a long, fine trapezoid sum of |W(ν)|²/(j2π(f − ν) − λ) over ±40 lines.
+    fs, N = 64.0, 128
+    T, f = N / fs, np.arange(1, 30) * fs / N
+    w = 2 * np.pi * f
+    for zeta in (0.02, 0.1):
+        wr = 2 * np.pi * 5.3
+        lam = np.array([[-zeta * wr + 1j * wr * np.sqrt(1 - zeta**2), -zeta * wr - 1j * wr]])
+        g = el.hann_pole_factors(lam, w, T)[0]
+        nu, K = el.window_kernel("hann", N, fs, nfine=16, half_bins=40)
+        gq = (K[None, :, None] / (1j * (w[:, None, None] - 2 * np.pi * nu[None, :, None]) - lam[0])).sum(
+            1
+        )
+        assert np.max(np.abs(gq - g)) < 1e-7 * np.max(np.abs(g))
+
+
+def test_bias_model_reduces_the_error_of_a_short_nperseg_estimate():
+    # 512-sample segments at 512 Hz (1 Hz lines) against the first mode's half-power
+    # bandwidth 2ζf_1 ≈ 0.7 Hz, 255 averages, 0.1 % noise: at the peaks the Hann bias is
+    # larger than the random error. Measured (seed 1): median |Ĥ − H|/σ at the peaks 1.51
+    # for the plain model and 0.74 for the kernel model (0.83 expected of a correct model
+    # and σ); absolute errors 0.101 and 0.043.
+    system = bd.seed_4dof()
+    est = band(random_test(1, K=255, noise=0.001, nperseg=512)[0], 2.0, 120.0)
+    f = est.freqs
+    H = discrete_frf(system, f, 4096.0, output="acceleration")
+    from bayesdsm.modal.decomposition import pole_residue
+
+    pr = pole_residue(system.M[None], system.K[None], system.C[None])
+    g = el.hann_pole_factors(pr.poles, 2 * np.pi * f, est.nperseg / est.fs)[0]
+    R = (pr.left[0][:, :, None] * pr.right[0][:, None, :]).reshape(8, 16)
+    Hb = (g @ R).reshape(-1, 4, 4) * (2j * np.pi * f[:, None, None]) ** 2
+    plain, biased = np.abs(est.H - H) / est.std(), np.abs(est.H - Hb) / est.std()
+    peak = np.abs(H).max(axis=(1, 2)) > 0.3 * np.abs(H).max()
+    assert peak.sum() >= 20  # 33 lines x 16 elements
+    assert np.median(biased[peak]) < 0.6 * np.median(plain[peak])
+    assert np.median(biased[peak]) < 1.0 < np.median(plain[peak])
+
+
+def test_neighbouring_lines_correlate_as_the_window_predicts():
+    # Hann: ρ_1 ≈ (2/3)² = 0.44 (both the force and the noise bins), ρ_2 ≈ (1/6)² = 0.03.
+    # Measured on ~700 element-line pairs far from the resonances: sd of a correlation
+    # estimate ~ 1/√(N/3); bounds ±0.12 are about 4 sd.
+    est, _ = random_test(5, K=16, overlap=0.0, noise=0.01)
+    est = band(est)
+    rho = neighbour_correlation(est, bd.seed_4dof())
+    pred = el.line_correlation("hann", "hann", est.nperseg, est.fs, [1, 2]).real
+    assert pred == pytest.approx([4 / 9, 1 / 36], rel=1e-3)
+    assert abs(rho[1] - pred[0]) < 0.12
+    assert abs(rho[2]) < 0.12
+    assert el.line_step(est) == 2  # thinned to every 2nd line: |ρ_2| <= 0.05
+    rect = dataclasses.replace(est, window_force="rect", window_response="rect")
+    assert el.line_step(rect) == 1
+
+
+# --- prepare and identify -----------------------------------------------------------------
+@pytest.fixture(scope="module")
+def small_est():
+    est, _ = random_test(2, K=16, overlap=0.5, noise=0.01, nperseg=1024)
+    return band(est)
+
+
+def test_prepare_converts_the_row_covariance_to_receptance(small_est):
+    meas = prepare(small_est, None)
+    assert meas.kind == "accelerance" and meas.line_step == 2 and meas.kernel is not None
+    w = 2 * np.pi * small_est.freqs[::2]
+    np.testing.assert_allclose(meas.freqs, small_est.freqs[::2])
+    np.testing.assert_allclose(
+        meas.row_cov, small_est.row_covariance()[::2] / w[:, None, None, None] ** 4
+    )
+    np.testing.assert_allclose(meas.noise_std, small_est.std()[::2] / w[:, None, None] ** 2)
+    np.testing.assert_allclose(meas.receptance, small_est.H[::2] / (1j * w[:, None, None]) ** 2)
+    assert "FRFEstimate" in meas.describe_noise()
+
+
+def test_bad_estimate_input(small_est):
+    h2 = dataclasses.replace(small_est, method="H2")
+    with pytest.raises(ValueError, match="H2"):
+        bd.identify(h2, None)
+    with pytest.raises(ValueError, match="noise"):
+        bd.identify(small_est, None, noise=0.01)
+    with pytest.raises(ValueError, match="freqs"):
+        bd.identify(small_est, small_est.freqs[:-1])
+
+
+def test_docstrings_say_where_the_gaussian_is_an_approximation():
+    # With few averages (n_eff − n_in small) the H1 errors are F-type, heavy-tailed.
+    for doc in (el.__doc__, el.EstimateLikelihood.__doc__ + el.__doc__):
+        assert "approximation" in doc and "n_eff − n_in" in doc
+
+
+def test_few_averages_errors_are_heavier_tailed_than_gaussian():
+    # n_eff − n_in = 4 (8 averages, 4 inputs): |e|²/σ² is ~F(2, 2d)-distributed, whose
+    # 99th percentile (7.0 for d = 4) exceeds the Gaussian's Exp(1) value ln 100 = 4.6.
+    # Pooled over ~1600 values far from the resonances the 99th percentile has sd ~0.8.
+    est, _ = random_test(6, K=8, overlap=0.0, noise=0.01)
+    est = band(est)
+    system = bd.seed_4dof()
+    fn = np.sqrt(np.linalg.eigvals(np.linalg.solve(system.M, system.K)).real) / (2 * np.pi)
+    far = np.min(np.abs(est.freqs[:, None] - fn) / (0.02 * fn), axis=1) > 8
+    e2 = (np.abs(est.H - discrete_frf(system, est.freqs, 4096.0, output="acceleration")) / est.std())[
+        far
+    ] ** 2
+    assert np.quantile(e2, 0.99) > np.log(100) + 0.5
+
+
+def test_identify_estimate_one_seed_beats_dsm_and_covers():
+    # One simulated test (K = 31, 50 % overlap, 1 % noise, 0.25 Hz lines): identify(est)
+    # beats the DSM regression on the same lines; its 90 % intervals cover >= 6 of the 10
+    # upper-triangle elements (P(X <= 5 | n=10, p=0.9) = 0.0016). The comparison with the
+    # oracle (16 extra simulations) is the slow test.
+    out = run_seed(0, variants=("est",))
+    assert out["est"]["err"] < out["dsm"]["err"], out
+    assert out["est"]["covered"] >= 6, out
+
+
+@pytest.mark.slow
+def test_identify_estimate_over_seeds_within_1p2_of_the_oracle():
+    rows = [run_seed(s, variants=("est", "oracle")) for s in range(10, 20)]
+    ratio = np.median([r["est"]["err"] for r in rows]) / np.median([r["oracle"]["err"] for r in rows])
+    assert ratio <= 1.2, ratio
+    covered = sum(r["est"]["covered"] for r in rows)
+    # 100 intervals at 0.9: sd 3; 80-98 is > 3 sd either side
+    assert 80 <= covered <= 98, covered

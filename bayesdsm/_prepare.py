@@ -10,7 +10,9 @@ any work. Every check raises ``ValueError`` or ``TypeError`` naming the argument
 what was received.
 
 ``H`` may be an :class:`bayesdsm.io.FRFData`: ``freqs``, ``kind`` and the point ids come
-from it. ``dsm``, ``diagnose`` and ``advise_dofs`` take ``freqs`` as optional for that;
+from it; or an H1 :class:`bayesdsm.testsim.FRFEstimate`: ``freqs``, ``kind`` and its error
+statistics (the row covariance, thinned lines, the Hann bias kernel) come from it.
+``dsm``, ``diagnose`` and ``advise_dofs`` take ``freqs`` as optional for that;
 ``identify`` and ``criticize`` pass their arguments through unchanged, so they accept
 ``identify(data, None)`` now (``freqs`` becomes optional in their signatures with the
 new posterior engine).
@@ -251,7 +253,13 @@ def prepare(
         Measured FRF, ``H[k, i, j]`` the response at dof ``i`` to a unit force at dof
         ``j`` on line ``k``, convention ``exp(+jωt)``. An :class:`bayesdsm.io.FRFData`
         gives ``H``, ``freqs``, ``kind`` and the point ids; a square matrix is then
-        one with the same points as rows and columns.
+        one with the same points as rows and columns. An H1
+        :class:`bayesdsm.testsim.FRFEstimate` gives ``H``, ``freqs``, ``kind`` (its own
+        unless another is given; the default ``"receptance"`` counts as not given) and
+        its error statistics: every ``line_step``-th line is kept, with the row
+        covariance (``row_cov``, receptance) and, for the Hann window, the bias kernel;
+        ``noise`` must then be ``None`` (``noise_std`` is the covariance's diagonal).
+        Another ``method`` raises ``ValueError`` naming it.
     freqs : array_like, shape (n_freq,), or None
         Lines in Hz, strictly increasing, > 0. ``None`` (only) with an ``FRFData``.
     kind : {"receptance", "mobility", "accelerance"}

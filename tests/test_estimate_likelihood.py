@@ -168,6 +168,10 @@ def test_prepare_converts_the_row_covariance_to_receptance(small_est):
     np.testing.assert_allclose(meas.noise_std, small_est.std()[::2] / w[:, None, None] ** 2)
     np.testing.assert_allclose(meas.receptance, small_est.H[::2] / (1j * w[:, None, None]) ** 2)
     assert "FRFEstimate" in meas.describe_noise()
+    # a kind given explicitly overrides the estimate's (the default counts as not given)
+    mob = prepare(small_est, None, kind="mobility", nonsingular=False)
+    expected = small_est.row_covariance()[::2] / w[:, None, None, None] ** 2
+    np.testing.assert_allclose(mob.row_cov, expected)
 
 
 def test_bad_estimate_input(small_est):

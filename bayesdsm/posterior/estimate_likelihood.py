@@ -336,18 +336,27 @@ def _smoothed(w, kernel, mats, fine: FRFModel, record_s: float) -> np.ndarray:
     return np.einsum("wfqm,q->wfm", H.reshape(W, w.size, K.size, -1), K)
 
 
-def check_estimate(theta, layout: Layout, theta_hat, H, freqs, sigma0, model: str):
+def check_estimate(theta, lik: EstimateLikelihood, theta_hat, H, freqs, sigma0, model: str):
     """The posterior predictive check (:func:`.adequacy.check`) on the estimate's errors.
 
     ``theta``: draws (..., n_par); ``sigma0``: the estimate's std (receptance), times the
     posterior mean of the sampled scale, judged as a given noise (not a relative level).
+    With the bias kernel the data are corrected by the model's bias at the mode,
+    ``H − (H_kernel(θ̂) − H(θ̂))``, so that the check's plain model sees the residual of
+    the kernel model there.
     """
     from .adequacy import check
 
+    layout = lik.layout
     mats = {k: a.reshape(-1, *a.shape[theta.ndim - 1 :]) for k, a in layout.unpack(theta).items()}
     log_s = mats.pop("log_scale", None)
     s = 1.0 if log_s is None else float(np.mean(np.exp(log_s)))
-    return check(H, freqs, sigma0 * s, mats, model, None, True, layout.unpack(theta_hat))
+    point = layout.unpack(theta_hat)
+    if lik.kernel is not None:
+        one = layout.unpack(theta_hat[None])
+        bias = lik.model_frf(one)[0] - lik.model.receptance(one)[0]
+        H = H - bias.reshape(H.shape)
+    return check(H, freqs, sigma0 * s, mats, model, None, True, point)
 
 
 def from_measurement(meas, layout: Layout, psd_lines) -> EstimateLikelihood | None:

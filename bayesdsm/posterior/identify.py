@@ -179,7 +179,7 @@ def identify(
         }
     )
     if meas.row_cov is not None and likelihood == "frf":  # judged on the estimate's covariance
-        adequacy = check_estimate(run.theta, layout, theta_hat, Hr, f, sigma0, model)
+        adequacy = check_estimate(run.theta, lik, theta_hat, Hr, f, sigma0, model)
     else:
         adequacy = _check(run, layout, start, theta_hat, likelihood, Hr, f, sigma0, model, noise)
     store_adequacy(tree, adequacy)

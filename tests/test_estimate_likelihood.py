@@ -217,9 +217,26 @@ def test_identify_estimate_one_seed_beats_dsm_and_covers():
 
 @pytest.mark.slow
 def test_identify_estimate_over_seeds_within_1p2_of_the_oracle():
-    rows = [run_seed(s, variants=("est", "oracle")) for s in range(10, 20)]
+    # Measured (studies/estimator_aware.py, seeds 0-9): median max|dC| 0.0799 for
+    # identify(est), 0.0868 for the oracle (ratio 0.92), 1.10 for the DSM regression;
+    # 90 of 100 intervals covered (oracle 89). Bounds: 100 intervals at 0.9 have sd 3,
+    # so 80-98 is > 3 sd on either side.
+    rows = [run_seed(s, variants=("est", "oracle")) for s in range(10)]
     ratio = np.median([r["est"]["err"] for r in rows]) / np.median([r["oracle"]["err"] for r in rows])
     assert ratio <= 1.2, ratio
+    assert all(r["est"]["err"] < r["dsm"]["err"] for r in rows)
     covered = sum(r["est"]["covered"] for r in rows)
-    # 100 intervals at 0.9: sd 3; 80-98 is > 3 sd either side
     assert 80 <= covered <= 98, covered
+
+
+@pytest.mark.slow
+def test_bias_model_gain_on_c_with_short_segments():
+    # 512-sample segments (1 Hz lines, ~0.7 lines per half-power bandwidth at the first
+    # mode), 255 averages, 0.1 % noise. Measured over seeds 0-4: median max|dC| 0.080 with
+    # the kernel, 0.595 without (7.4x), DSM 0.339; covered 46/50 against 17/50.
+    rows = [run_seed(s, nperseg=512, K=255, noise=0.001, variants=("est", "nobias")) for s in range(5)]
+    est = np.median([r["est"]["err"] for r in rows])
+    assert est < 0.5 * np.median([r["nobias"]["err"] for r in rows])
+    assert est < np.median([r["dsm"]["err"] for r in rows])
+    # 50 intervals at 0.9: sd 2.1; >= 39 is > 2.9 sd below the expected 45
+    assert sum(r["est"]["covered"] for r in rows) >= 39

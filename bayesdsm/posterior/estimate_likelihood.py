@@ -11,8 +11,9 @@ What the estimate knows enters in three ways.
 - **The correlation between neighbouring lines.** A window correlates the DFT bins of
   the noise and of the force: for white signals ``c_k = Σ w_n² e^{−j2πkn/N} / Σ w_n²``
   (Hann: ``c_1 = −2/3``, ``c_2 = 1/6``), so the H1 errors of lines ``k`` apart
-  correlate by about ``ρ_k = c_k^{(y)} conj(c_k^{(x)})`` (Hann: 4/9 and 1/36; measured on a
-  simulated test: see ``tests/test_estimate_likelihood.py``). The lines are *thinned*
+  correlate by about ``ρ_k = c_k^{(y)} conj(c_k^{(x)})`` (Hann: 4/9 and 1/36). Measured on
+  simulated random tests (Hann, 50 % overlap, 10 seeds, lines far from the resonances):
+  ρ_1 = 0.34–0.38, ρ_2 = 0.007–0.032 (``studies/estimator_aware.py``). The lines are *thinned*
   (every ``step``-th kept, :func:`line_step`), not modelled by a banded whitening:
   with Hann every second line is kept, and then the remaining correlation is
   ``|ρ_2| ≈ 0.03``. For a quantity smooth over a few lines the discarded lines carry
@@ -22,9 +23,15 @@ What the estimate knows enters in three ways.
   kernel, ``G_yx(f) = ∫ H(f − ν) G_xx |W(ν)|² dν`` and ``G_xx,w = G_xx ∫|W|²``, so
   ``E Ĥ1(f) ≈ ∫ H(f − ν)|W(ν)|² dν / ∫|W|²``: the model FRF seen through the window's
   power kernel (:func:`window_kernel`; ``W`` the DFT of the sampled window). The model
-  is evaluated at sub-bin offsets and averaged with the kernel's weights. Applied for
-  the Hann window on both channels (whose kernel falls off fast enough to truncate at
-  ±3 lines); other windows get no bias model.
+  is the exact convolution of its pole–residue form with the Hann kernel
+  (:func:`hann_pole_factors`; the sampled kernel :func:`window_kernel` on sub-bin offsets
+  is the fallback for the polynomial model). Applied for the Hann window on both
+  channels; other windows get no bias model. Measured gain with 1 Hz lines (about 0.7
+  lines per half-power bandwidth at the first mode): median ``max|Ĉ − C|`` 0.080 against
+  0.595 N s/m without it.
+
+The covariance's scale ``s`` is sampled (``noise_scale``, flat prior on ``log s``) when
+:func:`bayesdsm.identify` is given an estimate (``noise=None``); measured ``s`` 0.92–0.97.
 
 Approximations: first order in the noise, Gaussian errors. With few averages
 (``n_eff − n_in`` small, below ~10) the H1 errors are not Gaussian: their squared

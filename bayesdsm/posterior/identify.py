@@ -25,6 +25,7 @@ from ..model.layout import Layout
 from ..propagation import dsm_data
 from ..types import DAMPING_MODELS
 from .adequacy import check
+from .estimate_likelihood import check_estimate, from_measurement
 from .identification import Identification, store_adequacy
 from .laplace import dsm_mode
 from .likelihood import DSMLikelihood, FRFLikelihood
@@ -152,21 +153,35 @@ def identify(
     blocks = dm.blocks(p)
     if likelihood == "frf":
         blocks = [("K", 1), ("M", 1), *blocks]
-    known = meas.noise_std is not None
+    est = meas.row_cov is not None  # an FRFEstimate: its covariance, a scale sampled
+    if est and forced:
+        raise ValueError(
+            f"noise={forced!r} with an FRFEstimate: its error covariance comes from the "
+            "estimate; leave noise=None"
+        )
+    known = meas.noise_std is not None and not est
     layout = Layout(Hr.shape[-1], tuple(blocks), not known)
     sampler_options(sampler, layout.n_par)  # refuse bad options before any work
 
     start = fit_stiffness(inv(Hr), f, model, p)
     seedseq = np.random.SeedSequence(int(gen.integers(0, 2**63)))
     if likelihood == "frf":
-        cand, reason = _frf_candidate(
-            Hr, f, w, sigma0, layout, dm, start, blocks, known, forced, decay, seedseq
-        )
+        if est:
+            cand, reason = _estimate_candidate(meas, layout, dm, start, blocks, decay)
+        else:
+            cand, reason = _frf_candidate(
+                Hr, f, w, sigma0, layout, dm, start, blocks, known, forced, decay, seedseq
+            )
     else:
         y, var = dsm_data(Hr, sigma0)
         lik = DSMLikelihood(y, var, w, layout, model, p)
-        cand = Candidate("given" if known else "relative", lik, *dsm_mode(lik))
-        reason = "noise given" if known else "likelihood='dsm' has the relative error model only"
+        name = "given" if known else "estimate" if est else "relative"
+        cand = Candidate(name, lik, *dsm_mode(lik))
+        reason = {
+            "given": "noise given",
+            "estimate": "FRFEstimate: its H1 standard deviations, with a sampled scale",
+            "relative": "likelihood='dsm' has the relative error model only",
+        }[name]
     lik, theta_hat, root = cand.lik, cand.theta_hat, cand.root
     opts = sampler_options(_walkers(sampler, theta_hat.size), theta_hat.size)
 
@@ -211,7 +226,10 @@ def identify(
         tree.attrs["band"] = np.asarray(lims, dtype=float)
     if decay:
         tree.attrs["exponential_window_tau_s"] = 1.0 / decay
-    adequacy = _check(run, cand, start, likelihood, Hr, f, sigma0, model, known)
+    if est and likelihood == "frf":  # judged on the estimate's covariance
+        adequacy = check_estimate(run.theta, lik, theta_hat, Hr, f, sigma0, model)
+    else:
+        adequacy = _check(run, cand, start, likelihood, Hr, f, sigma0, model, known)
     store_adequacy(tree, adequacy)
     if not adequacy.adequate:
         warnings.warn(
@@ -257,6 +275,22 @@ def _frf_candidate(Hr, f, w, sigma0, layout, dm, start, blocks, known, forced, d
         return others[0], f"forced: noise={forced!r}"
     chosen, reason = select([rel, *others], seedseq)
     return chosen, reason + "".join(f"; {x}" for x in failed)
+
+
+def _estimate_candidate(meas: Measurement, layout: Layout, dm, start, blocks, decay: float):
+    """The estimator-aware likelihood of an FRFEstimate (:mod:`.estimate_likelihood`) at its mode."""
+    if decay:
+        raise ValueError(
+            "settings (an exponential window) with an FRFEstimate: estimate without the "
+            "exponential window, or pass its H with freqs"
+        )
+    w = meas.omega
+    lik = from_measurement(meas, layout, dm.psd_lines(w))
+    starts = [_start_matrices(start, dm), modal_start(meas.receptance, w, blocks)]
+    theta_hat, root = frf_fit(lik, layout, dm, w, starts)
+    return Candidate("estimate", lik, theta_hat, root), (
+        "FRFEstimate: its H1 row covariance, with a sampled scale (noise_scale)"
+    )
 
 
 def _check(run, cand: Candidate, start, likelihood: str, Hr, f, sigma0, model, known: bool):
@@ -358,8 +392,10 @@ def _in_band(meas: Measurement, lims: tuple[float, float], n_damping: int) -> Me
             f"({meas.freqs[0]:.4g}-{meas.freqs[-1]:.4g} Hz); the model needs at least {need}"
         )
     sd = None if meas.noise_std is None else meas.noise_std[keep]
+    cov = None if meas.row_cov is None else meas.row_cov[keep]
     return dataclasses.replace(
         meas,
+        row_cov=cov,
         H=meas.H[keep],
         receptance=meas.receptance[keep],
         freqs=meas.freqs[keep],

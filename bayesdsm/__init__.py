@@ -20,6 +20,7 @@ from .errors import (
     ConvergenceWarning,
     IllConditionedWarning,
     ModelInadequacyWarning,
+    SamplerError,
 )
 from .noise import add_noise, monte_carlo, noise_std
 from .posterior import Identification, identify, load
@@ -65,6 +66,7 @@ __all__ = [
     "ModelInadequacyWarning",
     "ConvergenceWarning",
     "IllConditionedWarning",
+    "SamplerError",
     "io",
     "modal",
     "__version__",

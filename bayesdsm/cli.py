@@ -8,15 +8,21 @@ command parses, calls, and prints.
 
 Exit status (also in ``bayesdsm --help``): :data:`EXIT_CODES`.
 
-- 0: the main result exists (written, with its report).
+- 0: the main result exists (written, with its report); for ``identify``, its model
+  check passed too.
 - 1: ``identify`` could not read, assemble or fit its input; nothing is written (a
   failed run leaves no output folder behind).
 - 2: a usage error (every bad flag value is named, in one line), or a bad input file of
   ``diagnose``, ``advise`` or ``criticize``.
 - 3: ``identify`` ran but a requested analysis step (diagnose, the posterior, the
   criticism) failed; the other outputs are written and the report says why.
-- 4: reserved for a result judged inadequate by its model check (not raised yet:
-  :func:`bayesdsm.pipeline.identify_run.adequacy_exit` is the hook).
+- 4: ``identify``'s main result is not credible: its model check failed
+  (:attr:`bayesdsm.Identification.adequate` is ``False``; with ``--skip identify``, the
+  DSM's damping is net negative or the band holds the dof set's limiting frequency).
+  Everything is written; the report opens with the verdict, the reasons and what to do.
+
+``diagnose``, ``advise`` and ``criticize`` print the warnings their call raised to
+standard error, each distinct message once with its count.
 """
 
 from __future__ import annotations
@@ -24,7 +30,8 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -185,6 +192,20 @@ def _fail(command: str, exc: Exception) -> int:
     return 2
 
 
+@contextmanager
+def _warnings_once(command: str) -> Iterator[None]:
+    """Collect the warnings of the block; print each distinct one once, with its count."""
+    from .pipeline.warnlog import counted, recorded
+
+    messages: list[str] = []
+    try:
+        with recorded() as messages:
+            yield
+    finally:
+        for m in counted(messages):
+            print(f"bayesdsm {command}: warning: {_one_line(m)}", file=sys.stderr)
+
+
 def _criticize_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "criticize",
@@ -214,8 +235,9 @@ def cmd_criticize(args: argparse.Namespace) -> int:
 
     settings = None if args.window_tau is None else {"exponential_window_tau_s": args.window_tau}
     try:
-        H, f, kind, out = _open(args, "criticize")
-        crit = criticize(H, f, kind=kind, noise=args.noise, seed=args.seed, settings=settings)
+        with _warnings_once("criticize"):
+            H, f, kind, out = _open(args, "criticize")
+            crit = criticize(H, f, kind=kind, noise=args.noise, seed=args.seed, settings=settings)
     except (ValueError, TypeError) as exc:
         return _fail("criticize", exc)
     print(f"bayesdsm criticize: {args.file.name} ({kind}): cause {crit.cause!r}")
@@ -235,8 +257,9 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     from .pipeline.outputs import write_diagnosis
 
     try:
-        H, f, kind, out = _open(args, "diagnose")
-        d = diagnose(H, f, kind=kind, noise=args.noise)
+        with _warnings_once("diagnose"):
+            H, f, kind, out = _open(args, "diagnose")
+            d = diagnose(H, f, kind=kind, noise=args.noise)
     except (ValueError, TypeError) as exc:
         return _fail("diagnose", exc)
     print(f"bayesdsm diagnose: {args.file.name} ({kind})")
@@ -252,20 +275,21 @@ def cmd_advise(args: argparse.Namespace) -> int:
     from .pipeline.outputs import write_advice
 
     try:
-        H, f, kind, out = _open(args, "advise")
-        n = int(np.shape(H)[-1]) if np.ndim(H) == 3 else 0
-        sizes = args.sizes if args.sizes is not None else range(2, n + 1)
-        count = sum(min(math.comb(n, k), MAX_EXHAUSTIVE) for k in sizes if 0 < k <= n)
-        print(f"bayesdsm advise: scoring up to {count} subsets of {n} dofs ...", flush=True)
-        adv = advise_dofs(
-            H,
-            f,
-            kind=kind,
-            noise=args.noise,
-            sizes=args.sizes,
-            band=None if args.band is None else tuple(args.band),
-            top=args.top,
-        )
+        with _warnings_once("advise"):
+            H, f, kind, out = _open(args, "advise")
+            n = int(np.shape(H)[-1]) if np.ndim(H) == 3 else 0
+            sizes = args.sizes if args.sizes is not None else range(2, n + 1)
+            count = sum(min(math.comb(n, k), MAX_EXHAUSTIVE) for k in sizes if 0 < k <= n)
+            print(f"bayesdsm advise: scoring up to {count} subsets of {n} dofs ...", flush=True)
+            adv = advise_dofs(
+                H,
+                f,
+                kind=kind,
+                noise=args.noise,
+                sizes=args.sizes,
+                band=None if args.band is None else tuple(args.band),
+                top=args.top,
+            )
     except (ValueError, TypeError) as exc:
         return _fail("advise", exc)
     print(f"bayesdsm advise: {args.file.name} ({kind})")

@@ -36,11 +36,16 @@ def _identify_parser(sub: argparse._SubParsersAction) -> None:
             "skipped), and write a markdown report, plots, JSON and netCDF to --out. "
             "Several --group and/or --points: one job per group x point set, each in "
             "--out/<group folder>__<points>/, with summary.md and summary.json in --out; "
-            "job k seeded by child k of SeedSequence(--seed). Exit status: 0 on success; 1 if "
-            "reading, assembling or the DSM failed or, with several jobs, if any job failed "
-            "or lost an analysis step it was asked for (after writing the other jobs and "
-            "the summary, which lists it); 2 for a usage error, or Dask missing for "
-            "--workers or --scheduler."
+            "job k seeded by child k of SeedSequence(--seed). The band fitted is --band, or "
+            "by default the lines below the dof set's limiting frequency (diagnose), where "
+            "constant K and M can represent the structure; the report opens with the "
+            "verdict of the model check and what to do. Exit status: 0 when the result "
+            "exists and its model check passed; 1 if reading, assembling or the DSM failed "
+            "or, with several jobs, if any job failed or lost an analysis step it was asked "
+            "for (after writing the other jobs and the summary, which lists it); 2 for a "
+            "usage error, or Dask missing for --workers or --scheduler; 3 if a requested "
+            "step failed (the rest is written); 4 if the result is not credible (its model "
+            "check failed; everything is written, the report says why)."
         ),
         epilog="exit status: " + "; ".join(f"{k} {t}" for k, t in EXIT_CODES.items()),
     )
@@ -68,7 +73,8 @@ def _identify_parser(sub: argparse._SubParsersAction) -> None:
         type=_band,
         metavar=("F_LO", "F_HI"),
         default=None,
-        help="keep only lines in [F_LO, F_HI] Hz",
+        help="fit only the lines in [F_LO, F_HI] Hz (default: the lines below the dof set's "
+        "limiting frequency, from diagnose; an explicit band is checked like any other)",
     )
     p.add_argument(
         "--duplicates",
@@ -154,8 +160,12 @@ def cmd_identify_many(args: argparse.Namespace, groups: list[list[Path]]) -> int
         what = f"{r['lines']} lines" if r["status"] == "ok" else f"{r['status']}: {r['message']}"
         print(f"bayesdsm identify: {r['label']}: {what}")
     n_bad = len(s["failures"])
-    print(f"wrote {len(jobs)} job folders, summary.md and summary.json to {args.out}; {n_bad} failed")
-    return 1 if n_bad else 0
+    n_inadequate = sum(r.get("adequate") is False for r in s["jobs"])
+    print(
+        f"wrote {len(jobs)} job folders, summary.md and summary.json to {args.out}; "
+        f"{n_bad} failed, {n_inadequate} not credible (model check failed)"
+    )
+    return 1 if n_bad else 4 if n_inadequate else 0
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
@@ -195,11 +205,16 @@ def cmd_identify(args: argparse.Namespace) -> int:
     bar.update(1)
     bar.close()
     n = len(summary["dofs"])
-    for step, why in summary["failed"].items():
-        print(f"bayesdsm identify: {step} failed: {why}")
+    vd, band = summary["verdict"], summary["band"]
+    print(f"bayesdsm identify: {vd['text']}")
+    for t in vd["todo"]:
+        print(f"bayesdsm identify: to do: {t}")
+    if summary["failed"]:
+        failed = "; ".join(f"{step} failed: {why}" for step, why in summary["failed"].items())
+        print(f"bayesdsm identify: error: {_one_line(failed)}", file=sys.stderr)
     print(
         f"bayesdsm identify: {n} x {n} matrix ({', '.join(summary['dofs'])}), "
-        f"{summary['lines']} lines; "
+        f"{summary['lines']} lines {band['hz'][0]:g}-{band['hz'][1]:g} Hz ({band['source']}); "
         f"ran {', '.join(summary['ran'])}"
     )
     print(f"wrote identify.md, identify.json, frf.nc and {len(summary['plots'])} plots to {args.out}")

@@ -29,11 +29,12 @@ __all__ = [
 
 #: Exit status of ``bayesdsm`` (see :mod:`bayesdsm.cli`).
 EXIT_CODES = {
-    0: "the main result exists",
+    0: "the main result exists (identify: and its model check passed)",
     1: "identify: input could not be read, assembled or fitted (nothing written)",
     2: "usage error, or a bad input file of diagnose / advise / criticize",
     3: "identify: a requested analysis step failed (the rest is written)",
-    4: "reserved: the result's model check failed (inadequate)",
+    4: "identify: the result is not credible, its model check failed (all is written; "
+    "the report says why and what to do)",
 }
 
 

@@ -1,7 +1,8 @@
-"""Warning classes of bayesdsm.
+"""Warning and error classes of bayesdsm.
 
 Every warning the package emits is a subclass of :class:`BayesDSMWarning`, so a user
-can silence or escalate all of them with one filter.
+can silence or escalate all of them with one filter. Bad input raises ``ValueError`` or
+``TypeError``; a sampler that fails on valid input raises :class:`SamplerError`.
 """
 
 __all__ = [
@@ -10,6 +11,7 @@ __all__ = [
     "IllConditionedWarning",
     "ConventionWarning",
     "ModelInadequacyWarning",
+    "SamplerError",
 ]
 
 
@@ -31,3 +33,12 @@ class ConventionWarning(BayesDSMWarning):
 
 class ModelInadequacyWarning(BayesDSMWarning):
     """The identified model does not explain the data: its estimates are not credible."""
+
+
+class SamplerError(RuntimeError):
+    """The posterior sampler failed on valid input; the message says why and what to do.
+
+    Raised by :func:`bayesdsm.identify`, e.g. when the walkers run off to infinity (an
+    improper posterior: the data do not bound some parameters), instead of an error
+    from inside emcee.
+    """

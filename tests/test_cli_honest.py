@@ -130,8 +130,12 @@ def test_window_tau_and_kind_are_parsed():
 
 
 def test_warnings_are_counted_once():
-    got = identify_run._counted(["a", "b", "a", "a", "c"])
-    assert got == ["a (×3)", "b", "c"]
+    from bayesdsm.pipeline.warnlog import counted
+
+    assert counted(["a", "b", "a", "a", "c"]) == ["a (×3)", "b", "c"]
+    # the same message from two steps of the chain: once, naming both
+    got = counted([("dsm", "bad"), ("identify", "bad"), ("identify", "x")])
+    assert got == ["dsm, identify: bad (×2)", "identify: x"]
 
 
 def test_forest_plot_labels_elements_by_point_id():

@@ -255,7 +255,9 @@ def test_identify_reports_a_failing_step_and_carries_on(exports, tmp_path, capsy
     assert s["failed"] == {"identify": "ValueError: the data may indicate negative damping"}
     assert s["exit_code"] == 3
     assert "identify" not in s["ran"] and "dsm" in s["ran"]
-    assert "identify failed" in text
+    (line,) = [ln for ln in err.splitlines() if "error:" in ln]  # one error line, on stderr
+    assert "identify failed" in line and "Traceback" not in err
+    assert "No credible result" in text  # the verdict
     assert "Failed: identify" in (out / "identify.md").read_text()
 
 

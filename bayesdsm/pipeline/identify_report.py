@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plots", "markdown", "format_matrix"]
+__all__ = ["plots", "markdown", "format_matrix", "verdict_lines"]
 
 
 def format_matrix(A: np.ndarray, fmt: str = "{:8.3f}") -> list[str]:
@@ -80,16 +80,27 @@ def plots(out: Path, f: np.ndarray, data, r, idn=None) -> list[str]:
 _KIND_UNIT = {"receptance": "m/N", "mobility": "(m/s)/N", "accelerance": "(m/s²)/N"}
 
 
+def verdict_lines(vd: dict) -> list[str]:
+    """The report's opening section: the verdict of :func:`.verdict.verdict` and what to do."""
+    head = {True: "credible", False: "NOT credible", None: "no result"}[vd["adequate"]]
+    L = [f"## Verdict: {head}", "", vd["text"]]
+    if vd["todo"]:
+        L += ["", "What to do:", ""] + [f"- {t}" for t in vd["todo"]]
+    return L
+
+
 def markdown(s: dict) -> str:
     """The markdown report ``identify.md`` of a summary from :func:`.identify_run.run`."""
     dofs = ", ".join(s["dofs"])
-    L = [
-        "# bayesdsm identify",
-        "",
+    b, a = s["band"], s["assembled"]
+    L = ["# bayesdsm identify", ""] + verdict_lines(s["verdict"]) + [""]
+    L += [
         f"Files: {', '.join(f'`{x}`' for x in s['files'])} ({s['n_records']} FRF records).",
         "",
-        f"Matrix: dofs {', '.join(s['dofs'])}, {s['lines']} lines "
-        f"{s['band_hz'][0]:g}-{s['band_hz'][1]:g} Hz, {s['kind']}. Convention exp(+jωt).",
+        f"Matrix: dofs {dofs}, {a['lines']} lines {a['band_hz'][0]:g}-{a['band_hz'][1]:g} Hz "
+        f"assembled, {s['kind']}. Convention exp(+jωt).",
+        "",
+        f"Band fitted: {b['hz'][0]:g}-{b['hz'][1]:g} Hz, {b['lines']} lines: {b['reason']}.",
         "",
     ]
     L += ["## What was applied", ""] + [f"- {a}" for a in s["applied"]]
@@ -131,7 +142,22 @@ def markdown(s: dict) -> str:
         L += ["", f"Rows and columns: {dofs}.", "", "```"]
         for key in ("mean", "lo90", "hi90"):
             L += [f"{key:>5} {row}" for row in format_matrix(np.array(idn[key]), "{:11.4g}")] + [""]
-        L += ["```", f"converged: {idn['converged']}"]
+        L += [
+            "```",
+            f"converged: {idn['converged']}; model check: "
+            + ("adequate" if idn["adequate"] else "INADEQUATE (see the verdict)"),
+        ]
+        a = idn.get("adequacy")
+        if a is not None:
+            lim = a["limiting_frequency"]
+            level = a["noise_level"]
+            level = "given" if level is None else f"{level:.3g} (estimated)"
+            L.append(
+                f"noise level: {level}; "
+                f"largest band-element misfit {a['worst_misfit_ratio']:.3g} times the noise "
+                f"(threshold {a['threshold']:.3g}); limiting frequency: "
+                + ("none" if lim is None else f"{lim:.4g} Hz")
+            )
     if "criticize" in s:
         L += ["", "## Criticism", "", s["criticize"]["report"]]
     L += ["", "## Files", ""] + [f"- `{p}`" for p in [*s["plots"], "frf.nc", "identify.json"]]

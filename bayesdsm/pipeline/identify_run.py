@@ -6,11 +6,19 @@ writes ``frf.nc``, ``identify.json``, ``identify.md``, the plots and (when the p
 ran) ``identification.nc`` into the output directory. It prints nothing; progress is
 reported through a callback.
 
+The band fitted (:func:`.verdict.choose_band`): ``band`` when given, else the lines
+below the dof set's limiting frequency (:func:`bayesdsm.diagnose`). The summary and the
+report open with the verdict on the main result (:func:`.verdict.verdict`: the
+posterior's model check, or the DSM's partial one when the posterior is skipped) and
+what to do.
+
 Outputs are written into a temporary sibling folder (``.<out>.*.tmp``) and moved into
 ``out`` only when the run succeeds: a failed run leaves no empty or half-written folder.
-Warnings are collected once per distinct message, with their counts. The summary's
-``exit_code`` is the command line's exit status (0, or 3 when a requested analysis step
-failed; :func:`adequacy_exit` is the hook for the model check's code 4).
+Warnings are collected once per distinct message, with their counts and the steps that
+raised them. The summary's ``exit_code`` is the command line's exit status: 0 when the
+main result exists and is adequate, 3 when a requested analysis step failed, 4 when
+the main result is inadequate (:func:`adequacy_exit`); the outputs are written in every
+case.
 """
 
 from __future__ import annotations
@@ -19,7 +27,6 @@ import json
 import shutil
 import tempfile
 import warnings
-from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
@@ -34,6 +41,8 @@ from ..dsm import dsm
 from ..posterior import identify
 from ..types import DAMPING_MODELS
 from .identify_report import markdown, plots
+from .verdict import choose_band, verdict
+from .warnlog import counted
 
 __all__ = ["IdentifyOptions", "run", "STEPS", "OPTIONAL_STEPS", "UNITS", "adequacy_exit"]
 
@@ -173,19 +182,13 @@ def _assemble(records: list, o: IdentifyOptions) -> bio.FRFData:
     return replace(data, H=data.H * s[:, None] * s[None, :], rows=dofs, cols=dofs, metadata=md)
 
 
-def adequacy_exit(results: dict) -> int | None:
-    """Hook for the model check: the exit code of an inadequate result, else ``None``.
+def adequacy_exit(verdict: dict) -> int | None:
+    """The exit code of an inadequate main result (4), else ``None``.
 
-    Returns ``None`` until :class:`bayesdsm.Identification` carries its model check;
-    then 4 where the posterior's result is judged inadequate.
+    ``verdict``: the summary's ``"verdict"`` (:func:`.verdict.verdict`). ``None`` also
+    when there is no main result (a failed posterior: code 3).
     """
-    return None
-
-
-def _counted(messages: list[str]) -> list[str]:
-    """Each distinct message once, in first-seen order, with ``(×n)`` when repeated."""
-    counts = Counter(messages)
-    return [m if counts[m] == 1 else f"{m} (×{counts[m]})" for m in dict.fromkeys(messages)]
+    return 4 if verdict["adequate"] is False else None
 
 
 def _json_safe(obj: object) -> object:
@@ -252,25 +255,26 @@ def _run(o: IdentifyOptions, step_started: Callable[[str], None], out: Path) -> 
         "notes": [],
         "units": UNITS,
     }
-    notes: list[str] = []
+    notes: list[tuple[str, str]] = []  # (step, message)
 
     step_started("read")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         records = bio.read(o.files)
-    notes += [str(w.message) for w in caught]
+    notes += [("read", str(w.message)) for w in caught]
     summary["n_records"] = len(records)
     summary["ran"].append("read")
 
     step_started("assemble")
     data = _assemble(records, o)
-    H, f, kind = data.H, data.freqs, data.kind
-    md = data.metadata
+    kind, md = data.kind, data.metadata
     summary.update(
         kind=kind,
         dofs=[str(d) for d in data.rows],
-        lines=int(f.size),
-        band_hz=[float(f[0]), float(f[-1])],
+        assembled={
+            "lines": int(data.freqs.size),
+            "band_hz": [float(data.freqs[0]), float(data.freqs[-1])],
+        },
         reciprocity_filled=md["reciprocity_filled"],
         differences=md["differences"],
         assembly_notes=md["notes"],
@@ -280,6 +284,8 @@ def _run(o: IdentifyOptions, step_started: Callable[[str], None], out: Path) -> 
     bio.write_netcdf(data, out / "frf.nc")
 
     settings = None if o.window_tau is None else {"exponential_window_tau_s": o.window_tau}
+    H, f = data.H, data.freqs
+    band = None if o.band is None else tuple(o.band)
     calls = {
         "diagnose": lambda: diagnose(H, f, kind=kind),
         "dsm": lambda: dsm(H, f, kind=kind, damping=o.damping),
@@ -289,6 +295,12 @@ def _run(o: IdentifyOptions, step_started: Callable[[str], None], out: Path) -> 
     results: dict = {}
     for step, call in calls.items():
         step_started(step)
+        if step == "dsm":
+            # the band fitted: --band, else where the dof set is valid (diagnose)
+            why = "diagnose was skipped" if "diagnose" in o.skip else "diagnose failed"
+            keep, summary["band"] = choose_band(f, band, results.get("diagnose"), why)
+            H, f = H[keep], f[keep]
+            summary.update(lines=int(f.size), band_hz=[float(f[0]), float(f[-1])])
         if step in o.skip:
             continue
         with warnings.catch_warnings(record=True) as caught:
@@ -304,14 +316,16 @@ def _run(o: IdentifyOptions, step_started: Callable[[str], None], out: Path) -> 
                 summary["failed"][step] = f"{type(exc).__name__}: {why}"
                 continue
             finally:
-                notes += [f"{step}: {w.message}" for w in caught]
+                notes += [(step, str(w.message)) for w in caught]
         summary["ran"].append(step)
 
     step_started("write")
-    summary["notes"] = _counted(notes)
+    summary["notes"] = counted(notes)
+    summary["verdict"] = verdict(results, "identify" not in o.skip, summary["failed"], summary["band"])
     summary.update(_results(results, o.damping, out))
-    summary["plots"] = plots(out, f, data, results["dsm"], results.get("identify"))
-    code = adequacy_exit(results)
+    fitted = replace(data, H=H, freqs=f)
+    summary["plots"] = plots(out, f, fitted, results["dsm"], results.get("identify"))
+    code = adequacy_exit(summary["verdict"])
     summary["exit_code"] = 3 if summary["failed"] else 0 if code is None else code
     summary = _json_safe(summary)
     (out / "identify.json").write_text(json.dumps(summary, indent=2))
@@ -350,7 +364,17 @@ def _results(results: dict, damping: str, out: Path) -> dict:
             "lo90": np.asarray(lo).tolist(),
             "hi90": np.asarray(hi).tolist(),
             "converged": bool(idn.converged),
+            "adequate": bool(idn.adequate),
         }
+        a = idn.adequacy
+        if a is not None:
+            entries["identify"]["adequacy"] = {
+                "reasons": list(a.reasons),
+                "noise_level": a.noise_level,
+                "limiting_frequency": a.limiting_frequency,
+                "threshold": a.threshold,
+                "worst_misfit_ratio": float(np.max(a.misfit) / a.reference),
+            }
         idn.to_netcdf(out / "identification.nc")
     if "criticize" in results:
         cr = results["criticize"]

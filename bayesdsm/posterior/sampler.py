@@ -8,6 +8,19 @@ after burn-in and thinning, is pooled into ONE chain (walker after walker). Rank
 normalised R-hat and bulk ESS are computed across these independent chains. The run is
 extended in chunks until every parameter has R-hat ≤ 1.01 and ESS ≥ ``min_ess`` and
 the run is at least 12 autocorrelation times long, or ``max_steps`` is reached.
+
+Failures raise :class:`bayesdsm.SamplerError` (a ``RuntimeError``) saying what happened
+and what to do, never an exception of emcee's: a non-finite start or whitening, and
+walkers running off to infinity (no start inside the prior's support is a
+``ValueError``: the data then exclude a passive damping). The last is
+an *improper posterior*: with flat priors on K, M and the damping, the data may not
+bound some direction of the parameters (a dof set fitted above its limiting frequency
+lets a mode of the model move out of the band), and the affine-invariant moves, whose
+steps scale with the ensemble's spread, then carry the walkers away geometrically until
+a coordinate overflows (emcee's "At least one parameter value was infinite"). The
+log-posterior is ``-inf`` beyond ``Z_MAX`` Laplace standard deviations from the mode
+(no walker can overflow), and a walker found beyond ``Z_RUNAWAY`` after a chunk stops
+the run.
 """
 
 from __future__ import annotations
@@ -18,8 +31,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _validate as v
+from ..errors import SamplerError
 
-__all__ = ["Run", "SAMPLER_DEFAULTS", "sampler_options", "run_ensembles", "RHAT_MAX"]
+__all__ = [
+    "Run",
+    "SAMPLER_DEFAULTS",
+    "sampler_options",
+    "run_ensembles",
+    "RHAT_MAX",
+    "Z_MAX",
+    "Z_RUNAWAY",
+]
 
 RHAT_MAX = 1.01
 SAMPLER_DEFAULTS = {
@@ -32,6 +54,23 @@ SAMPLER_DEFAULTS = {
 _DISPERSION = 1.5  # initial walkers: z ~ N(0, 1.5² I), over-dispersed w.r.t. Laplace
 _FIRST_CHUNK = 30
 _MIN_TAUS = 12
+#: Support of the sampled log-posterior, in Laplace standard deviations from the mode
+#: (whitened ``max |z|``): beyond it the log-posterior is ``-inf``, so that no walker
+#: can overflow.
+Z_MAX = 1e6
+#: A walker farther than this (whitened ``max |z|``) after a chunk means the walkers
+#: are running away (an improper posterior) and stops the run. Measured: proper
+#: posteriors keep every walker within 12.4 (the seed 4-dof chain at 0.1 % and 3 %
+#: noise, given or estimated, both likelihoods, viscous and structural; a 2-dof chain;
+#: 2×2 and 1×1 sub-blocks of the 4-dof chain), while the improper case of
+#: ``tests/test_sampler_errors.py`` passes 10³ within 135 steps and grows ~10× every
+#: 50 steps.
+Z_RUNAWAY = 1e3
+_HOW_TO = (
+    "fit a band where the dof set is valid (below the limiting frequency that "
+    "bayesdsm.diagnose reports), measure more dofs, give the noise, or use "
+    "likelihood='dsm' (damping only, exact Gaussian)"
+)
 
 
 def sampler_options(kwargs: dict, n_par: int) -> dict:
@@ -151,7 +190,8 @@ def run_ensembles(
     Parameters
     ----------
     logp_theta : callable
-        ``(W, n_par) -> (W,)`` log-posterior, ``-inf`` outside the prior's support.
+        ``(W, n_par) -> (W,)`` log-posterior, ``-inf`` outside the prior's support
+        (a NaN counts as ``-inf``).
     theta_hat : ndarray, shape (n_par,)
         Centre of the whitening (posterior mode or mean).
     root : ndarray, shape (n_par, n_par)
@@ -162,13 +202,30 @@ def run_ensembles(
         Validated options (:func:`sampler_options`).
     progress : bool
         Show a tqdm progress bar.
+
+    Raises
+    ------
+    ValueError
+        No start inside the prior's support (the data may indicate negative damping).
+    SamplerError
+        A non-finite ``theta_hat`` or ``root``; walkers running away (an improper
+        posterior); any error of emcee. The message says what happened and what to do.
     """
     import emcee
     from arviz_stats import ess as az_ess
     from arviz_stats import rhat as az_rhat
 
+    if not (np.all(np.isfinite(theta_hat)) and np.all(np.isfinite(root))):
+        raise SamplerError(
+            "the sampler's start is not finite (the least-squares mode or its Laplace "
+            "covariance holds inf or NaN): the fit did not converge to a usable optimum; " + _HOW_TO
+        )
+
     def logp(z: np.ndarray) -> np.ndarray:
-        return logp_theta(theta_hat[None] + z @ root.T)
+        inside = np.max(np.abs(z), axis=-1) <= Z_MAX
+        with np.errstate(over="ignore", invalid="ignore"):
+            lp = np.asarray(logp_theta(theta_hat[None] + np.where(inside[:, None], z, 0.0) @ root.T))
+        return np.where(inside & ~np.isnan(lp), lp, -np.inf)
 
     d, W, E = theta_hat.size, opts["n_walkers"], opts["n_ensembles"]
     children = seedseq.spawn(E)
@@ -192,13 +249,18 @@ def run_ensembles(
             for i, s in enumerate(samplers):
                 # emcee's check of the walkers' condition number guards a start in a
                 # subspace; the start is checked once (``_initial``). Later chunks go on
-                # from where the walkers are: walkers strung out along a direction the
-                # data do not bound (an improper posterior) then show as R-hat/ESS not
-                # met, with a ConvergenceWarning, instead of an emcee ValueError.
-                states[i] = s.run_mcmc(
-                    states[i], chunk, progress=False, skip_initial_state_check=steps > 0
-                )
+                # from where the walkers are; walkers running away are caught below.
+                try:
+                    states[i] = s.run_mcmc(
+                        states[i], chunk, progress=False, skip_initial_state_check=steps > 0
+                    )
+                except Exception as exc:  # noqa: BLE001 - emcee's errors become one clear error
+                    raise SamplerError(
+                        f"the sampler failed after {steps} steps per ensemble "
+                        f"({type(exc).__name__}: {' '.join(str(exc).split())}); " + _HOW_TO
+                    ) from exc
             steps += chunk
+            _check_runaway(samplers, steps)
             if bar is not None:
                 bar.update(chunk)
             run = _diagnose(samplers, steps, theta_hat, root, opts, az_rhat, az_ess, emcee)
@@ -213,6 +275,20 @@ def run_ensembles(
     finally:
         if bar is not None:
             bar.close()
+
+
+def _check_runaway(samplers: list, steps: int) -> None:
+    """Raise :class:`SamplerError` when a walker is beyond ``Z_RUNAWAY`` (improper posterior)."""
+    z = np.stack([s.get_last_sample().coords for s in samplers])  # (E, W, d)
+    far = np.max(np.abs(z), axis=(0, 1))  # (d,)
+    if far.max() > Z_RUNAWAY:
+        raise SamplerError(
+            f"the posterior is improper: after {steps} steps per ensemble the walkers have "
+            f"run off to {far.max():.3g} Laplace standard deviations from the mode (more than "
+            f"{Z_RUNAWAY:g}) and keep going, so the data do not bound some combination of the "
+            f"parameters (with flat priors on K, M and the damping, typically a mode of the "
+            f"model moving out of the band: the dof set is fitted where it is not valid); " + _HOW_TO
+        )
 
 
 def _diagnose(samplers, steps, theta_hat, root, opts, az_rhat, az_ess, emcee) -> Run:

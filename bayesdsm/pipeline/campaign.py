@@ -202,7 +202,8 @@ def run(
         ``label``, ``files``, ``points``, ``seed``, ``status`` (``"ok"``, the exception's
         type name, or ``"failed step"`` when an analysis step asked for failed),
         ``lines``, ``converged``, ``rhat_max``, ``ess_min`` (``None`` where the posterior
-        did not run), ``failed_steps``, ``seconds``), and ``failures``: ``index``,
+        did not run), ``adequate`` (the job's verdict, ``None`` without a result),
+        ``failed_steps``, ``seconds``), and ``failures``: ``index``,
         ``label``, ``status``, ``message`` (and ``traceback`` for an exception) of each
         job not ``"ok"``.
     """
@@ -258,6 +259,7 @@ def _row(o: IdentifyOptions, s: dict) -> dict:
         post = {"converged": idn.converged, "rhat_max": idn.rhat_max, "ess_min": idn.ess_min}
     failed = dict(s["failed"])
     row = {**_head(o), "status": "failed step" if failed else "ok", "lines": s["lines"], **post}
+    row["adequate"] = s["verdict"]["adequate"]
     row["failed_steps"] = failed
     if failed:
         row["message"] = "; ".join(f"{k}: {m}" for k, m in failed.items())
@@ -272,6 +274,7 @@ def _error_row(o: IdentifyOptions, exc: BaseException, seconds: float | None) ->
         "converged": None,
         "rhat_max": None,
         "ess_min": None,
+        "adequate": None,
         "failed_steps": {},
         "seconds": seconds,
         "message": str(exc),
@@ -291,13 +294,15 @@ def _markdown(s: dict) -> str:
         "the files of one `bayesdsm identify` run; `--seed <seed>` with its group and points "
         "repeats it alone.",
         "",
-        "| job | points | lines | status | converged | R-hat max | ESS min | seconds | seed |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| job | points | lines | status | credible | converged | R-hat max | ESS min | seconds "
+        "| seed |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in s["jobs"]:
         L.append(
             f"| `{r['label']}` | {' '.join(r['points'])} | {_cell(r['lines'], '{}')} | "
-            f"{r['status']} | {_cell(r['converged'], '{}')} | {_cell(r['rhat_max'], '{:.4f}')} | "
+            f"{r['status']} | {_cell(r.get('adequate'), '{}')} | {_cell(r['converged'], '{}')} | "
+            f"{_cell(r['rhat_max'], '{:.4f}')} | "
             f"{_cell(r['ess_min'], '{:.0f}')} | {_cell(r['seconds'], '{:.1f}')} | {r['seed']} |"
         )
     if s["failures"]:

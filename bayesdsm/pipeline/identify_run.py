@@ -38,6 +38,7 @@ from .. import io as bio
 from ..criticism import criticize
 from ..diagnostics import diagnose
 from ..dsm import dsm
+from ..errors import ModelInadequacyWarning
 from ..posterior import identify
 from ..types import DAMPING_MODELS
 from .identify_report import markdown, plots
@@ -316,7 +317,12 @@ def _run(o: IdentifyOptions, step_started: Callable[[str], None], out: Path) -> 
                 summary["failed"][step] = f"{type(exc).__name__}: {why}"
                 continue
             finally:
-                notes += [(step, str(w.message)) for w in caught]
+                # the model check's warning is the verdict, which opens the report
+                notes += [
+                    (step, str(w.message))
+                    for w in caught
+                    if not issubclass(w.category, ModelInadequacyWarning)
+                ]
         summary["ran"].append(step)
 
     step_started("write")

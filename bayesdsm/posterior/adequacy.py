@@ -211,7 +211,7 @@ def check(
     if f_lim is not None and f_lim < f[-1]:
         reasons.append(
             f"the band {f[0]:.4g}-{f[-1]:.4g} Hz contains the limiting frequency "
-            f"{f_lim:.4g} Hz of these {H.shape[-1]} dofs (a pole of their reduced dynamic "
+            f"{f_lim:.4g} Hz of {_these(H.shape[-1])} (a pole of the reduced dynamic "
             f"stiffness, which constant K and M cannot represent): fit below about "
             f"{f_lim / 3:.4g} Hz or measure more dofs"
         )
@@ -226,6 +226,10 @@ def check(
         noise_level=None if noise_level is None else float(noise_level),
         limiting_frequency=f_lim,
     )
+
+
+def _these(n: int) -> str:
+    return "this dof" if n == 1 else f"these {n} dofs"
 
 
 def _chi2_ratio(alpha: float, n: int) -> float:

@@ -9,6 +9,11 @@ Reproducibility: dataset ``i`` is seeded by child ``i`` of
 ``numpy.random.SeedSequence(seed)`` and runs with one BLAS thread, so its result depends
 only on ``seed``, ``i``, the dataset and the options: not on the executor, the number of
 workers, the order in which tasks finish, the BLAS threading or the size of the batch.
+
+``local_cluster(n_workers)`` opens a ``dask.distributed.Client`` of a new local cluster
+of single-threaded worker processes (a context manager; needs
+``bayesdsm[distributed]``), the executor the command line's ``--workers`` and the
+studies use.
 """
 
 from __future__ import annotations
@@ -19,14 +24,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._executor import as_executor, run_tasks
+from ._executor import as_executor, local_cluster, run_tasks
 from .types import Failure
 
 if TYPE_CHECKING:
     from .criticism import Critique
     from .posterior import Identification
 
-__all__ = ["identify_many", "criticize_many", "Failure"]
+__all__ = ["identify_many", "criticize_many", "Failure", "local_cluster"]
 
 
 def identify_many(

@@ -51,15 +51,16 @@ def study_args(
 def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterator[object]:
     """Yield ``None`` (serial), or a ``dask.distributed.Client`` closed on exit.
 
-    ``scheduler``: connect to that address; ``workers``: start a ``LocalCluster`` of that
-    many single-threaded worker processes (no dashboard).
+    ``scheduler``: connect to that address; ``workers``: start a local cluster of that
+    many single-threaded worker processes (:func:`bayesdsm.batch.local_cluster`).
     """
     if scheduler is None and workers is None:
         yield None
         return
     import cloudpickle
-    import dask
-    from distributed import Client, LocalCluster
+    from distributed import Client
+
+    from bayesdsm.batch import local_cluster
 
     # the task wrapper below travels by value: remote workers need not import _common
     cloudpickle.register_pickle_by_value(sys.modules[__name__])
@@ -67,17 +68,7 @@ def cluster(workers: int | None = None, scheduler: str | None = None) -> Iterato
         with Client(scheduler) as client:
             yield client
         return
-    # without Dask's MALLOC_TRIM_THRESHOLD_=65536 in the workers: it cost identify 1.6x
-    # the CPU time here (every large NumPy temporary mapped and faulted in afresh)
-    key = "distributed.nanny.pre-spawn-environ"
-    env = {k: x for k, x in dask.config.get(key, {}).items() if k != "MALLOC_TRIM_THRESHOLD_"}
-    with (
-        dask.config.set({key: env}),
-        LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
-        ) as local,
-        Client(local) as client,
-    ):
+    with local_cluster(workers) as client:
         yield client
 
 

@@ -672,13 +672,6 @@ def report(res: dict) -> str:
     ]
     ch = res["chain"]
     L += ["", "## 6. Bayesian identification, dof advice, diagnosis, criticism", ""]
-    if ch["skipped"]:
-        L.append(
-            "Not in this version of the package (skipped; rerun the study when they land): "
-            + ", ".join(f"`bayesdsm.{k}`" for k in ch["skipped"])
-            + "."
-        )
-        L.append("")
     if ch["ran"]:
         L += [
             f"Square 2 × 2 sets of points {{2, 3}} on {ch['band_hz'][0]:g}–{ch['band_hz'][1]:g} Hz "

@@ -836,23 +836,14 @@ def _call(fn: str, lik, model, H, f, noise, dofs, sampler):
 
 
 def bayes_chain(sets: dict, quick: bool) -> dict:
-    """``advise_dofs``, ``diagnose``, ``identify``, ``criticize`` on each square set, where present."""
-    have = {name: hasattr(bd, name) for name in ("advise_dofs", "diagnose", "identify", "criticize")}
-    out: dict = {
-        "available": have,
-        "ran": [],
-        "skipped": [k for k, v in have.items() if not v],
-        "band_hz": list(ID_BAND),
-        "sets": {},
-    }
+    """``advise_dofs``, ``diagnose``, ``identify``, ``criticize`` on each square set."""
+    out: dict = {"ran": [], "band_hz": list(ID_BAND), "sets": {}}
     sampler = {"max_steps": 1000 if quick else 4000}
     for set_name, (H, f, noise, what) in sets.items():
         rec: dict = {"what": what}
         dofs = (0, 1)
         keep = np.ones(f.size, dtype=bool)
         for name, fn, lik, model in CHAIN:
-            if not have[fn]:
-                continue
             try:
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", bd.BayesDSMWarning)

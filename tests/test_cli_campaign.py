@@ -142,8 +142,11 @@ def test_campaign_bits_do_not_depend_on_the_executor(
     runs = {}
     for name, extra in (("serial", []), ("workers", ["--workers", "2"])):
         code, _, err = _run([*argv, "--out", str(tmp_path / name), *extra], capsys)
-        assert code == 0, err
+        # points 1-2 on 5-60 Hz hold their limiting frequency (50.3 Hz, point 3 held):
+        # that job's result is not credible, so the campaign exits 4 (all is written)
+        assert code == 4, err
         runs[name] = json.loads((tmp_path / name / "summary.json").read_text())
+        assert runs[name]["jobs"][0]["adequate"] is False
     labels = ["beamA__1-2", "beamA__2-3"]
     assert [r["label"] for r in runs["workers"]["jobs"]] == labels
     # job k: seeded by child k of SeedSequence(7), whatever ran it
@@ -173,7 +176,7 @@ def test_campaign_bits_do_not_depend_on_the_executor(
         + ["--seed", str(seeds[1]), "--quiet", "--out", str(tmp_path / "alone")],
         capsys,
     )
-    assert code == 0, err
+    assert code == (4 if runs["serial"]["jobs"][1]["adequate"] is False else 0), err
     # the rows carry the posterior's diagnostics, as its identification.nc has them
     for row in runs["serial"]["jobs"]:
         idn = bd.load(tmp_path / "serial" / row["label"] / "identification.nc")

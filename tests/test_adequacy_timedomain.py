@@ -12,7 +12,7 @@ against σ: that is the window-bias model's job, not the check's), every other o
 Claim: with the noise known (``FRFEstimate.std()``, absolute) the check passes on at
 least 90 % of the datasets: its false-alarm rate is designed to be ≤ 1 % (Bonferroni)
 when the noise model is right. Measured: adequate on 10 of 10 seeds, largest
-band-element misfit 1.61–1.95 against the threshold 4.
+band-element misfit 1.51–1.95 against the threshold 4.
 
 The sampler is short (2 ensembles, 300 steps): the misfit rule is judged at the FRF
 likelihood's mode, not on the chain, and the noise-level and passivity rules need the
@@ -33,8 +33,8 @@ SAMPLER = {"n_ensembles": 2, "max_steps": 300}
 
 _RELATIVE = (
     "the relative error model (noise estimated) misfits an absolute H1 error: on 10 seeds "
-    "the estimated level was 0.19-0.45 (> 0.1, rule (a)), adequate on 0 of 10, largest "
-    "misfit ratio 19-61; H1 errors of a flat-spectrum random test are absolute (the "
+    "the estimated level was 0.18-0.45 (> 0.1, rule (a)), adequate on 0 of 10, largest "
+    "misfit ratio 14-61; H1 errors of a flat-spectrum random test are absolute (the "
     "relative level is set by the anti-resonance lines). Awaits the absolute / mixture "
     "error models (issue 12 item 1)"
 )

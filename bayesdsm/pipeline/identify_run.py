@@ -209,11 +209,14 @@ def run(options: object, progress: Callable[[str], None] | None = None) -> dict:
     Returns
     -------
     dict
-        What ``identify.json`` holds: the files, points, assembled dofs, lines, band and
-        kind, what the reader applied, the steps that ran (``ran``), failed (``failed``:
+        What ``identify.json`` holds: ``verdict`` (:func:`.verdict.verdict`: ``adequate``,
+        ``text``, ``reasons``, ``todo``), the files, points, assembled dofs and kind,
+        ``assembled`` (its lines and band), ``band`` (the band fitted and why,
+        :func:`.verdict.choose_band`), ``lines`` and ``band_hz`` of the band fitted, what
+        the reader applied, the steps that ran (``ran``), failed (``failed``:
         step → message) or were skipped (``not_requested``), warnings (``notes``), the
         DSM matrices and, where they ran, the diagnosis, the posterior summary and the
-        criticism; ``plots`` (file names). ``ran`` ends with ``"write"``.
+        criticism; ``plots`` (file names); ``exit_code``. ``ran`` ends with ``"write"``.
 
     Raises
     ------

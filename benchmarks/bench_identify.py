@@ -5,7 +5,10 @@ batched modal synthesis against a plain per-walker loop and against one
 ``numpy.linalg.inv`` call per parameter set, (2) the cost of the least-squares start of
 the FRF fit: from the DSM estimate alone against from the DSM estimate and the modal
 start (what ``identify`` does), and (3) the wall time of a converged FRF-domain
-posterior for the seed's 4-dof chain and a 12-dof random chain, 240 lines.
+posterior for the seed's 4-dof chain and a 12-dof random chain, 240 lines (issue 12
+item 7's sizes), with the noise known and with ``noise=None`` (the noise model sampled,
+as a user calls it), against issue 12's targets (4-dof <= 5 s, 12-dof <= 60 s) and
+against the DSM regression on the same data (the plain baseline).
 
     python benchmarks/bench_identify.py [--quick]
 
@@ -101,14 +104,17 @@ def fit_start(system, f, rng):
     )
 
 
-def posterior(system, f, target, seed=0):
+def posterior(system, f, target, seed=0, noise=1e-3):
     H = noisy(system.frf(f), 1e-3, np.random.default_rng(seed))
+    t_dsm = best_of(lambda: bayesdsm.dsm(H, f), repeat=3)
     t = time.perf_counter()
-    res = bayesdsm.identify(H, f, noise=1e-3, seed=seed)
+    res = bayesdsm.identify(H, f, noise=noise, seed=seed)
     dt = time.perf_counter() - t
     a = res.idata.attrs
+    what = "noise=None" if noise is None else f"noise={noise:g}"
     print(
-        f"  {system.n}-dof, {f.size} lines: {dt:6.1f} s (target {target:.0f} s), "
+        f"  {system.n}-dof, {f.size} lines, {what}: {dt:6.1f} s (target {target:.0f} s; "
+        f"{dt / t_dsm:.0f}x the DSM regression's {1e3 * t_dsm:.1f} ms), "
         f"converged={res.converged}, R-hat max {res.rhat_max:.4f}, ESS min {res.ess_min:.0f}, "
         f"{a['n_steps']} steps x {a['n_walkers']} walkers x {a['n_ensembles']} ensembles, "
         f"tau {a['tau']:.1f}"
@@ -134,13 +140,15 @@ def main():
     print("least-squares start of the FRF fit (noise 0.1 %)")
     fit_start(s4, f4, rng)
     fit_start(s12, f12, rng)
-    print("converged FRF-domain posterior (noise 0.1 % known)")
+    print("converged FRF-domain posterior (noise 0.1 % of |H|, known or noise=None)")
     import arviz  # noqa: F401  - import once, outside the timings
     import emcee  # noqa: F401
 
-    posterior(s4, f4, 20)
+    for noise in (1e-3, None):
+        posterior(s4, f4, 5, noise=noise)
     if not args.quick:
-        posterior(s12, f12, 180)
+        for noise in (1e-3, None):
+            posterior(s12, f12, 60, noise=noise)
 
 
 if __name__ == "__main__":

@@ -139,7 +139,8 @@ def posterior(H, f, C, seed, sampler, **kw):
         "sd_upper": [float(x) for x in res.draws("C").reshape(-1, *C.shape).std(axis=0)[iu]],
         "converged": bool(res.converged),
         "adequate": bool(res.adequate),
-        "noise_model": str(getattr(res, "noise_model", "relative")),
+        # Identification.noise_model is issue 12's addition; before it, noise=None is relative
+        "noise_model": str(getattr(res, "noise_model", "relative" if kw["noise"] is None else "given")),
         "warnings": sorted({type(w.message).__name__ for w in caught}),
     }
 
@@ -187,7 +188,7 @@ def table2c_row(seed, sampler=None):
     H0 = system.frf(f)
     std = bayesdsm.noise_std(H0, 1e-2, reading="range")
     H = noisy(H0, std, np.random.default_rng(seed))
-    out = {}
+    out = {"maxerr_dsm": float(np.max(np.abs(bayesdsm.dsm(H, f).C - system.C)))}
     for name, noise in (("frf", std), ("frf_unknown", None)):
         p = posterior(H, f, system.C, seed, sampler or {}, likelihood="frf", noise=noise)
         out[f"maxerr_post_{name}"] = p["maxerr"]
@@ -205,6 +206,7 @@ def table2c_summary(rows):
     known = np.array([row["maxerr_post_frf"] for row in rows])
     unknown = np.array([row["maxerr_post_frf_unknown"] for row in rows])
     sd = np.array([row["sd_upper_frf"] for row in rows])
+    dsm = np.array([row["maxerr_dsm"] for row in rows])
     ratio = float(np.median(unknown) / np.median(known))
     return {
         "setting": "seed 4-dof, 240 lines 0.5..120 Hz, noise 1 % of each element's max|H| "
@@ -212,6 +214,7 @@ def table2c_summary(rows):
         "n_seeds": len(rows),
         "max_element_error_known_median": float(np.median(known)),
         "max_element_error_unknown_median": float(np.median(unknown)),
+        "max_element_error_dsm_median": float(np.median(dsm)),
         "max_element_error_known": known.tolist(),
         "max_element_error_unknown": unknown.tolist(),
         "known_posterior_sd_upper_range": [float(sd.min()), float(sd.max())],

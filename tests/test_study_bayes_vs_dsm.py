@@ -52,6 +52,7 @@ def test_conventional_best_case_is_the_dropped_modal_coupling(study, seed):
 def test_table2c_summary_arithmetic(study):
     rows = [
         {
+            "maxerr_dsm": 10.0,
             "maxerr_post_frf": k,
             "maxerr_post_frf_unknown": u,
             "sd_upper_frf": [0.5, 2.0],
@@ -72,10 +73,11 @@ def test_table2c_summary_arithmetic(study):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 12 item 4: noise=None is relative only; measured 2026-12-17 over seeds "
-    "0-2 (FRF likelihood, default sampler): median largest element error of C "
-    "UNKNOWN_MEDIAN N s/m with noise=None against KNOWN_MEDIAN N s/m with the true std "
-    "(RATIO x; target 1.5x)",
+    raises=AssertionError,
+    reason="issue 12 item 4: noise=None is relative only. Measured 2026-12-17, seeds 0-2, "
+    "default sampler: median largest element error of C 18.0 N s/m (11.7-22.5) with "
+    "noise=None against 1.68 (1.19-2.28) with the true std, 10.7x (target 1.5x); DSM "
+    "38.5. Every noise=None fit raised ModelInadequacyWarning (not credible)",
 )
 def test_table2c_unknown_noise_within_1p5_of_known(study):
     # Table 2(c): seed 4-dof, 240 lines 0.5-120 Hz, 1 % range noise. The known-noise

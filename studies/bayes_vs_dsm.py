@@ -36,9 +36,10 @@ them, and damping ratios ξ_r = −Re λ_r/|λ_r| put through Eq. 13 with the re
 
 * ``conv_exact``: the best case: the true poles and the noise-free H (Eq. 14 is then
   exact); its error is the bias of assuming proportional damping;
-* ``conv_modal_fit``: the poles of a modal fit of the noisy H (``bayesdsm.modal.peaks``
-  then ``fit_modes``), as a test engineer would obtain them; a mode the peak picking
-  misses gets ξ = 0.01, as the seed gives its unidentified modes;
+* ``conv_modal_fit``: the poles of a modal fit of the noisy H (``fit_modes`` started at
+  every mode of Eq. 14's (M, K), as a stabilisation diagram would find them), as a test
+  engineer would obtain them (``n_peaks``: how many modes ``bayesdsm.modal.peaks``
+  finds; peak picking alone misses close modes);
 * ``conv_frf``: the poles of the DSM-identified (M, K, C) (the function's default);
 
 against ``dsm`` (Eq. 4), ``post_frf`` (noise known) and ``post_frf_unknown`` on the same
@@ -57,11 +58,11 @@ import time
 import warnings
 
 import numpy as np
+import scipy.linalg as sla
 from _common import cluster, parallel_map, study_args, write_json
 
 import bayesdsm
-from bayesdsm.modal import conventional_damping, conventional_from_frf, fit_modes, peaks, pole_residue
-from bayesdsm.modal.conventional import UNIDENTIFIED_ZETA
+from bayesdsm.modal import conventional_from_frf, fit_modes, peaks, pole_residue
 from bayesdsm.systems import random_system
 
 LEVELS = (1e-4, 1e-3, 1e-2)
@@ -237,24 +238,24 @@ def conventional_estimates(system, f, H):
     """The conventional (Eq. 13) damping matrices of ``system`` from its noisy FRF ``H``.
 
     ``conv_exact``: the true poles through Eq. 13 with M, K from Eq. 14 on the noise-free
-    FRF; ``conv_modal_fit``: the poles of a modal fit of ``H`` (peak picking, then
-    ``fit_modes``); ``conv_frf``: the poles of the DSM-identified model. Also the number
-    of peaks found.
+    FRF; ``conv_modal_fit``: the poles of a modal fit of ``H`` (``fit_modes`` started at
+    the undamped frequencies of Eq. 14's (M, K)); ``conv_frf``: the poles of the
+    DSM-identified model. Also the number of peaks ``bayesdsm.modal.peaks`` finds (fewer
+    than n: peak picking alone would miss a mode).
     """
     lam = pole_residue(system.M, system.K, system.C).poles
     out = {"conv_exact": conventional_from_frf(system.frf(f), f, poles=lam[lam.imag > 0])}
-    pk = peaks(H, f)
-    if pk.size:
-        fit = fit_modes(H, f, pk)
-        wr = 2 * np.pi * fit.natural_hz
-        poles = -fit.zeta * wr + 1j * wr * np.sqrt(1 - fit.zeta**2)
-        out["conv_modal_fit"] = conventional_from_frf(H, f, poles=poles)
-    else:  # no mode found: every mode gets the seed's 0.01
-        r = bayesdsm.dsm(H, f)
-        M, K = 0.5 * (r.M + r.M.T), 0.5 * (r.K + r.K.T)
-        out["conv_modal_fit"] = conventional_damping(M, K, np.full(len(M), UNIDENTIFIED_ZETA))
+    # The modal fit starts at every mode of Eq. 14's (M, K), as a stabilisation diagram
+    # would find them: peak picking alone misses close modes (counted in n_peaks), and a
+    # missed mode would get the seed's ξ = 0.01.
+    r = bayesdsm.dsm(H, f)
+    fn = np.sqrt(np.clip(sla.eigh(0.5 * (r.K + r.K.T), 0.5 * (r.M + r.M.T), eigvals_only=True), 0, None))
+    fit = fit_modes(H, f, fn / (2 * np.pi))
+    wr = 2 * np.pi * fit.natural_hz
+    poles = -fit.zeta * wr + 1j * wr * np.sqrt(1 - fit.zeta**2)
+    out["conv_modal_fit"] = conventional_from_frf(H, f, poles=poles)
     out["conv_frf"] = conventional_from_frf(H, f)
-    return out, int(pk.size)
+    return out, int(peaks(H, f).size)
 
 
 def conventional_one(system_seed, sampler=None):

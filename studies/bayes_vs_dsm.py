@@ -18,6 +18,8 @@ Per reading, seed and level:
 * ``post_frf_unknown``: the FRF-domain posterior with ``noise=None``, as a user calls it
   (the error model is then the package's default, whatever the data's reading).
 
+``global`` is the absolute reading: one σ for every element and line.
+
 Error: relative Frobenius error ‖Ĉ − C‖/‖C‖, and the largest element error
 max|Ĉ − C| (N s/m). Also the mean 90 % interval width (relative to ‖C‖/4, the rms
 element size) and the coverage of the true elements.
@@ -71,13 +73,6 @@ TIKH_GRID = np.logspace(-7, -1, 25)  # λ = α σ_1
 
 
 READINGS = ("line", "range", "global")
-#: Sampler settings of ``--quick`` (``identify``'s keyword arguments); the full run uses
-#: the defaults.
-QUICK_SAMPLER = {"n_ensembles": 2, "max_steps": 3000, "min_ess": 100}
-#: Noise of the conventional comparison: 0.1 % of |H| per line ("line" reading), known.
-CONV_LEVEL = 1e-3
-#: Issue 12's target for Table 2(c): unknown-noise error within this factor of the known.
-TABLE2C_TARGET = 1.5
 #: Every level of every reading is run. Until 2026-12-14 the FRF-domain posterior did not
 #: converge at 1 % of the dynamic range ("range", "global"; R-hat 1.14 and 1.35 in 20000
 #: steps, error 33 and 49 against DSM's 1.9 and 4.0): its least-squares fit started from
@@ -85,6 +80,14 @@ TABLE2C_TARGET = 1.5
 #: stopped outside the prior. ``identify`` now also starts from the peaks of H (modal
 #: start); the full run (50 seeds) converges in every setting: "range" 1 %, median error
 #: 0.116 against DSM's 2.20.
+
+#: Sampler settings of ``--quick`` (``identify``'s keyword arguments); the full run uses
+#: the defaults.
+QUICK_SAMPLER = {"n_ensembles": 2, "max_steps": 3000, "min_ess": 100}
+#: Noise of the conventional comparison: 0.1 % of |H| per line ("line" reading), known.
+CONV_LEVEL = 1e-3
+#: Issue 12's target for Table 2(c): unknown-noise error within this factor of the known.
+TABLE2C_TARGET = 1.5
 
 
 def noisy(H, std, rng):

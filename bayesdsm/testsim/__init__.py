@@ -4,6 +4,7 @@ Everything follows the package convention ``exp(+jωt)``; time data have the lay
 ``(n_blocks, n_samples, n_channels)``; FRFs ``(..., n_freq, n_out, n_in)`` with freqs in Hz.
 """
 
+from .acquire import TESTS, acquire, true_frf
 from .effects import (
     add_dynamic_stiffness,
     channel_delay,
@@ -21,6 +22,9 @@ from .response import blocks, discrete_frf, periodic_response, simulate
 from .windows import exponential_window_damping, window
 
 __all__ = [
+    "acquire",
+    "true_frf",
+    "TESTS",
     "estimate_frf",
     "FRFEstimate",
     "impact",

@@ -8,11 +8,10 @@ simulated in the time domain by ``bayesdsm.testsim`` and decimated as a DAQ does
 import numpy as np
 import pytest
 import scipy.linalg as sla
-from scipy.signal import decimate
 
 import bayesdsm as bd
 import bayesdsm.modal as bm
-from bayesdsm.testsim import impact, simulate
+from bayesdsm.testsim import acquire
 
 FR = np.array([40.0, 90.0, 150.0])
 ZETA = np.array([0.01, 0.004, 0.02])
@@ -107,22 +106,27 @@ def test_mass_normalise_marks_a_mode_the_drive_does_not_see():
 def test_row_simulated_in_the_time_domain():
     # Roving hammer on seed_4dof (accelerometer at dof 1), simulated at 4096 Hz and
     # decimated by 8 with the zero-phase FIR anti-alias filter of a DAQ, force and
-    # response alike; records of 16 s let the response decay (no leakage), rect window.
-    # Seeded sensor noise of 1e-3 of the response RMS. Tolerances: without noise the
-    # estimate differs from the continuous FRF by the sampling of the simulation
+    # response alike (testsim.acquire); records of 16 s let the response decay (no
+    # leakage), rect window. Seeded sensor noise of 1e-3 of the response RMS.
+    # Tolerances: without noise the estimate differs from the continuous FRF by the
+    # sampling of the simulation
     # (2e-3 of |A|max; fitted frequencies within 6e-6, zeta within 5e-5, shapes 9e-4 of
     # max|phi|); the noise adds up to 2e-4 to zeta and 2e-3 to the shapes over seeds 1-3
     # and 7. The bounds are 3-5 times those.
     s = bd.seed_4dof()
-    fs_daq, q, T = 512.0, 8, 16.0
-    fs = fs_daq * q
-    u = impact(int(T * fs), fs, duration=2e-3, delay=0.05, n_in=4)
-    y = simulate(s, u, fs, outputs=[1], output="acceleration")
-    ud = decimate(u, q, ftype="fir", zero_phase=True, axis=1)
-    yd = decimate(y, q, ftype="fir", zero_phase=True, axis=1)
-    rng = np.random.default_rng(7)
-    yd = yd + 1e-3 * np.std(yd, axis=1, keepdims=True) * rng.standard_normal(yd.shape)
-    est = bd.estimate_frf(ud, yd, fs_daq, window="rect")
+    est = acquire(
+        s,
+        test="impact",
+        fs=512.0,
+        oversample=8,
+        nperseg=8192,
+        n_averages=1,
+        outputs=[1],
+        window="rect",
+        duration=2e-3,
+        output_noise=1e-3,
+        seed=7,
+    )
     k = (est.freqs >= 2) & (est.freqs <= 150)
     f, A = est.freqs[k], est.H[k, 0, :]
     fit = bm.fit_modes(A, f, bm.peaks(A, f), kind="accelerance", max_nfev=100)

@@ -7,7 +7,7 @@ import pytest
 import scipy.signal as ss
 
 import bayesdsm as bd
-from bayesdsm.testsim import discrete_frf, random, simulate
+from bayesdsm.testsim import acquire, true_frf
 from bayesdsm.testsim.windows import effective_averages
 
 
@@ -98,19 +98,24 @@ FS, Q, NPERSEG = 512.0, 8, 2048  # analysis rate, oversampling, 0.25 Hz lines
 def _random_test(seed, K, overlap, noise=0.01):
     """Seed 4-dof chain, 4 uncorrelated band-limited forces, accelerations + output noise.
 
-    Simulated at Q·FS and decimated by SciPy's zero-phase FIR on force and response
-    alike (a DAQ's anti-alias filter); output noise is white, ``noise`` × each channel's
-    RMS, added after decimation.
+    ``testsim.acquire``: simulated at Q·FS and decimated by SciPy's zero-phase FIR on
+    force and response alike (a DAQ's anti-alias filter), the transient of the first
+    segment's length discarded; output noise is white, ``noise`` × each channel's RMS,
+    added after decimation.
     """
     system = bd.seed_4dof()
-    rng = np.random.default_rng(seed)
-    n = int(NPERSEG * (1 + (K - 1) * (1 - overlap)))
-    u = random(n * Q, FS * Q, n_in=4, band=(1.0, 200.0), seed=rng)
-    a = simulate(system, u, FS * Q, output="acceleration")
-    ud = ss.decimate(u, Q, ftype="fir", zero_phase=True, axis=1)
-    ad = ss.decimate(a, Q, ftype="fir", zero_phase=True, axis=1)
-    yd = ad + noise * ad.std(axis=1, keepdims=True) * rng.standard_normal(ad.shape)
-    est = bd.estimate_frf(ud, yd, FS, nperseg=NPERSEG, overlap=overlap, kind="accelerance")
+    est = acquire(
+        system,
+        test="random",
+        fs=FS,
+        nperseg=NPERSEG,
+        n_averages=K,
+        overlap=overlap,
+        band=(1.0, 200.0),
+        output_noise=noise,
+        oversample=Q,
+        seed=seed,
+    )
     # Lines 2–120 Hz, more than 5ζf_r (2.5 half-power bandwidths) from every natural
     # frequency f_r: nearer the peaks the Hann kernel's bias (0.25 Hz lines against a
     # 0.7 Hz bandwidth at the first mode) is not small against σ. The undamped natural
@@ -122,8 +127,9 @@ def _random_test(seed, K, overlap, noise=0.01):
     # Truth: the exact FRF of the sampled simulation (force linear between samples at
     # Q·FS). The FIR filter acts identically on both channels and cancels in H on lines
     # far below its passband edge (~0.8 × 256 Hz), so after decimation the truth is
-    # discrete_frf at the simulation rate, not System.frf and not discrete_frf at FS.
-    H_true = discrete_frf(system, f[sel], FS * Q, output="acceleration")
+    # discrete_frf at the simulation rate (testsim.true_frf), not System.frf and not
+    # discrete_frf at FS.
+    H_true = true_frf(system, est, oversample=Q)[sel]
     return est, np.abs(est.H[sel] - H_true) / est.std()[sel]
 
 

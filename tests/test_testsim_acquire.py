@@ -21,10 +21,12 @@ def _rel(est, H_true, lo=2.0, hi=120.0):
     return np.abs(est.H[k] - H_true[k]) / np.abs(H_true[k]).max(axis=0)
 
 
-def test_truth_differs_from_system_frf_by_the_hold_error_only():
-    # The simulator's first-order hold makes the sampled FRF differ from System.frf by
-    # O((ωh)²): measured 1.2 % median at 1024 Hz (issue 12), 7.9e-4 at 512 × 8 Hz and
-    # 2.0e-4 at 512 × 16 Hz (a factor 4 per doubling of the rate, as (ωh)² predicts).
+def test_hold_error_is_compensated():
+    # simulate's first-order hold makes the sampled FRF differ from System.frf by
+    # O((ωh)²): 1.2 % median at 1024 Hz (issue 12), 7.9e-4 at 512 × 8 Hz, 2.0e-4 at
+    # 512 × 16 Hz (4× per doubling of the rate, as (ωh)² predicts). acquire compensates
+    # it: a long noise-free hammer record (rect window, 16 s: no leakage) then follows
+    # System.frf to 3.2e-5 (median, 2–150 Hz; 1.2e-3 without the compensation).
     f = np.arange(2.0, 120.0, 0.25)
     A = SYS.frf(f, "accelerance")
     med = [
@@ -33,6 +35,11 @@ def test_truth_differs_from_system_frf_by_the_hold_error_only():
     ]
     assert 5e-4 < med[0] < 1.2e-3 and 1.2e-4 < med[1] < 3e-4
     assert med[0] / med[1] == pytest.approx(4.0, rel=0.05)
+    est = acquire(SYS, test="impact", nperseg=8192, n_averages=1, window="rect", output_noise=0.0)
+    k = (est.freqs > 2) & (est.freqs < 150)
+    A = SYS.frf(est.freqs[k], "accelerance")
+    assert np.median(np.abs(est.H[k] - A) / np.abs(A)) < 1e-4
+    np.testing.assert_array_equal(true_frf(SYS, est)[k], A)
 
 
 @pytest.mark.parametrize("system", [SYS, _free_free()], ids=["fixed", "free-free"])
@@ -41,7 +48,7 @@ def test_noise_free_burst_and_impact_match_the_truth(system):
     # slowest mode) and impact (exponential window on both channels, exact in theory)
     # measure true_frf up to the truncation of the burst's decay and the filter's stop
     # band. Measured: seed 4-dof median 2.1e-5, max 4.8e-3 (burst), median 4.0e-6, max
-    # 7.5e-5 (impact); the free-free 3-dof 2.8e-7, 2.7e-5 and 3.4e-6, 5.9e-5. Bounds
+    # 7.5e-5 (impact); the free-free 3-dof 4.2e-7, 2.8e-5 and 3.3e-6, 5.8e-5. Bounds
     # are 4-8× the largest.
     burst = acquire(system, test="burst", n_averages=6, burst=0.4, output_noise=0.0, seed=1)
     r = _rel(burst, true_frf(system, burst))

@@ -124,12 +124,11 @@ def _random_test(seed, K, overlap, noise=0.01):
     f = est.freqs
     far = np.min(np.abs(f[:, None] - fn) / (0.02 * fn), axis=1) > 5
     sel = (f > 2) & (f < 120) & far
-    # Truth: the exact FRF of the sampled simulation (force linear between samples at
-    # Q·FS). The FIR filter acts identically on both channels and cancels in H on lines
-    # far below its passband edge (~0.8 × 256 Hz), so after decimation the truth is
-    # discrete_frf at the simulation rate (testsim.true_frf), not System.frf and not
-    # discrete_frf at FS.
-    H_true = true_frf(system, est, oversample=Q)[sel]
+    # Truth: System.frf (testsim.true_frf). The FIR filter acts identically on both
+    # channels and cancels in H on lines far below its passband edge (~0.8 × 256 Hz);
+    # acquire compensates the simulator's first-order hold, which would otherwise leave
+    # the sampled FRF 8e-4 (median) off System.frf at Q·FS.
+    H_true = true_frf(system, est)[sel]
     return est, np.abs(est.H[sel] - H_true) / est.std()[sel]
 
 

@@ -5,8 +5,9 @@
 ``oversample`` times the analysis rate, passes force and response through the same
 zero-phase FIR anti-alias filter and decimates them (as a DAQ does, so the filter cancels
 in ``H``), adds white sensor noise, and estimates the FRF with
-:func:`~bayesdsm.estimate_frf` (H1). :func:`true_frf` is the truth on the estimate's
-grid: the exact FRF of the sampled simulation at the simulation rate.
+:func:`~bayesdsm.estimate_frf` (H1). The simulator's first-order-hold error is
+compensated, so the sampled data follow ``System.frf``: :func:`true_frf` is the truth on
+the estimate's lines.
 
 Convention ``exp(+jωt)``; forces in N, responses in m, m/s or m/s².
 """
@@ -22,9 +23,10 @@ from .. import _validate as v
 from ..systems import System
 from . import _modal
 from . import windows as win
+from .effects import exponential_window
 from .estimate import FRFEstimate, estimate_frf
 from .excitation import impact, random
-from .response import OUTPUTS, _coefficients, simulate
+from .response import OUTPUTS, simulate
 
 __all__ = ["acquire", "true_frf", "TESTS"]
 
@@ -101,9 +103,10 @@ def acquire(
         White Gaussian sensor noise added after decimation, with standard deviation this
         fraction of each channel's noise-free RMS over the whole test (every record).
     oversample : int
-        Simulation rate ``oversample·fs``; 1 skips the anti-alias filter. The simulator's
-        force interpolation (first-order hold) makes the sampled FRF differ from
-        ``System.frf`` by ``O((ω/(oversample·fs))²)``; :func:`true_frf` is exact.
+        Simulation rate ``oversample·fs``; 1 skips the anti-alias filter. The
+        simulator's first-order hold is compensated to ``O((ωh)⁴)``, ``h`` the
+        simulation step: the sampled FRF follows ``System.frf`` to 3·10⁻⁵ (median,
+        2–150 Hz, seed 4-dof, 512 × 8 Hz), against 1.2·10⁻³ uncompensated.
     burst : float
         Fraction of each burst record with force, in (0, 1).
     duration : float, optional
@@ -209,6 +212,24 @@ def _dofs(system: System, dofs: object, name: str) -> np.ndarray:
         raise ValueError(f"{name}: {exc}") from exc
 
 
+def _respond(system, u, fh, i_in, i_out, output):
+    """The response to ``u`` at ``fh``, with the first-order hold's sinc² compensated.
+
+    :func:`simulate` is exact for a force linear between samples, whose spectrum below
+    ``fh/2`` is the sampled one times ``sinc²(ωh/2) ≈ 1 − (ωh)²/12``: the sampled FRF
+    is then ``System.frf`` times that factor (8·10⁻⁴ of |H|, median on 2–120 Hz at
+    4096 Hz), plus images. The dynamics are driven by the force pre-filtered by
+    ``[−1, 14, −1]/12`` (gain ``1 + (ωh)²/12 + O((ωh)⁴)``), the direct (instantaneous)
+    term of the acceleration by the force itself, so that the sampled data follow
+    ``System.frf`` to ``O((ωh)⁴)``: 3·10⁻⁵ median at 512 × 8 Hz.
+    """
+    up = u.copy()
+    up[..., 1:-1, :] = (14.0 * u[..., 1:-1, :] - u[..., :-2, :] - u[..., 2:, :]) / 12.0
+    y = simulate(system, up, fh, inputs=i_in, outputs=i_out, output=output)
+    direct = _modal.modal(system).direct(_POWER[_KIND[output]])[np.ix_(i_out, i_in)]
+    return y + np.einsum("...ti,oi->...to", u - up, direct)
+
+
 def _decimate(x: np.ndarray, q: int) -> np.ndarray:
     """SciPy's zero-phase FIR anti-alias filter and decimation by ``q`` along samples."""
     return x if q == 1 else ss.decimate(x, q, ftype="fir", zero_phase=True, axis=-2)
@@ -223,7 +244,7 @@ def _simulate(system, test, fs, q, band, n_avg, nseg, ov, i_in, i_out, output, f
         n = nseg + (n_avg - 1) * step
         settle, tail = nseg, _PRETRIGGER  # transient from rest; the filter's end effect
         u = random((settle + n + tail) * q, fh, n_in=n_in, band=band, seed=gen)
-        y = simulate(system, u, fh, inputs=i_in, outputs=i_out, output=output)
+        y = _respond(system, u, fh, i_in, i_out, output)
         cut = slice(settle, settle + n)
         return _decimate(u, q)[:, cut], _decimate(y, q)[:, cut], 1
     if test == "burst":
@@ -232,13 +253,13 @@ def _simulate(system, test, fs, q, band, n_avg, nseg, ov, i_in, i_out, output, f
         u[:, :start] = 0.0
         u[:, stop:] = 0.0
         u[:, start] = 0.0
-        y = simulate(system, u, fh, inputs=i_in, outputs=i_out, output=output)
+        y = _respond(system, u, fh, i_in, i_out, output)
         return _decimate(u, q), _decimate(y, q), n_avg
     # impact: block b hits input b % n_in after a pre-trigger of _PRETRIGGER samples
     amp = gen.uniform(0.8, 1.2, n_avg * n_in)
     pulse = impact(nseg * q, fh, duration=dur, delay=_PRETRIGGER / fs, n_in=n_in)
     u = np.tile(pulse, (n_avg, 1, 1)) * amp[:, None, None]
-    y = simulate(system, u, fh, inputs=i_in, outputs=i_out, output=output)
+    y = _respond(system, u, fh, i_in, i_out, output)
     return _decimate(u, q), _decimate(y, q), n_avg * n_in
 
 
@@ -246,23 +267,17 @@ def true_frf(
     system: System,
     estimate: FRFEstimate,
     *,
-    oversample: int = 8,
     inputs: Sequence[int] | None = None,
     outputs: Sequence[int] | None = None,
 ) -> np.ndarray:
-    """The exact FRF an :func:`acquire` estimate converges to, on its lines.
+    """The FRF an :func:`acquire` estimate converges to, on its lines.
 
-    :func:`~bayesdsm.testsim.discrete_frf` of the system at the simulation rate
-    ``oversample·estimate.fs`` (the anti-alias filter cancels in ``H``), in the
-    estimate's ``kind``. With an exponential window ``exp(−t/τ)`` (on both channels, as
-    :func:`acquire`'s impact test applies it) it is that FRF continued to ``ω − j/τ``:
-    every pole moved by ``−1/τ``; for receptance, the FRF of
-    :func:`~bayesdsm.testsim.exponential_window` ``(system, τ)`` to within the
-    sampling error, and ``(jω + 1/τ)^p`` times it for mobility (p = 1) and accelerance
-    (p = 2).
-
-    Unlike ``System.frf``, this includes the simulator's first-order-hold error (about
-    ``8·10⁻⁴`` of ``|H|``, median over 2–120 Hz, for the seed 4-dof at 512 × 8 Hz).
+    ``System.frf`` in the estimate's ``kind``. With an exponential window
+    ``exp(−t/τ)`` on both channels (:func:`acquire`'s impact test), the FRF continued to
+    ``ω − j/τ``: ``(jω + 1/τ)^p H(ω − j/τ)`` with ``p`` = 0, 1, 2 for receptance,
+    mobility, accelerance and ``H(ω − j/τ)`` the receptance of
+    :func:`~bayesdsm.testsim.exponential_window` ``(system, τ)``: every pole moved by
+    ``−1/τ``.
 
     Returns
     -------
@@ -271,34 +286,14 @@ def true_frf(
     """
     if not isinstance(system, System):
         raise TypeError(f"system must be a bayesdsm.System; received {type(system).__name__}")
-    if not isinstance(estimate, FRFEstimate) or estimate.fs is None:
-        raise TypeError(f"estimate must be an FRFEstimate with fs; received {type(estimate).__name__}")
-    q = v.positive_int(oversample, "oversample")
+    if not isinstance(estimate, FRFEstimate):
+        raise TypeError(f"estimate must be an FRFEstimate; received {type(estimate).__name__}")
     i_in = _dofs(system, inputs, "inputs")
     i_out = _dofs(system, outputs, "outputs")
-    a = 0.0
-    resp = estimate.window_response
+    a, resp = 0.0, estimate.window_response
     if resp is not None and win.parse(resp)[0] == "exponential":
         a = 1.0 / win.parse(resp)[1]
-    H = _sampled_frf(system, estimate.freqs, estimate.fs * q, _POWER[estimate.kind], a)
+        system = exponential_window(system, 1.0 / a)
+    f = estimate.freqs
+    H = system.frf(f) * ((2j * np.pi * f + a) ** _POWER[estimate.kind])[:, None, None]
     return H[:, i_out][:, :, i_in]
-
-
-def _sampled_frf(system: System, f: np.ndarray, fs: float, p: int, a: float) -> np.ndarray:
-    """``discrete_frf`` continued to ``z = e^{(jω + a)h}``.
-
-    The DTFT of the sampled impulse response times ``e^{−a t}``: an exponential window on
-    both channels.
-    """
-    mod = _modal.modal(system)
-    h = 1.0 / fs
-    zi = np.exp(-(2j * np.pi * f + a) * h)  # z⁻¹ on the shifted contour
-    E, b0, b1 = _coefficients(mod.poles, h, "foh")
-    Q = (b1[None, :] + b0[None, :] * zi[:, None]) / (1.0 - E[None, :] * zi[:, None])
-    out = np.einsum("kr,rij->kij", Q * mod.poles[None, :] ** p, mod.residues)
-    out = out + mod.direct(p)[None]
-    if mod.n_rigid and p < 2:
-        dv = 0.5 * h * (1 + zi) / (1 - zi)
-        g = dv if p == 1 else (h * zi * dv + h**2 * (zi / 3 + 1 / 6)) / (1 - zi)
-        out = out + g[:, None, None] * mod.rigid[None]
-    return out

@@ -48,13 +48,16 @@ _nonnegative_int = cliargs.nonnegative_int
 def _demo_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "demo",
-        help="identify C of the seed's 4-dof chain from noisy FRFs, with intervals; plot",
+        help="identify C of the seed's 4-dof chain from a simulated test, with intervals; plot",
         description=(
             "Built-in example: the seed's 4-dof fixed-free chain (k = 1e5 N/m, m = 1 kg, 2 %% "
-            "modal damping), 240 lines 0.5-120 Hz, complex Gaussian noise of std r|H| per "
-            "line and element. Identifies C by the deterministic DSM regression "
-            "(bayesdsm.dsm) and by the posterior of the FRF-domain likelihood "
-            "(bayesdsm.identify, noise level unknown), and prints both next to the truth."
+            "modal damping). A MIMO random test is simulated in the time domain (512 Hz x 8, "
+            "decimated through a zero-phase anti-alias filter, sensor noise of r x RMS on "
+            "the accelerations) and H1 estimated (Hann, 31 averages, 237 lines 2-120 Hz). "
+            "Identifies C by the deterministic DSM regression (bayesdsm.dsm) and by the "
+            "posterior (bayesdsm.identify, noise level unknown), and prints both next to "
+            "the truth. --iid: the idealised data instead (240 lines 0.5-120 Hz, complex "
+            "Gaussian noise of std r|H| per line and element)."
         ),
     )
     p.add_argument("--out", required=True, type=Path, help="output directory for plots and JSON")
@@ -62,6 +65,7 @@ def _demo_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--noise", type=_positive_float, default=1e-3, help="relative noise r (default 1e-3 = 0.1 %%)"
     )
+    p.add_argument("--iid", action="store_true", help="idealised data: exact FRF plus iid noise r|H|")
     p.add_argument("--progress", action="store_true", help="show the sampler's progress bar")
     p.set_defaults(func=cmd_demo)
 
@@ -70,15 +74,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
     """Run the demo: print C (DSM and posterior) next to the truth; plots and JSON in --out."""
     from .pipeline.demo import run_demo
 
-    s, post = run_demo(args.out, noise=args.noise, seed=args.seed, progress=args.progress)
-    f0, f1, n_lines = s["freqs_hz"]
+    s, post = run_demo(args.out, noise=args.noise, seed=args.seed, iid=args.iid, progress=args.progress)
     C_true, C_dsm, C_mean = (np.array(s[k]) for k in ("C_true", "C_dsm", "C_posterior_mean"))
     lo, hi = (np.array(a) for a in s["C_interval_90"])
-    print(
-        f"bayesdsm demo: {s['system']}, {n_lines} lines {f0:g}-{f1:g} Hz, relative "
-        f"noise {args.noise:g} (seed {args.seed}); noise level treated as unknown"
-    )
-    print(f"posterior: {post!r}")
+    print(f"bayesdsm demo: {s['system']}; {s['data']} (seed {args.seed})")
+    print(f"posterior from {s['identified_from']}: {post!r}")
     print(f"{'element':>8} {'true':>9} {'DSM Eq.4':>9} {'posterior mean':>15}  90 % interval")
     for i, j in zip(*np.triu_indices(C_true.shape[0]), strict=True):
         inside = "" if lo[i, j] <= C_true[i, j] <= hi[i, j] else "  (truth outside)"
@@ -86,11 +86,14 @@ def cmd_demo(args: argparse.Namespace) -> int:
             f"{f'C[{i},{j}]':>8} {C_true[i, j]:9.3f} {C_dsm[i, j]:9.3f} {C_mean[i, j]:15.4f}"
             f"  [{lo[i, j]:.4f}, {hi[i, j]:.4f}]{inside}"
         )
-    err = s["relative_error_C"]
+    err, big = s["relative_error_C"], s["max_abs_error_C"]
     print(
-        f"relative Frobenius error of C: DSM regression {err['dsm']:.2e}, "
-        f"posterior mean {err['posterior_mean']:.2e}"
+        f"error of C: DSM regression {err['dsm']:.2e} relative, {big['dsm']:.3g} N s/m "
+        f"largest; posterior mean {err['posterior_mean']:.2e}, {big['posterior_mean']:.3g} "
+        f"N s/m; {s['covered_90'][0]} of {s['covered_90'][1]} elements inside their "
+        "90 % intervals"
     )
+    print(post.verdict)
     pngs = [name for key, name in s["files"].items() if key != "posterior"]
     print(f"wrote {', '.join(pngs)}, demo_posterior.nc and demo.json to {args.out}")
     return 0

@@ -12,9 +12,9 @@ from bayesdsm.pipeline import demo_data
 pytest.importorskip("matplotlib")
 
 
-def test_demo_writes_outputs_and_prints_truth(tmp_path, capsys):
+def test_demo_iid_writes_outputs_and_prints_truth(tmp_path, capsys):
     out = tmp_path / "demo"
-    assert cli.main(["demo", "--out", str(out), "--seed", "3"]) == 0
+    assert cli.main(["demo", "--out", str(out), "--seed", "3", "--iid"]) == 0
     text = capsys.readouterr().out
     for name in (
         "demo_frf.png",
@@ -44,6 +44,55 @@ def test_demo_writes_outputs_and_prints_truth(tmp_path, capsys):
     # at 0.1 % noise the FRF-domain posterior beats the DSM regression (issue 3 expects
     # >= 10x at 0.1 %; a single seed is asserted at 5x to leave room for its scatter)
     assert summary["relative_error_C"]["posterior_mean"] * 5 < summary["relative_error_C"]["dsm"]
+    assert summary["path"] == "iid" and "r|H|" in summary["noise"]["reading"]
+
+
+@pytest.fixture(scope="module")
+def realistic_demo(tmp_path_factory):
+    """``bayesdsm demo`` on its default, realistic path: (summary, printed text)."""
+    out = tmp_path_factory.mktemp("demo")
+    with pytest.MonkeyPatch.context() as mp:
+        lines = []
+        mp.setattr("builtins.print", lambda *a, **k: lines.append(" ".join(map(str, a))))
+        mp.setattr("warnings.showwarning", lambda *a, **k: None)  # an inadequacy warning
+        assert cli.main(["demo", "--out", str(out)]) == 0
+    return json.loads((out / "demo.json").read_text()), "\n".join(lines), out
+
+
+def test_demo_simulates_a_test_and_prints_dsm_posterior_and_truth(realistic_demo):
+    summary, text, out = realistic_demo
+    assert summary["path"] == "test" and "time domain" in summary["data"]
+    assert summary["freqs_hz"] == [2.0, 120.0, 237]
+    assert summary["noise"] == {
+        "reading": "white sensor noise on each acceleration channel, std r x its RMS",
+        "r": 1e-3,
+        "seed": 0,
+        "treated_as": "unknown",
+    }
+    C_true = bd.seed_4dof().C
+    np.testing.assert_array_equal(summary["C_true"], C_true)
+    assert f"{C_true[0, 0]:8.3f}" in text and "DSM regression" in text and "Model check" in text
+    for method in ("dsm", "posterior_mean"):
+        C = np.array(summary["C_dsm" if method == "dsm" else "C_posterior_mean"])
+        assert summary["max_abs_error_C"][method] == pytest.approx(np.abs(C - C_true).max())
+    # the DSM regression on H1 of a 31-average random test: the leakage and 0.1 % noise
+    # leave C within 5 % (measured 1.7 % relative Frobenius error, seed 0)
+    assert summary["relative_error_C"]["dsm"] < 0.05
+    post = bd.load(out / "demo_posterior.nc")
+    np.testing.assert_allclose(post.mean("C"), summary["C_posterior_mean"], rtol=1e-12)
+    assert summary["adequate"] == post.adequate
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 12: on the realistic demo identify(H, noise=None) is 14x worse than the DSM "
+    "regression (largest element error 3.8 against 0.27 N s/m, 1 of 10 elements covered, "
+    "seed 0) and flagged inadequate; the relative-only error model mis-weights H1's errors",
+)
+def test_demo_posterior_is_not_worse_than_dsm_on_the_realistic_path(realistic_demo):
+    summary = realistic_demo[0]
+    assert summary["max_abs_error_C"]["posterior_mean"] <= summary["max_abs_error_C"]["dsm"]
+    assert summary["covered_90"][0] >= 7
 
 
 def _demo_error(noise, seed):

@@ -4,14 +4,15 @@
   matrix → diagnosis, DSM, posterior, criticism → JSON, markdown, plots, netCDF).
 - :mod:`~bayesdsm.pipeline.campaign`: that chain on every file group × point set, one
   folder per job and a summary, serially or on a Dask cluster.
-- :mod:`~bayesdsm.pipeline.demo`: :func:`run_demo`, the seed's 4-dof chain.
+- :mod:`~bayesdsm.pipeline.demo`: :func:`run_demo`, the seed's 4-dof chain (a simulated
+  test by default, :func:`acquired_data`; idealised iid noise, :func:`demo_data`).
 - :mod:`~bayesdsm.pipeline.outputs`: the JSON and plots of ``bayesdsm diagnose`` and
   ``bayesdsm advise``.
 
 Nothing here prints; the command line (:mod:`bayesdsm.cli`) prints what they return.
 """
 
-from .demo import demo_data, run_demo
+from .demo import acquired_data, demo_data, run_demo
 from .identify_run import IdentifyOptions
 from .identify_run import run as run_identify
 from .outputs import write_advice, write_diagnosis
@@ -21,6 +22,7 @@ __all__ = [
     "run_identify",
     "run_demo",
     "demo_data",
+    "acquired_data",
     "write_diagnosis",
     "write_advice",
 ]

@@ -1,0 +1,279 @@
+"""Realistic calibration and accuracy suite: damping identified from simulated tests.
+
+Every dataset is a vibration test simulated in the time domain by
+``bayesdsm.testsim.acquire`` (512 Hz × 8, decimated by the zero-phase FIR anti-alias
+filter on force and response alike, white sensor noise on the accelerations, H1): MIMO
+random (Hann, 50 % overlap), burst random (rect) or roving-hammer impact (force window,
+exponential window on both channels). Systems: random 3-dof chains, fixed
+(``random_system``) or free–free (random masses and springs, modal damping plus
+dashpots between the masses; the rigid-body mode undamped). The number of averages and
+the noise level vary per dataset; the noise level is unknown to the methods under
+test. Lines: ``0.5 f₁`` (free–free: ``0.5`` × first elastic mode) to
+``min(1.3 f_n, 180 Hz)``, thinned to about ``N_LINES`` lines, resonances included.
+
+Per dataset, the error of C (largest element error ``max|Ĉ − C|`` and relative
+Frobenius error) of:
+
+* ``dsm``: the DSM regression (``bayesdsm.dsm``, Eq. 4) on the same lines;
+* ``none``: ``identify(H, f, noise=None)`` on H alone, as a user calls it;
+* ``estimate``: ``identify(FRFEstimate)`` where ``identify`` accepts it, else recorded
+  as not available (with the error it raised);
+* ``oracle``: ``identify(H, f, noise=σ)`` with the true error std: the RMS error of H
+  about the truth (``testsim.true_frf``) over ``N_REPEAT`` repetitions of the same test
+  with other seeds (random and burst: new forces and noise, so leakage is included;
+  impact: new noise, the impact estimate having no leakage).
+
+For impact tests the data are the exponentially windowed FRF (every pole moved by
+``−1/τ``); the known window is removed as a user would: receptance
+``H_acc/(jω + 1/τ)²`` and ``C = C_w − 2M/τ`` on every draw (and on the DSM fit).
+
+Coverage: of the 90 % equal-tailed intervals of C's upper triangle, pooled.
+
+    python studies/realistic_suite.py --out DIR [--quick] [--workers N | --scheduler ADDRESS]
+
+``--quick``: 3 datasets (one per test type, < 3 min on 2 cores). Full run: 120 datasets,
+about 40 min on 2 workers (sampler ``max_steps=2000``, ``min_ess=100``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+import warnings
+
+import numpy as np
+from _common import cluster, parallel_map, study_args, write_json
+
+import bayesdsm as bd
+from bayesdsm.systems import chain, modal_damping, random_system
+from bayesdsm.testsim import acquire, true_frf
+
+N_DOF = 3
+N_LINES = 120
+N_REPEAT = 24
+N_RANK = 99  # draws, equally spaced, among which the truth is ranked (SBC)
+FS, OVERSAMPLE, NPERSEG = 512.0, 8, 2048
+TESTS = ("random", "burst", "impact")
+SAMPLER = {"max_steps": 2000, "min_ess": 100}
+METHODS = ("dsm", "none", "estimate", "oracle")
+
+
+def free_free(rng: np.random.Generator, n: int = N_DOF) -> bd.System:
+    """A random free–free chain: masses 0.5–2 kg, springs 0.5–2·10⁵ N/m (log-uniform),
+    modal damping 1–5 % plus dashpots between the masses (rigid-body mode undamped)."""
+    masses = np.exp(rng.uniform(np.log(0.5), np.log(2.0), n))
+    springs = 1e5 * np.exp(rng.uniform(np.log(0.5), np.log(2.0), n - 1))
+    M, K = chain(masses, springs, grounded=(False, False))
+    C0 = modal_damping(M, K, rng.uniform(0.01, 0.05, n))
+    _, Cd = chain(np.ones(n), rng.uniform(0.0, 1.0, n - 1), grounded=(False, False))
+    C = C0 + 0.5 * np.trace(C0) / np.trace(Cd) * Cd
+    return bd.System(M, K, C, name=f"random free-free {n}-dof chain")
+
+
+def config(i: int) -> dict:
+    """Test settings of dataset ``i``: test type, system, averages, noise (seeded by i)."""
+    rng = np.random.default_rng([2027, i])
+    test = TESTS[i % 3]
+    free = (i // 3) % 2 == 1
+    averages = {"random": (8, 16, 31), "burst": (8, 16), "impact": (3, 5, 8)}[test]
+    return {
+        "index": i,
+        "test": test,
+        "free_free": free,
+        "n_averages": int(rng.choice(averages)),
+        "output_noise": float(np.exp(rng.uniform(np.log(3e-4), np.log(3e-3)))),
+        "system_seed": int(rng.integers(2**31)),
+        "seed": int(rng.integers(2**31)),
+    }
+
+
+def system_of(cfg: dict) -> bd.System:
+    rng = np.random.default_rng(cfg["system_seed"])
+    return free_free(rng) if cfg["free_free"] else random_system(N_DOF, rng)
+
+
+def lines(system: bd.System, freqs: np.ndarray, n_lines: int) -> np.ndarray:
+    """Indices of the analysis lines (module docstring)."""
+    fn = system.natural_frequencies()
+    fn = fn[fn > 1e-6 * fn.max()]
+    sel = np.flatnonzero((freqs >= 0.5 * fn[0]) & (freqs <= min(1.3 * fn[-1], 180.0)))
+    return sel[:: max(1, sel.size // n_lines)]
+
+
+def _acquire(system: bd.System, cfg: dict, seed: int, realisations: int | None = None):
+    return acquire(
+        system,
+        test=cfg["test"],
+        fs=FS,
+        nperseg=NPERSEG,
+        oversample=OVERSAMPLE,
+        n_averages=cfg["n_averages"],
+        output_noise=cfg["output_noise"],
+        burst=0.4,
+        realisations=realisations,
+        seed=seed,
+    )
+
+
+def _subset(est, sel: np.ndarray):
+    """The estimate on the lines ``sel`` (still on its grid)."""
+    return dataclasses.replace(
+        est,
+        freqs=est.freqs[sel],
+        H=est.H[sel],
+        coherence=est.coherence[sel],
+        Gxx=est.Gxx[sel],
+        Gyx=est.Gyx[sel],
+        Gyy=est.Gyy[sel],
+    )
+
+
+def run_dataset(i: int, n_lines: int = N_LINES, n_repeat: int = N_REPEAT, sampler=None) -> dict:
+    """All methods on dataset ``i``: errors of C, coverage indicators, diagnostics."""
+    cfg = config(i)
+    sampler = SAMPLER if sampler is None else sampler
+    system = system_of(cfg)
+    t0 = time.perf_counter()
+    est = _acquire(system, cfg, cfg["seed"])
+    sel = lines(system, est.freqs, n_lines)
+    f = est.freqs[sel]
+    tau = est.window_parameters["response"] if cfg["test"] == "impact" else None
+    a = 0.0 if tau is None else 1.0 / tau
+    to_rec = 1.0 / (2j * np.pi * f + a)[:, None, None] ** 2  # accelerance -> receptance
+    H = est.H[sel] * to_rec
+    H_true = true_frf(system, est)[sel] * to_rec
+    if cfg["test"] == "impact":
+        reps = _acquire(system, cfg, cfg["seed"] + 1, realisations=n_repeat)
+    else:
+        reps = [_acquire(system, cfg, cfg["seed"] + 1 + r) for r in range(n_repeat)]
+    err = np.stack([r.H[sel] * to_rec for r in reps]) - H_true
+    sigma = np.sqrt(np.mean(np.abs(err) ** 2, axis=0))
+    t_sim = time.perf_counter() - t0
+    C_true = system.C
+    iu = np.triu_indices(system.n)
+    out = {"config": cfg, "n_lines": int(sel.size), "band_hz": [float(f[0]), float(f[-1])]}
+    out["H_error_median_rel"] = float(np.median(np.abs(H - H_true) / np.abs(H_true)))
+    d = bd.dsm(H, f)
+    out["dsm"] = _errors(d.C - 2 * a * d.M, C_true)
+    seed = np.random.SeedSequence([2027, i, 1])
+    seeds = [np.random.default_rng(s) for s in seed.spawn(3)]
+    for name, call in (
+        ("none", lambda g: bd.identify(H, f, noise=None, seed=g, **sampler)),
+        ("oracle", lambda g: bd.identify(H, f, noise=sigma, seed=g, **sampler)),
+        ("estimate", lambda g: bd.identify(_subset(est, sel), seed=g, **sampler)),
+    ):
+        g = seeds[METHODS.index(name) - 1]
+        t1 = time.perf_counter()
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                res = call(g)
+        except (TypeError, ValueError) as exc:
+            if name != "estimate":
+                raise
+            out[name] = {"available": False, "reason": f"{type(exc).__name__}: {exc}"[:300]}
+            continue
+        draws = res.draws("C")
+        if a and name != "estimate":  # identify(estimate) is taken to know its window
+            draws = draws - 2 * a * res.draws("M")
+        lo, hi = np.quantile(draws, [0.05, 0.95], axis=0)
+        thin = draws[np.linspace(0, draws.shape[0] - 1, N_RANK).astype(int)]
+        out[name] = _errors(draws.mean(axis=0), C_true) | {
+            "available": True,
+            "hits": ((lo <= C_true) & (C_true <= hi))[iu].astype(int).tolist(),
+            "ranks": np.sum(thin < C_true, axis=0)[iu].astype(int).tolist(),
+            "converged": bool(res.converged),
+            "adequate": bool(getattr(res, "adequate", True)),
+            "noise_model": str(getattr(res, "noise_model", "relative")),
+            "warnings": sorted({type(w.message).__name__ for w in caught}),
+            "seconds": time.perf_counter() - t1,
+        }
+    out["seconds_simulation"] = t_sim
+    return out
+
+
+def _errors(C: np.ndarray, C_true: np.ndarray) -> dict:
+    return {
+        "max_abs": float(np.abs(C - C_true).max()),
+        "rel_frobenius": float(np.linalg.norm(C - C_true) / np.linalg.norm(C_true)),
+    }
+
+
+def summarise(rows: list[dict]) -> dict:
+    """Per test type and pooled: median errors, coverage, ratios to the oracle and DSM."""
+    groups = {t: [r for r in rows if r["config"]["test"] == t] for t in TESTS}
+    groups["all"] = rows
+    out = {}
+    for name, rs in groups.items():
+        if not rs:
+            continue
+        g = {"n_datasets": len(rs)}
+        for m in METHODS:
+            ok = [r[m] for r in rs if r[m].get("available", True)]
+            if not ok:
+                g[m] = {"available": False, "reason": rs[0][m].get("reason")}
+                continue
+            g[m] = {
+                "median_max_abs": float(np.median([o["max_abs"] for o in ok])),
+                "median_rel_frobenius": float(np.median([o["rel_frobenius"] for o in ok])),
+            }
+            if m != "dsm":
+                hits = np.concatenate([o["hits"] for o in ok])
+                g[m] |= {
+                    "coverage_90": float(hits.mean()),
+                    "n_indicators": int(hits.size),
+                    "converged": int(sum(o["converged"] for o in ok)),
+                    "adequate": int(sum(o["adequate"] for o in ok)),
+                }
+        ratio = [r["none"]["max_abs"] / r["oracle"]["max_abs"] for r in rs]
+        g["none_over_oracle_median"] = float(np.median(ratio))
+        g["none_worse_than_dsm"] = int(sum(r["none"]["max_abs"] > r["dsm"]["max_abs"] for r in rs))
+        g["oracle_over_dsm_median"] = float(
+            np.median([r["oracle"]["max_abs"] / r["dsm"]["max_abs"] for r in rs])
+        )
+        if all(r["estimate"].get("available") for r in rs):
+            g["estimate_over_oracle_median"] = float(
+                np.median([r["estimate"]["max_abs"] / r["oracle"]["max_abs"] for r in rs])
+            )
+        out[name] = g
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = study_args(__doc__, argv, parallel=True, quick_help="3 datasets (< 3 min)")
+    n = 3 if args.quick else 120
+    t0 = time.perf_counter()
+    with cluster(args.workers, args.scheduler) as client:
+        rows = parallel_map(run_dataset, [(i,) for i in range(n)], client)
+    summary = summarise(rows)
+    report = {
+        "description": __doc__.split("\n\n")[0],
+        "settings": {
+            "n_dof": N_DOF,
+            "fs_hz": FS,
+            "oversample": OVERSAMPLE,
+            "nperseg": NPERSEG,
+            "n_lines": N_LINES,
+            "n_repeat_oracle": N_REPEAT,
+            "sampler": SAMPLER,
+            "n_datasets": n,
+        },
+        "summary": summary,
+        "datasets": rows,
+        "seconds": time.perf_counter() - t0,
+    }
+    write_json(args.out / "realistic_suite.json", report)
+    for name, g in summary.items():
+        cols = []
+        for m in METHODS:
+            s = g[m]
+            if not s.get("available", True):
+                cols.append(f"{m} n/a")
+                continue
+            cov = f", cover {s['coverage_90']:.2f}" if "coverage_90" in s else ""
+            cols.append(f"{m} {s['median_max_abs']:.3g}{cov}")
+        print(f"{name:>7} ({g['n_datasets']}): " + "; ".join(cols))
+
+
+if __name__ == "__main__":
+    main()

@@ -7,7 +7,7 @@ import pytest
 
 import bayesdsm as bd
 from bayesdsm import cli
-from bayesdsm.pipeline import demo_data
+from bayesdsm.pipeline import acquired_data, demo_data
 
 pytest.importorskip("matplotlib")
 
@@ -114,6 +114,10 @@ def test_demo_identification_is_exact_without_noise_and_linear_in_noise():
 def test_demo_seeded_bit_identical():
     a, b, c = demo_data(1e-4, 7), demo_data(1e-4, 7), demo_data(1e-4, 8)
     np.testing.assert_array_equal(a["H"], b["H"])
+    assert not np.array_equal(a["H"], c["H"])
+    a, b, c = acquired_data(1e-3, 7), acquired_data(1e-3, 7), acquired_data(1e-3, 8)
+    np.testing.assert_array_equal(a["H"], b["H"])
+    np.testing.assert_array_equal(a["estimate"].Gxx, b["estimate"].Gxx)
     assert not np.array_equal(a["H"], c["H"])
 
 

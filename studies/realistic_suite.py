@@ -66,8 +66,13 @@ def free_free(rng: np.random.Generator, n: int = N_DOF) -> bd.System:
     M, K = chain(masses, springs, grounded=(False, False))
     C0 = modal_damping(M, K, rng.uniform(0.01, 0.05, n))
     _, Cd = chain(np.ones(n), rng.uniform(0.0, 1.0, n - 1), grounded=(False, False))
+    # modal_damping leaves ~1e-9 of C on the rigid-body mode (the eigensolver's round-off
+    # in the zero eigenvalue); remove it exactly: the rigid-body mode is the uniform vector
+    one = np.ones(n)
+    P = np.eye(n) - np.outer(one, one @ M) / (one @ M @ one)
+    C0 = P.T @ C0 @ P
     C = C0 + 0.5 * np.trace(C0) / np.trace(Cd) * Cd
-    return bd.System(M, K, C, name=f"random free-free {n}-dof chain")
+    return bd.System(M, K, 0.5 * (C + C.T), name=f"random free-free {n}-dof chain")
 
 
 def config(i: int) -> dict:

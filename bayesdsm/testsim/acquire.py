@@ -180,7 +180,7 @@ def acquire(
     gen = v.rng(seed)
     g_force, g_noise = gen.spawn(2)
     noise_gens = g_noise.spawn(n_rep)
-    u, y, n_blocks = _simulate(
+    u, y, _ = _simulate(
         system, test, fs, q, (f_lo, f_hi), n_avg, nseg, ov, i_in, i_out, output, frac, dur, g_force
     )
     u_rms = np.sqrt(np.mean(u**2, axis=(0, 1), keepdims=True))

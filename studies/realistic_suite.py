@@ -19,7 +19,7 @@ Frobenius error) of:
 * ``estimate``: ``identify(FRFEstimate)`` where ``identify`` accepts it, else recorded
   as not available (with the error it raised);
 * ``oracle``: ``identify(H, f, noise=σ)`` with the true error std: the RMS error of H
-  about the truth (``testsim.true_frf``) over ``N_REPEAT`` repetitions of the same test
+  about the truth (``testsim.true_frf``) over ``N_REPEAT`` (12) repetitions of the same test
   with other seeds (random and burst: new forces and noise, so leakage is included;
   impact: new noise, the impact estimate having no leakage).
 
@@ -38,11 +38,13 @@ about 40 min on 2 workers (sampler ``max_steps=2000``, ``min_ess=100``).
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 import warnings
+from pathlib import Path
 
 import numpy as np
-from _common import cluster, parallel_map, study_args, write_json
+from _common import _one_blas_thread, cluster, parallel_map, study_args, write_json
 
 import bayesdsm as bd
 from bayesdsm.systems import chain, modal_damping, random_system
@@ -50,7 +52,7 @@ from bayesdsm.testsim import acquire, true_frf
 
 N_DOF = 3
 N_LINES = 120
-N_REPEAT = 24
+N_REPEAT = 12
 N_RANK = 99  # draws, equally spaced, among which the truth is ranked (SBC)
 FS, OVERSAMPLE, NPERSEG = 512.0, 8, 2048
 TESTS = ("random", "burst", "impact")
@@ -244,12 +246,30 @@ def summarise(rows: list[dict]) -> dict:
     return out
 
 
+def _rows(n: int, client: object, partial: Path) -> list[dict]:
+    """Every dataset, on ``client`` if given; each row appended to ``partial`` when done."""
+    if client is None:
+        done = (parallel_map(run_dataset, [(i,)])[0] for i in range(n))
+    else:
+        from distributed import as_completed
+
+        futures = [client.submit(_one_blas_thread, run_dataset, i, pure=False) for i in range(n)]
+        done = (f.result() for f in as_completed(futures))
+    rows = []
+    with partial.open("w") as fh:
+        for row in done:
+            rows.append(row)
+            fh.write(json.dumps(row) + "\n")
+            fh.flush()
+    return sorted(rows, key=lambda r: r["config"]["index"])
+
+
 def main(argv: list[str] | None = None) -> None:
     args = study_args(__doc__, argv, parallel=True, quick_help="3 datasets (< 3 min)")
     n = 3 if args.quick else 120
     t0 = time.perf_counter()
     with cluster(args.workers, args.scheduler) as client:
-        rows = parallel_map(run_dataset, [(i,) for i in range(n)], client)
+        rows = _rows(n, client, args.out / "realistic_suite_rows.jsonl")
     summary = summarise(rows)
     report = {
         "description": __doc__.split("\n\n")[0],

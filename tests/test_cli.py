@@ -1,6 +1,7 @@
 """The command-line interface, called through ``main([...])``."""
 
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -51,10 +52,11 @@ def test_demo_iid_writes_outputs_and_prints_truth(tmp_path, capsys):
 def realistic_demo(tmp_path_factory):
     """``bayesdsm demo`` on its default, realistic path: (summary, printed text)."""
     out = tmp_path_factory.mktemp("demo")
-    with pytest.MonkeyPatch.context() as mp:
+    with pytest.MonkeyPatch.context() as mp, warnings.catch_warnings():
+        # today's posterior on this path raises ModelInadequacyWarning (it says so)
+        warnings.simplefilter("ignore", bd.BayesDSMWarning)
         lines = []
         mp.setattr("builtins.print", lambda *a, **k: lines.append(" ".join(map(str, a))))
-        mp.setattr("warnings.showwarning", lambda *a, **k: None)  # an inadequacy warning
         assert cli.main(["demo", "--out", str(out)]) == 0
     return json.loads((out / "demo.json").read_text()), "\n".join(lines), out
 

@@ -44,8 +44,8 @@ def test_oracle_beats_the_dsm_regression(ci_rows):
     # The oracle weights every line and element by its true error std: the efficient
     # estimator, while Eq. 4 weights the lines of L = Imag H⁻¹ equally. On these three
     # datasets (CI settings: ~60 lines, σ from 8 repetitions) its largest element error
-    # was 0.33×, 0.22× and 0.51× the DSM's (0.14×, 0.11×, 0.49× with the study's 120
-    # lines and 24 repetitions); a ratio < 1 on each is asserted.
+    # was 0.33×, 0.22× and 0.51× the DSM's (0.15×, 0.10×, 0.46× with the study's 120
+    # lines and 12 repetitions); a ratio < 1 on each is asserted.
     for r in ci_rows:
         assert r["oracle"]["max_abs"] < r["dsm"]["max_abs"], r["config"]
 

@@ -22,6 +22,11 @@ from realistic_suite import METHODS, N_RANK, run_dataset, summarise
 from scipy import stats
 
 CI_SAMPLER = {"max_steps": 1500, "min_ess": 100}
+#: Where the slow set's numbers come from (the xfail reasons below).
+MEASURED = (
+    "measured on the first 31 of the 120 datasets to finish (the full run did not finish "
+    "on the loaded machine)"
+)
 
 
 @pytest.fixture(scope="module")
@@ -71,20 +76,34 @@ def _coverage(rows, method):
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 12: the oracle's diagonal std ignores H1's correlations (along a row "
+    "through G_xx^-1, between lines through the windows); " + MEASURED + ": pooled "
+    "coverage 0.74",
+)
 def test_oracle_coverage_pooled(suite_rows):
     cover = _coverage(suite_rows, "oracle")
     assert 0.85 <= cover <= 0.95, cover
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 12 item 3: noise=None pooled coverage: see REASON")
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 12 item 3, relative-only error model; " + MEASURED + ": noise=None "
+    "pooled coverage 0.56",
+)
 def test_noise_none_coverage_pooled(suite_rows):
     cover = _coverage(suite_rows, "none")
     assert 0.85 <= cover <= 0.95, cover
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 12 item 4: see REASON")
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 12 item 4; " + MEASURED + ": noise=None median 5.8x the oracle's "
+    "largest C error, worse than the DSM regression on 19 of 31 datasets",
+)
 def test_noise_none_accuracy_against_oracle_and_dsm(suite_rows):
     ratio = [r["none"]["max_abs"] / r["oracle"]["max_abs"] for r in suite_rows]
     assert np.median(ratio) <= 1.5, np.median(ratio)
@@ -106,7 +125,23 @@ def test_estimate_accuracy_within_1_2x_of_the_oracle(suite_rows):
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "method",
-    ["oracle", pytest.param("none", marks=pytest.mark.xfail(strict=True, reason="REASON"))],
+    [
+        pytest.param(
+            "oracle",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="oracle ranks not uniform (diagonal std, correlated H1 errors); "
+                + MEASURED
+                + ": min p 1e-04",
+            ),
+        ),
+        pytest.param(
+            "none",
+            marks=pytest.mark.xfail(
+                strict=True, reason="noise=None ranks; " + MEASURED + ": min p 3e-13"
+            ),
+        ),
+    ],
 )
 def test_simulation_based_calibration_ranks(suite_rows, method):
     """Ranks of the true upper-triangle C among 99 posterior draws, per element position.

@@ -24,7 +24,7 @@ from scipy import stats
 CI_SAMPLER = {"max_steps": 1500, "min_ess": 100}
 #: Where the slow set's numbers come from (the xfail reasons below).
 MEASURED = (
-    "measured on the first 31 of the 120 datasets to finish (the full run did not finish "
+    "measured on the first 33 of the 120 datasets to finish (the full run did not finish "
     "on the loaded machine)"
 )
 
@@ -80,7 +80,7 @@ def _coverage(rows, method):
     strict=True,
     reason="issue 12: the oracle's diagonal std ignores H1's correlations (along a row "
     "through G_xx^-1, between lines through the windows); " + MEASURED + ": pooled "
-    "coverage 0.74",
+    "coverage 0.72",
 )
 def test_oracle_coverage_pooled(suite_rows):
     cover = _coverage(suite_rows, "oracle")
@@ -91,7 +91,7 @@ def test_oracle_coverage_pooled(suite_rows):
 @pytest.mark.xfail(
     strict=True,
     reason="issue 12 item 3, relative-only error model; " + MEASURED + ": noise=None "
-    "pooled coverage 0.56",
+    "pooled coverage 0.55",
 )
 def test_noise_none_coverage_pooled(suite_rows):
     cover = _coverage(suite_rows, "none")
@@ -101,8 +101,8 @@ def test_noise_none_coverage_pooled(suite_rows):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 12 item 4; " + MEASURED + ": noise=None median 5.8x the oracle's "
-    "largest C error, worse than the DSM regression on 19 of 31 datasets",
+    reason="issue 12 item 4; " + MEASURED + ": noise=None median 6.6x the oracle's "
+    "largest C error, worse than the DSM regression on 20 of 33 datasets",
 )
 def test_noise_none_accuracy_against_oracle_and_dsm(suite_rows):
     ratio = [r["none"]["max_abs"] / r["oracle"]["max_abs"] for r in suite_rows]
@@ -132,13 +132,13 @@ def test_estimate_accuracy_within_1_2x_of_the_oracle(suite_rows):
                 strict=True,
                 reason="oracle ranks not uniform (diagonal std, correlated H1 errors); "
                 + MEASURED
-                + ": min p 1e-04",
+                + ": min p 2e-05",
             ),
         ),
         pytest.param(
             "none",
             marks=pytest.mark.xfail(
-                strict=True, reason="noise=None ranks; " + MEASURED + ": min p 3e-13"
+                strict=True, reason="noise=None ranks; " + MEASURED + ": min p 2e-14"
             ),
         ),
     ],

@@ -23,8 +23,9 @@ import numpy as np
 import bayesdsm
 from bayesdsm.model.damping import MODELS
 from bayesdsm.model.layout import Layout
-from bayesdsm.posterior.identify import _best_frf_mode, _start_matrices
+from bayesdsm.posterior.identify import _start_matrices
 from bayesdsm.posterior.likelihood import FRFLikelihood
+from bayesdsm.posterior.noise_choice import frf_fit
 from bayesdsm.posterior.start import modal_start
 from bayesdsm.systems import random_system, seed_4dof
 
@@ -93,9 +94,10 @@ def fit_start(system, f, rng):
     layout = Layout(system.n, blocks, False)
     lik = FRFLikelihood(H, w, 1e-3 * np.abs(H), layout, w[[0, -1]])
     dsm_start = _start_matrices(bayesdsm.dsm(H, f), MODELS["viscous"])
-    t_d = best_of(lambda: _best_frf_mode(lik, layout, [dsm_start]), repeat=3)
+    t_d = best_of(lambda: frf_fit(lik, layout, MODELS["viscous"], w, [dsm_start]), repeat=3)
     t_b = best_of(
-        lambda: _best_frf_mode(lik, layout, [dsm_start, modal_start(H, w, blocks[2:])]), repeat=3
+        lambda: frf_fit(lik, layout, MODELS["viscous"], w, [dsm_start, modal_start(H, w, blocks[2:])]),
+        repeat=3,
     )
     used = modal_start(H, w, blocks[2:]) is not None
     print(

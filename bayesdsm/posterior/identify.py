@@ -296,10 +296,7 @@ def _noise_name(noise: object, likelihood: str) -> tuple[str | None, object]:
     if not isinstance(noise, str):
         return None, noise
     if noise not in NOISE_MODELS:
-        raise TypeError(
-            f"noise must be None, one of {list(NOISE_MODELS)}, a float or an array; "
-            f"received {noise!r:.80}"
-        )
+        return None, noise  # prepare refuses it, with the message every entry point gives
     if likelihood == "dsm" and noise != "relative":
         raise ValueError(
             f"noise={noise!r} needs likelihood='frf'; the DSM likelihood has the relative "

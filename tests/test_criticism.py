@@ -105,6 +105,7 @@ def test_effects_are_all_the_contract_names():
         "channel_gain",
         "channel_delay",
         "unmeasured_mode",
+        "exponential_window",
     }
 
 

@@ -19,7 +19,7 @@ and draws, and the noise floor are the engine's (:mod:`bayesdsm.model.fit`,
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -60,7 +60,11 @@ class Data:
         relative level ``r`` is then a parameter), else ``1/σ`` with ``r = 1`` fixed.
     noise_known : bool
     scales : dict
-        ``"M"``, ``"K"``, ``"C"``: typical magnitudes used to scale the parameters.
+        ``"M"``, ``"K"``, ``"C"``: typical magnitudes used to scale the parameters;
+        ``"wbar"``: the reference line (rad/s) of laws in ω, fixed for every subset.
+    kind : str
+        The measured quantity (``"receptance"``, ``"mobility"``, ``"accelerance"``):
+        what a record truncates (see :mod:`bayesdsm.criticism.leakage`).
     """
 
     H: np.ndarray
@@ -70,6 +74,18 @@ class Data:
     w: np.ndarray
     noise_known: bool
     scales: dict
+    kind: str = "receptance"
+
+    def subset(self, lines: np.ndarray) -> Data:
+        """The same measurement on the lines ``lines`` only (scales unchanged)."""
+        return replace(
+            self,
+            H=self.H[lines],
+            freqs=self.freqs[lines],
+            omega=self.omega[lines],
+            s=self.s[lines],
+            w=self.w[lines],
+        )
 
     @property
     def n(self) -> int:
@@ -314,7 +330,6 @@ def fit(effect: Effect, starts: list[np.ndarray], max_iter: int = MAX_ITER, scre
     """
     finite = [x0 for x0 in starts if np.all(effect.residuals(x0[None]) < _BAD)]
     starts = finite or starts[:1]
-    ones = np.ones(effect.n_params)
     if len(starts) > 1:
 
         def fun(u):
@@ -324,7 +339,13 @@ def fit(effect: Effect, starts: list[np.ndarray], max_iter: int = MAX_ITER, scre
             levenberg_marquardt(fun, effect.normal_equations, x0, screen, FTOL, XTOL) for x0 in starts
         ]
         starts = [min(trial, key=lambda t: float(t[1] @ t[1]))[0]]
-    best = least_squares(effect, effect.refine(starts[0]), ones, max_iter, FTOL, XTOL, ROUNDS)
+    return refit(effect, effect.refine(starts[0]), max_iter)
+
+
+def refit(effect: Effect, x0: np.ndarray, max_iter: int = MAX_ITER) -> Fit:
+    """Least squares from ``x0`` alone (no screening, no refinement) and its Laplace step."""
+    ones = np.ones(effect.n_params)
+    best = least_squares(effect, x0, ones, max_iter, FTOL, XTOL, ROUNDS)
     q = 0.5 * best.cost
     n_complex = effect.data.H.size
     P = best.theta.size

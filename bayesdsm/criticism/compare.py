@@ -8,6 +8,14 @@ Bayesian leave-one-out cross-validation based model comparison"): below |ΔELPD|
 normal approximation of the difference is unreliable and its SE is underestimated.
 Two models are tied when their own pointwise difference fails the same test; a tie
 between a model and a simpler one it nests goes to the simpler one.
+
+Units of the comparison: blocks of ``BLOCK_LINES`` adjacent lines, not single lines. A
+Hann window correlates the errors of lines up to two apart (and a smooth model error
+correlates many), so the per-line SE of a ΔELPD would count correlated lines as
+independent evidence. PSIS-LOO leaves out one block at a time (:func:`loo_blocks`);
+where its Pareto k exceeds ``K_MAX`` (0.7, Vehtari et al. 2024) or its ELPD is not
+finite, the comparison is recomputed by exact K-fold over the same blocks
+(:mod:`bayesdsm.criticism.kfold`), and where that fails too it is not made.
 """
 
 from __future__ import annotations
@@ -19,6 +27,46 @@ import numpy as np
 #: Number of standard errors, and absolute ELPD floor, for a clear difference.
 N_SE = 4.0
 ELPD_FLOOR = 4.0
+#: Adjacent lines per block of the comparison (see the module docstring).
+BLOCK_LINES = 5
+#: Largest Pareto k of a reliable PSIS-LOO estimate.
+K_MAX = 0.7
+#: Largest credible |ΔELPD| per complex element and line (nats): a model that gains
+#: 2·ln(r_base/r_ext) per element would need residuals e^25 times smaller than the
+#: base's; a larger value means a fit or its draws failed (seen: ΔELPD = −1.99e46).
+ABSURD_PER_ELEMENT = 50.0
+
+
+def block_starts(n_freq: int, size: int = BLOCK_LINES) -> np.ndarray:
+    """First line of each block of ``size`` adjacent lines (the last may be longer)."""
+    n_b = max(1, n_freq // size)
+    return np.array([ix[0] for ix in np.array_split(np.arange(n_freq), n_b)])
+
+
+def loo_blocks(ll: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """PSIS-LOO ELPD and Pareto k of each block of lines.
+
+    Parameters
+    ----------
+    ll : ndarray, shape (n_chain, n_draw, n_freq)
+        Per-line log-likelihood draws.
+    starts : ndarray of int, shape (n_block,)
+        First line of each block (:func:`block_starts`).
+
+    Returns
+    -------
+    elpd_b, k_b : ndarray, shape (n_block,)
+        Leave-one-block-out ELPD of each block (its lines' log-likelihoods summed per
+        draw) and the Pareto shape of its importance weights.
+    """
+    llb = np.add.reduceat(ll, starts, axis=-1)
+    elpd, k = _psis(llb)
+    return elpd, k
+
+
+def absurd(d: float, n_freq: int, n_el: int) -> bool:
+    """Whether a ΔELPD is non-finite or beyond ``ABSURD_PER_ELEMENT`` per element."""
+    return not np.isfinite(d) or abs(d) > ABSURD_PER_ELEMENT * n_freq * n_el
 
 
 def loo_pointwise(ll: np.ndarray) -> tuple[np.ndarray, float]:
@@ -36,6 +84,15 @@ def loo_pointwise(ll: np.ndarray) -> tuple[np.ndarray, float]:
         Largest Pareto shape; above 0.7 the line's estimate is unreliable (ArviZ's
         warning about it is recorded here instead of raised).
     """
+    elpd, k = _psis(ll)
+    return elpd, float(np.max(k))
+
+
+def _psis(ll: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """ArviZ's PSIS-LOO of each point of ``ll`` ``(n_chain, n_draw, n_point)``.
+
+    ArviZ's warning about large k is not raised: the caller reads k and acts on it.
+    """
     import arviz as az
 
     tree = az.from_dict(
@@ -44,7 +101,7 @@ def loo_pointwise(ll: np.ndarray) -> tuple[np.ndarray, float]:
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.filterwarnings("ignore", message="Estimated shape parameter of Pareto")
         res = az.loo(tree, pointwise=True, var_name="H")
-    return np.asarray(res.elpd_i).ravel(), float(np.max(np.asarray(res.pareto_k)))
+    return np.asarray(res.elpd_i, dtype=float).ravel(), np.asarray(res.pareto_k, dtype=float).ravel()
 
 
 def delta(elpd_a: np.ndarray, elpd_b: np.ndarray) -> tuple[float, float]:

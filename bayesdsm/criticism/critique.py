@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
+from scipy.special import logsumexp
 
 from .. import _validate as v
 from .._linalg import inv
@@ -16,16 +18,19 @@ from ..model.forward import unwindow
 from ..posterior import Identification
 from . import _model as m
 from .checks import base_checks, channel_candidates
-from .compare import clear, delta, loo_pointwise
+from .compare import block_starts, clear, delta, loo_blocks, loo_pointwise
 from .delay import ChannelDelay
+from .expwindow import ExponentialWindow
 from .freqdep import FrequencyDependentDamping
 from .gain import ChannelGain
+from .honest import adequacy, score
 from .leakage import Leakage
 from .mass_loading import MassLoading
+from .result import LIMITS, Critique, Finding
 from .structural import StructuralDamping
 from .unmeasured import UnmeasuredMode
 
-__all__ = ["criticize", "Critique", "Finding", "EFFECTS", "SETTINGS"]
+__all__ = ["criticize", "Critique", "Finding", "EFFECTS", "SETTINGS", "LIMITS"]
 
 #: Effect models by contract name; channel effects are fitted at candidate channels.
 _MODELS = {
@@ -36,6 +41,7 @@ _MODELS = {
     "channel_gain": ChannelGain,
     "channel_delay": ChannelDelay,
     "unmeasured_mode": UnmeasuredMode,
+    "exponential_window": ExponentialWindow,
 }
 _CHANNEL = {"channel_gain", "channel_delay"}
 #: Effects seen only through the (broken) reciprocity of a matrix with n >= 2.
@@ -47,107 +53,8 @@ EFFECTS = tuple(_MODELS)
 #: Known test settings accepted by ``criticize(settings=...)``.
 SETTINGS = ("exponential_window_tau_s",)
 
-#: What H alone cannot tell apart; stated in every report.
-LIMITS = (
-    "An exponential window exp(-t/tau) on the records is exactly mass-proportional viscous "
-    "damping: H_w(w) = H(jw + 1/tau) is the FRF of M, C + 2M/tau, K + C/tau + M/tau^2. "
-    "Give settings={'exponential_window_tau_s': tau} to remove it.",
-    "A gain (or delay) common to every channel rescales M, K, C (or mimics damping); only "
-    "a single channel's gain or delay is seen, through the broken reciprocity.",
-    "An exciter mass attached at every dof during every measurement is M + m_a I; only a "
-    "roving exciter (one column per attachment) is seen.",
-    "Structural and viscous damping are told apart only by the frequency dependence of "
-    "L(w) over the band: a band narrower than about an octave leaves them tied.",
-    "A hidden dof whose frequency (measured dofs held fixed) lies far above the band is a "
-    "quasi-static stiffness correction absorbed by K and M; it is found only in or near "
-    "the band.",
-)
-
 N_DRAWS = 400
 PROB = 0.9
-
-
-@dataclass(frozen=True, eq=False)
-class Finding:
-    """One candidate explanation.
-
-    Attributes
-    ----------
-    effect : str
-    location : tuple of int
-        Channel of a channel effect, else ``()``.
-    estimate : dict of str to float
-        The contract's keys for the effect (MAP value), in SI units.
-    interval : dict of str to (float, float)
-        90 % equal-tailed posterior interval of each estimate.
-    delta_elpd, delta_elpd_se : float
-        PSIS-LOO ELPD of the extended model minus the base model's, and its SE.
-    gain : dict of str to float
-        ``residual_ratio`` (fitted noise level extended/base), ``C_change`` and
-        ``L_change`` (relative Frobenius change of ``C`` and of ``L(ω)`` over the band).
-    pareto_k_max : float
-        Largest PSIS Pareto k of the model's LOO (above 0.7: unreliable lines).
-    """
-
-    effect: str
-    location: tuple
-    estimate: dict
-    interval: dict
-    delta_elpd: float
-    delta_elpd_se: float
-    gain: dict
-    pareto_k_max: float = float("nan")
-
-
-@dataclass(frozen=True, eq=False)
-class Critique:
-    """Result of :func:`criticize`.
-
-    Attributes
-    ----------
-    cause : str
-        The named effect, or ``"none"`` when no extended model is clearly better.
-    findings : list of Finding
-        Every model fitted, best ELPD first.
-    base, extended : Identification
-        Posterior of the base viscous model and of the named cause's model (the base
-        model again when ``cause == "none"``).
-    tied : tuple of str
-        Effects not clearly worse than the cause (empty when the evidence is clear).
-    checks : dict
-        Posterior predictive checks of the base fit (see ``criticism.checks``).
-    settings : dict
-        Known test settings used.
-    limits : tuple of str
-        Effects that cannot be told apart from H alone.
-    curves : dict
-        What the plots show: ``freqs`` (Hz), ``elpd_gain`` (effect name → per-line
-        ELPD of its model minus the base's, ``(n_freq,)``), ``L_data`` (diagonal of
-        ``Imag H⁻¹``, ``(n_freq, n)``), ``L_base`` and ``L_extended`` (the fitted
-        structures' ``L(ω)`` diagonals).
-    """
-
-    cause: str
-    findings: list
-    base: object
-    extended: object
-    tied: tuple = ()
-    checks: dict = field(default_factory=dict)
-    settings: dict = field(default_factory=dict)
-    limits: tuple = LIMITS
-    curves: dict = field(default_factory=dict)
-
-    def report(self) -> str:
-        """Markdown report: cause, findings table, checks, limits."""
-        from .report import markdown
-
-        return markdown(self)
-
-    def save(self, directory) -> list:
-        """Write ``criticism.md`` and its plots (PNG) to ``directory``; return the paths."""
-        from .report import save
-
-        return save(self, directory)
 
 
 def _effects(effects: Iterable[str] | None) -> tuple[str, ...]:
@@ -187,13 +94,23 @@ def _settings(settings: Mapping | None) -> dict:
 
 
 def _data(
-    H: np.ndarray, f: np.ndarray, std: np.ndarray | None, settings: dict
+    H: np.ndarray, f: np.ndarray, std: np.ndarray | None, settings: dict, kind: str = "receptance"
 ) -> tuple[m.Data, np.ndarray]:
-    """Data container and the base model's DSM start (``std``: receptance noise or None)."""
+    """Data container and the base model's DSM start (``std``: receptance noise or None).
+
+    ``H`` and ``std`` are the receptance ``H_measured/(jω)^p``. Under a known exponential
+    window the measured FRF is ``s^p H(s)``, ``s = 1/τ + jω``, so both are multiplied by
+    ``(jω/s)^p`` to give ``H(s)``.
+    """
     w = v.omega(f)
     sig = 1.0 / settings["exponential_window_tau_s"] if "exponential_window_tau_s" in settings else 0.0
-    p = fit_arrays(inv(H), w, "viscous", None)
-    M0, K0, C0 = unwindow(*(0.5 * (A + A.T) for A in (p["M"], p["K"], p["C"])), sig)
+    p = {"receptance": 0, "mobility": 1, "accelerance": 2}[kind]
+    if sig and p:
+        fac = ((1j * w) / (sig + 1j * w))[:, None, None] ** p
+        H = H * fac
+        std = None if std is None else std * np.abs(fac)
+    fit = fit_arrays(inv(H), w, "viscous", None)
+    M0, K0, C0 = unwindow(*(0.5 * (A + A.T) for A in (fit["M"], fit["K"], fit["C"])), sig)
     sM = float(np.mean(np.abs(np.diag(M0)))) or 1.0
     sK = float(np.mean(np.abs(np.diag(K0)))) or 1.0
     sC = max(float(np.mean(np.abs(np.diag(C0)))), 1e-4 * np.sqrt(sK * sM))
@@ -210,7 +127,8 @@ def _data(
         s=sig + 1j * w,
         w=wts,
         noise_known=std is not None,
-        scales={"M": sM, "K": sK, "C": sC},
+        scales={"M": sM, "K": sK, "C": sC, "wbar": float(np.mean(w))},
+        kind=kind,
     )
     return data, m.base_x(M0, K0, C0, data)
 
@@ -223,14 +141,21 @@ class _Run:
     r2: np.ndarray
     elpd_i: np.ndarray
     k_max: float
+    elpd_b: np.ndarray = None
+    k_b: np.ndarray = None
+    lppd: float = float("nan")
 
 
-def _run(effect: m.Effect, starts: list[np.ndarray], gen: np.random.Generator) -> _Run:
+def _run(
+    effect: m.Effect, starts: list[np.ndarray], gen: np.random.Generator, blocks: np.ndarray
+) -> _Run:
     f = m.fit(effect, starts)
     X, r2 = m.draw(f, gen, N_DRAWS, effect.data.noise_known)
-    ll = m.pointwise_loglik(effect, X, r2)
-    elpd_i, k = loo_pointwise(ll.reshape(4, -1, ll.shape[1]))
-    return _Run(effect, f, X, r2, elpd_i, k)
+    ll = m.pointwise_loglik(effect, X, r2).reshape(4, -1, effect.data.freqs.size)
+    elpd_i, k = loo_pointwise(ll)
+    elpd_b, k_b = loo_blocks(ll, blocks)
+    lppd = float(np.sum(logsumexp(ll.reshape(-1, ll.shape[-1]), axis=0) - np.log(N_DRAWS)))
+    return _Run(effect, f, X, r2, elpd_i, k, elpd_b, k_b, lppd)
 
 
 def _identification(run: _Run):
@@ -254,13 +179,12 @@ def _identification(run: _Run):
     return Identification(tree)
 
 
-def _finding(run: _Run, base: _Run) -> Finding:
+def _finding(run: _Run, base: _Run, sc, names: tuple | None) -> Finding:
     e = run.effect
     est = {k: float(a[0]) for k, a in e.estimate(run.fit.x[None]).items()}
     draws = e.estimate(run.X)
     lo, hi = (1 - PROB) / 2, (1 + PROB) / 2
     interval = {k: (float(np.quantile(a, lo)), float(np.quantile(a, hi))) for k, a in draws.items()}
-    d, se = delta(run.elpd_i, base.elpd_i)
     Cb = m.base_mats(base.fit.x[None], e.data)[2][0]
     Ce = m.base_mats(run.fit.x[None], e.data)[2][0]
     Lb = base.effect.L(base.fit.x[None])[0]
@@ -270,12 +194,69 @@ def _finding(run: _Run, base: _Run) -> Finding:
         "C_change": float(np.linalg.norm(Ce - Cb) / np.linalg.norm(Cb)),
         "L_change": float(np.linalg.norm(Le - Lb) / np.linalg.norm(Lb)),
     }
-    return Finding(e.name, e.location, est, interval, d, se, gain, run.k_max)
+    loc = e.location if names is None else tuple(names[i] for i in e.location)
+    ok = adequacy(run).adequate if sc.reliable else None
+    return Finding(
+        e.name, loc, est, interval, sc.delta, sc.se, gain, sc.k_max, sc.method, sc.reliable, sc.note, ok
+    )
+
+
+def _window_finding(base: _Run, base_ok: bool) -> Finding:
+    """The ``exponential_window`` reading of the base fit (see :mod:`.expwindow`)."""
+    e = ExponentialWindow(base.effect.data)
+    tau = e.estimate(base.fit.x[None])["tau_s"][0]
+    lo = float(np.quantile(e.estimate(base.X)["tau_s"], (1 - PROB) / 2))
+    M, _, C = (a[0] for a in m.base_mats(base.fit.x[None], e.data))
+    dC = 2.0 * M / tau if np.isfinite(tau) else np.zeros_like(M)
+    rel = float(np.linalg.norm(dC) / np.linalg.norm(C))
+    gain = {"residual_ratio": 1.0, "C_change": rel, "L_change": rel}
+    note = (
+        "H alone cannot tell an exponential window from viscous damping: every tau >= tau_min "
+        "gives the same H with a passive structure, so ΔELPD is 0 and it is never named; "
+        "give the window's tau in settings to remove it"
+    )
+    k = float(np.max(base.k_b))
+    return Finding(
+        "exponential_window",
+        (),
+        {"tau_s": float(tau)},
+        {"tau_s": (lo, np.inf)},
+        0.0,
+        0.0,
+        gain,
+        k,
+        "exact",
+        True,
+        note,
+        base_ok,
+    )
+
+
+def _measurement(H, freqs, kind: str, settings: Mapping | None):
+    """``H, freqs, kind, settings`` of an ``FRFEstimate``, else as given.
+
+    The ``τ`` of an exponential response window becomes a known setting unless given.
+    """
+    from ..testsim.estimate import FRFEstimate
+
+    if not isinstance(H, FRFEstimate):
+        return H, freqs, kind, settings
+    if freqs is not None:
+        raise ValueError("freqs must be None when H is an FRFEstimate (its freqs are used)")
+    if kind not in ("receptance", H.kind):
+        raise ValueError(f"kind={kind!r} disagrees with FRFEstimate.kind={H.kind!r}; leave it out")
+    sets = dict(settings or {})
+    tau = H.window_parameters.get("response")
+    spec = H.window_response
+    name = spec if isinstance(spec, str) else (spec[0] if spec else None)
+    if name == "exponential" and tau and "exponential_window_tau_s" not in sets:
+        sets["exponential_window_tau_s"] = float(tau)
+    return H.H, H.freqs, H.kind, sets
 
 
 def criticize(
     H: np.ndarray,
-    freqs: np.ndarray,
+    freqs: np.ndarray | None = None,
     *,
     kind: str = "receptance",
     noise: object = None,
@@ -287,12 +268,16 @@ def criticize(
 
     Parameters
     ----------
-    H : ndarray, shape (n_freq, n, n), complex
-        Measured square FRF matrix (convention ``exp(+jωt)``).
-    freqs : ndarray, shape (n_freq,)
-        Lines in Hz.
+    H : ndarray, shape (n_freq, n, n), complex, or FRFData or FRFEstimate
+        Measured square FRF matrix (convention ``exp(+jωt)``). An ``FRFData`` (square:
+        the same points as rows and columns) or an ``FRFEstimate`` gives ``freqs`` and
+        ``kind``; findings of an ``FRFData`` name its point ids. An ``FRFEstimate`` whose
+        response window was exponential gives its ``τ`` as a known setting.
+    freqs : ndarray, shape (n_freq,), or None
+        Lines in Hz (``None`` only with an ``FRFData`` or ``FRFEstimate``).
     kind : {"receptance", "mobility", "accelerance"}
-        Units of ``H`` (converted to receptance by powers of ``jω``).
+        Units of ``H`` (converted to receptance by powers of ``jω``): the measured
+        quantity, whose record a truncation cuts (``"leakage"``).
     noise : None, float or array
         ``None``: relative noise ``r·|H|`` with ``r`` unknown (estimated); else as in the
         contract (a known relative level or absolute standard deviations).
@@ -315,9 +300,12 @@ def criticize(
     plus one effect) is fitted by least squares on the whitened complex residual
     ``(Ĥ − H)/σ`` and its posterior is the Laplace approximation at the optimum
     (Gauss–Newton Hessian; the noise level with its exact conditional law). Models are
-    compared by PSIS-LOO over the lines; an effect is named when
-    ``ΔELPD > max(4 SE, 4)`` (see ``bayesdsm.criticism.compare``).
+    compared over blocks of adjacent lines by PSIS-LOO, or by exact K-fold where PSIS is
+    unreliable (:mod:`bayesdsm.criticism.honest`); an effect is named when
+    ``ΔELPD > max(4 SE, 4)`` and its comparison is reliable (see
+    ``bayesdsm.criticism.compare``). The base model gets ``identify``'s model check.
     """
+    H, freqs, kind, settings = _measurement(H, freqs, kind, settings)
     names = _effects(effects)
     sets = _settings(settings)
     gen = v.rng(seed)
@@ -325,61 +313,41 @@ def criticize(
     meas = prepare(H, freqs, kind=kind, noise=noise, n_damping=3)
     Hr, f, std = meas.receptance, meas.freqs, meas.noise_std
     n = Hr.shape[-1]
-    data, x0 = _data(Hr, f, std, sets)
+    data, x0 = _data(Hr, f, std, sets, meas.kind)
+    blocks = block_starts(f.size)
+    t_start = time.perf_counter()
 
     gens = gen.spawn(64)
     base_eff = m.Effect(data)
-    base = _run(base_eff, [x0], gens[0])
+    base = _run(base_eff, [x0], gens[0], blocks)
     H_fit = base_eff.forward(base.fit.x[None])[0]
     chk = base_checks(data, H_fit, base.fit.r2 if not data.noise_known else 1.0)
+    base_adequacy = adequacy(base)
 
-    runs: list[_Run] = []
-    failed: list[str] = []
-    k = 1
-    for name in names:
-        if n == 1 and name in _NEEDS_RECIPROCITY:
-            failed.append(f"{name}: a 1-dof FRF has no reciprocity to reveal it")
-            continue
-        locs = [(c,) for c in channel_candidates(chk)] if name in _CHANNEL else [()]
-        best = None
-        for loc in locs:
-            eff = _MODELS[name](data, loc)
-            try:
-                r = _run(eff, eff.initial(base.fit.x), gens[k])
-            except (ValueError, np.linalg.LinAlgError) as exc:
-                # A model that cannot be fitted explains nothing; say so in the report.
-                failed.append(f"{name}{loc if loc else ''}: {exc}")
-                continue
-            finally:
-                k += 1
-            if best is None or r.elpd_i.sum() > best.elpd_i.sum():
-                best = r
-        if best is not None:
-            runs.append(best)
+    runs, failed = _fit_effects(names, data, chk, base, gens, blocks, n)
     chk["failed_models"] = failed
-    findings = [_finding(r, base) for r in runs]
-    order = np.argsort([-fd.delta_elpd for fd in findings], kind="stable")
+    scores, t_kfold = score(base, runs, blocks, gens[63], N_DRAWS)
+    findings = [_finding(r, base, sc, meas.dofs) for r, sc in zip(runs, scores, strict=True)]
+    if "exponential_window" in names:
+        findings.append(_window_finding(base, base_adequacy.adequate))
+        scores.append(None)
+        runs.append(None)
+    # reliable comparisons by ΔELPD, best first; then the unreliable ones
+    order = sorted(
+        range(len(findings)),
+        key=lambda i: (not findings[i].reliable, -np.nan_to_num(findings[i].delta_elpd, nan=-np.inf)),
+    )
     runs = [runs[i] for i in order]
+    scores = [scores[i] for i in order]
     findings = [findings[i] for i in order]
 
-    cause, tied, ext = "none", (), base
-    if findings and clear(findings[0].delta_elpd, findings[0].delta_elpd_se):
-        top = runs[0]
-        tie = [
-            r
-            for r in runs[1:]
-            if clear(r.elpd_i.sum() - base.elpd_i.sum(), delta(r.elpd_i, base.elpd_i)[1])
-            and not clear(*delta(top.elpd_i, r.elpd_i))
-        ]
-        simpler = [r for r in tie if r.effect.name in top.effect.nests]
-        if simpler:
-            top = simpler[0]
-        cause, ext = top.effect.name, top
-        tied = tuple(r.effect.name for r in [runs[0], *tie] if r is not top)
+    cause, tied, ext = _name(runs, scores, findings, base)
+    chk["comparison_seconds"] = time.perf_counter() - t_start
+    chk["kfold_seconds"] = t_kfold
     curves = {
         "freqs": f,
-        "elpd_gain": {r.effect.name: r.elpd_i - base.elpd_i for r in runs},
-        "L_data": np.diagonal(inv(Hr).imag, axis1=1, axis2=2).copy(),
+        "elpd_gain": {r.effect.name: r.elpd_i - base.elpd_i for r in runs if r is not None},
+        "L_data": np.diagonal(inv(data.H).imag, axis1=1, axis2=2).copy(),
         "L_base": np.diagonal(base.effect.L(base.fit.x[None])[0], axis1=1, axis2=2).copy(),
         "L_extended": np.diagonal(ext.effect.L(ext.fit.x[None])[0], axis1=1, axis2=2).copy(),
     }
@@ -392,4 +360,53 @@ def criticize(
         checks=chk,
         settings=sets,
         curves=curves,
+        adequacy=base_adequacy,
     )
+
+
+def _fit_effects(names, data: m.Data, chk: dict, base: _Run, gens, blocks, n: int):
+    """Fit each effect (channel effects at the candidate channels, the best kept)."""
+    runs: list[_Run] = []
+    failed: list[str] = []
+    k = 1
+    for name in names:
+        if name == "exponential_window":
+            continue  # nothing to fit beyond the base model (see .expwindow)
+        if n == 1 and name in _NEEDS_RECIPROCITY:
+            failed.append(f"{name}: a 1-dof FRF has no reciprocity to reveal it")
+            continue
+        locs = [(c,) for c in channel_candidates(chk)] if name in _CHANNEL else [()]
+        best = None
+        for loc in locs:
+            eff = _MODELS[name](data, loc)
+            try:
+                r = _run(eff, eff.initial(base.fit.x), gens[k], blocks)
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                # A model that cannot be fitted explains nothing; say so in the report.
+                failed.append(f"{name}{loc if loc else ''}: {exc}")
+                continue
+            finally:
+                k += 1
+            if best is None or np.nansum(r.elpd_b) > np.nansum(best.elpd_b):
+                best = r
+        if best is not None:
+            runs.append(best)
+    return runs, failed
+
+
+def _name(runs: list, scores: list, findings: list, base: _Run):
+    """The cause, the effects tied with it, and its run (the rule of ``compare``)."""
+    cand = [i for i, fd in enumerate(findings) if fd.reliable and runs[i] is not None]
+    if not cand or not clear(findings[cand[0]].delta_elpd, findings[cand[0]].delta_elpd_se):
+        return "none", (), base
+    top = cand[0]
+    tie = [
+        i
+        for i in cand[1:]
+        if clear(findings[i].delta_elpd, findings[i].delta_elpd_se)
+        and not clear(*delta(scores[top].gain_b, scores[i].gain_b))
+    ]
+    simpler = [i for i in tie if runs[i].effect.name in runs[top].effect.nests]
+    pick = simpler[0] if simpler else top
+    tied = tuple(runs[i].effect.name for i in [top, *tie] if i != pick)
+    return runs[pick].effect.name, tied, runs[pick]

@@ -26,7 +26,7 @@ class FrequencyDependentDamping(Effect):
         return 2 * self.data.nt
 
     def _wbar(self) -> float:
-        return float(np.mean(self.data.omega))
+        return float(self.data.scales.get("wbar", np.mean(self.data.omega)))
 
     def extra_L(self, X: np.ndarray) -> np.ndarray:
         """``A₀ + ω̄(ω/ω̄)²A₂`` of each draw, shape ``(B, n_freq, n, n)``."""

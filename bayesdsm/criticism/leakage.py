@@ -1,13 +1,20 @@
-"""Leakage: the FRF of the impulse response truncated at the record length ``T``.
+"""Leakage: the FRF of the measured signal's impulse response truncated at the record length.
 
-In modal terms, with poles ``λ_r`` and residue matrices ``R_r`` of the first-order form
-(``h(t) = Σ_r R_r e^{λ_r t}``, all ``2n`` poles),
+A record of length ``T`` truncates the impulse response of the *measured* quantity
+(displacement, velocity or acceleration, ``p = 0, 1, 2`` as the data's ``kind`` says).
+In the first-order form ``ẋ = Ax + Bf``, ``x = (q, q̇)``, ``A = [[0, I], [−M⁻¹K, −M⁻¹C]]``,
+``B = [0; M⁻¹]``, the measured impulse response is ``h_p(t) = D_p δ(t) + C_p e^{At} B``
+(``C_0 = [I, 0]``, ``C_1 = [0, I]``, ``C_2 = [−M⁻¹K, −M⁻¹C]``, ``D_2 = M⁻¹``, else 0),
+and exactly
 
-    H_T(s) = ∫₀ᵀ h(t) e^{−st} dt = Σ_r R_r (1 − e^{−(s − λ_r)T}) / (s − λ_r),
+    H_T,p(s) = ∫₀ᵀ h_p(t) e^{−st} dt = D_p + C_p (sI − A)⁻¹ (I − e^{−sT} e^{AT}) B,
 
-``s = jω`` (or ``σ + jω`` under a known exponential window). On the DFT lines of the
-record, ``f_k = k/T``, ``e^{−jωT} = 1`` and this is ``Σ_r R_r (1 − e^{λ_r T})/(jω − λ_r)``:
-the DFT-line form of ``bayesdsm.testsim.leakage``.
+``s = jω`` (or ``σ + jω`` under a known exponential window). No modal decomposition is
+needed: the formula holds for any ``A`` (rigid-body modes of a free–free structure, a
+double pole at 0, included). The model returns ``H_T,p(s)/s^p``, the receptance the data
+were converted to (``criticize`` divides the measured FRF by ``s^p``). On the DFT lines of
+the record, ``f_k = k/T``, ``e^{−jωT} = 1``: the DFT-line form of
+``bayesdsm.testsim.leakage`` without its sampling terms.
 """
 
 from __future__ import annotations
@@ -34,6 +41,47 @@ def modal(M: np.ndarray, K: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.n
     except np.linalg.LinAlgError as exc:
         raise ValueError(f"a matrix of shape {M.shape[-2:]} in the stack is singular") from exc
     return pr.poles, pr.residues
+
+
+#: Power of jω from receptance to each measured kind.
+_POWER = {"receptance": 0, "mobility": 1, "accelerance": 2}
+
+
+def truncated(
+    M: np.ndarray, K: np.ndarray, C: np.ndarray, s: np.ndarray, T: np.ndarray, p: int
+) -> np.ndarray:
+    """``H_T,p(s)/s^p`` (module docstring) of each set, shape ``(B, n_freq, n, n)``.
+
+    Parameters
+    ----------
+    M, K, C : ndarray, shape (B, n, n)
+        Mass, stiffness and viscous damping of each set.
+    s : ndarray, shape (n_freq,), complex
+        Laplace variable of each line.
+    T : ndarray, shape (B,)
+        Record length (s).
+    p : int
+        Measured quantity: 0 displacement, 1 velocity, 2 acceleration.
+    """
+    nb, n = M.shape[:2]
+    Mi = np.linalg.inv(M)
+    A = np.zeros((nb, 2 * n, 2 * n))
+    A[:, :n, n:] = np.eye(n)
+    A[:, n:, :n] = -Mi @ K
+    A[:, n:, n:] = -Mi @ C
+    Bm = np.concatenate([np.zeros((nb, n, n)), Mi], axis=1)
+    # e^{AT} of a trial with an unstable pole may overflow: it is then a failed model.
+    with np.errstate(all="ignore"):
+        E = sla.expm(A * T[:, None, None])
+        EB = E @ Bm  # (B, 2n, n)
+        decay = np.exp(-s[None, :] * T[:, None])  # (B, F)
+        G = Bm[:, None] - decay[..., None, None] * EB[:, None]
+        Y = np.linalg.solve(s[None, :, None, None] * np.eye(2 * n) - A[:, None], G)  # (B, F, 2n, n)
+        if p == 2:  # acceleration: C_2 = A's lower half, D_2 = M⁻¹
+            H = np.einsum("bij,bfjk->bfik", A[:, n:], Y) + Mi[:, None]
+        else:  # displacement or velocity: the upper or lower half of the state
+            H = Y[:, :, p * n : (p + 1) * n]
+        return H / s[None, :, None, None] ** p
 
 
 #: Peak-to-median ratio of the residual's time profile below which no truncation
@@ -76,13 +124,7 @@ class Leakage(Effect):
 
     def forward(self, X: np.ndarray) -> np.ndarray:  # noqa: D102
         M, K, C = base_mats(X, self.data)
-        lam, R = modal(M, K, C)
-        den = self.data.s[None, :, None] - lam[:, None, :]  # (B, F, 2n)
-        ex = -den * self.T(X)[:, None, None]
-        # An unstable pole of a trial parameter vector must not overflow the exponential.
-        ex = np.minimum(ex.real, 50.0) + 1j * ex.imag
-        fac = -np.expm1(ex) / den
-        return np.einsum("bfr,brij->bfij", fac, R)
+        return truncated(M, K, C, self.data.s, self.T(X), _POWER[self.data.kind])
 
     def jacobian_H(self, x: np.ndarray) -> np.ndarray:  # noqa: D102
         # The truncated modal sum is not (S + ΔS)⁻¹: differences in every column.
@@ -105,8 +147,15 @@ class Leakage(Effect):
         # The base model itself (a record long enough for every mode to die out) is
         # always a start, so the fit is never worse than the base model's.
         M, K, C = base_mats(xb[None], d)
-        rate = -modal(M, K, C)[0].real
-        slow = float(rate[rate > 0].min()) if np.any(rate > 0) else float(d.omega[0])
+        try:
+            rate = -modal(M, K, C)[0].real
+        except ValueError:  # rigid-body modes of a free–free fit: a defective pole at 0
+            rate = np.zeros(1)
+        slow = (
+            float(rate[rate > 1e-9 * d.omega[0]].min())
+            if np.any(rate > 1e-9 * d.omega[0])
+            else float(d.omega[0])
+        )
         null = [np.concatenate([xb, [np.log(60.0 / slow)]])]
         if not cand or prof.max() < PEAK_RATIO * np.median(prof):
             # No truncation ripple in the residual: cheap starts, no refinement.

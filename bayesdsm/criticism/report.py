@@ -11,31 +11,74 @@ def _fmt(x: float) -> str:
     return f"{x:.4g}"
 
 
+def _model_check(c) -> list[str]:
+    """The base model's check first; then which effect makes the model adequate."""
+    a = c.adequacy
+    if a is None:
+        return []
+    if a.adequate:
+        return [
+            "**Model check: the viscous base model explains these data** (the check of `identify`).",
+            "",
+        ]
+    out = [
+        "**Model check: the viscous base model does not explain these data**, so its "
+        "estimates are not credible:"
+    ]
+    out += [f"- {r}" for r in a.reasons]
+    fixes = [f.effect for f in c.findings if f.adequate and f.effect != "exponential_window"]
+    if fixes:
+        out.append(f"Effects whose model passes the same check: {', '.join(fixes)}.")
+    else:
+        out.append("None of the effects considered makes the model adequate.")
+    return [*out, ""]
+
+
 def markdown(c) -> str:
-    """The report: cause, findings table, posterior predictive checks, limits."""
-    lines = ["# Model criticism", ""]
+    """The report: model check, cause, findings table, predictive checks, limits."""
+    lines = ["# Model criticism", "", *_model_check(c)]
     if c.cause == "none":
         lines.append(
             "**Cause: none.** No extended model beats the viscous base model by "
-            f"ΔELPD > max({N_SE:g} SE, {ELPD_FLOOR:g})."
+            f"ΔELPD > max({N_SE:g} SE, {ELPD_FLOOR:g}) in a reliable comparison."
         )
     else:
         top = next(f for f in c.findings if f.effect == c.cause)
         loc = f" at {top.location}" if top.location else ""
         lines.append(
-            f"**Cause: {c.cause}{loc}** (ΔELPD = {top.delta_elpd:.1f} ± {top.delta_elpd_se:.1f})."
+            f"**Cause: {c.cause}{loc}** (ΔELPD = {top.delta_elpd:.1f} ± {top.delta_elpd_se:.1f}, "
+            f"{top.comparison})."
         )
+        if top.adequate is False:
+            lines.append(
+                "Its model still fails the model check: it improves the fit but does not "
+                "explain the data."
+            )
         if c.tied:
             lines.append(f"Not clearly separated from: {', '.join(c.tied)}.")
+    bad = [f for f in c.findings if not f.reliable]
+    if bad:
+        lines += ["", "Comparisons not made (never ranked or named):"]
+        lines += [f"- {f.effect}: {f.note}" for f in bad]
+    kf = [f for f in c.findings if f.comparison == "k-fold" and f.reliable]
+    if kf:
+        lines += [
+            "",
+            f"Recomputed by exact K-fold (PSIS Pareto k > 0.7): {', '.join(f.effect for f in kf)}; "
+            f"the refits took {c.checks.get('kfold_seconds', float('nan')):.1f} s of "
+            f"{c.checks.get('comparison_seconds', float('nan')):.1f} s.",
+        ]
     if c.settings:
         lines += ["", "Known settings: " + ", ".join(f"{k} = {v:g}" for k, v in c.settings.items())]
     lines += [
         "",
         "## Findings (best first)",
         "",
-        "| effect | location | estimate [90 % interval] | ΔELPD ± SE | residual ratio | "
-        "ΔC rel. | ΔL rel. | max Pareto k |",
-        "|---|---|---|---|---|---|---|---|",
+        "ΔELPD over blocks of adjacent lines (a window correlates neighbouring lines).",
+        "",
+        "| effect | location | estimate [90 % interval] | ΔELPD ± SE | comparison | max Pareto k | "
+        "adequate | residual ratio | ΔC rel. | ΔL rel. |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for f in c.findings:
         est = (
@@ -46,10 +89,12 @@ def markdown(c) -> str:
             or "—"
         )
         g = f.gain
+        de = f"{f.delta_elpd:.1f} ± {f.delta_elpd_se:.1f}" if f.reliable else "— (failed)"
+        ok = {True: "yes", False: "no", None: "—"}[f.adequate]
         lines.append(
-            f"| {f.effect} | {f.location or '—'} | {est} | {f.delta_elpd:.1f} ± "
-            f"{f.delta_elpd_se:.1f} | {g['residual_ratio']:.3f} | {g['C_change']:.3f} | "
-            f"{g['L_change']:.3f} | {f.pareto_k_max:.2f} |"
+            f"| {f.effect} | {f.location or '—'} | {est} | {de} | {f.comparison} | "
+            f"{f.pareto_k_max:.2f} | {ok} | {g['residual_ratio']:.3f} | {g['C_change']:.3f} | "
+            f"{g['L_change']:.3f} |"
         )
     ch = c.checks
     lines += [
@@ -85,7 +130,7 @@ def plot_elpd_gain(c, ax=None, top: int = 3):
     if ax is None:
         _, ax = plt.subplots(figsize=(7, 3.5))
     f = c.curves["freqs"]
-    for fd in c.findings[:top]:
+    for fd in [f for f in c.findings if f.reliable and f.effect in c.curves["elpd_gain"]][:top]:
         ax.plot(
             f,
             c.curves["elpd_gain"][fd.effect],

@@ -26,7 +26,7 @@ class StructuralDamping(Effect):
         return self.data.nt
 
     def _scale(self) -> float:
-        return self.data.scales["C"] * float(np.mean(self.data.omega))
+        return self.data.scales["C"] * float(self.data.scales.get("wbar", np.mean(self.data.omega)))
 
     def D(self, X: np.ndarray) -> np.ndarray:
         """Structural damping matrices ``(B, n, n)`` (N/m)."""

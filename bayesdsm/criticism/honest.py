@@ -1,0 +1,144 @@
+"""Honest comparisons and the model check of each fitted model.
+
+- :func:`score`: the ELPD gain of each model over the base, by PSIS-LOO over blocks of
+  adjacent lines where that is reliable (every block's Pareto k ≤ ``K_MAX`` in both
+  models, finite), else by exact K-fold over the same blocks (:mod:`.kfold`), except
+  where the in-sample gain Δlppd already bounds ΔELPD below the naming floor
+  (``"bound"``: each effect nests the base with more parameters, so its LOO penalty is
+  at least the base's). A gain
+  that is non-finite or absurd (:func:`.compare.absurd`) means a fit or its draws failed:
+  it is marked unreliable and never ranked or named.
+- :func:`adequacy`: the posterior predictive check of ``identify``
+  (:func:`bayesdsm.posterior.adequacy.check`) applied to any model's fit. The check
+  synthesises the viscous ``(K − ω²M + jωC)⁻¹`` of the fitted structure; it is given the
+  data with the model's own effect taken out, ``H − Ĥ_model + Ĥ_structure``, so its
+  residuals are exactly the model's ``H − Ĥ_model`` and its passivity and incompleteness
+  rules see the structure (its damping law as ``identify`` names it).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._linalg import inv
+from ..model import damping
+from ..posterior.adequacy import Adequacy, check
+from . import _model as m
+from .compare import BLOCK_LINES, ELPD_FLOOR, K_MAX, absurd, delta
+from .kfold import N_FOLDS, kfold_blocks
+
+
+@dataclass(frozen=True, eq=False)
+class Score:
+    """The comparison of one model with the base model.
+
+    Attributes
+    ----------
+    gain_b : ndarray, shape (n_block,)
+        ELPD gain of each block of lines over the base model.
+    delta, se : float
+        Their sum and its SE (NaN when the comparison failed).
+    k_max : float
+        Largest PSIS Pareto k of either model's blocks.
+    method : str
+        ``"psis-loo"`` or ``"k-fold"``.
+    reliable : bool
+    note : str
+    """
+
+    gain_b: np.ndarray
+    delta: float
+    se: float
+    k_max: float
+    method: str
+    reliable: bool
+    note: str
+
+
+def psis_ok(run) -> bool:
+    """Whether a run's leave-one-block-out PSIS estimate is finite with every k ≤ ``K_MAX``."""
+    return bool(np.all(np.isfinite(run.elpd_b)) and np.max(run.k_b) <= K_MAX)
+
+
+def score(base, runs: list, starts: np.ndarray, gen: np.random.Generator, n_draws: int):
+    """A :class:`Score` per run, and the seconds spent in K-fold refits.
+
+    ``base``, ``runs``: fitted models with ``elpd_b``, ``k_b`` (blocks ``starts``), ``effect``
+    and ``fit``. The K-fold draws are seeded by ``gen`` (one child per model, in order).
+    """
+    d = base.effect.data
+    n_el = d.n**2
+    cache: dict[int, tuple[np.ndarray, bool]] = {}
+    seconds = 0.0
+
+    def kfold(run):
+        nonlocal seconds
+        if id(run) not in cache:
+            t0 = time.perf_counter()
+            cache[id(run)] = kfold_blocks(run.effect, run.fit.x, starts, gen.spawn(1)[0], n_draws)
+            seconds += time.perf_counter() - t0
+        return cache[id(run)]
+
+    out = []
+    for r in runs:
+        k_all = np.concatenate([r.k_b, base.k_b])
+        k_max = float(np.max(k_all)) if np.all(np.isfinite(k_all)) else float("nan")
+        gain_in = r.lppd - base.lppd
+        if psis_ok(r) and psis_ok(base):
+            g, method, ok, note = r.elpd_b - base.elpd_b, "psis-loo", True, ""
+        elif gain_in <= ELPD_FLOOR:
+            # Every effect nests the base model with more parameters, so its LOO penalty
+            # is at least the base's and ΔELPD ≤ Δlppd (the in-sample gain): below the
+            # naming floor already, whatever K-fold would give. Not recomputed.
+            g = r.elpd_b - base.elpd_b
+            if not (np.all(np.isfinite(g)) and abs(g.sum()) <= abs(gain_in) + 10 * g.size):
+                g = np.full(g.shape, gain_in / g.size)  # PSIS failed: the bound, spread evenly
+            method, ok = "bound", True
+            note = (
+                f"PSIS-LOO unreliable; not recomputed: the in-sample gain Δlppd = {gain_in:.3g} "
+                f"<= {ELPD_FLOOR:g} bounds ΔELPD below the naming floor"
+            )
+        else:
+            (eb, okb), (er, okr) = kfold(base), kfold(r)
+            g, method, ok = er - eb, "k-fold", okb and okr
+            why = f"Pareto k up to {k_max:.3g} > {K_MAX}" if np.isfinite(k_max) else "non-finite"
+            note = (
+                f"PSIS-LOO unreliable ({why}); recomputed by exact {N_FOLDS}-fold over blocks "
+                f"of {BLOCK_LINES} lines"
+            )
+            if not ok:
+                note += "; a fold's refit did not converge, so the K-fold value is not trusted"
+        dl, se = delta(g, np.zeros_like(g)) if np.all(np.isfinite(g)) else (np.nan, np.nan)
+        if absurd(dl, d.freqs.size, n_el):
+            ok = False
+            note = (note + "; " if note else "") + (
+                f"the comparison gave a {'non-finite' if not np.isfinite(dl) else 'absurd'} "
+                "ΔELPD: a fit or its posterior draws failed, so it is not ranked"
+            )
+            dl, se = np.nan, np.nan
+        out.append(Score(g, float(dl), float(se), k_max, method, bool(ok), note))
+    return out, seconds
+
+
+def adequacy(run) -> Adequacy:
+    """The model check of ``identify`` for one fitted model (module docstring)."""
+    e, d = run.effect, run.effect.data
+    names = damping.get(e.damping).names
+    x = run.fit.x[None]
+
+    def mats(X):
+        M, K, C = m.base_mats(X, d)
+        blocks = {"C": C, **e.posterior_vars(X)}
+        return {"K": K, "M": M, **{b: blocks[b] for b in names}}
+
+    point = {k: a[0] for k, a in mats(x).items()}
+    w = d.omega[:, None, None]
+    with np.errstate(all="ignore"):
+        H_fit = e.forward(x)[0]
+        H_struct = inv(point["K"][None] - w**2 * point["M"][None] + 1j * e.L(x)[0])
+    Hc = d.H - H_fit + H_struct
+    level = None if d.noise_known else float(np.sqrt(run.fit.r2))
+    return check(Hc, d.freqs, 1.0 / d.w, mats(run.X), e.damping, level, d.noise_known, point)

@@ -1,0 +1,200 @@
+"""Hidden-effect cases for ``criticize`` from time-domain simulation (not criticism's generator).
+
+Each case runs a test on a small chain with ``bayesdsm.testsim``, simulated at ``Q·FS``
+and decimated by SciPy's zero-phase FIR (a DAQ's anti-alias filter) on force and
+response alike, acceleration measured, white output noise added after decimation
+(``NOISE`` × each channel's RMS over the decaying part), and the FRF estimated with
+``estimate_frf``. One effect is hidden in the procedure or the structure, or none.
+The noise level is not given to ``criticize``. (Until ``bayesdsm.testsim.acquire``
+lands; this module is deliberately small.)
+
+Systems: a 3-dof fixed–free chain (``"fixed"``) and a 3-dof free–free chain with a
+rigid-body mode (``"free"``), modes between about 8 and 60 Hz, ζ ≈ 1–3 %, non-proportional
+viscous damping (dashpots between neighbouring masses, and to ground for the fixed
+chain, so the free chain's rigid mode is undamped).
+
+Tests:
+- ``"impact"``: roving hammer at every dof, one record of ``T`` s each, rectangular
+  windows (``T = 6`` s, every other line kept: the responses decay to < 2e-3; the
+  ``leakage`` case: ``T = 1`` s, every line).
+- ``"random"``: uncorrelated random forces on every dof, Hann windows, H1 over 16
+  averages of 4 s with 50 % overlap.
+- ``"burst"``: burst random (the first half of each 4 s block), rectangular windows,
+  H1 over 8 blocks.
+
+Effects: ``leakage`` (the 1 s impact records), ``exponential_window`` (an
+exponential response window, τ = 0.3 s, on 1 s impact records, *not* told to
+``criticize``: the expected answer is ``"none"`` with the window's bound covering τ),
+``mass_loading`` (a 0.12 kg exciter mass at the excited dof of each column),
+``channel_gain`` (response channel 1 scaled by 1.25, or −1: a reversed polarity),
+``channel_delay`` (response channel 1 delayed by 3 samples at ``Q·FS``, 1.46 ms),
+``unmeasured_mode`` (a 4-dof chain of which dofs 0–2 are measured and excited).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.signal as ss
+
+import bayesdsm as bd
+from bayesdsm.systems import System
+from bayesdsm.testsim import burst_random, impact, random, simulate
+
+FS, Q = 256.0, 8  # analysis rate (Hz) and oversampling of the simulation
+NOISE = 0.002  # output noise, relative to each channel's RMS
+BAND = (4.0, 90.0)  # lines kept (Hz): inside the FIR's passband (~0.8·FS/2)
+
+#: (effect, test, system, expected cause) of every case of the full set.
+CASES = (
+    ("none", "impact", "fixed", "none"),
+    ("none", "impact", "free", "none"),
+    ("none", "burst", "fixed", "none"),
+    ("none", "random", "fixed", "none"),
+    ("leakage", "impact", "fixed", "leakage"),
+    ("leakage", "impact", "free", "leakage"),
+    ("exponential_window", "impact", "fixed", "none"),
+    ("mass_loading", "impact", "fixed", "mass_loading"),
+    ("channel_gain", "impact", "fixed", "channel_gain"),
+    ("channel_gain", "impact", "free", "channel_gain"),
+    ("channel_polarity", "impact", "fixed", "channel_gain"),
+    ("channel_delay", "impact", "fixed", "channel_delay"),
+    ("channel_gain", "burst", "fixed", "channel_gain"),
+    ("unmeasured_mode", "impact", "fixed", "unmeasured_mode"),
+)
+
+
+@dataclass(frozen=True, eq=False)
+class TDCase:
+    """One simulated test: its FRF estimate (accelerance) and the truth.
+
+    Attributes
+    ----------
+    estimate : FRFEstimate
+        As ``estimate_frf`` gave it, lines in ``BAND`` only.
+    effect, test, system, expected : str
+    truth : dict
+        True values of the effect's estimate keys.
+    """
+
+    estimate: object
+    effect: str
+    test: str
+    system: str
+    expected: str
+    truth: dict = field(default_factory=dict)
+
+
+def chain(n: int, free: bool) -> System:
+    """The chains of the module docstring (masses kg, N/m, N·s/m)."""
+    m = np.array([1.0, 1.3, 0.8, 1.1, 0.9])[:n]
+    k = np.array([2e4, 4e4, 3e4, 5e4, 3.5e4])[: n if not free else n - 1]
+    c = np.array([2.0, 3.0] if free else [20.0, 10.0, 4.0, 8.0, 4.0])[: k.size]
+    K, C = np.zeros((n, n)), np.zeros((n, n))
+    for i, (ki, ci) in enumerate(zip(k, c, strict=True)):
+        # free: element i joins masses i and i+1; fixed: element 0 grounds mass 0
+        a, b = (i, i + 1) if free else (i - 1, i)
+        for A, x in ((K, ki), (C, ci)):
+            A[b, b] += x
+            if a >= 0:
+                A[a, a] += x
+                A[a, b] -= x
+                A[b, a] -= x
+    return System(np.diag(m), K, C)
+
+
+def _decimate(x: np.ndarray) -> np.ndarray:
+    return ss.decimate(x, Q, ftype="fir", zero_phase=True, axis=-2)
+
+
+def _noisy(y: np.ndarray, gen: np.random.Generator) -> np.ndarray:
+    rms = np.sqrt(np.mean(y**2, axis=-2, keepdims=True))
+    return y + NOISE * rms * gen.standard_normal(y.shape)
+
+
+def _forces(test: str, n: int, T: float, gen: np.random.Generator) -> np.ndarray:
+    N = int(T * FS * Q)
+    if test == "impact":
+        return impact(N, FS * Q, duration=0.004, delay=0.01, n_in=n)
+    if test == "burst":
+        return burst_random(N, FS * Q, burst=0.5, n_in=n, n_blocks=8, band=(1.0, 110.0), seed=gen)
+    n_seg = int(4.0 * FS)
+    return random(n_seg * 17 // 2 * Q, FS * Q, n_in=n, band=(1.0, 110.0), seed=gen)
+
+
+def td_case(effect: str, test: str, system: str, expected: str, seed: int) -> TDCase:
+    """Simulate one case of :data:`CASES` (see the module docstring)."""
+    gen = np.random.default_rng(seed)
+    n_sys = 4 if effect == "unmeasured_mode" else 3
+    sys_ = chain(n_sys, system == "free")
+    meas = np.arange(3)
+    T = 1.0 if effect in ("leakage", "exponential_window") else 6.0
+    u = _forces(test, n_sys if effect != "unmeasured_mode" else 3, T, gen)
+    truth: dict = {}
+    if effect == "mass_loading":
+        ma = 0.12
+        a = np.empty_like(u)
+        for j in range(3):  # the exciter's mass moves with it: column j's test
+            Mj = sys_.M.copy()
+            Mj[j, j] += ma
+            a[j] = simulate(System(Mj, sys_.K, sys_.C), u[j], FS * Q, output="acceleration")
+        truth = {"added_mass": ma}
+    else:
+        a = simulate(sys_, u, FS * Q, inputs=meas, outputs=meas, output="acceleration")
+    if effect in ("channel_gain", "channel_polarity"):
+        g = 1.25 if effect == "channel_gain" else -1.0
+        a[..., 1] *= g
+        truth = {"gain": g}
+    if effect == "channel_delay":
+        a[..., 1] = np.concatenate([np.zeros_like(a[..., :3, 1]), a[..., :-3, 1]], axis=-1)
+        truth = {"delay_s": 3 / (FS * Q)}
+    ud, ad = _decimate(u), _noisy(_decimate(a), gen)
+    if test == "random":
+        kw = {"window": "hann", "nperseg": int(4.0 * FS), "overlap": 0.5}
+    else:
+        kw = {"window": "rect", "nperseg": ud.shape[-2], "overlap": 0.0}
+    if effect == "exponential_window":
+        kw["window"] = ("rect", ("exponential", 0.3))
+        truth = {"tau_s": 0.3}
+    if effect == "leakage":
+        truth = {"record_length_s": T}
+    est = bd.estimate_frf(ud, ad, FS, kind="accelerance", **kw)
+    keep = (est.freqs >= BAND[0]) & (est.freqs <= BAND[1])
+    if est.freqs[0] < 0.5:  # long records: every other line (speed; still > 5 per mode)
+        keep &= np.arange(keep.size) % 2 == 0
+    est = _lines(est, keep)
+    return TDCase(est, effect, test, system, expected, truth)
+
+
+def _lines(est, keep: np.ndarray):
+    """The estimate on the lines ``keep`` only (the fields indexed by line)."""
+    import dataclasses
+
+    per_line = {
+        f.name: getattr(est, f.name)[keep]
+        for f in dataclasses.fields(est)
+        if isinstance(getattr(est, f.name), np.ndarray)
+        and getattr(est, f.name).shape[:1] == est.freqs.shape
+    }
+    return dataclasses.replace(est, **per_line)
+
+
+def outcome(case: TDCase, crit) -> str:
+    """``"right"``, ``"none"`` (missed) or ``"wrong"`` (another cause named)."""
+    if crit.cause == case.expected:
+        return "right"
+    return "none" if crit.cause == "none" else "wrong"
+
+
+def rates(results: list[tuple[TDCase, object]]) -> dict:
+    """Detection rates of a list of (case, critique): right, nulls named none, wrong."""
+    eff = [(c, r) for c, r in results if c.expected != "none"]
+    nul = [(c, r) for c, r in results if c.expected == "none"]
+    out = [outcome(c, r) for c, r in results]
+    return {
+        "cause_right": float(np.mean([outcome(c, r) == "right" for c, r in eff])) if eff else None,
+        "null_none": float(np.mean([r.cause == "none" for _, r in nul])) if nul else None,
+        "wrong": float(np.mean([o == "wrong" for o in out])) if out else None,
+        "n": len(results),
+    }

@@ -15,8 +15,10 @@ chain, so the free chain's rigid mode is undamped).
 
 Tests:
 - ``"impact"``: roving hammer at every dof, one record of ``T`` s each, rectangular
-  windows (``T = 6`` s, every other line kept: the responses decay to < 2e-3; the
-  ``leakage`` case: ``T = 1`` s, every line).
+  windows (``T = 6`` s, every other line kept: the fixed chain's responses decay to
+  1e-5, the free chain's first elastic mode to 4.5e-4, a small real truncation left in
+  its "null" case; keeping every other line aliases a record length ``T`` to ``T/2``
+  in the residual's time profile. The ``leakage`` case: ``T = 1`` s, every line).
 - ``"random"``: uncorrelated random forces on every dof, Hann windows, H1 over 16
   averages of 4 s with 50 % overlap.
 - ``"burst"``: burst random (the first half of each 4 s block), rectangular windows,

@@ -5,10 +5,13 @@ One small module per effect, each a forward model ``H(ω; θ)`` of the viscous b
 ``D``), ``freqdep`` (``L(ω) = ωC + A₀ + ω̄(ω/ω̄)²A₂``), ``leakage`` (the impulse response
 truncated at the record length ``T``), ``mass_loading`` (a roving exciter's mass at the
 excited dof of each column), ``gain`` and ``delay`` (one response channel scaled or
-delayed), ``unmeasured`` (a hidden dof condensed onto the measured ones). Then the
-posterior predictive checks (``checks``), the PSIS-LOO comparison and its naming rule
-(``compare``), the orchestrator (``critique``), the report (``report``) and a generator
-of hidden-effect test cases (``simulate``).
+delayed), ``unmeasured`` (a hidden dof condensed onto the measured ones), ``expwindow``
+(an unknown exponential window: only a bound on τ). Leakage truncates the measured
+quantity (``kind``). Then the posterior predictive checks (``checks``), the comparison
+over blocks of lines and its naming rule (``compare``), exact K-fold where PSIS is
+unreliable (``kfold``), the honest scoring and ``identify``'s model check of each model
+(``honest``), the orchestrator (``critique``), its result (``result``), the report
+(``report``) and a generator of hidden-effect test cases (``simulate``).
 
 Limits: what H alone cannot tell apart
 --------------------------------------

@@ -205,7 +205,8 @@ def _window_finding(base: _Run, base_ok: bool) -> Finding:
     """The ``exponential_window`` reading of the base fit (see :mod:`.expwindow`)."""
     e = ExponentialWindow(base.effect.data)
     tau = e.estimate(base.fit.x[None])["tau_s"][0]
-    lo = float(np.quantile(e.estimate(base.X)["tau_s"], (1 - PROB) / 2))
+    taus = e.estimate(base.X)["tau_s"]
+    lo = float(np.sort(taus)[int((1 - PROB) / 2 * taus.size)])  # quantile; inf allowed
     M, _, C = (a[0] for a in m.base_mats(base.fit.x[None], e.data))
     dC = 2.0 * M / tau if np.isfinite(tau) else np.zeros_like(M)
     rel = float(np.linalg.norm(dC) / np.linalg.norm(C))

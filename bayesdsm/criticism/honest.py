@@ -94,8 +94,8 @@ def score(base, runs: list, starts: np.ndarray, gen: np.random.Generator, n_draw
             # is at least the base's and ΔELPD ≤ Δlppd (the in-sample gain): below the
             # naming floor already, whatever K-fold would give. Not recomputed.
             g = r.elpd_b - base.elpd_b
-            if not (np.all(np.isfinite(g)) and abs(g.sum()) <= abs(gain_in) + 10 * g.size):
-                g = np.full(g.shape, gain_in / g.size)  # PSIS failed: the bound, spread evenly
+            if not (np.all(np.isfinite(g)) and g.sum() <= gain_in):
+                g = np.full(g.shape, gain_in / g.size)  # the bound itself, spread evenly
             method, ok = "bound", True
             note = (
                 f"PSIS-LOO unreliable; not recomputed: the in-sample gain Δlppd = {gain_in:.3g} "

@@ -53,9 +53,12 @@ def test_short_impact_records_name_leakage():
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "measured on 6 of the 14 cases (seed 0): nulls 'none' 2/2, effects right 0/1 "
-        "(leakage missed: the SE of a gain concentrated at resonances), wrong 0; the "
-        "full set was not run before the deadline (load 20 on 2 cores)"
+        "measured on 9 of the 14 cases (seed 0; burst, random, delay and unmeasured-mode "
+        "cases not run before the deadline): effects named right 3/6 (leakage free, mass "
+        "loading, gain fixed; missed: leakage fixed, 1.5 SE; gain free-free, structural "
+        "damping 11812 +- 11763 not clear; polarity, gain -1.0006 at 21.7 SE but a K-fold "
+        "refit hit its iteration limit, so the comparison was marked unreliable), 'none' "
+        "3/3 (two nulls and the unknown exponential window), wrong cause 0/9"
     ),
 )
 def test_time_domain_hidden_effect_rates():

@@ -195,7 +195,10 @@ def _finding(run: _Run, base: _Run, sc, names: tuple | None) -> Finding:
         "L_change": float(np.linalg.norm(Le - Lb) / np.linalg.norm(Lb)),
     }
     loc = e.location if names is None else tuple(names[i] for i in e.location)
-    ok = adequacy(run).adequate if sc.reliable else None
+    try:
+        ok = adequacy(run).adequate if sc.reliable else None
+    except (ValueError, np.linalg.LinAlgError):  # a model whose H cannot be synthesised
+        ok = None
     return Finding(
         e.name, loc, est, interval, sc.delta, sc.se, gain, sc.k_max, sc.method, sc.reliable, sc.note, ok
     )

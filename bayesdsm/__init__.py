@@ -11,7 +11,7 @@ from . import plotting as plotting  # matplotlib is imported lazily, inside its 
 from .advisor import Advice, Candidate, advise_dofs
 from .batch import criticize_many, identify_many
 from .beam import FEBeam, fe_beam
-from .criticism import Critique, criticize
+from .criticism import Critique, compare_tests, criticize
 from .diagnostics import Diagnosis, Flag, diagnose
 from .dsm import dsm
 from .errors import (
@@ -31,6 +31,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "dsm",
+    "compare_tests",
     "estimate_frf",
     "FRFEstimate",
     "noise_std",

@@ -30,10 +30,13 @@ Limits: what H alone cannot tell apart
 """
 
 from .critique import EFFECTS, SETTINGS, Critique, Finding, criticize
+from .crosstests import CROSS_EFFECTS, compare_tests
 from .simulate import SIMULATED_EFFECTS, HiddenCase, case_list, hidden_case, score
 
 __all__ = [
     "criticize",
+    "compare_tests",
+    "CROSS_EFFECTS",
     "Critique",
     "Finding",
     "EFFECTS",

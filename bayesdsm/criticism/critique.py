@@ -275,7 +275,7 @@ def _finding(run: _Run, base: _Run) -> Finding:
 
 def criticize(
     H: np.ndarray,
-    freqs: np.ndarray,
+    freqs: np.ndarray | None = None,
     *,
     kind: str = "receptance",
     noise: object = None,
@@ -318,6 +318,11 @@ def criticize(
     compared by PSIS-LOO over the lines; an effect is named when
     ``ΔELPD > max(4 SE, 4)`` (see ``bayesdsm.criticism.compare``).
     """
+    from .measured import dispatch_measured  # a row or column of an FRFData: modal model
+
+    hit = dispatch_measured(H, seed=seed, effects=effects)
+    if hit is not None:
+        return hit
     names = _effects(effects)
     sets = _settings(settings)
     gen = v.rng(seed)

@@ -13,6 +13,10 @@ def _fmt(x: float) -> str:
 
 def markdown(c) -> str:
     """The report: cause, findings table, posterior predictive checks, limits."""
+    if c.checks.get("model") == "modal":  # compare_tests, or criticize of a row or column
+        from .modal_report import markdown as modal_markdown
+
+        return modal_markdown(c)
     lines = ["# Model criticism", ""]
     if c.cause == "none":
         lines.append(

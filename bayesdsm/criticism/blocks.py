@@ -2,7 +2,7 @@
 
 Neighbouring lines of a measured FRF are correlated (a mode's misfit spans its
 bandwidth; leakage and window errors are smooth in frequency), so a line is not an
-independent unit: the lines are cut into ``n_blocks`` contiguous blocks, each model is
+independent unit: the lines are cut into contiguous blocks, each model is
 refitted without one block at a time and scores the held-out block (exact K-fold, no
 importance sampling). Likelihood of line ``ℓ`` of element ``p``: the weighted residual
 ``r = w_ℓ (Y − P)`` is complex Gaussian of variance ``s_p²``, the ML value on the
@@ -28,10 +28,11 @@ from scipy.stats import t as student_t
 
 from .compare import delta, loo_pointwise
 
-#: Default number of blocks of lines.
-N_BLOCKS = 20
+#: Default lines per block: about a lightly damped mode's half-power bandwidth at 1 Hz
+#: resolution, the span over which the misfit of neighbouring lines is correlated.
+BLOCK_LINES = 5
 #: Draws of the PSIS diagnostic.
-N_PSIS = 100
+N_PSIS = 40
 PROB = 0.9
 
 

@@ -287,8 +287,11 @@ def criticize(
 
     Parameters
     ----------
-    H : ndarray, shape (n_freq, n, n), complex
-        Measured square FRF matrix (convention ``exp(+jωt)``).
+    H : ndarray, shape (n_freq, n, n), complex, or FRFData
+        Measured square FRF matrix (convention ``exp(+jωt)``). A row or column of a
+        :class:`bayesdsm.io.FRFData` is criticised on its modal fit instead
+        (:func:`bayesdsm.criticism.measured.criticize_measured`; ``freqs`` and ``kind``
+        from the data, ``noise`` and ``settings`` unused).
     freqs : ndarray, shape (n_freq,)
         Lines in Hz.
     kind : {"receptance", "mobility", "accelerance"}

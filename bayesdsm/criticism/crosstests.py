@@ -263,7 +263,7 @@ def compare_tests(
     band: tuple[float, float] | None = None,
     effects: Iterable[str] | None = None,
     settings: Mapping | None = None,
-    n_blocks: int = bk.N_BLOCKS,
+    block_lines: int = bk.BLOCK_LINES,
     max_causes: int = 6,
 ) -> Critique:
     """Fit the modal model to ``reference``, predict ``other``, criticise the prediction.
@@ -286,8 +286,9 @@ def compare_tests(
     settings : dict, optional
         ``"exponential_window_tau_s"``: a known exponential window of ``reference``'s
         records (its decay ``1/τ`` is removed from the base model's poles).
-    n_blocks : int
-        Blocks of neighbouring lines of the K-fold (:mod:`bayesdsm.criticism.blocks`).
+    block_lines : int
+        Lines per block of the K-fold (:mod:`bayesdsm.criticism.blocks`): about a
+        mode's half-power bandwidth, the span over which neighbouring lines correlate.
     max_causes : int
         At most this many effects are accepted in turn.
 
@@ -309,7 +310,7 @@ def compare_tests(
     current model exceeds ``max(4 SE, 4)``. What one test cannot separate and the
     second does: :data:`CROSS_LIMITS` (in the report).
     """
-    K = v.positive_int(n_blocks, "n_blocks", minimum=2)
+    n_bl = v.positive_int(block_lines, "block_lines")
     n_causes = v.positive_int(max_causes, "max_causes")
     gen = v.rng(seed)
     cm, Y, w, info = cross_model(reference, other, band=band, settings=settings)
@@ -323,7 +324,7 @@ def compare_tests(
     shape_r, fix_r, shape_o = info["reference"], info["reference_fixed"], info["other"]
     model = cm.model
     n_pts_r = model.n_points
-    sel = Selector(cm, Y, w, K, names)
+    sel = Selector(cm, Y, w, n_bl, names)
     state0 = info["state"]
     acc, rest, final, base_elpd, cur_elpd, failed = sel.run(state0, n_causes)
     fds = findings(sel, acc + rest, pts_o, fix_o, gen)
@@ -332,7 +333,8 @@ def compare_tests(
         f"reference: {shape_r} at {fix_r} ({n_pts_r} points), {fit.natural_hz.size} modes, "
         f"fit residual {fit.rel_residual:.3f}, {int(model.scalable.sum())} modes mass-normalised",
         f"other: {shape_o} at {fix_o} ({len(pts_o)} points), {f.size} lines "
-        f"{f[0]:g}-{f[-1]:g} Hz, {K} blocks; Hann-window bias in the base: {cm.hanning is not None}",
+        f"{f[0]:g}-{f[-1]:g} Hz, {sel.K} blocks of {n_bl} lines; Hann-window bias in the "
+        f"base: {cm.hanning is not None}",
     ]
     P0, P1 = cm.predict(state0), cm.predict(final)
     checks = {

@@ -79,7 +79,7 @@ class _SelfModel:
 
 
 class _SelfSelector(Selector):
-    def global_candidate(self, name, state, cur_elpd, P_cur, with_gain=False):
+    def global_candidate(self, name, state, cur_elpd, P_cur):
         """The roving sensor's mass: grid and parabola on the training lines of each fold."""
         Y, w = self.Y, self.w
         s2 = bk.scales(self.resid(P_cur), self.all)
@@ -121,7 +121,7 @@ def criticize_measured(
     seed: object = None,
     effects: Iterable[str] | None = None,
     band: tuple[float, float] | None = None,
-    n_blocks: int = bk.N_BLOCKS,
+    block_lines: int = bk.BLOCK_LINES,
     max_causes: int = 4,
 ) -> Critique:
     """Criticise one measured row or column on its own modal fit (module docstring).
@@ -137,7 +137,7 @@ def criticize_measured(
         Subset of :data:`SINGLE_EFFECTS` (``roving_mass`` only for a column).
     band : (f_lo, f_hi), optional
         Lines (Hz) used.
-    n_blocks, max_causes : int
+    block_lines, max_causes : int
         As in :func:`bayesdsm.compare_tests`.
 
     Returns
@@ -149,7 +149,7 @@ def criticize_measured(
     Y, pts, fixed, shape = _vector(data, "H")
     allowed = SINGLE_EFFECTS if shape == "column" else ("channel_delay",)
     names = effects_arg(effects, allowed)
-    K = v.positive_int(n_blocks, "n_blocks", minimum=2)
+    n_bl = v.positive_int(block_lines, "block_lines")
     n_causes = v.positive_int(max_causes, "max_causes")
     gen = v.rng(seed)
     keep = _band(band, data.freqs)
@@ -161,13 +161,14 @@ def criticize_measured(
     model = mass_normalise(replace(fit, residues=flip * fit.residues), drive, points=pts)
     cm = _SelfModel(fit, model, f, data.kind)
     w = fit.weights
-    sel = _SelfSelector(cm, Y, w, K, names)  # type: ignore[arg-type]
+    sel = _SelfSelector(cm, Y, w, n_bl, names)  # type: ignore[arg-type]
     state0 = State.neutral(len(pts))
     acc, rest, final, _, _, failed = sel.run(state0, n_causes)
     fds = findings(sel, acc + rest, pts, fixed, gen)
     notes = [
         f"{shape} at {fixed} ({len(pts)} points), {fit.natural_hz.size} modes, fit residual "
-        f"{fit.rel_residual:.3f}, {f.size} lines {f[0]:g}-{f[-1]:g} Hz, {K} blocks",
+        f"{fit.rel_residual:.3f}, {f.size} lines {f[0]:g}-{f[-1]:g} Hz, {sel.K} blocks of "
+        f"{n_bl} lines",
         f"driving-point residues negative in {int(np.sum(psi_dd < 0))} of {psi_dd.size} "
         "modes (all negative: a reversed polarity of the driving point or of the test)",
     ]

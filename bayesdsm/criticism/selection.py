@@ -59,10 +59,10 @@ def _apply_point(state: State, effect: str, p: int, val: float) -> State:
 class Selector:
     """The data, the model and the candidates of one forward selection."""
 
-    def __init__(self, cm: CrossModel, Y: np.ndarray, w: np.ndarray, n_blocks: int, effects):
+    def __init__(self, cm: CrossModel, Y: np.ndarray, w: np.ndarray, block_lines: int, effects):
         self.cm, self.Y, self.w = cm, Y, w
-        self.blocks = bk.line_blocks(Y.shape[0], n_blocks)
-        self.K = n_blocks
+        self.K = max(Y.shape[0] // block_lines, 2)
+        self.blocks = bk.line_blocks(Y.shape[0], self.K)
         self.effects = tuple(effects)
         self.all = np.ones(Y.shape[0], dtype=bool)
 
@@ -76,9 +76,9 @@ class Selector:
         return bk.kfold(lambda k: R, self.blocks)
 
     # ----------------------------------------------------------------- candidates
-    def global_candidate(self, name, state, cur_elpd, P_cur, with_gain=False):
+    def global_candidate(self, name, state, cur_elpd, P_cur):
         """A global effect: least squares, linearised folds, K-fold ELPD."""
-        names = GLOBAL[name] + (("gain",) if with_gain and name != "channel_gain" else ())
+        names = GLOBAL[name]
         s2 = bk.scales(self.resid(P_cur), self.all)
         Wt = self.w[:, None] / np.sqrt(s2)
         full, J, r = fit_global(self.cm, self.Y, Wt, state, names)
@@ -132,6 +132,17 @@ class Selector:
             )
         return out
 
+    def refit_gain(self, state: State) -> State:
+        """The force gain refitted on every line with the other parameters of ``state``.
+
+        Once a force gain is in the model, every later cause is fitted with the gain
+        fixed and the gain is refitted after it is accepted, so that no effect is named
+        for the gain change it allows.
+        """
+        s2 = bk.scales(self.resid(self.cm.predict(state)), self.all)
+        x = fit_global(self.cm, self.Y, self.w[:, None] / np.sqrt(s2), state, ("gain",))[0]
+        return state.with_values(("gain",), x)
+
     # ----------------------------------------------------------------- the loop
     def run(self, state: State, max_causes: int):
         """Accepted candidates (in order), the last round's others, the final state, notes."""
@@ -150,8 +161,7 @@ class Selector:
                         skip = {c.index for c in accepted if c.effect == name and c.kind == "point"}
                         cands += self.point_candidates(name, state, cur_elpd, P_cur, skip)
                     if name in GLOBAL and name not in done_global:
-                        wg = "channel_gain" in done_global
-                        cands.append(self.global_candidate(name, state, cur_elpd, P_cur, wg))
+                        cands.append(self.global_candidate(name, state, cur_elpd, P_cur))
                 except (ValueError, np.linalg.LinAlgError) as exc:
                     failed.append(f"{name}: {exc}")
             ok = [c for c in cands if np.isfinite(c.delta) and np.isfinite(c.se)]
@@ -164,4 +174,7 @@ class Selector:
             top = replace(good[0], prev=state)
             accepted.append(top)
             state, cur_elpd = top.state, top.elpd
+            if any(c.effect == "channel_gain" and c.kind == "global" for c in accepted):
+                state = self.refit_gain(state)
+                cur_elpd = self.base_elpd(state)  # in-sample gain: a conservative base
         return accepted, rest, state, base_elpd, cur_elpd, sorted(set(failed))

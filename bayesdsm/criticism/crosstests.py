@@ -150,11 +150,24 @@ def location(c: Candidate, points: tuple, fixed: Dof) -> tuple:
     return ()
 
 
-def findings(sel: Selector, cands: list[Candidate], points, fixed, gen) -> list[Finding]:
-    """One :class:`Finding` per candidate: estimates, 90 % intervals, ΔELPD, Pareto k."""
+def findings(sel: Selector, cands: list[Candidate], points, fixed, gen, final=None) -> list[Finding]:
+    """One :class:`Finding` per candidate: estimates, 90 % intervals, ΔELPD, Pareto k.
+
+    ``final``: the final state; an accepted gain (of the force channel or of a point)
+    is reported at its final value (refitted with the later causes), its interval
+    moved with it.
+    """
     out = []
     for c in cands:
         est, iv = _estimate(c, points)
+        if final is not None and c.effect == "channel_gain" and c.kind != "joint_delay":
+            # a point's gain starts at 1 and is accepted once, so final.g is its value
+            now = final.q[4] if c.kind == "global" else final.g[c.index]
+            ref = c.full[0]
+            if ref != 0:
+                r = now / ref
+                est = {"gain": float(now)}
+                iv = {"gain": tuple(float(x) for x in sorted((iv["gain"][0] * r, iv["gain"][1] * r)))}
         _, cov, _ = bk.jackknife(c.full, c.folds)
         k = _pareto(sel, c, cov, gen)
         R0 = sel.resid(sel.cm.predict(c.prev))
@@ -313,21 +326,21 @@ def compare_tests(
     n_bl = v.positive_int(block_lines, "block_lines")
     n_causes = v.positive_int(max_causes, "max_causes")
     gen = v.rng(seed)
-    cm, Y, w, info = cross_model(reference, other, band=band, settings=settings)
+    _vector(reference, "reference")
+    shape_o = _vector(other, "other")[3]
     allowed = (
-        CROSS_EFFECTS
-        if info["other"] == "column"
-        else tuple(e for e in CROSS_EFFECTS if e != "roving_mass")
+        CROSS_EFFECTS if shape_o == "column" else tuple(e for e in CROSS_EFFECTS if e != "roving_mass")
     )
     names = effects_arg(effects, allowed)
+    cm, Y, w, info = cross_model(reference, other, band=band, settings=settings)
     pts_o, fix_o, fit, f = info["points"], info["fixed"], info["fit"], cm.freqs
-    shape_r, fix_r, shape_o = info["reference"], info["reference_fixed"], info["other"]
+    shape_r, fix_r = info["reference"], info["reference_fixed"]
     model = cm.model
     n_pts_r = model.n_points
     sel = Selector(cm, Y, w, n_bl, names)
     state0 = info["state"]
     acc, rest, final, base_elpd, cur_elpd, failed = sel.run(state0, n_causes)
-    fds = findings(sel, acc + rest, pts_o, fix_o, gen)
+    fds = findings(sel, acc, pts_o, fix_o, gen, final) + findings(sel, rest, pts_o, fix_o, gen)
     na = len(acc)
     notes = [
         f"reference: {shape_r} at {fix_r} ({n_pts_r} points), {fit.natural_hz.size} modes, "

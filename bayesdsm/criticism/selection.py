@@ -132,16 +132,25 @@ class Selector:
             )
         return out
 
-    def refit_gain(self, state: State) -> State:
-        """The force gain refitted on every line with the other parameters of ``state``.
+    def refit_gain(self, state: State, points: list[int]) -> State:
+        """The force gain and the gains of ``points`` refitted on every line, in turn.
 
         Once a force gain is in the model, every later cause is fitted with the gain
-        fixed and the gain is refitted after it is accepted, so that no effect is named
-        for the gain change it allows.
+        fixed, and the gains are refitted after it is accepted (a few alternations of the
+        force gain and the accepted points' own gains, closed form), so that no effect is
+        named for the gain change it allows and one reversed point does not bias the
+        force gain.
         """
-        s2 = bk.scales(self.resid(self.cm.predict(state)), self.all)
-        x = fit_global(self.cm, self.Y, self.w[:, None] / np.sqrt(s2), state, ("gain",))[0]
-        return state.with_values(("gain",), x)
+        for _ in range(4):
+            s2 = bk.scales(self.resid(self.cm.predict(state)), self.all)
+            x = fit_global(self.cm, self.Y, self.w[:, None] / np.sqrt(s2), state, ("gain",))[0]
+            state = state.with_values(("gain",), x)
+            if points:
+                h = point_gain(self.Y, self.cm.predict(state), self.w, self.all)
+                g = state.g.copy()
+                g[points] *= h[points]
+                state = replace(state, g=g)
+        return state
 
     # ----------------------------------------------------------------- the loop
     def run(self, state: State, max_causes: int):
@@ -175,6 +184,7 @@ class Selector:
             accepted.append(top)
             state, cur_elpd = top.state, top.elpd
             if any(c.effect == "channel_gain" and c.kind == "global" for c in accepted):
-                state = self.refit_gain(state)
+                pts = [c.index for c in accepted if c.effect == "channel_gain" and c.kind == "point"]
+                state = self.refit_gain(state, pts)
                 cur_elpd = self.base_elpd(state)  # in-sample gain: a conservative base
         return accepted, rest, state, base_elpd, cur_elpd, sorted(set(failed))

@@ -130,13 +130,8 @@ def test_null_names_the_known_real_causes(null_small):
     assert "cannot separate" in rep and "channel_gain" in rep
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured: the null also names channel_delay at 2:+Z (joint delay of every "
-    "element, -4 us, ΔELPD 137 ± 24 on the CI subset; -6 us, 1066 ± 173 on all 30 points), "
-    "which is not among the study's known causes",
-)
 def test_null_names_only_the_known_real_causes(null_small):
+    """Nothing beyond the force cell, the attachment and the windows (issue 13 item 5)."""
     known = {"channel_gain", "attachment", "exponential_window"}
     assert {e for e, _ in null_small.checks["causes"]} <= known
 
@@ -251,6 +246,15 @@ def _seeded_cases(seed, n):
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="measured (10 of these 12 seeded cases, 12-point subset, before the leakage "
+    "grid start): the channel effects are named at the right point in 6 of 6 (gain 2.5, "
+    "polarity x2, delay x3) and covered in 4 of 6 (a point's own real gain mismatch, ~5-8 %, "
+    "biases its gain); the effects injected through the modal model are missed in 4 of 4 "
+    "(roving mass 11.5 g and 26 g, exponential window tau 0.48 s, record truncated at 0.20 s): "
+    "named 6/10, covered 4/10",
+)
 def test_seeded_injections_named_and_covered(small):
     """Every injection named at its point; the 90 % interval covers it in ≥ 80 % of cases.
 

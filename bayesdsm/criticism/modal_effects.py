@@ -227,8 +227,11 @@ def fit_global(
     lo = np.array([BOUNDS[n][0] for n in names])
     hi = np.array([BOUNDS[n][1] for n in names])
     x0 = np.clip(state.values(names), lo, hi)
-    if "u" in names:
-        x0 = np.maximum(x0, 0.05)  # off the boundary where the truncation term vanishes
+    if "u" in names:  # start at the best of a grid of record lengths: the gradient in u
+        i = names.index("u")  # vanishes at long records, so a local start stalls there
+        grid = 1.0 / np.array([0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0])
+        cost = [np.sum(both(np.where(np.arange(x0.size) == i, u, x0))["r"] ** 2) for u in grid]
+        x0[i] = grid[int(np.argmin(cost))]
     sol = least_squares(
         lambda x: both(x)["r"].ravel(),
         x0,

@@ -138,7 +138,11 @@ def test_null_names_only_the_known_real_causes(null_small):
 
 @pytest.mark.parametrize(
     "kind, point, value",
-    [("gain", 8, 2.0), ("gain", 14, -1.0), ("delay", 22, 5e-4)],
+    [
+        ("gain", 8, 2.0),
+        pytest.param("gain", 14, -1.0, marks=pytest.mark.slow),
+        pytest.param("delay", 22, 5e-4, marks=pytest.mark.slow),
+    ],
 )
 def test_injected_channel_effect_is_named_at_its_point(small, kind, point, value):
     row, _, nodes, inject = small

@@ -132,8 +132,12 @@ def test_null_names_the_known_real_causes(null_small):
 
 def test_null_names_only_the_known_real_causes(null_small):
     """Nothing beyond the force cell, the attachment and the windows (issue 13 item 5)."""
-    known = {"channel_gain", "attachment", "exponential_window"}
+    known = {"channel_gain", "attachment", "exponential_window", "leakage"}
     assert {e for e, _ in null_small.checks["causes"]} <= known
+    # leakage, where named, is the shaker's own record: T = 1/resolution = 1 s (header)
+    for fd in null_small.findings[: null_small.checks["n_accepted"]]:
+        if fd.effect == "leakage":
+            assert fd.estimate["record_length_s"] == pytest.approx(1.0, rel=0.05)
 
 
 @pytest.mark.parametrize(

@@ -288,3 +288,7 @@ def test_seeded_injections_named_and_covered(small):
         covered += lo <= conv(value) <= hi
     assert named == len(cases)
     assert covered >= 0.8 * len(cases)
+
+
+def test_compare_tests_is_exported():
+    assert "compare_tests" in bd.__all__ and bd.compare_tests is bd.criticism.compare_tests

@@ -275,7 +275,10 @@ def criticize(
     H : ndarray, shape (n_freq, n, n), complex, or FRFData or FRFEstimate
         Measured square FRF matrix (convention ``exp(+jωt)``). An ``FRFData`` (square:
         the same points as rows and columns) or an ``FRFEstimate`` gives ``freqs`` and
-        ``kind``; findings of an ``FRFData`` name its point ids. An ``FRFEstimate`` whose
+        ``kind``; findings of an ``FRFData`` name its point ids. A row or column of an
+        ``FRFData`` is criticised on its modal fit instead
+        (:func:`bayesdsm.criticism.measured.criticize_measured`; ``noise`` and
+        ``settings`` unused). An ``FRFEstimate`` whose
         response window was exponential gives its ``τ`` as a known setting.
     freqs : ndarray, shape (n_freq,), or None
         Lines in Hz (``None`` only with an ``FRFData`` or ``FRFEstimate``).
@@ -309,6 +312,11 @@ def criticize(
     ``ΔELPD > max(4 SE, 4)`` and its comparison is reliable (see
     ``bayesdsm.criticism.compare``). The base model gets ``identify``'s model check.
     """
+    from .measured import dispatch_measured  # a row or column of an FRFData: modal model
+
+    hit = dispatch_measured(H, seed=seed, effects=effects)
+    if hit is not None:
+        return hit
     H, freqs, kind, settings = _measurement(H, freqs, kind, settings)
     names = _effects(effects)
     sets = _settings(settings)

@@ -36,6 +36,10 @@ def _model_check(c) -> list[str]:
 
 def markdown(c) -> str:
     """The report: model check, cause, findings table, predictive checks, limits."""
+    if c.checks.get("model") == "modal":  # compare_tests, or criticize of a row or column
+        from .modal_report import markdown as modal_markdown
+
+        return modal_markdown(c)
     lines = ["# Model criticism", "", *_model_check(c)]
     if c.cause == "none":
         lines.append(

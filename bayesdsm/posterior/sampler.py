@@ -57,15 +57,17 @@ _MIN_TAUS = 12
 #: Support of the sampled log-posterior, in Laplace standard deviations from the mode
 #: (whitened ``max |z|``): beyond it the log-posterior is ``-inf``, so that no walker
 #: can overflow.
-Z_MAX = 1e6
+Z_MAX = 1e13
 #: A walker farther than this (whitened ``max |z|``) after a chunk means the walkers
-#: are running away (an improper posterior) and stops the run. Measured: proper
+#: are running away (an improper posterior) and stops the run. Measured: well-posed
 #: posteriors keep every walker within 12.4 (the seed 4-dof chain at 0.1 % and 3 %
-#: noise, given or estimated, both likelihoods, viscous and structural; a 2-dof chain;
-#: 2×2 and 1×1 sub-blocks of the 4-dof chain), while the improper case of
-#: ``tests/test_sampler_errors.py`` passes 10³ within 135 steps and grows ~10× every
-#: 50 steps.
-Z_RUNAWAY = 1e3
+#: noise, given or estimated, both likelihoods; a 2-dof chain; 2×2 and 1×1
+#: sub-blocks), but an ill-conditioned passive set with 30 % noise (two close points,
+#: a Laplace covariance far too narrow in one direction) reached 3.3e3 after 454 steps
+#: and is proper; the improper case of ``tests/test_sampler_errors.py`` grows ~10×
+#: every 50 steps (20 to 8e10 in 765). The threshold leaves that ill-conditioned case
+#: six decades of room.
+Z_RUNAWAY = 1e10
 _HOW_TO = (
     "fit a band where the dof set is valid (below the limiting frequency that "
     "bayesdsm.diagnose reports), measure more dofs, give the noise, or use "

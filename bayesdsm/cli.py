@@ -245,10 +245,12 @@ def cmd_criticize(args: argparse.Namespace) -> int:
         return _fail("criticize", exc)
     print(f"bayesdsm criticize: {args.file.name} ({kind}): cause {crit.cause!r}")
     for fd in crit.findings:
-        print(
-            f"  {fd.effect:<28} dELPD {fd.delta_elpd:9.1f} ± {fd.delta_elpd_se:6.1f}  "
-            f"location {fd.location}  estimate {fd.estimate}"
+        score = (
+            f"dELPD {fd.delta_elpd:9.1f} ± {fd.delta_elpd_se:6.1f}"
+            if fd.reliable and np.isfinite(fd.delta_elpd)
+            else f"dELPD {'— (failed: ' + (fd.note or 'comparison not made') + ')':<18}"
         )
+        print(f"  {fd.effect:<28} {score}  location {fd.location}  estimate {fd.estimate}")
     paths = crit.save(out)
     print(f"wrote {', '.join(Path(p).name for p in paths)} to {out}")
     return 0

@@ -31,6 +31,7 @@ from bayesdsm.testsim import random, simulate
 FS, Q, NPERSEG, K = 512.0, 8, 2048, 16
 SAMPLER = {"n_ensembles": 2, "max_steps": 300}
 
+#: What the check did before ``noise=None`` chose among error models (kept as the record).
 _RELATIVE = (
     "the relative error model (noise estimated) misfits an absolute H1 error: on 10 seeds "
     "the estimated level was 0.18-0.45 (> 0.1, rule (a)), adequate on 0 of 10, largest "
@@ -73,8 +74,8 @@ def test_correct_model_passes_with_the_noise_known(seed):
     assert np.max(a.misfit) < a.threshold
 
 
-@pytest.mark.xfail(reason=_RELATIVE, strict=True)
 def test_correct_model_passes_with_the_noise_estimated():
+    # noise=None now chooses among the error models of issue 12 (before them: see _RELATIVE)
     a = _adequacy(0, known=False)
     assert a.adequate, a.reasons
 
@@ -86,7 +87,7 @@ def test_correct_model_passes_on_90_percent_with_the_noise_known():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason=_RELATIVE, strict=True)
 def test_correct_model_passes_on_90_percent_with_the_noise_estimated():
+    # with the error models of issue 12 (noise=None chooses one); before them, _RELATIVE
     ok = [_adequacy(seed, known=False).adequate for seed in range(10)]
     assert sum(ok) >= 9, ok

@@ -87,9 +87,10 @@ def test_demo_simulates_a_test_and_prints_dsm_posterior_and_truth(realistic_demo
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 12: on the realistic demo identify(H, noise=None) is 14x worse than the DSM "
-    "regression (largest element error 3.8 against 0.27 N s/m, 1 of 10 elements covered, "
-    "seed 0) and flagged inadequate; the relative-only error model mis-weights H1's errors",
+    reason="issue 12: on the realistic demo identify(FRFEstimate) is 1.9x better than the "
+    "DSM regression (largest element error 0.139 against 0.27 N s/m, seed 0) but covers only 6 "
+    "of 10 elements with its 90 % intervals (intervals too narrow); before the estimator-aware "
+    "likelihood, identify(H, noise=None) was 14x worse (3.8 N s/m, 1 of 10 covered)",
 )
 def test_demo_posterior_is_not_worse_than_dsm_on_the_realistic_path(realistic_demo):
     summary = realistic_demo[0]

@@ -261,6 +261,7 @@ def test_identify_reports_a_failing_step_and_carries_on(exports, tmp_path, capsy
     assert "Failed: identify" in (out / "identify.md").read_text()
 
 
+@pytest.mark.slow  # ~1.5 min: identify and then the K-fold comparisons of criticize
 def test_identify_runs_the_criticism(exports, tmp_path, capsys):
     # The criticism step runs on the assembled matrix and its report lands in identify.md.
     # (The exports are noise-free up to 15-digit rounding: its leakage grid once grew without

@@ -241,6 +241,7 @@ def test_noise_free_data_name_no_cause_and_score_no_difference():
     f = 0.5 * np.arange(1, 241)
     res = criticize(s.frf(f), f, seed=0)
     assert res.cause == "none"
-    assert all(x.delta_elpd < 4.0 for x in res.findings), [
-        (x.effect, x.delta_elpd) for x in res.findings
+    # (an unreliable comparison has no ΔELPD, NaN, and is never ranked)
+    assert all(x.delta_elpd < 4.0 or not x.reliable for x in res.findings), [
+        (x.effect, x.delta_elpd, x.reliable) for x in res.findings
     ]

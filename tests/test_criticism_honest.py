@@ -174,8 +174,8 @@ def test_frfdata_and_frfestimate_inputs():
     assert r.cause == ref.cause == "channel_gain"
     (i,) = ref.findings[0].location
     assert r.findings[0].location == (pts[i],)
-    with pytest.raises(ValueError, match="freqs"):
-        criticize(data, case.freqs)
+    with pytest.raises(ValueError, match="freqs"):  # freqs other than the data's own
+        criticize(data, case.freqs * 1.01)
 
 
 def test_frfestimate_exponential_window_becomes_a_known_setting():

@@ -24,7 +24,7 @@ def _run(i, seed=0):
     return case, criticize(est, seed=seed)
 
 
-@pytest.mark.parametrize("i", [0, 1])
+@pytest.mark.parametrize("i", [0, pytest.param(1, marks=pytest.mark.slow)])  # ~25 s each
 def test_null_impact_tests_name_none(i):
     # Fixed and free–free (rigid-body mode) chains, records long enough for the
     # responses to die out: no effect is named, and every comparison is finite or

@@ -123,6 +123,7 @@ def _choose(H, f, full=False):
     return cand if full else (cand.name, reason)
 
 
+@pytest.mark.slow  # 20 identifications with every candidate error model: ~2 min
 @pytest.mark.parametrize("reading", ["range", "line"])
 def test_choice_recovers_the_noise_model_over_seeds(reading):
     # 4-dof, 120 lines 0.5-120 Hz, 1 % noise. The two models differ by hundreds of ELPD

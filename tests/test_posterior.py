@@ -496,6 +496,7 @@ def test_projection_leaves_a_positive_definite_matrix_unchanged():
     assert lam[0] > 0 and lam[0] <= 1e-8 and np.isclose(lam[1], 1.0)
 
 
+@pytest.mark.slow  # ~1 min: a long chain on an ill-conditioned set
 def test_frf_posterior_of_an_ill_conditioned_passive_set_holds_its_damping():
     # Before the projection left feasible starts alone, the DSM start (exact here) had its
     # small eigenvalues of M and C clipped to 1e-3 of the largest; the least-squares fit

@@ -112,7 +112,13 @@ def chain3_exports(tmp_path):
 
 def test_cli_reports_the_sampler_error_in_one_line_and_exits_3(chain3_exports, monkeypatch, capsys):
     pytest.importorskip("matplotlib")
-    monkeypatch.setattr(identify_run, "identify", lambda *a, **k: bd.identify(*a, **k, **TWO_ENSEMBLES))
+    # the relative error model: the one whose posterior is improper on this set (noise=None
+    # may now choose another, whose run ends as a not-credible result, exit 4)
+    monkeypatch.setattr(
+        identify_run,
+        "identify",
+        lambda *a, **k: bd.identify(*a, **{**k, "noise": "relative"}, **TWO_ENSEMBLES),
+    )
     out = chain3_exports / "out"
     files = [str(p) for p in sorted(chain3_exports.glob("*.txt"))]
     argv = ["identify", *files, "--points", "1", "2", "--band", "5", "60", "--out", str(out)]

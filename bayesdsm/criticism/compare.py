@@ -64,9 +64,18 @@ def loo_blocks(ll: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return elpd, k
 
 
-def absurd(d: float, n_freq: int, n_el: int) -> bool:
-    """Whether a ΔELPD is non-finite or beyond ``ABSURD_PER_ELEMENT`` per element."""
-    return not np.isfinite(d) or abs(d) > ABSURD_PER_ELEMENT * n_freq * n_el
+def absurd(d: float, n_freq: int, n_el: int, gain_in: float = 0.0) -> bool:
+    """Whether a ΔELPD is non-finite or beyond what the fits can explain.
+
+    The limit is ``ABSURD_PER_ELEMENT`` per element and line, or twice the in-sample gain
+    ``|Δlppd|`` where that is larger: with a known noise level a real effect can score far
+    more than 50 per element (its misfit is not absorbed by an estimated level), but an
+    out-of-sample gain is never far beyond the in-sample one.
+    """
+    lim = ABSURD_PER_ELEMENT * n_freq * n_el
+    if np.isfinite(gain_in):
+        lim = max(lim, 2.0 * abs(gain_in))
+    return not np.isfinite(d) or abs(d) > lim
 
 
 def loo_pointwise(ll: np.ndarray) -> tuple[np.ndarray, float]:

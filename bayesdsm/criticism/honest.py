@@ -112,12 +112,14 @@ def score(base, runs: list, starts: np.ndarray, gen: np.random.Generator, n_draw
             if not ok:
                 note += "; a fold's refit did not converge, so the K-fold value is not trusted"
         dl, se = delta(g, np.zeros_like(g)) if np.all(np.isfinite(g)) else (np.nan, np.nan)
-        if absurd(dl, d.freqs.size, n_el):
+        if absurd(dl, d.freqs.size, n_el, gain_in):
             ok = False
             note = (note + "; " if note else "") + (
                 f"the comparison gave a {'non-finite' if not np.isfinite(dl) else 'absurd'} "
                 "ΔELPD: a fit or its posterior draws failed, so it is not ranked"
             )
+            dl, se = np.nan, np.nan
+        if not ok:  # an untrusted comparison has no ΔELPD to print or rank
             dl, se = np.nan, np.nan
         out.append(Score(g, float(dl), float(se), k_max, method, bool(ok), note))
     return out, seconds

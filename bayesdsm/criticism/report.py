@@ -11,6 +11,11 @@ def _fmt(x: float) -> str:
     return f"{x:.4g}"
 
 
+def _fmt_k(k: float) -> str:
+    """A Pareto k, or a dash where none was computed (K-fold without PSIS)."""
+    return f"{k:.2f}" if np.isfinite(k) else "—"
+
+
 def _model_check(c) -> list[str]:
     """The base model's check first; then which effect makes the model adequate."""
     a = c.adequacy
@@ -97,7 +102,7 @@ def markdown(c) -> str:
         ok = {True: "yes", False: "no", None: "—"}[f.adequate]
         lines.append(
             f"| {f.effect} | {f.location or '—'} | {est} | {de} | {f.comparison} | "
-            f"{f.pareto_k_max:.2f} | {ok} | {g['residual_ratio']:.3f} | {g['C_change']:.3f} | "
+            f"{_fmt_k(f.pareto_k_max)} | {ok} | {g['residual_ratio']:.3f} | {g['C_change']:.3f} | "
             f"{g['L_change']:.3f} |"
         )
     ch = c.checks

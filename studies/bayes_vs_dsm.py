@@ -168,17 +168,27 @@ def one(system, f, r, reading, seed, sampler=None):
         "frf_unknown": {"likelihood": "frf", "noise": None},
     }
     for name, kw in runs.items():
-        p = posterior(H, f, C, seed, sampler, **kw)
-        out[f"post_{name}"] = p["err"]
-        out[f"maxerr_post_{name}"] = p["maxerr"]
-        out[f"width_{name}"] = p["width"]
-        out[f"cover_{name}"] = p["cover"]
-        out[f"converged_{name}"] = p["converged"]
-        out[f"adequate_{name}"] = p["adequate"]
-        out[f"sd_upper_{name}"] = p["sd_upper"]
-        out[f"noise_model_{name}"] = p["noise_model"]
-        out[f"warnings_{name}"] = p["warnings"]
+        out.update(_keys(posterior(H, f, C, seed, sampler, **kw), name))
     return out
+
+
+#: Row keys of one posterior run (``<key>_<run name>``) and the field of :func:`posterior`.
+_RUN_KEYS = {
+    "post": "err",
+    "maxerr_post": "maxerr",
+    "width": "width",
+    "cover": "cover",
+    "converged": "converged",
+    "adequate": "adequate",
+    "sd_upper": "sd_upper",
+    "noise_model": "noise_model",
+    "warnings": "warnings",
+}
+
+
+def _keys(p: dict, name: str) -> dict:
+    """The row entries of the posterior run ``p`` named ``name``."""
+    return {f"{key}_{name}": p[field] for key, field in _RUN_KEYS.items()}
 
 
 def table2c_row(seed, sampler=None):
@@ -195,13 +205,7 @@ def table2c_row(seed, sampler=None):
     out = {"maxerr_dsm": float(np.max(np.abs(bayesdsm.dsm(H, f).C - system.C)))}
     for name, noise in (("frf", std), ("frf_unknown", None)):
         p = posterior(H, f, system.C, seed, sampler or {}, likelihood="frf", noise=noise)
-        out[f"maxerr_post_{name}"] = p["maxerr"]
-        out[f"post_{name}"] = p["err"]
-        out[f"cover_{name}"] = p["cover"]
-        out[f"sd_upper_{name}"] = p["sd_upper"]
-        out[f"adequate_{name}"] = p["adequate"]
-        out[f"noise_model_{name}"] = p["noise_model"]
-        out[f"warnings_{name}"] = p["warnings"]
+        out.update(_keys(p, name))
     return out
 
 

@@ -51,7 +51,7 @@ from ..model.forward import FRFModel, Misfit
 from ..model.layout import Layout
 from ..model.noise_model import PerLine, loglik
 from ..testsim import windows as win
-from .likelihood import FRFLikelihood
+from .likelihood import FRFLikelihood, per_chunk
 
 __all__ = [
     "EstimateLikelihood",
@@ -65,7 +65,6 @@ __all__ = [
 ]
 
 _LOG_PI = np.log(np.pi)
-_CHUNK = 64  # parameter sets per synthesis call
 #: Largest correlation left between kept lines by :func:`line_step`.
 LINE_RHO_MAX = 0.05
 #: Kernel samples per line spacing and half-width in lines of :func:`window_kernel`.
@@ -261,16 +260,12 @@ class EstimateLikelihood(Misfit):
         if not ok.any():
             return out
         sub = {k: val[ok] for k, val in mats.items()}
-        q = np.empty((int(ok.sum()), self.w.size))
-        for start in range(0, q.shape[0], _CHUNK):
-            part = {k: val[start : start + _CHUNK] for k, val in sub.items()}
-            try:
-                e = self.whitened(part)
-            except np.linalg.LinAlgError:  # a defective or singular set: zero density
-                q[start : start + _CHUNK] = np.inf
-                continue
-            q[start : start + _CHUNK] = 0.5 * np.sum(e.real**2 + e.imag**2, axis=-1)
-        q[~np.isfinite(q)] = np.inf
+
+        def misfit(part, rows):
+            e = self.whitened(part)
+            return 0.5 * np.sum(e.real**2 + e.imag**2, axis=-1)
+
+        q = per_chunk(sub, self.w.size, misfit, np.inf)
         log_s = sub["log_scale"][:, None] if self.layout.log_scale else None
         out[ok] = loglik(self.log_norm, q, self.n_el, log_s)
         return out

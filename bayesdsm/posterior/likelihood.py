@@ -25,6 +25,26 @@ _LOG_2PI = np.log(2.0 * np.pi)
 _CHUNK = 64  # parameter sets per synthesis call
 
 
+def per_chunk(sub: dict, n_lines: int, misfit, fail: float) -> np.ndarray:
+    """``misfit(part, rows)`` of every parameter set in chunks of ``_CHUNK``: (W, n_lines).
+
+    ``sub``: the feasible sets' matrices (each (W, ...)); ``rows``: the chunk's slice of
+    them. A defective or singular set (``LinAlgError``) and any non-finite value give
+    ``fail`` (``inf`` for a misfit, ``-inf`` for a log-likelihood). Chunks keep the
+    synthesis in cache.
+    """
+    W = next(iter(sub.values())).shape[0]
+    out = np.empty((W, n_lines))
+    for start in range(0, W, _CHUNK):
+        rows = slice(start, start + _CHUNK)
+        try:
+            out[rows] = misfit({k: val[rows] for k, val in sub.items()}, rows)
+        except np.linalg.LinAlgError:  # a defective or singular set: zero density
+            out[rows] = fail
+    out[~np.isfinite(out)] = fail
+    return out
+
+
 class FRFLikelihood(Misfit):
     """Complex Gaussian likelihood of the receptance, with physical priors.
 
@@ -88,17 +108,12 @@ class FRFLikelihood(Misfit):
         if not ok.any():
             return out
         sub = {k: val[ok] for k, val in mats.items()}
-        r2 = np.empty((int(ok.sum()), self.w.size))
-        for start in range(0, r2.shape[0], _CHUNK):  # chunks stay in cache
-            part = {k: val[start : start + _CHUNK] for k, val in sub.items()}
-            try:
-                e = self.model.receptance(part) - self.c[None]
-            except np.linalg.LinAlgError:  # a defective or singular set: zero density
-                r2[start : start + _CHUNK] = np.inf
-                continue
-            r2[start : start + _CHUNK] = np.einsum("wkt,kt->wk", e.real**2 + e.imag**2, self.prec)
-        r2[~np.isfinite(r2)] = np.inf
-        r2 = r2 + self.misfit0[None]
+
+        def misfit(part, rows):
+            e = self.model.receptance(part) - self.c[None]
+            return np.einsum("wkt,kt->wk", e.real**2 + e.imag**2, self.prec)
+
+        r2 = per_chunk(sub, self.w.size, misfit, np.inf) + self.misfit0[None]
         log_s = sub["log_scale"][:, None] if self.layout.log_scale else None
         out[ok] = loglik(self.log_norm, r2, self.n_el, log_s)
         return out
@@ -150,20 +165,14 @@ class ErrorModelLikelihood(FRFLikelihood):
             return out
         sub = {k: val[ok] for k, val in mats.items()}
         eta = eta[ok]
-        ll = np.empty((int(ok.sum()), self.w.size))
-        for start in range(0, ll.shape[0], _CHUNK):
-            part = {k: val[start : start + _CHUNK] for k, val in sub.items()}
-            try:
-                Hm = self.model.receptance(part)[..., self.full]  # (w, F, n²)
-            except np.linalg.LinAlgError:
-                ll[start : start + _CHUNK] = -np.inf
-                continue
-            e = self.Hflat[None] - Hm
-            lv = self.error.log_var(eta[start : start + _CHUNK])
+
+        def loglik_(part, rows):
+            e = self.Hflat[None] - self.model.receptance(part)[..., self.full]  # (w, F, n²)
+            lv = self.error.log_var(eta[rows])
             lv = lv.reshape(*lv.shape[:-2], -1)
-            ll[start : start + _CHUNK] = complex_normal_loglik(e.real**2 + e.imag**2, lv).sum(axis=-1)
-        ll[~np.isfinite(ll)] = -np.inf
-        out[ok] = ll
+            return complex_normal_loglik(e.real**2 + e.imag**2, lv).sum(axis=-1)
+
+        out[ok] = per_chunk(sub, self.w.size, loglik_, -np.inf)
         return out
 
 

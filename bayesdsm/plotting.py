@@ -112,6 +112,8 @@ def spatial_plot(
     if not (isinstance(labels, (tuple, list)) and len(labels) == 2):
         raise ValueError(f"labels must be a pair of strings; received {labels!r}")
 
+    from matplotlib.ticker import NullLocator
+
     n_out, n_in = Yv.shape[1:]
     if fig is None:
         import matplotlib.pyplot as plt
@@ -130,6 +132,9 @@ def spatial_plot(
                 ax.plot(f, r[:, i, j], color="k", lw=0.9, ls="--", label=labels[1])
             if part == "abs":
                 ax.set_yscale("log")
+                # unlabelled log minor ticks in panels this small: clutter, and half the
+                # cost of drawing the figure
+                ax.yaxis.set_minor_locator(NullLocator())
             ax.set_title(f"[{i}, {j}]" if dofs is None else f"{dofs[i]} / {dofs[j]}", fontsize=8, pad=2)
             ax.tick_params(labelsize=7)
             if i == n_out - 1:

@@ -112,13 +112,14 @@ def chain3_exports(tmp_path):
 
 def test_cli_reports_the_sampler_error_in_one_line_and_exits_3(chain3_exports, monkeypatch, capsys):
     pytest.importorskip("matplotlib")
-    # the relative error model: the one whose posterior is improper on this set (noise=None
-    # may now choose another, whose run ends as a not-credible result, exit 4)
-    monkeypatch.setattr(
-        identify_run,
-        "identify",
-        lambda *a, **k: bd.identify(*a, **{**k, "noise": "relative"}, **TWO_ENSEMBLES),
-    )
+
+    # the CLI's handling of a sampler failure, not the failure itself: that the real run on
+    # this set stops with the improper-posterior error is test_improper_posterior_...; here
+    # identify fails as it does there (≈ 40 s of sampling saved), after the DSM has run
+    def improper(*a, **k):
+        raise bd.SamplerError("the posterior is improper: the walkers have run off; " + sampler._HOW_TO)
+
+    monkeypatch.setattr(identify_run, "identify", improper)
     out = chain3_exports / "out"
     files = [str(p) for p in sorted(chain3_exports.glob("*.txt"))]
     argv = ["identify", *files, "--points", "1", "2", "--band", "5", "60", "--out", str(out)]

@@ -40,6 +40,7 @@ def quick(study, tmp_path_factory):
     return out, json.loads((out / "ufsc_beam.json").read_text())
 
 
+@pytest.mark.slow  # the --quick run takes 3 min on an idle 2-core machine
 def test_study_quick(quick):
     tmp_path, res = quick
     assert (tmp_path / "ufsc_beam.md").read_text().startswith("# UFSC beam")
@@ -57,6 +58,7 @@ def test_study_quick(quick):
     assert res["cross_prediction"]["window"]["tau_s"] == pytest.approx(1.0)
 
 
+@pytest.mark.slow  # the --quick run takes 3 min on an idle 2-core machine
 def test_study_loeo(quick):
     _, res = quick
     cp = res["cross_prediction"]

@@ -131,6 +131,7 @@ def check(
     point: dict[str, np.ndarray] | None = None,
     judge_misfit: bool = True,
     relative_level: float | None = None,
+    decay: float = 0.0,
 ) -> Adequacy:
     """Posterior predictive check of the model ``mats`` against the receptance ``H``.
 
@@ -165,14 +166,22 @@ def check(
         For an estimated error model other than the relative one (``sigma`` its
         estimate, passed as a given noise): its median ``σ/|H|``, which rule (a) judges
         in place of ``noise_level`` (for the relative model the two are the same).
+    decay : float
+        ``1/τ`` (1/s) of a known exponential window (viscous model only): ``H`` is then
+        ``H(s)`` at ``s = decay + jω`` and the model is synthesised there,
+        ``(s²M + sC + K)⁻¹``.
     """
     f = np.asarray(freqs, dtype=float)
     w = 2.0 * np.pi * f
     dm = damping.get(model)
     mean = {k: (a.mean(axis=0) if a.ndim > 2 + (k == "L_coef") else a) for k, a in mats.items()}
     pt = mean if point is None else point
-    L = dm.L({b: pt[b][None] for b in dm.names}, w)[0]
-    S = pt["K"][None] - w[:, None, None] ** 2 * pt["M"][None] + 1j * L
+    if decay:
+        z = (decay + 1j * w)[:, None, None]
+        S = pt["K"][None] + z**2 * pt["M"][None] + z * pt["C"][None]
+    else:
+        L = dm.L({b: pt[b][None] for b in dm.names}, w)[0]
+        S = pt["K"][None] - w[:, None, None] ** 2 * pt["M"][None] + 1j * L
     e = (H - np.linalg.inv(S)) / (sigma * (noise_level or 1.0))
     e2 = np.abs(e) ** 2
 

@@ -184,7 +184,7 @@ class EstimateLikelihood(Misfit):
 
     feasible = FRFLikelihood.feasible  # the same priors, M PD and L PSD on psd_lines
 
-    def __init__(self, H, w, cov, layout: Layout, psd_lines, kernel=None):
+    def __init__(self, H, w, cov, layout: Layout, psd_lines, kernel=None, decay: float = 0.0):
         F, n_out, n_in = H.shape
         chol = np.linalg.cholesky(cov)  # (F, o, j, l), lower
         Linv = inv(chol)
@@ -195,8 +195,11 @@ class EstimateLikelihood(Misfit):
             sl = slice(o * n_in, (o + 1) * n_in)
             factor[:, sl, sl] = self.root[:, o]
         self.kernel = kernel
+        if kernel is not None and decay:
+            raise ValueError("an exponential response window and the Hann bias kernel together")
         if kernel is None:
-            model = FRFModel(layout, w, elements="all")
+            # an exponential response window (``decay = 1/τ``): the model at s = 1/τ + jω
+            model = FRFModel(layout, w, decay, elements="all")
         else:
             nu, self.weights, self.record_s = kernel
             self.fine = FRFModel(layout, (w[:, None] - 2 * np.pi * nu[None, :]).ravel(), elements="all")
@@ -358,14 +361,19 @@ def check_estimate(theta, lik: EstimateLikelihood, theta_hat, H, freqs, sigma0, 
         one = layout.unpack(theta_hat[None])
         bias = lik.model_frf(one)[0] - lik.model.receptance(one)[0]
         H = H - bias.reshape(H.shape)
-    return check(H, freqs, sigma0 * s, mats, model, None, True, point)
+    return check(H, freqs, sigma0 * s, mats, model, None, True, point, decay=lik.model.sigma)
 
 
-def from_measurement(meas, layout: Layout, psd_lines) -> EstimateLikelihood | None:
+def from_measurement(meas, layout: Layout, psd_lines, decay: float = 0.0) -> EstimateLikelihood | None:
     """The likelihood of a :class:`bayesdsm._prepare.Measurement` made from an FRFEstimate.
 
-    ``None`` when the measurement carries no row covariance (plain H).
+    ``None`` when the measurement carries no row covariance (plain H). ``decay = 1/τ``
+    of a known exponential response window (0 for none): the model is evaluated at
+    ``s = 1/τ + jω`` (``meas.receptance`` then being ``H(s)``, see
+    :func:`bayesdsm.posterior.identify.identify`).
     """
     if getattr(meas, "row_cov", None) is None:
         return None
-    return EstimateLikelihood(meas.receptance, meas.omega, meas.row_cov, layout, psd_lines, meas.kernel)
+    return EstimateLikelihood(
+        meas.receptance, meas.omega, meas.row_cov, layout, psd_lines, meas.kernel, decay
+    )

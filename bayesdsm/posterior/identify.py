@@ -73,6 +73,9 @@ def identify(
         exponential window ``e^{−t/τ}`` (an impact test); the model is evaluated at
         ``s = 1/τ + jω``, so the posterior is of the structure's own M, K, C, as in
         :func:`bayesdsm.criticize`. Needs ``model="viscous"`` and ``likelihood="frf"``.
+        An :class:`~bayesdsm.testsim.FRFEstimate` whose response window is
+        ``("exponential", τ)`` sets it itself. Windowed mobility or accelerance is
+        ``s^p H(s)`` and is converted to receptance by ``s^{−p}``.
     kind : {"receptance", "mobility", "accelerance"}
         Units of ``H``; converted to receptance by ``(jω)^-p``.
     model : {"viscous", "structural", "viscous+structural", "poly"}
@@ -139,12 +142,13 @@ def identify(
         raise TypeError(f"progress must be a bool; received {progress!r}")
     gen = v.rng(seed)
     forced, noise_arg = _noise_name(noise, likelihood)
-    decay = _decay(settings, model, likelihood)
+    decay = _decay(_estimate_window(H, settings), model, likelihood)
     lims = _band(band)
     n_damping = damping_count(model, p)
     meas = prepare(H, freqs, kind=kind, noise=noise_arg, n_damping=n_damping)
     if lims is not None:
         meas = _in_band(meas, lims, n_damping)
+    meas = _unwindowed_kind(meas, decay)
     Hr, f, w = meas.receptance, meas.freqs, meas.omega
     sigma0 = meas.noise_template()
     # From here on: validated receptance Hr (n_freq, n, n), f (Hz), w (rad/s), sigma0.
@@ -229,7 +233,7 @@ def identify(
     if est and likelihood == "frf":  # judged on the estimate's covariance
         adequacy = check_estimate(run.theta, lik, theta_hat, Hr, f, sigma0, model)
     else:
-        adequacy = _check(run, cand, start, likelihood, Hr, f, sigma0, model, known)
+        adequacy = _check(run, cand, start, likelihood, Hr, f, sigma0, model, known, decay)
     store_adequacy(tree, adequacy)
     if not adequacy.adequate:
         warnings.warn(
@@ -279,21 +283,18 @@ def _frf_candidate(Hr, f, w, sigma0, layout, dm, start, blocks, known, forced, d
 
 def _estimate_candidate(meas: Measurement, layout: Layout, dm, start, blocks, decay: float):
     """The estimator-aware likelihood of an FRFEstimate (:mod:`.estimate_likelihood`) at its mode."""
-    if decay:
-        raise ValueError(
-            "settings (an exponential window) with an FRFEstimate: estimate without the "
-            "exponential window, or pass its H with freqs"
-        )
     w = meas.omega
-    lik = from_measurement(meas, layout, dm.psd_lines(w))
-    starts = [_start_matrices(start, dm), modal_start(meas.receptance, w, blocks)]
+    lik = from_measurement(meas, layout, dm.psd_lines(w), decay)
+    starts = [_start_matrices(start, dm, decay)]
+    if not decay:  # the modal start reads the windowed poles
+        starts.append(modal_start(meas.receptance, w, blocks))
     theta_hat, root = frf_fit(lik, layout, dm, w, starts)
     return Candidate("estimate", lik, theta_hat, root), (
         "FRFEstimate: its H1 row covariance, with a sampled scale (noise_scale)"
     )
 
 
-def _check(run, cand: Candidate, start, likelihood: str, Hr, f, sigma0, model, known: bool):
+def _check(run, cand: Candidate, start, likelihood: str, Hr, f, sigma0, model, known: bool, decay):
     """The posterior predictive check (:func:`.adequacy.check`) of the run's draws.
 
     The FRF likelihood is checked at its mode, the DSM likelihood at its posterior mean
@@ -319,10 +320,11 @@ def _check(run, cand: Candidate, start, likelihood: str, Hr, f, sigma0, model, k
             sigma = cand.error.sigma(eta)
         ratio = float(np.median(sigma / np.abs(Hr)))
         return check(
-            Hr, f, sigma, mats, model, None, True, point, judge_misfit=frf, relative_level=ratio
-        )
+            Hr, f, sigma, mats, model, None, True, point, judge_misfit=frf, relative_level=ratio,
+            decay=decay,
+        )  # fmt: skip
     level = None if log_s is None else float(np.mean(np.exp(log_s)))
-    return check(Hr, f, sigma0, mats, model, level, known, point, judge_misfit=frf)
+    return check(Hr, f, sigma0, mats, model, level, known, point, judge_misfit=frf, decay=decay)
 
 
 def _noise_name(noise: object, likelihood: str) -> tuple[str | None, object]:
@@ -337,6 +339,46 @@ def _noise_name(noise: object, likelihood: str) -> tuple[str | None, object]:
             f"error model only"
         )
     return noise, None
+
+
+def _estimate_window(H, settings: Mapping | None) -> Mapping | None:
+    """``settings`` with the ``τ`` of an FRFEstimate's exponential response window.
+
+    An impact test's estimate records its windows (``FRFEstimate.window_response``, e.g.
+    ``("exponential", τ)``); its ``τ`` becomes ``settings["exponential_window_tau_s"]``
+    unless that is given, as in :func:`bayesdsm.criticize`. Without it the posterior
+    would be of the windowed structure, whose damping is larger by ``2M/τ``.
+    """
+    from ..testsim.estimate import FRFEstimate
+
+    if not isinstance(H, FRFEstimate) or (settings and "exponential_window_tau_s" in settings):
+        return settings
+    spec = H.window_response
+    name = spec if isinstance(spec, str) else (spec[0] if spec else None)
+    tau = H.window_parameters.get("response")
+    if name != "exponential" or not tau:
+        return settings
+    return {**(settings or {}), "exponential_window_tau_s": float(tau)}
+
+
+def _unwindowed_kind(meas: Measurement, decay: float) -> Measurement:
+    """The receptance ``H(s)``, ``s = decay + jω``, of windowed mobility or accelerance.
+
+    A record windowed by ``e^{−t/τ}`` (from rest) has the transform of the structure at
+    ``s = 1/τ + jω``: the measured FRF is ``s^p H(s)``, not ``(jω)^p H(s)``, so the
+    receptance ``H_measured/(jω)^p`` of :func:`bayesdsm._prepare.prepare` is multiplied
+    by ``(jω/s)^p``, and its noise by the modulus of that.
+    """
+    if not decay or not meas.power:
+        return meas
+    fac = ((1j * meas.omega) / (decay + 1j * meas.omega)) ** meas.power  # (F,)
+    a = np.abs(fac)
+    return dataclasses.replace(
+        meas,
+        receptance=meas.receptance * fac[:, None, None],
+        noise_std=None if meas.noise_std is None else meas.noise_std * a[:, None, None],
+        row_cov=None if meas.row_cov is None else meas.row_cov * (a**2)[:, None, None, None],
+    )
 
 
 def _decay(settings: Mapping | None, model: str, likelihood: str) -> float:

@@ -442,6 +442,44 @@ def _describe_step(step: str, r: dict) -> str:
     return f"cause **{r['cause']}**; top findings: {top}"
 
 
+def compare_tests_section(res: dict) -> list[str]:
+    """The causes as ``bayesdsm.compare_tests`` names them (forward selection, K-fold)."""
+    ct = res.get("compare_tests")
+    if not ct:
+        return []
+    L = [
+        "## The causes by `bayesdsm.compare_tests`",
+        "",
+        f"`{ct['what']}` ({ct['seconds']:.0f} s): the hammer row's modal model predicts the "
+        "30 shaker elements; effects are accepted in turn while ΔELPD over the model before "
+        "each exceeds max(4 SE, 4) (exact K-fold over blocks of 5 lines, every fitted "
+        "parameter refitted in every fold). Weighted misfit "
+        f"{ct['misfit_base']:.3f} (base) → {ct['misfit_final']:.3f} (with the causes).",
+        "",
+        "| # | effect | point | estimate [90 % interval] | ΔELPD ± SE |",
+        "|---|---|---|---|---|",
+    ]
+    rest = [f for f in ct["findings"] if not f["accepted"]]
+
+    def pm(fd):  # a failed comparison is never printed as a number
+        ok = np.isfinite(fd["delta_elpd"]) and np.isfinite(fd["se"])
+        return _pm(fd["delta_elpd"], fd["se"]) if ok else "— (failed)"
+
+    for i, fd in enumerate(f for f in ct["findings"] if f["accepted"]):
+        est = "; ".join(
+            f"{k} = {_fmt(v, 4)} [{_fmt(fd['interval'][k][0], 4)}, {_fmt(fd['interval'][k][1], 4)}]"
+            for k, v in fd["estimate"].items()
+        )
+        where = ", ".join(fd["location"]) or "—"
+        L.append(f"| {i + 1} | {fd['effect']} | {where} | {est} | {pm(fd)} |")
+    if rest:
+        L += ["", "Not accepted (ΔELPD over the final model): " + "; ".join(
+            f"{f['effect']} at {', '.join(f['location']) or '—'} {pm(f)}"
+            for f in rest
+        ) + "."]  # fmt: skip
+    return L
+
+
 def report(res: dict) -> str:
     s, cp, pm = res["signs"], res["cross_prediction"], res["per_mode"]
     L = [
@@ -456,6 +494,8 @@ def report(res: dict) -> str:
         "`A = −ω² H` in (m/s²)/N after the reader's explicit g → m/s² conversion (× 9.80665).",
         "",
         *findings(res),
+        "",
+        *compare_tests_section(res),
         "",
         "## 1. The two tests",
         "",

@@ -20,6 +20,10 @@ What the study does (public API only: ``bayesdsm``, ``bayesdsm.io``, ``bayesdsm.
    mass loading, the Hanning window's leakage bias on the shaker test), extends the model
    with them and measures the gain: the misfit and the leave-one-element-out ELPD of each
    step (:func:`loeo_chain`, ΔELPD ± SE over the 30 elements, ``compare.block_elpd``);
+   the causes themselves, their estimates, 90 % intervals and ΔELPD are those of the
+   package's ``bayesdsm.compare_tests(hammer row, shaker column)`` (:func:`cross_tests`),
+   which selects them forward by K-fold over blocks of lines; the hand-built chain is
+   kept as the step-by-step misfit decomposition and the window-reading comparison;
 5. runs ``bayesdsm.dsm`` on the 2 × 2 matrix of points {2, 3} (H(2, 3) by reciprocity),
    and ``identify`` / ``advise_dofs`` / ``diagnose`` / ``criticize`` where the package
    has them (the report says which ran).
@@ -119,6 +123,50 @@ def header_table(ham: list, sh: list) -> dict:
 
 
 # --------------------------------------------------------------------------- the cross-test chain
+
+
+def cross_tests(ham: list, sh: list, nodes: list[int]) -> dict:
+    """``bayesdsm.compare_tests`` of the hammer row (reference) and the shaker column.
+
+    Returns the causes in the order accepted, every finding (estimate, 90 % interval,
+    ΔELPD ± SE, max Pareto k), the weighted misfits and the time it took (s).
+    """
+    import time
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bd.BayesDSMWarning)
+        row = bio.assemble(ham, rows=[HAMMER_DRIVE], cols=nodes, band=BAND)
+        col = bio.assemble(sh, rows=nodes, cols=[SHAKER_DRIVE], band=BAND)
+    t0 = time.perf_counter()
+    c = bd.compare_tests(row, col, band=CMP_BAND, seed=0)
+    dt = time.perf_counter() - t0
+
+    def loc(fd):
+        return [f"{p.node}{p.direction}" for p in fd.location]
+
+    return {
+        "what": "bayesdsm.compare_tests(hammer row H(3, j), shaker column H(j, 2), "
+        f"band={list(CMP_BAND)}, seed=0)",
+        "seconds": dt,
+        "cause": c.cause,
+        "causes": [[e, [f"{p.node}{p.direction}" for p in lc]] for e, lc in c.checks["causes"]],
+        "n_accepted": c.checks["n_accepted"],
+        "misfit_base": c.checks["misfit_base"],
+        "misfit_final": c.checks["misfit_final"],
+        "findings": [
+            {
+                "effect": fd.effect,
+                "location": loc(fd),
+                "estimate": fd.estimate,
+                "interval": {k: list(v) for k, v in fd.interval.items()},
+                "delta_elpd": fd.delta_elpd,
+                "se": fd.delta_elpd_se,
+                "pareto_k_max": fd.pareto_k_max,
+                "accepted": i < c.checks["n_accepted"],
+            }
+            for i, fd in enumerate(c.findings)
+        ],
+    }
 
 
 def loeo_chain(Asc, wtc, pred, fit_fold, names, *, sign, tau, start, optima, nfev) -> dict:
@@ -535,6 +583,7 @@ def main(argv: list[str] | None = None) -> dict:
             x_scale=xs, free=free, keep=keep, hanning=htab, kind=KIND, max_nfev=nfev,
         )  # fmt: skip
 
+    res["compare_tests"] = cross_tests(ham, sh, nodes)
     res["cross_prediction"]["loeo"] = loeo_chain(
         Asc,
         wtc,

@@ -26,6 +26,7 @@ import pytest
 import bayesdsm as bd
 from bayesdsm import io as bio
 from bayesdsm.criticism.crosstests import cross_model
+from bayesdsm.criticism.modal_effects import State
 
 
 def _data_dir() -> Path | None:
@@ -53,16 +54,29 @@ def _tests(nodes):
 
 
 class Injector:
-    """Inject one effect into the shaker column (other), exactly or through the model."""
+    """Inject one effect into the shaker column (other), exactly or through the model.
 
-    def __init__(self, row, col, nodes, band):
+    The injections through the model add ``P(s + effect) − P(s)`` to the measurement,
+    where ``s`` is the model ``compare_tests`` fitted to the uninjected records (force
+    gain, attachment, record length, ...). At that state the model's peaks sit where
+    the measured peaks are; at the bare base model (no attachment) they do not, and a
+    frequency shift made there is a dipole beside the measured peak, not a move of it
+    (a 20 g sensor injected at the base state was estimated at +4.5 g).
+    """
+
+    def __init__(self, row, col, nodes, band, null=None):
         self.row, self.col, self.nodes, self.band = row, col, nodes, band
         cm, Y, w, info = cross_model(row, col, band=band)
-        P = cm.predict(info["state"])
-        # base of the model-made injections: the prediction with the force gain fitted
-        g = np.real(np.sum(w[:, None] ** 2 * np.conj(P) * Y)) / np.sum(w[:, None] ** 2 * np.abs(P) ** 2)
-        self.cm, self.keep = cm, info["keep"]
-        self.state = info["state"].with_values(("gain",), [g])
+        if null is None:
+            P = cm.predict(info["state"])
+            g = np.real(np.sum(w[:, None] ** 2 * np.conj(P) * Y)) / np.sum(
+                w[:, None] ** 2 * np.abs(P) ** 2
+            )
+            state = info["state"].with_values(("gain",), [g])
+        else:
+            e = null.extended
+            state = State(e["q"], e["gain_per_point"], e["delay_per_point_s"], e["u"])
+        self.cm, self.keep, self.state, self.Y, self.w = cm, info["keep"], state, Y, w
 
     def __call__(self, kind, point, value):
         H, f = self.col.H.copy(), self.col.freqs
@@ -73,8 +87,8 @@ class Injector:
         else:
             s = self.state
             s2 = {
-                "roving_mass": lambda: s.with_values(("m_sensor",), [value]),
-                "window": lambda: s.with_values(("shift",), [-1.0 / value]),
+                "roving_mass": lambda: s.with_values(("m_sensor",), [s.q[3] + value]),
+                "window": lambda: s.with_values(("shift",), [s.q[5] - 1.0 / value]),
                 "truncation": lambda: replace(s, u=1.0 / value),
             }[kind]()
             H[self.keep, :, 0] += self.cm.predict(s2) - self.cm.predict(s)
@@ -102,15 +116,15 @@ def _named(c, kind, point, nodes):
 
 
 @pytest.fixture(scope="module")
-def small():
-    row, col, nodes = _tests(SMALL)
-    return row, col, nodes, Injector(row, col, nodes, SMALL_BAND)
+def null_small():
+    row, col, _ = _tests(SMALL)
+    return bd.compare_tests(row, col, band=SMALL_BAND, seed=0)
 
 
 @pytest.fixture(scope="module")
-def null_small(small):
-    row, col, _, _ = small
-    return bd.compare_tests(row, col, band=SMALL_BAND, seed=0)
+def small(null_small):
+    row, col, nodes = _tests(SMALL)
+    return row, col, nodes, Injector(row, col, nodes, SMALL_BAND, null_small)
 
 
 def test_null_names_the_known_real_causes(null_small):
@@ -259,20 +273,34 @@ def _seeded_cases(seed, n):
     return out
 
 
+def truth(null, kind, point, value, nodes):
+    """The value an injection's 90 % interval must cover (the convention of the set).
+
+    An injection is made on top of real records that already differ from the model:
+    each point has its own real gain (5-8 %) and delay, and the roving-mass and window
+    candidates have their own estimates on the uninjected records. The injected value
+    is relative to that: a gain multiplies the point's own gain on the uninjected
+    records' final model (``checks["point_gain"]``), a delay adds to its own delay, a
+    sensor mass or a window's decay rate adds to the uninjected records' estimate of
+    that effect. A truncation replaces the record length (a record cut at T is cut at T).
+    """
+    if kind == "gain":
+        return value * null.checks["point_gain"][nodes.index(point)]
+    if kind == "delay":
+        return value + null.checks["point_delay_s"][nodes.index(point)]
+    effect, key, conv = EXPECT[kind]
+    if kind == "truncation":
+        return conv(value)
+    own = next((f.estimate[key] for f in null.findings if f.effect == effect), 0.0)
+    return conv(value) + own
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured (10 of these 12 seeded cases, 12-point subset, before the leakage "
-    "grid start): the channel effects are named at the right point in 6 of 6 (gain 2.5, "
-    "polarity x2, delay x3) and covered in 4 of 6 (a point's own real gain mismatch, ~5-8 %, "
-    "biases its gain); the effects injected through the modal model are missed in 4 of 4 "
-    "(roving mass 11.5 g and 26 g, exponential window tau 0.48 s, record truncated at 0.20 s): "
-    "named 6/10, covered 4/10",
-)
-def test_seeded_injections_named_and_covered(small):
+def test_seeded_injections_named_and_covered(small, null_small):
     """Every injection named at its point; the 90 % interval covers it in ≥ 80 % of cases.
 
     On the 12-point subset (a full 30-point case takes minutes on a loaded machine).
+    Covered: the interval holds :func:`truth` (the injection on the records' own value).
     """
     row, _, nodes, inject = small
     cases = _seeded_cases(13, 12)
@@ -283,11 +311,18 @@ def test_seeded_injections_named_and_covered(small):
         if fd is None:
             continue
         named += 1
-        key, conv = EXPECT[kind][1], EXPECT[kind][2]
-        lo, hi = fd.interval[key]
-        covered += lo <= conv(value) <= hi
+        lo, hi = fd.interval[EXPECT[kind][1]]
+        covered += lo <= truth(null_small, kind, point, value, nodes) <= hi
     assert named == len(cases)
     assert covered >= 0.8 * len(cases)
+
+
+def test_save_writes_a_modal_critique(null_small, tmp_path):
+    """Critique.save of a compare_tests result: its report and a PNG of the misfits."""
+    paths = null_small.save(tmp_path)
+    assert [p.name for p in paths] == ["criticism.md", "criticism_misfit.png"]
+    assert paths[0].read_text().startswith("# Comparison of two tests (modal model)")
+    assert paths[1].read_bytes()[:4] == b"\x89PNG"
 
 
 def test_compare_tests_is_exported():

@@ -55,6 +55,12 @@ def test_study_quick(quick):
     assert all(s > 0 for s in res["fits"]["hammer"]["sigma_per_s"])
     # the window shift of the hammer test: tau from the header (100 % of a 1 s record)
     assert res["cross_prediction"]["window"]["tau_s"] == pytest.approx(1.0)
+    # the causes come from bayesdsm.compare_tests: the force cell's sign first (a gain
+    # near -0.9 at the shaker's point 2), the report prints its table
+    ct = res["compare_tests"]
+    assert ct["causes"][0] == ["channel_gain", ["2+Z"]]
+    assert -1.1 < ct["findings"][0]["estimate"]["gain"] < -0.7
+    assert "## The causes by `bayesdsm.compare_tests`" in (tmp_path / "ufsc_beam.md").read_text()
 
 
 def test_study_loeo(quick):

@@ -12,6 +12,7 @@ and the selection is :mod:`bayesdsm.criticism.selection`.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
+from dataclasses import replace
 
 import numpy as np
 
@@ -20,7 +21,7 @@ from ..io import Dof, FRFData
 from ..modal import fit_modes, hanning_table, mass_normalise, peaks
 from . import blocks as bk
 from .critique import Critique, Finding
-from .modal_effects import CrossModel, State
+from .modal_effects import CrossModel, State, point_delay, point_gain
 from .selection import Candidate, Selector
 
 #: Effects ``compare_tests`` considers.
@@ -168,6 +169,10 @@ def findings(sel: Selector, cands: list[Candidate], points, fixed, gen, final=No
                 r = now / ref
                 est = {"gain": float(now)}
                 iv = {"gain": tuple(float(x) for x in sorted((iv["gain"][0] * r, iv["gain"][1] * r)))}
+        elif final is not None and c.kind == "global":
+            # refitted with the later causes: reported at the final values, intervals moved
+            c = replace(c, full=final.values(c.names), folds=c.folds + final.values(c.names) - c.full)
+            est, iv = _estimate(c, points)
         _, cov, _ = bk.jackknife(c.full, c.folds)
         k = _pareto(sel, c, cov, gen)
         R0 = sel.resid(sel.cm.predict(c.prev))
@@ -183,7 +188,7 @@ def _pareto(sel: Selector, c: Candidate, cov: np.ndarray, gen) -> float:
 
     def pred(th):
         if c.kind == "global":
-            return cm.predict(prev.with_values(c.names, th))
+            return cm.predict(c.state.with_values(c.names, th))
         if c.kind == "joint_delay":
             return P0 * np.exp(-2j * np.pi * cm.freqs[:, None] * th[0])
         P = P0.copy()
@@ -312,6 +317,9 @@ def compare_tests(
         ``checks["causes"]``: every accepted ``(effect, location)`` in order; ``findings``:
         the accepted ones (ΔELPD over the model before each), then the candidates of the
         last round (ΔELPD over the final model); locations are ``Dof`` s of ``other``;
+        ``checks["point_gain"]``, ``checks["point_delay_s"]`` (n_points,): the least-squares
+        gain and delay of every element of ``other`` on the final model (each point's own
+        mismatch, named or not);
         ``base``: the reference's :class:`bayesdsm.modal.ModalModel`; ``extended``: the
         final parameters (dict). ``other``'s Hann window (from its headers) is in the
         base model.
@@ -359,6 +367,10 @@ def compare_tests(
         "n_accepted": na,
         "failed_models": failed,
         "notes": notes,
+        # each point's own mismatch on the final model (closed form; 1 and 0 where the
+        # final model explains the element): the baseline an injected effect adds to
+        "point_gain": point_gain(Y, P1, w, sel.all),
+        "point_delay_s": point_delay(Y, P1, w, f, sel.all),
     }
     return Critique(
         cause=fds[0].effect if na else "none",
@@ -368,5 +380,11 @@ def compare_tests(
         checks=checks,
         settings=dict(settings or {}),
         limits=CROSS_LIMITS,
-        curves={"freqs": f, "elpd_gain": {}, "blocks": sel.blocks},
+        curves={
+            "freqs": f,
+            "elpd_gain": {},
+            "blocks": sel.blocks,
+            "misfit_base": np.sqrt(np.mean(np.abs(sel.resid(P0)) ** 2, axis=1)),
+            "misfit_final": np.sqrt(np.mean(np.abs(sel.resid(P1)) ** 2, axis=1)),
+        },
     )

@@ -26,11 +26,11 @@ import numpy as np
 from .. import _validate as v
 from ..io import FRFData
 from ..modal import fit_modes, mass_normalise, peaks
-from ..modal._basis import jw_power
+from ..modal._basis import design, jw_power, realify
 from . import blocks as bk
 from .critique import Critique
 from .crosstests import _band, _vector, effects_arg, findings, match
-from .modal_effects import State
+from .modal_effects import DELAY_GRID, State
 from .selection import Candidate, Selector
 
 SINGLE_EFFECTS = ("channel_delay", "roving_mass")
@@ -54,16 +54,42 @@ MASS_GRID = np.linspace(-0.02, 0.06, 41)
 
 
 class _SelfModel:
-    """The modal fit of the vector itself, with per-point gain, delay and sensor mass."""
+    """The modal fit of the vector itself, with per-point gain, delay and sensor mass.
 
-    def __init__(self, fit, model, f, kind):
-        self.fit, self.freqs, self.kind = fit, f, kind
+    A point with a delay ``τ_p`` keeps its real residues and residual terms refitted
+    to ``Y_p e^{+jωτ_p}`` (linear least squares on the fit's shared poles): a delay
+    read off residues fitted to the delayed element would be read against residues
+    that already absorbed what they could of it (the real part of ``e^{−jω_rτ}`` at
+    each mode).
+    """
+
+    def __init__(self, fit, model, f, kind, Y):
+        self.fit, self.freqs, self.kind, self.Y = fit, f, kind, Y
         w = 2 * np.pi * f
         p = v.KIND_POWER[kind]
         self.fac, self.w = jw_power(w, p), w
         self.res = fit.lower * jw_power(w, p - 2)[:, None] + fit.upper * self.fac[:, None]
         phi2 = model.shapes**2
         self.dphi2 = phi2 - phi2.mean(axis=1, keepdims=True)  # (n_modes, n_points)
+        #: the basis of every element, (n_freq, n_modes + 2), and its weighted real form
+        self.B = design(fit.natural_hz, fit.zeta, w, p)
+        self.Bw = realify(self.B * fit.weights[:, None])
+
+    def refit(self, tau: np.ndarray, lines: np.ndarray) -> np.ndarray:
+        """Prediction (n_freq, n_points, n_tau) of each element with delay ``tau`` (s).
+
+        ``tau``: (n_tau,) for every element, or (n_points, n_tau) per element. Residues
+        and residual terms refitted on ``lines`` to ``Y e^{+jωτ}``, then delayed:
+        ``B x(τ) e^{−jωτ}`` on every line.
+        """
+        tau = np.broadcast_to(tau, (self.Y.shape[1], np.shape(tau)[-1]))
+        rot = np.exp(2j * np.pi * self.freqs[:, None, None] * tau[None])  # (n_freq, n_p, n_tau)
+        wt = self.fit.weights[lines, None, None]
+        T = self.Y[lines, :, None] * rot[lines] * wt  # (n_l, n_p, n_tau)
+        Bw = realify(self.B[lines] * self.fit.weights[lines, None])
+        x = np.linalg.lstsq(Bw, realify(T).reshape(Bw.shape[0], -1), rcond=None)[0]
+        P = (self.B @ x).reshape(self.freqs.size, *T.shape[1:])
+        return P / rot
 
     def modal(self, m: np.ndarray) -> np.ndarray:
         """Prediction for sensor masses ``m`` (n_m,), shape (n_m, n_freq, n_points)."""
@@ -75,12 +101,25 @@ class _SelfModel:
 
     def predict(self, s: State) -> np.ndarray:
         P = self.modal(np.array([s.q[3]]))[0]
-        return s.g * np.exp(-2j * np.pi * self.freqs[:, None] * s.tau) * P
+        for p in np.flatnonzero(s.tau):
+            P[:, p] = self.refit(s.tau[p : p + 1], np.ones(self.freqs.size, bool))[:, p, 0]
+        return s.g * P * np.where(s.tau != 0, 1.0, np.exp(-2j * np.pi * self.freqs[:, None] * s.tau))
 
 
 class _SelfSelector(Selector):
-    def global_candidate(self, name, state, cur_elpd, P_cur):
-        """The roving sensor's mass: grid and parabola on the training lines of each fold."""
+    def point_candidates(self, name, state, cur_elpd, P_cur, skip):
+        """The joint delay as for two tests; a point's delay with its residues refitted."""
+        out = super().point_candidates(name, state, cur_elpd, P_cur, skip)
+        if name != "channel_delay":
+            return out
+        skip = set(skip) | set(np.flatnonzero(state.tau))
+        return [c for c in out if c.kind != "point"] + [_delay_candidate(self, state, cur_elpd, skip)]
+
+    def global_candidate(self, name, state, cur_elpd, P_cur, joint=()):
+        """The roving sensor's mass: grid and parabola on the training lines of each fold.
+
+        ``joint`` is unused: the mass is the only global effect of one test.
+        """
         Y, w = self.Y, self.w
         s2 = bk.scales(self.resid(P_cur), self.all)
         per_line = np.concatenate(  # (n_m, n_freq), in chunks of the grid to bound memory
@@ -104,11 +143,64 @@ class _SelfSelector(Selector):
         folds = np.array([[best(self.blocks != k)] for k in range(self.K)])
         names = ("m_sensor",)
         elpd = bk.kfold(
-            lambda k: self.resid(self.cm.predict(state.with_values(names, folds[k]))), self.blocks
+            lambda k: self.resid(
+                self.fold_points(self.cm.predict(state.with_values(names, folds[k])), k)
+            ),
+            self.blocks,
         )
         d, se = bk.compare(elpd, cur_elpd, self.blocks)
         st = state.with_values(names, full)
         return Candidate(name, "global", None, names, full, folds, elpd, st, d, se)
+
+
+def _delay_candidate(sel: _SelfSelector, state: State, cur_elpd: np.ndarray, skip) -> Candidate:
+    """The best point's delay, each element's residues refitted with it (:class:`_SelfModel`).
+
+    Full data: a grid (:data:`DELAY_GRID`) and a parabola per element. Each fold: the
+    residues and the delay refitted on its training lines (a local grid around the
+    full-data delay); the base's residues are refitted per fold too (delay 0), so both
+    sides of the comparison hold the element's residues out.
+    """
+    cm, b, K = sel.cm, sel.blocks, sel.K
+    n_p = sel.Y.shape[1]
+
+    def best(lines, grid):  # grid (n_tau,) or (n_p, n_tau), uniform steps
+        grid = np.broadcast_to(grid, (n_p, np.shape(grid)[-1]))
+        P = cm.refit(grid, lines)  # (n_freq, n_p, n_tau)
+        c = np.sum(np.abs(sel.w[lines, None, None] * (sel.Y[lines, :, None] - P[lines])) ** 2, axis=0)
+        i = np.clip(np.argmin(c, axis=1), 1, grid.shape[1] - 2)
+        cols = np.arange(n_p)
+        y0, y1, y2 = c[cols, i - 1], c[cols, i], c[cols, i + 1]
+        den = y0 - 2 * y1 + y2
+        off = np.where(den > 0, 0.5 * (y0 - y2) / np.where(den > 0, den, 1.0), 0.0)
+        return grid[cols, i] + np.clip(off, -1, 1) * (grid[:, 1] - grid[:, 0])
+
+    full = best(sel.all, DELAY_GRID)
+    h = DELAY_GRID[1] - DELAY_GRID[0]
+    local = np.arange(-5, 6) * h
+    folds = np.empty((K, n_p))
+    base_k, cand_k = [], []
+    for k in range(K):
+        tr = b != k
+        folds[k] = best(tr, full[:, None] + local[None])  # near each full-data delay
+        P0 = cm.refit(np.zeros(1), tr)[..., 0]
+        P1 = cm.refit(folds[k][:, None], tr)[..., 0]
+        base_k.append(sel.fold_points(P0 * state.g, k))
+        cand_k.append(sel.fold_points(P1 * state.g, k))
+    e0 = bk.kfold(lambda k: sel.resid(base_k[k]), b)
+    e1 = bk.kfold(lambda k: sel.resid(cand_k[k]), b)
+    tot = bk.block_sums(e1 - e0, b).sum(axis=0)
+    tot[list(skip)] = -np.inf
+    p = int(np.argmax(tot))
+    el0, el1 = cur_elpd.copy(), cur_elpd.copy()
+    el0[:, p], el1[:, p] = e0[:, p], e1[:, p]
+    d, se = bk.compare(el1, el0, b)
+    tau = state.tau.copy()
+    tau[p] = full[p]
+    st = replace(state, tau=tau)
+    return Candidate(
+        "channel_delay", "point", p, ("value",), full[p : p + 1], folds[:, p : p + 1], el1, st, d, se
+    )
 
 
 def _predict_many(cm: _SelfModel, s: State, m: np.ndarray) -> np.ndarray:
@@ -159,9 +251,10 @@ def criticize_measured(
     psi_dd = fit.residues[:, pts.index(drive)]
     flip = -1.0 if np.sum(psi_dd < 0) > psi_dd.size / 2 else 1.0  # shapes of a reversed test
     model = mass_normalise(replace(fit, residues=flip * fit.residues), drive, points=pts)
-    cm = _SelfModel(fit, model, f, data.kind)
+    cm = _SelfModel(fit, model, f, data.kind, Y)
     w = fit.weights
     sel = _SelfSelector(cm, Y, w, n_bl, names)  # type: ignore[arg-type]
+    sel.refit_joint = False  # the sensor mass is a grid fit, kept at its value once accepted
     state0 = State.neutral(len(pts))
     acc, rest, final, _, _, failed = sel.run(state0, n_causes)
     fds = findings(sel, acc + rest, pts, fixed, gen)
@@ -194,7 +287,13 @@ def criticize_measured(
         extended=ext,
         checks=checks,
         limits=SINGLE_LIMITS,
-        curves={"freqs": f, "elpd_gain": {}, "blocks": sel.blocks},
+        curves={
+            "freqs": f,
+            "elpd_gain": {},
+            "blocks": sel.blocks,
+            "misfit_base": np.sqrt(np.mean(np.abs(sel.resid(P0)) ** 2, axis=1)),
+            "misfit_final": np.sqrt(np.mean(np.abs(sel.resid(cm.predict(final))) ** 2, axis=1)),
+        },
     )
 
 

@@ -48,6 +48,9 @@ BOUNDS = {
     "shift": (-20.0, 20.0),
     "u": (0.0, 20.0),
 }
+#: Record lengths (s) of the start grid of a truncation fit: the cost has a narrow valley
+#: in ``u = 1/T`` (a 0.3 s record is missed by a start at 0.2 s or 0.5 s).
+RECORD_GRID_S = np.geomspace(0.05, 5.0, 61)
 #: Grid of the per-channel delay search (s): ±3 ms in 20 µs steps, refined by a parabola.
 DELAY_GRID = np.linspace(-3e-3, 3e-3, 301)
 
@@ -143,6 +146,20 @@ class CrossModel:
             sig = np.interp(np.maximum(sig, x[0]), x, y)
         return W2j, sig
 
+    def _trunc_parts(self, s: State):
+        """Per-mode pieces of :meth:`truncation`: ``λ`` and ``B`` (2, n_modes, n_points, n_freq)."""
+        W2j, sig = self.poles(s)
+        wd = np.sqrt(np.maximum(W2j - sig[:, None] ** 2, 1e-12))[..., None]
+        k = {"receptance": 0, "mobility": 1, "accelerance": 2}[self.kind]
+        shp = self.model.shapes
+        d = self.model.index(self.drive, "drive")
+        amp = (shp * shp[:, [d]])[:, self.cols] * s.q[4]  # (n_modes, n_points)
+        jw = 2j * np.pi * self.freqs
+        lam = np.stack([-sig[:, None, None] + 1j * sgn * wd for sgn in (1.0, -1.0)])
+        sgn = np.array([1.0, -1.0])[:, None, None, None]
+        B = amp[..., None] * lam**k / (2j * sgn * wd * (jw - lam))  # (2, r, p, f)
+        return lam, B, jw
+
     def truncation(self, s: State, du: bool = False):
         """The loss of a record truncated at ``T = 1/u`` (module docstring), (n_freq, n_points).
 
@@ -151,21 +168,22 @@ class CrossModel:
         if s.u <= 0:
             z = np.zeros((self.freqs.size, self.cols.size), complex)
             return (z, z) if du else z
-        W2j, sig = self.poles(s)
-        wd = np.sqrt(np.maximum(W2j - sig[:, None] ** 2, 1e-12))[..., None]
-        k = {"receptance": 0, "mobility": 1, "accelerance": 2}[self.kind]
-        shp = self.model.shapes
-        d = self.model.index(self.drive, "drive")
-        amp = (shp * shp[:, [d]])[:, self.cols] * s.q[4]  # (n_modes, n_points)
-        jw = 2j * np.pi * self.freqs
-        out = dout = 0
-        for sgn in (1.0, -1.0):
-            lam = -sig[:, None, None] + 1j * sgn * wd  # (n_modes, n_points, 1)
-            term = np.exp((lam - jw) / s.u) * lam**k / (2j * sgn * wd * (jw - lam))
-            out = out - np.einsum("rp,rpf->fp", amp, term)
-            if du:
-                dout = dout + np.einsum("rp,rpf->fp", amp, term * (lam - jw)) / s.u**2
-        return (out, dout) if du else out
+        lam, B, jw = self._trunc_parts(s)
+        term = np.exp((lam - jw) / s.u) * B
+        out = -np.einsum("srpf->fp", term)
+        if du:
+            return out, np.einsum("srpf->fp", term * (lam - jw)) / s.u**2
+        return out
+
+    def truncation_many(self, s: State, T: np.ndarray) -> np.ndarray:
+        """:meth:`truncation` at every record length ``T`` (n_T,) s, shape (n_T, n_freq, n_points).
+
+        ``e^{(λ − jω)T} = e^{λT} e^{−jωT}``: one product of the per-mode factors.
+        """
+        lam, B, jw = self._trunc_parts(s)
+        E = np.exp(lam[None, ..., 0] * T[:, None, None, None])  # (n_T, 2, r, p)
+        out = -np.einsum("tsrp,srpf->tfp", E, B)
+        return out * np.exp(-jw[None, :, None] * T[:, None, None])
 
     def predict(self, s: State) -> np.ndarray:
         """``P`` (n_freq, n_points) of the state ``s``."""
@@ -227,11 +245,10 @@ def fit_global(
     lo = np.array([BOUNDS[n][0] for n in names])
     hi = np.array([BOUNDS[n][1] for n in names])
     x0 = np.clip(state.values(names), lo, hi)
-    if "u" in names:  # start at the best of a grid of record lengths: the gradient in u
-        i = names.index("u")  # vanishes at long records, so a local start stalls there
-        grid = 1.0 / np.array([0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0])
-        cost = [np.sum(both(np.where(np.arange(x0.size) == i, u, x0))["r"] ** 2) for u in grid]
-        x0[i] = grid[int(np.argmin(cost))]
+    if "u" in names:  # start at the best of a fine grid of record lengths (start_u)
+        i = names.index("u")
+        s0 = state.with_values(names, x0)
+        x0[i] = start_u(cm, Y, W, s0, fac, x0[i])
     sol = least_squares(
         lambda x: both(x)["r"].ravel(),
         x0,
@@ -242,6 +259,35 @@ def fit_global(
     )
     m = both(sol.x)
     return sol.x, m["J"], m["r"]
+
+
+def start_u(cm: CrossModel, Y: np.ndarray, W: np.ndarray, s: State, fac: np.ndarray, u0: float) -> float:
+    """Best ``u = 1/T`` of a grid of record lengths and ``u0`` (the others at ``s``).
+
+    The cost is a comb in ``T``: ``e^{−jωT}`` turns by 2π when ``T`` moves by
+    ``1/f``, so its valleys are about ``0.2/f_max`` s wide and a local start misses
+    them (a 0.3 s record is not found from 0.29 s on a 300 Hz band). The grid steps by
+    ``0.5/f_max`` over 0.05 s to ``1.05/Δf`` (a record cannot be truncated past its own
+    length ``1/Δf``), then each grid point's neighbourhood is the least-squares
+    problem's.
+    """
+    f = cm.freqs
+    df = float(np.median(np.diff(f))) if f.size > 1 else 1.0
+    T_max = max(1.05 / df, 0.1)
+    T = np.arange(0.05, T_max, 0.5 / f[-1])
+    P0 = cm._modal(s, jac=False)[0]
+    base = W * (Y - fac * P0)
+
+    def cost(u):
+        return float(np.sum(np.abs(base - W * fac * cm.truncation(replace(s, u=u))) ** 2))
+
+    best_u, best = u0, cost(u0)
+    for chunk in np.array_split(T, max(1, T.size * Y.size // 2_000_000)):
+        c = np.sum(np.abs(base[None] - W * fac * cm.truncation_many(s, chunk)) ** 2, axis=(1, 2))
+        j = int(np.argmin(c))
+        if c[j] < best:
+            best_u, best = 1.0 / chunk[j], float(c[j])
+    return best_u
 
 
 def linearised_folds(

@@ -80,3 +80,36 @@ def markdown(c) -> str:
     lines += [f"- {t}" for t in c.limits]
     lines.append("")
     return "\n".join(lines)
+
+
+def save(c, directory) -> list:
+    """Write ``criticism.md`` and ``criticism_misfit.png`` into ``directory``; return the paths.
+
+    The plot: RMS over the elements of the weighted residual ``w_ℓ |Y − P|`` of the
+    base model and of the model with every accepted cause, against frequency (Hz);
+    the weight ``w_ℓ`` is ``1 / RMS over points of |Y|``, so 1 is a 100 % misfit.
+    """
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    cv = c.curves
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    if "misfit_base" in cv:
+        ax.semilogy(cv["freqs"], cv["misfit_base"], lw=0.8, label="base model")
+        ax.semilogy(cv["freqs"], cv["misfit_final"], lw=0.8, label="with the causes")
+        ax.legend(fontsize=8)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("weighted residual (RMS over elements)")
+    fig.tight_layout()
+    png = d / "criticism_misfit.png"
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+    md = markdown(c) + "\n## Plots\n\n![misfit](criticism_misfit.png)\n"
+    (d / "criticism.md").write_text(md)
+    return [d / "criticism.md", png]

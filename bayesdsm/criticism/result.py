@@ -125,6 +125,10 @@ class Critique:
 
     def save(self, directory) -> list:
         """Write ``criticism.md`` and its plots (PNG) to ``directory``; return the paths."""
+        if self.checks.get("model") == "modal":  # compare_tests, criticize of a row/column
+            from .modal_report import save as modal_save
+
+            return modal_save(self, directory)
         from .report import save
 
         return save(self, directory)

@@ -173,22 +173,26 @@ def test_injected_channel_effect_is_named_at_its_point(small, kind, point, value
     assert fd.estimate[key] == pytest.approx(value, rel=0.2)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured: criticize(FRFData row) of the 12-point hammer row with a 0.4 ms delay "
-    "injected at 19:+Z accepts no channel_delay at 19:+Z (StopIteration: no accepted "
-    "finding there); not yet diagnosed",
-)
+@pytest.mark.slow
 def test_criticize_row_dispatch_names_a_delay_at_its_point(small):
-    """criticize(FRFData row): one test sees a delay (real residues cannot absorb it)."""
+    """criticize(FRFData row): one test sees a delay once the point's residues are refitted.
+
+    A delay is absorbed by free complex residues; the row's fit has real residues,
+    which absorb what they can of it (the real part of ``e^{−jω_rτ}`` at each mode:
+    the residues of point 19 shrink by up to 60 % with 0.4 ms). Read off those fitted
+    residues the delay was not found; the candidate refits the point's real residues
+    with each trial delay (``measured._SelfModel.refit``).
+    """
     row, _, nodes, _ = small
     H = row.H.copy()
     H[:, 0, nodes.index(19)] *= np.exp(-2j * np.pi * row.freqs * 4e-4)
     c = bd.criticize(replace(row, H=H), seed=0)
     assert c.checks["model"] == "modal"
-    fd = next(f for f in c.findings[: c.checks["n_accepted"]] if f.location == (bio.Dof(19, "+Z"),))
+    p19 = (bio.Dof(19, "+Z"),)
+    fd = next(f for f in c.findings[: c.checks["n_accepted"]] if f.location == p19)
     assert fd.effect == "channel_delay"
-    assert fd.estimate["delay_s"] == pytest.approx(4e-4, rel=0.1)
+    lo, hi = fd.interval["delay_s"]
+    assert lo <= 4e-4 <= hi
     assert "absorbed by that point's residues" in c.report()
 
 

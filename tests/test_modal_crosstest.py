@@ -159,3 +159,34 @@ def test_validation_names_the_argument(rng):
         bm.predict_column({"phi": 1}, f, drive=2, fixed=3)
     with pytest.raises(ValueError, match="record_s"):
         bm.hanning_table(0.0)
+
+
+def test_roving_sensor_mass_against_the_exact_structural_modification():
+    """The roving-mass model (first-order pole shift, shapes kept) against an exact one.
+
+    Independent computation: a mass ``m`` moved from the fixed point ``s`` (first test)
+    to the response point ``j`` (second test) changes the dynamic stiffness by
+    ``ΔZ = −ω² m (e_j e_jᵀ − e_s e_sᵀ)``; for any FRF matrix ``H`` of the points,
+    ``H' = H − H_{:,u} D (I + H_{uu} D)⁻¹ H_{u,:}`` with ``u = (j, s)``, ``D = ΔZ_uu``
+    (Woodbury), exact. The model must carry most of the change it makes (bound: its
+    error ≤ 15 % of the change, for ``m φ² ≤ 0.02`` and ζ = 1 %: the neglected shape change
+    is first order in ``m φ²`` off resonance, the pole error second order).
+    """
+    fr, z = np.array([20.0, 55.0, 110.0]), np.full(3, 0.01)
+    phi = np.array([[0.8, 0.5, -0.3], [0.6, -0.7, 0.4], [0.3, 0.6, 0.9]])  # (modes, points)
+    model = bm.ModalModel(fr, z, phi, points=("d", "s", "j"))
+    f = np.linspace(5.0, 150.0, 2901)
+    w = 2 * np.pi * f
+    W = 2 * np.pi * fr
+    H = np.einsum("ra,rb,fr->fab", phi, phi, 1 / (W**2 - w[:, None] ** 2 + 2j * z * W * w[:, None]))
+    m = 0.02
+    u = [2, 1]
+    D = -(w**2)[:, None, None] * np.diag([m, -m])[None]
+    inner = np.linalg.inv(np.eye(2)[None] + H[:, u][:, :, u] @ D)
+    Hx = H - H[:, :, u] @ D @ inner @ H[:, u, :]
+    exact, base = Hx[:, 2, 0], H[:, 2, 0]
+    pred = bm.predict_column(model, f, drive="d", fixed="s", kind="receptance", m_sensor=m)[:, 2]
+    change = np.linalg.norm(exact - base)
+    assert np.linalg.norm(pred - exact) < 0.15 * change
+    # and the change is not negligible (the check has something to check)
+    assert change > 0.05 * np.linalg.norm(base)

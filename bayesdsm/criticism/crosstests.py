@@ -328,7 +328,13 @@ def compare_tests(
     -----
     Model, likelihood and scores: :mod:`bayesdsm.criticism.modal_effects`,
     :mod:`bayesdsm.criticism.blocks`. An effect is accepted when its ΔELPD over the
-    current model exceeds ``max(4 SE, 4)``. What one test cannot separate and the
+    current model exceeds ``max(4 SE, 4)``. Both sides of a comparison are held out:
+    the accepted global effects' parameters are refitted with the candidate's in every
+    fold, and refitted without it for the current model (a point effect is scored with
+    the global parameters at their full-data values on both sides). When no single
+    effect is clear, every pair of global effects is fitted jointly and the best clear
+    pair is accepted together (a truncated record's ripples move with the poles that
+    an attachment moves; neither shows alone). What one test cannot separate and the
     second does: :data:`CROSS_LIMITS` (in the report).
     """
     n_bl = v.positive_int(block_lines, "block_lines")

@@ -45,7 +45,9 @@ SINGLE_LIMITS = (
     "An attachment fixed during the whole test moves every pole alike: absorbed by the "
     "poles; a second test without it shows it (compare_tests: attachment).",
     "A delay would be absorbed by free complex residues; this fit's residues are real, "
-    "so a channel delay shows as a phase linear in frequency.",
+    "so a channel delay shows as a phase linear in frequency. The real residues still "
+    "absorb the real part of exp(-j w_r tau) at each mode, so a point's delay is read "
+    "with that point's residues refitted for each trial delay.",
     "The base model's poles and residues are fitted once on every line; the K-fold over "
     "blocks of lines refits only each effect's parameters and the scales.",
 )

@@ -7,6 +7,11 @@ current model (each K times, without one block of lines), score it
 effect in the model until no candidate is clear. A channel effect is fitted at every
 point at once (one gain or delay per element: closed form or grid, vectorised over
 the points) and the best point is the candidate.
+
+Every parameter fitted is held out: a global candidate is fitted jointly with the
+global effects already accepted, in every fold, and compared with the current model
+refitted the same way (:meth:`Selector.current`). When no single effect is clear,
+pairs of global effects are tried jointly (:meth:`Selector.pairs`).
 """
 
 from __future__ import annotations

@@ -264,30 +264,35 @@ def fit_global(
 def start_u(cm: CrossModel, Y: np.ndarray, W: np.ndarray, s: State, fac: np.ndarray, u0: float) -> float:
     """Best ``u = 1/T`` of a grid of record lengths and ``u0`` (the others at ``s``).
 
-    The cost is a comb in ``T``: ``e^{−jωT}`` turns by 2π when ``T`` moves by
-    ``1/f``, so its valleys are about ``0.2/f_max`` s wide and a local start misses
-    them (a 0.3 s record is not found from 0.29 s on a 300 Hz band). The grid steps by
-    ``0.5/f_max`` over 0.05 s to ``1.05/Δf`` (a record cannot be truncated past its own
-    length ``1/Δf``), then each grid point's neighbourhood is the least-squares
-    problem's.
+    The cost is a comb in ``T``: ``e^{(λ−jω)T}`` turns by ``ω_r δT`` when ``T`` moves
+    by ``δT``, so its valleys are about ``1/(4 f_max)`` s wide and a local start misses
+    them (a 0.3 s record is not found from 0.29 s on a 300 Hz band, nor a 0.2005 s one
+    on a 1.7 ms grid). The grid steps by ``0.15/f_max`` over 0.05 s to ``1.05/Δf`` (a
+    record cannot be truncated past its own length ``1/Δf``), scored on at most 4
+    elements (evenly spread); its 8 best record lengths are scored on every element.
     """
     f = cm.freqs
     df = float(np.median(np.diff(f))) if f.size > 1 else 1.0
-    T_max = max(1.05 / df, 0.1)
-    T = np.arange(0.05, T_max, 0.5 / f[-1])
+    T = np.arange(0.05, max(1.05 / df, 0.1), 0.15 / f[-1])
     P0 = cm._modal(s, jac=False)[0]
     base = W * (Y - fac * P0)
+    Wf = W * fac
 
-    def cost(u):
-        return float(np.sum(np.abs(base - W * fac * cm.truncation(replace(s, u=u))) ** 2))
+    def costs(Tc, cols):
+        sub = replace(cm, points=tuple(cm.points[c] for c in cols))
+        Tr = sub.truncation_many(s, Tc)
+        return np.sum(np.abs(base[None, :, cols] - Wf[..., cols] * Tr) ** 2, axis=(1, 2))
 
-    best_u, best = u0, cost(u0)
-    for chunk in np.array_split(T, max(1, T.size * Y.size // 2_000_000)):
-        c = np.sum(np.abs(base[None] - W * fac * cm.truncation_many(s, chunk)) ** 2, axis=(1, 2))
-        j = int(np.argmin(c))
-        if c[j] < best:
-            best_u, best = 1.0 / chunk[j], float(c[j])
-    return best_u
+    n_p = Y.shape[1]
+    few = np.unique(np.linspace(0, n_p - 1, min(4, n_p)).round().astype(int))
+    chunk = max(1, 4_000_000 // (Y.shape[0] * few.size * 8))
+    c = np.concatenate([costs(T[k : k + chunk], few) for k in range(0, T.size, chunk)])
+    top = T[np.argsort(c)[:8]]
+    every = np.arange(n_p)
+    c_top = costs(top, every)
+    c0 = float(np.sum(np.abs(base - Wf * cm.truncation(replace(s, u=u0))) ** 2))
+    j = int(np.argmin(c_top))
+    return 1.0 / top[j] if c_top[j] < c0 else u0
 
 
 def linearised_folds(

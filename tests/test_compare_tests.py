@@ -302,14 +302,14 @@ def truth(null, kind, point, value, nodes):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="measured (these 12 seeded cases, 12-point subset, seed 0, before the finer "
-    "record-length grid): named 8/12, covered 8/12 (7 without the rounding tolerance). "
-    "Gains, polarities, delays 6/6 named and covered; windows: tau 0.33 s named (decay "
-    "4.98 [2.58, 7.38] /s, truth 2.92), tau 0.48 s not (ΔELPD 88 ± 34: 2.6 SE; estimate "
-    "1.74 [0.06, 3.42] covers 1.97); roving mass 11.5 g and 26 g not (ΔELPD 22 ± 35 and "
-    "382 ± 174; estimates 5.3 [-2.3, 12.8] g and 20.4 [13.6, 27.3] g cover 7.6 and 22.3 g): "
-    "the attachment's mass takes the mean of the sensor's and the rest lies in a few "
-    "resonance blocks; truncation 0.364 s named, 0.2005 s missed by the 1.7 ms start grid",
+    reason="measured (these 12 seeded cases, 12-point subset, seed 0): named 9/12, "
+    "covered 7/12. Gains, polarities, delays 6/6 named and covered. Windows: tau 0.33 s "
+    "named and covered (decay 4.98 [2.58, 7.38] /s, truth 2.92); tau 0.48 s not named "
+    "(ΔELPD 88 ± 34, 2.6 SE; 1.74 [0.06, 3.42] covers 1.97). Roving mass 11.5 g and 26 g "
+    "not named (ΔELPD 22 ± 35 and 382 ± 174; 5.3 [-2.3, 12.8] g and 20.4 [13.6, 27.3] g "
+    "cover 7.6 and 22.3 g). Truncations 0.2005 s and 0.3635 s named (as a pair with the "
+    "attachment, and alone) but not covered: 0.20160 [0.20158, 0.20162] and 0.363506 "
+    "[0.363496, 0.363517]: the jackknife of one valley of the comb in T",
 )
 def test_seeded_injections_named_and_covered(small, null_small):
     """Every injection named at its point; the 90 % interval covers it in ≥ 80 % of cases.
@@ -327,10 +327,7 @@ def test_seeded_injections_named_and_covered(small, null_small):
             continue
         named += 1
         lo, hi = fd.interval[EXPECT[kind][1]]
-        # rounding: a record length fitted to a noise-free model-made truncation has a
-        # jackknife interval ~1e-6 s wide (every fold finds the same comb valley)
-        t, tol = truth(null_small, kind, point, value, nodes), 1e-4 * abs(lo + hi) / 2
-        covered += lo - tol <= t <= hi + tol
+        covered += lo <= truth(null_small, kind, point, value, nodes) <= hi
     assert named == len(cases)
     assert covered >= 0.8 * len(cases)
 

@@ -78,9 +78,10 @@ class Measurement:
     dofs : tuple or None
         Point ids (``Dof``) of the rows when ``H`` was an :class:`bayesdsm.io.FRFData`
         (rows equal columns for a square matrix), else ``None``.
-    row_cov : ndarray, shape (n_freq, n_out, n_in, n_in), complex, or None
+    row_cov : ndarray, shape (n_freq, n_out, n_in, n_out, n_in), complex, or None
         When ``H`` was an H1 :class:`bayesdsm.testsim.FRFEstimate`: the covariance of
-        the receptance errors along each row, ``FRFEstimate.row_covariance() / ω^{2p}``
+        the receptance errors of all elements (rows correlated),
+        ``estimate_likelihood.error_covariance(est) / ω^{2p}``
         on the kept lines (``noise_std`` is the square root of its diagonal).
     kernel : (ndarray, ndarray) or None
         With an estimate of the Hann window: offsets (Hz) and weights of its power kernel
@@ -187,7 +188,7 @@ def _from_estimate(est, freqs: object, kind: object, noise: object) -> tuple:
     Kind: the estimate's unless another is given (the default ``"receptance"`` counts as
     not given). Every ``step``-th line is kept; ``row_cov`` in the units of ``kind``.
     """
-    from .posterior.estimate_likelihood import bias_kernel, line_step
+    from .posterior.estimate_likelihood import bias_kernel, error_covariance, line_step
 
     if est.method != "H1":
         raise ValueError(
@@ -204,7 +205,7 @@ def _from_estimate(est, freqs: object, kind: object, noise: object) -> tuple:
     kind = est.kind if kind in (None, "receptance") else kind
     step = line_step(est)
     keep = slice(None, None, step)
-    return est.H[keep], est.freqs[keep], kind, est.row_covariance()[keep], bias_kernel(est), step
+    return est.H[keep], est.freqs[keep], kind, error_covariance(est)[keep], bias_kernel(est), step
 
 
 def _unpack(H: object, freqs: object, kind: object, square: bool) -> tuple:
@@ -343,8 +344,8 @@ def prepare(
     if nonsingular:
         v.nonsingular(ldexp(Hr, -e), f)
     if cov is not None:  # the same (jω)^-p on every element of a line
-        sd = np.sqrt(np.einsum("koii->koi", cov).real)
-        cov = cov / (w ** (2 * p))[:, None, None, None]
+        sd = np.sqrt(np.einsum("kojoj->koj", cov).real)
+        cov = cov / (w ** (2 * p))[:, None, None, None, None]
     if sd is not None:
         sd = sd / (w**p)[:, None, None]
     if nonsingular and Hr.shape[1] == Hr.shape[2]:

@@ -2,12 +2,20 @@
 
 What the estimate knows enters in three ways.
 
-- **The error covariance along a row.** ``FRFEstimate.row_covariance`` gives
-  ``E[δH_oj conj(δH_ol)] = G_vv,o conj([G_xx⁻¹]_jl)/d`` per line and output row; the
-  residual of all ``n_out × n_in`` elements (not reduced to symmetric pairs) is whitened
-  per line and row by the inverse Cholesky factor of that covariance
+- **The error covariance of the whole matrix.** :func:`error_covariance` gives
+  ``E[δH_oj conj(δH_pl)] = G_vv,op conj([G_xx⁻¹]_jl)/d`` per line, with the full
+  residual cross-spectrum ``G_vv = G_yy − G_yx G_xx⁻¹ G_yxᴴ`` between outputs (its
+  diagonal blocks ``o = p`` are ``FRFEstimate.row_covariance``). The residual of all
+  ``n_out × n_in`` elements (not reduced to symmetric pairs) is whitened per line by
+  the inverse Cholesky factor of that ``n_out·n_in`` square covariance
   (:class:`bayesdsm.model.noise_model.PerLine`). Converted to receptance by
   ``|ω|^{−2p}`` per line (the factor ``(jω)^{−p}`` is common to a line's elements).
+  The outputs' errors are **not** independent on a random test: the leaked transient
+  response is one structural response seen by every sensor, so near the resonances the
+  errors of different rows correlate by 0.8–0.98 (seed 4-dof, Hann, 31 averages, 0.1 %
+  sensor noise; 0.3 below the median |H|). Whitened row by row, as if independent,
+  the 90 % intervals of C covered 0.77 at the mode (24 seeds; standardised errors of
+  spread 1.27).
 - **The correlation between neighbouring lines.** A window correlates the DFT bins of
   the noise and of the force: for white signals ``c_k = Σ w_n² e^{−j2πkn/N} / Σ w_n²``
   (Hann: ``c_1 = −2/3``, ``c_2 = 1/6``), so the H1 errors of lines ``k`` apart
@@ -55,6 +63,7 @@ from .likelihood import FRFLikelihood, per_chunk
 
 __all__ = [
     "EstimateLikelihood",
+    "error_covariance",
     "window_kernel",
     "line_correlation",
     "line_step",
@@ -129,12 +138,19 @@ def line_correlation(
 def line_step(est, rho_max: float = LINE_RHO_MAX) -> int:
     """Smallest line step whose kept lines correlate by at most ``rho_max`` (1 to 8).
 
-    Unrecorded windows (``None``) are taken as uncorrelated lines (step 1).
+    Unrecorded windows (``None``) are taken as uncorrelated lines (step 1). Lines
+    already ``b`` DFT bins apart (an estimate kept on every ``b``-th line) are lags
+    ``b, 2b, …`` of the window's correlation.
     """
     if None in (est.window_force, est.window_response, est.nperseg, est.fs):
         return 1
+    bins = 1
+    if est.freqs.size > 1:
+        bins = max(1, int(round(np.min(np.diff(est.freqs)) * est.nperseg / est.fs)))
     lags = np.arange(1, 9)
-    rho = np.abs(line_correlation(est.window_force, est.window_response, est.nperseg, est.fs, lags))
+    rho = np.abs(
+        line_correlation(est.window_force, est.window_response, est.nperseg, est.fs, bins * lags)
+    )
     for s in lags:
         if np.all(rho[s - 1 :: s] <= rho_max):
             return int(s)
@@ -151,6 +167,64 @@ def bias_kernel(est) -> tuple[np.ndarray, np.ndarray, float] | None:
     return (*window_kernel("hann", est.nperseg, est.fs), est.nperseg / est.fs)
 
 
+#: Floor on the outputs' noise correlation's eigenvalues (relative to its largest):
+#: noise-free records leave ``G_vv`` of rank one at a resonance (the leaked transient).
+CORR_FLOOR = 1e-6
+
+
+def error_covariance(est, *, corrected: bool = True) -> np.ndarray:
+    """Covariance of the H1 errors of all elements of each line, correlated across rows.
+
+    ``E[δH_oj conj(δH_pl)] = G_vv,op conj([G_xx⁻¹]_jl)/d``: the rows' noise spectra and
+    ``d`` as ``FRFEstimate.row_covariance`` (whose blocks ``o = p`` these are, exactly),
+    the outputs' correlation ``R_op = G_vv,op/√(G_vv,oo G_vv,pp)`` from the residual
+    cross-spectrum ``G_vv = G_yy − G_yx G_xx⁻¹ G_yxᴴ`` (Pintelon & Schoukens, System
+    Identification, §2.7: ``Cov vec Ĥ = conj(G_xx⁻¹) ⊗ G_vv / d``). The eigenvalues of
+    ``R`` are floored at :data:`CORR_FLOOR` of the largest.
+
+    Parameters
+    ----------
+    est : FRFEstimate
+        An H1 estimate (``Gxx``, ``Gyx``, ``Gyy`` recorded).
+    corrected : bool
+        As ``FRFEstimate.row_covariance``.
+
+    Returns
+    -------
+    ndarray, shape (n_freq, n_out, n_in, n_out, n_in), complex
+        Hermitian positive definite per line as an ``(n_out·n_in)`` square matrix, in
+        (units of H)².
+    """
+    rows = est.row_covariance(corrected=corrected)  # (F, o, j, l)
+    inv_x = np.linalg.inv(est.Gxx)
+    gvv = est.Gyy - est.Gyx @ inv_x @ np.conj(np.swapaxes(est.Gyx, -1, -2))
+    gvv = 0.5 * (gvv + np.conj(np.swapaxes(gvv, -1, -2)))
+    d = np.sqrt(np.maximum(np.einsum("koo->ko", gvv).real, np.finfo(float).tiny))
+    R = gvv / (d[:, :, None] * d[:, None, :])
+    lam, V = np.linalg.eigh(R)
+    lam = np.maximum(lam, CORR_FLOOR * lam[:, -1:])
+    R = np.einsum("kab,kb,kcb->kac", V, lam, np.conj(V))
+    dR = np.sqrt(np.einsum("koo->ko", R).real)
+    R = R / (dR[:, :, None] * dR[:, None, :])
+    # a_o = G_vv,o·scale/d of the row formula: rows[k, o] = a_o conj(G_xx⁻¹)
+    a = rows[:, :, 0, 0].real / inv_x[:, None, 0, 0].real
+    amp = np.sqrt(np.maximum(a, 0.0))
+    scale = R * (amp[:, :, None] * amp[:, None, :])  # (F, o, p)
+    return scale[:, :, None, :, None] * np.conj(inv_x)[:, None, :, None, :]
+
+
+def _full(cov: np.ndarray) -> np.ndarray:
+    """``(F, m, m)`` of a row-block ``(F, o, j, l)`` or full ``(F, o, j, p, l)`` covariance."""
+    if cov.ndim == 5:
+        F, o, j = cov.shape[:3]
+        return cov.reshape(F, o * j, o * j)
+    F, o, j, _ = cov.shape
+    out = np.zeros((F, o * j, o * j), dtype=complex)
+    for r in range(o):
+        out[:, r * j : (r + 1) * j, r * j : (r + 1) * j] = cov[:, r]
+    return out
+
+
 class EstimateLikelihood(Misfit):
     """Complex Gaussian likelihood of all elements, correlated along rows, with the priors.
 
@@ -160,9 +234,10 @@ class EstimateLikelihood(Misfit):
         Measured receptance (``n_out = n_in = n``).
     w : ndarray, shape (n_freq,)
         Circular frequencies (rad/s).
-    cov : ndarray, shape (n_freq, n_out, n_in, n_in), complex
-        ``E[δH_oj conj(δH_ol)]`` of the receptance errors (Hermitian positive definite per
-        line and row); multiplied by ``s²`` when the layout samples ``log s``.
+    cov : ndarray, shape (n_freq, n_out, n_in, n_out, n_in) or (n_freq, n_out, n_in, n_in), complex
+        ``E[δH_oj conj(δH_pl)]`` of the receptance errors (:func:`error_covariance`),
+        Hermitian positive definite per line; or the row blocks ``E[δH_oj conj(δH_ol)]``
+        alone (rows independent). Multiplied by ``s²`` when the layout samples ``log s``.
     layout : Layout
         Blocks ``K``, ``M`` and the damping blocks (and ``log s``).
     psd_lines : ndarray
@@ -176,8 +251,9 @@ class EstimateLikelihood(Misfit):
 
     Notes
     -----
-    ``log p = Σ_k Σ_o [−n_in log π − log det Σ_ko − e_koᴴ Σ_ko⁻¹ e_ko]``; the whitening is
-    ``√2 L_ko⁻¹`` with ``Σ_ko = L_ko L_koᴴ``, so ``½‖r‖²`` is the misfit. Priors as
+    ``log p = Σ_k [−m log π − log det Σ_k − e_kᴴ Σ_k⁻¹ e_k]`` (``e_k`` the ``m = n_out·n_in``
+    elements of line ``k``, row-major); the whitening is ``√2 L_k⁻¹`` with
+    ``Σ_k = L_k L_kᴴ``, so ``½‖r‖²`` is the misfit. Priors as
     :class:`FRFLikelihood` (the same :meth:`feasible`): flat, ``M`` positive definite,
     ``L(ω)`` PSD on ``psd_lines``; flat on ``log s``.
     """
@@ -186,14 +262,10 @@ class EstimateLikelihood(Misfit):
 
     def __init__(self, H, w, cov, layout: Layout, psd_lines, kernel=None):
         F, n_out, n_in = H.shape
-        chol = np.linalg.cholesky(cov)  # (F, o, j, l), lower
-        Linv = inv(chol)
         m = n_out * n_in
-        self.root = np.sqrt(2.0) * Linv  # (F, n_out, n_in, n_in): the row blocks
-        factor = np.zeros((F, m, m), dtype=complex)
-        for o in range(n_out):  # block diagonal over rows (n_out blocks)
-            sl = slice(o * n_in, (o + 1) * n_in)
-            factor[:, sl, sl] = self.root[:, o]
+        chol = np.linalg.cholesky(_full(cov))  # (F, m, m), lower
+        self.root = np.sqrt(2.0) * inv(chol)  # (F, m, m)
+        factor = self.root
         self.kernel = kernel
         if kernel is None:
             model = FRFModel(layout, w, elements="all")
@@ -204,7 +276,7 @@ class EstimateLikelihood(Misfit):
         super().__init__(model, H.reshape(F, m), PerLine(factor))
         self.H, self.w, self.layout = H, w, layout
         self.n_el = m
-        logdet = 2.0 * np.sum(np.log(np.abs(np.einsum("kojj->koj", chol))), axis=(1, 2))
+        logdet = 2.0 * np.sum(np.log(np.abs(np.einsum("kjj->kj", chol))), axis=1)
         self.log_norm = -(m * _LOG_PI + logdet)
         self.misfit0 = np.zeros(F)
         self.n_obs = H.size
@@ -219,10 +291,10 @@ class EstimateLikelihood(Misfit):
         return _smoothed(self.w, self.kernel, mats, self.fine, self.record_s)
 
     def whitened(self, mats: dict) -> np.ndarray:
-        """Whitened complex residual (W, n_freq, m): ``√2 L_ko⁻¹ e_ko`` row by row."""
+        """Whitened complex residual (W, n_freq, m): ``√2 L_k⁻¹ e_k`` line by line."""
         F, n_out, n_in = self.H.shape
-        e = (self.model_frf(mats) - self.data[None]).reshape(-1, F, n_out, n_in, 1)
-        return np.matmul(self.root[None], e).reshape(-1, F, n_out * n_in)
+        e = (self.model_frf(mats) - self.data[None]).reshape(-1, F, n_out * n_in, 1)
+        return np.matmul(self.root[None], e)[..., 0]
 
     def residuals(self, theta: np.ndarray) -> np.ndarray:
         """Whitened real residuals (W, 2·n_freq·m), line after line (real, then imaginary)."""

@@ -1,4 +1,4 @@
-"""identify(FRFEstimate): the row-covariance likelihood, thinned lines, the Hann bias model."""
+"""identify(FRFEstimate): the full error covariance, thinned lines, the Hann bias model."""
 
 import dataclasses
 
@@ -148,6 +148,43 @@ def test_neighbouring_lines_correlate_as_the_window_predicts():
     assert el.line_step(est) == 2  # thinned to every 2nd line: |ρ_2| <= 0.05
     rect = dataclasses.replace(est, window_force="rect", window_response="rect")
     assert el.line_step(rect) == 1
+    # an estimate already kept on every 2nd line is not thinned again (lags 2, 4, … bins)
+    assert el.line_step(_lines(est, slice(None, None, 2))) == 1
+
+
+def _lines(est, sel):
+    """The estimate on the lines ``sel``."""
+    fields = ("freqs", "H", "coherence", "Gxx", "Gyx", "Gyy")
+    return dataclasses.replace(est, **{k: getattr(est, k)[sel] for k in fields})
+
+
+def test_outputs_errors_correlate_and_the_full_covariance_whitens_them():
+    # The demo's random test (acquire: time domain, 8x decimated, 0.1 % sensor noise,
+    # 31 averages): the leaked transient is one structural response seen by every
+    # sensor, so near the resonances the H1 errors of different rows correlate. Whitened
+    # about the kernel-smoothed truth, the rows' errors correlate by 0.82 (mean |ρ| over
+    # the 6 row pairs, top 10 % of |H|, 12 seeds) when each row is whitened alone, and
+    # by 0.02 with error_covariance. One seed: ~190 complex products per pair, sd of a
+    # correlation ~0.07; bounds 0.5 and 0.25 are > 3 sd from both measured values.
+    from bayesdsm.pipeline.demo import acquired_data
+
+    d = acquired_data(1e-3, 3)
+    est, system = d["estimate"], d["system"]
+    w = 2 * np.pi * est.freqs
+    Hr = est.H / ((1j * w) ** 2)[:, None, None]
+    psd = damping.get("viscous").psd_lines(w)
+    theta = LAYOUT.pack({"K": system.K, "M": system.M, "C": system.C})
+    top = np.abs(d["H_true"]).max(axis=(1, 2)) >= np.quantile(np.abs(d["H_true"]).max(axis=(1, 2)), 0.9)
+    corr = {}
+    for name, cov in (("rows", est.row_covariance()), ("full", el.error_covariance(est))):
+        cov = cov / (w**4).reshape(-1, *([1] * (cov.ndim - 1)))
+        lik = el.EstimateLikelihood(Hr, w, cov, LAYOUT, psd, el.bias_kernel(est))
+        e = lik.whitened(LAYOUT.unpack(theta[None]))[0].reshape(-1, 4, 4)[top]
+        v = np.mean(np.abs(e) ** 2)
+        pairs = [(o, q) for o in range(4) for q in range(o + 1, 4)]
+        corr[name] = np.mean([abs(np.mean(e[:, o] * np.conj(e[:, q]))) / v for o, q in pairs])
+    assert corr["rows"] > 0.5, corr
+    assert corr["full"] < 0.25, corr
 
 
 # --- prepare and identify -----------------------------------------------------------------
@@ -162,16 +199,17 @@ def test_prepare_converts_the_row_covariance_to_receptance(small_est):
     assert meas.kind == "accelerance" and meas.line_step == 2 and meas.kernel is not None
     w = 2 * np.pi * small_est.freqs[::2]
     np.testing.assert_allclose(meas.freqs, small_est.freqs[::2])
-    np.testing.assert_allclose(
-        meas.row_cov, small_est.row_covariance()[::2] / w[:, None, None, None] ** 4
-    )
+    full = el.error_covariance(small_est)[::2]
+    np.testing.assert_allclose(meas.row_cov, full / w[:, None, None, None, None] ** 4)
+    # its blocks o = p are FRFEstimate.row_covariance (the rows' own statistics)
+    rows = np.einsum("kojol->kojl", full)
+    np.testing.assert_allclose(rows, small_est.row_covariance()[::2], rtol=1e-10)
     np.testing.assert_allclose(meas.noise_std, small_est.std()[::2] / w[:, None, None] ** 2)
     np.testing.assert_allclose(meas.receptance, small_est.H[::2] / (1j * w[:, None, None]) ** 2)
     assert "FRFEstimate" in meas.describe_noise()
     # a kind given explicitly overrides the estimate's (the default counts as not given)
     mob = prepare(small_est, None, kind="mobility", nonsingular=False)
-    expected = small_est.row_covariance()[::2] / w[:, None, None, None] ** 2
-    np.testing.assert_allclose(mob.row_cov, expected)
+    np.testing.assert_allclose(mob.row_cov, full / w[:, None, None, None, None] ** 2)
 
 
 def test_bad_estimate_input(small_est):

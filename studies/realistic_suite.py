@@ -16,23 +16,36 @@ Frobenius error) of:
 
 * ``dsm``: the DSM regression (``bayesdsm.dsm``, Eq. 4) on the same lines;
 * ``none``: ``identify(H, f, noise=None)`` on H alone, as a user calls it;
-* ``estimate``: ``identify(FRFEstimate)`` where ``identify`` accepts it, else recorded
-  as not available (with the error it raised);
-* ``oracle``: ``identify(H, f, noise=σ)`` with the true error std: the RMS error of H
-  about the truth (``testsim.true_frf``) over ``N_REPEAT`` (12) repetitions of the same test
-  with other seeds (random and burst: new forces and noise, so leakage is included;
-  impact: new noise, the impact estimate having no leakage).
+* ``estimate``: ``identify(FRFEstimate)`` (random and burst; for impact tests it is
+  recorded as not available: ``identify(FRFEstimate)`` has no model of the exponential
+  window);
+* ``oracle``: the same posterior given the true error statistics. Random and burst:
+  ``identify`` of the estimate whose spectra are their expectations, the means of
+  ``G_xx``, ``G_yx`` and of the residual cross-spectrum ``Ĝ_vv`` over ``N_REPEAT`` (12)
+  repetitions of the same test with other seeds (new forces and noise, so leakage is
+  included), so that its error covariance ``conj(G_xx⁻¹) ⊗ G_vv / d``
+  (``estimate_likelihood.error_covariance``: correlated along a row *and* between
+  rows) is the expected one; the data ``H`` are the dataset's. Impact (no leakage,
+  independent sensor noise): ``identify(H, f, noise=σ)`` with σ the RMS error of H about
+  the truth (``testsim.true_frf``) over the repetitions. ``oracle_kind`` says which.
 
 For impact tests the data are the exponentially windowed FRF (every pole moved by
 ``−1/τ``); the known window is removed as a user would: receptance
 ``H_acc/(jω + 1/τ)²`` and ``C = C_w − 2M/τ`` on every draw (and on the DSM fit).
 
+``laplace=True`` (``--laplace``) replaces the sampler by the Laplace approximation at
+each method's mode (the mode and covariance root ``identify`` starts its walkers from;
+4000 Gaussian draws), for runs on a loaded machine: the posterior's accuracy is then
+that of its mode.
+
 Coverage: of the 90 % equal-tailed intervals of C's upper triangle, pooled.
 
-    python studies/realistic_suite.py --out DIR [--quick] [--workers N | --scheduler ADDRESS]
+    python studies/realistic_suite.py --out DIR [--quick] [--laplace] [--datasets N]
+        [--workers N | --scheduler ADDRESS]
 
 ``--quick``: 3 datasets (one per test type, < 3 min on 2 cores). Full run: 120 datasets,
-about 40 min on 2 workers (sampler ``max_steps=2000``, ``min_ess=100``).
+about 40 min on 2 workers (sampler ``max_steps=2000``, ``min_ess=100``); ``--datasets N``
+the first N (every test type and system kind alternate, so any N ≥ 6 spans them).
 """
 
 from __future__ import annotations
@@ -49,11 +62,13 @@ from _common import _one_blas_thread, cluster, parallel_map, study_args, write_j
 import bayesdsm as bd
 from bayesdsm.systems import chain, modal_damping, random_system
 from bayesdsm.testsim import acquire, true_frf
+from bayesdsm.testsim.estimate import FRFEstimate
 
 N_DOF = 3
 N_LINES = 120
 N_REPEAT = 12
 N_RANK = 99  # draws, equally spaced, among which the truth is ranked (SBC)
+N_LAPLACE = 4000  # Gaussian draws of the Laplace approximation (laplace=True)
 FS, OVERSAMPLE, NPERSEG = 512.0, 8, 2048
 TESTS = ("random", "burst", "impact")
 SAMPLER = {"max_steps": 2000, "min_ess": 100}
@@ -135,8 +150,73 @@ def _subset(est, sel: np.ndarray):
     )
 
 
-def run_dataset(i: int, n_lines: int = N_LINES, n_repeat: int = N_REPEAT, sampler=None) -> dict:
-    """All methods on dataset ``i``: errors of C, coverage indicators, diagnostics."""
+def expected_estimate(est: FRFEstimate, reps: list[FRFEstimate]) -> FRFEstimate:
+    """``est`` with its spectra replaced by their means over the repetitions ``reps``.
+
+    ``H`` stays the dataset's. ``G_xx`` and ``G_yx`` are the means; ``G_yy`` is set so
+    that the residual cross-spectrum ``G_yy − G_yx G_xx⁻¹ G_yxᴴ`` is the mean of the
+    repetitions' own ``Ĝ_vv`` (whose expectation carries the ``1 − n_in/n_d`` of an
+    estimated noise spectrum that ``row_covariance``'s ``d = n_d − n_in`` undoes), and
+    the coherence is ``1 − G_vv,oo/G_yy,oo``.
+    """
+
+    def gvv(e: FRFEstimate) -> np.ndarray:
+        return e.Gyy - e.Gyx @ np.linalg.solve(e.Gxx, np.conj(np.swapaxes(e.Gyx, -1, -2)))
+
+    Gxx = np.mean([r.Gxx for r in reps], axis=0)
+    Gyx = np.mean([r.Gyx for r in reps], axis=0)
+    Gvv = np.mean([gvv(r) for r in reps], axis=0)
+    Gyy = Gvv + Gyx @ np.linalg.solve(Gxx, np.conj(np.swapaxes(Gyx, -1, -2)))
+    Gyy = 0.5 * (Gyy + np.conj(np.swapaxes(Gyy, -1, -2)))
+    dv, dy = np.einsum("koo->ko", Gvv).real, np.einsum("koo->ko", Gyy).real
+    coh = np.clip(1.0 - dv / dy, 0.0, 1.0)
+    return dataclasses.replace(est, Gxx=Gxx, Gyx=Gyx, Gyy=Gyy, coherence=coh)
+
+
+def laplace_identify(H, freqs=None, *, noise=None, seed=None) -> dict:
+    """Draws of ``C`` and ``M`` from the Laplace approximation at ``identify``'s mode.
+
+    The same front end as :func:`bayesdsm.identify` (the data, the error model and its
+    choice under ``noise=None``, the estimate's likelihood) up to the mode and the
+    covariance root the sampler starts from; ``N_LAPLACE`` Gaussian draws (no sampler,
+    no model check). Returns ``{"C": (N, n, n), "M": (N, n, n), "noise_model": str}``.
+    """
+    import importlib
+
+    from bayesdsm._linalg import inv
+    from bayesdsm._prepare import damping_count, prepare
+    from bayesdsm.model import damping
+    from bayesdsm.model.layout import Layout
+
+    idm = importlib.import_module("bayesdsm.posterior.identify")
+    meas = prepare(H, freqs, kind="receptance", noise=noise, n_damping=damping_count("viscous", None))
+    Hr, f, w = meas.receptance, meas.freqs, meas.omega
+    dm = damping.get("viscous")
+    blocks = [("K", 1), ("M", 1), *dm.blocks(None)]
+    est = meas.row_cov is not None
+    known = meas.noise_std is not None and not est
+    layout = Layout(Hr.shape[-1], tuple(blocks), not known)
+    start = idm.fit_stiffness(inv(Hr), f, "viscous", None)
+    gen = np.random.default_rng(seed)
+    seedseq = np.random.SeedSequence(int(gen.integers(0, 2**63)))
+    if est:
+        cand, _ = idm._estimate_candidate(meas, layout, dm, start, blocks, 0.0)
+    else:
+        args = (Hr, f, w, meas.noise_template(), layout, dm, start, blocks, known, None, 0.0)
+        cand, _ = idm._frf_candidate(*args, seedseq)
+    theta = cand.theta_hat + gen.standard_normal((N_LAPLACE, cand.theta_hat.size)) @ cand.root.T
+    mats = cand.lik.layout.unpack(theta[:, : cand.lik.layout.n_par])
+    return {"C": mats["C"], "M": mats["M"], "noise_model": cand.name}
+
+
+def run_dataset(
+    i: int, n_lines: int = N_LINES, n_repeat: int = N_REPEAT, sampler=None, laplace: bool = False
+) -> dict:
+    """All methods on dataset ``i``: errors of C, coverage indicators, diagnostics.
+
+    ``laplace``: the Laplace approximation at each method's mode instead of the sampler
+    (:func:`laplace_identify`).
+    """
     cfg = config(i)
     sampler = SAMPLER if sampler is None else sampler
     system = system_of(cfg)
@@ -164,34 +244,53 @@ def run_dataset(i: int, n_lines: int = N_LINES, n_repeat: int = N_REPEAT, sample
     out["dsm"] = _errors(d.C - 2 * a * d.M, C_true)
     seed = np.random.SeedSequence([2027, i, 1])
     seeds = [np.random.default_rng(s) for s in seed.spawn(3)]
-    for name, call in (
-        ("none", lambda g: bd.identify(H, f, noise=None, seed=g, **sampler)),
-        ("oracle", lambda g: bd.identify(H, f, noise=sigma, seed=g, **sampler)),
-        ("estimate", lambda g: bd.identify(_subset(est, sel), seed=g, **sampler)),
-    ):
+    impact = cfg["test"] == "impact"
+    out["oracle_kind"] = "diagonal RMS std" if impact else "expected error covariance"
+
+    def fit(data, freqs=None, noise=None, g=None):
+        if laplace:
+            return laplace_identify(data, freqs, noise=noise, seed=g)
+        res = bd.identify(data, freqs, noise=noise, seed=g, **sampler)
+        return {
+            "C": res.draws("C"),
+            "M": res.draws("M"),
+            "converged": bool(res.converged),
+            "adequate": bool(getattr(res, "adequate", True)),
+            "noise_model": str(getattr(res, "noise_model", "relative")),
+        }
+
+    calls = [("none", lambda g: fit(H, f, None, g))]
+    if impact:
+        calls.append(("oracle", lambda g: fit(H, f, sigma, g)))
+        out["estimate"] = {
+            "available": False,
+            "reason": "identify(FRFEstimate) has no model of the exponential window",
+        }
+    else:
+        expected = _subset(expected_estimate(est, reps), sel)
+        calls += [
+            ("oracle", lambda g: fit(expected, g=g)),
+            ("estimate", lambda g: fit(_subset(est, sel), g=g)),
+        ]
+    for name, call in calls:
         g = seeds[METHODS.index(name) - 1]
         t1 = time.perf_counter()
-        try:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                res = call(g)
-        except (TypeError, ValueError) as exc:
-            if name != "estimate":
-                raise
-            out[name] = {"available": False, "reason": f"{type(exc).__name__}: {exc}"[:300]}
-            continue
-        draws = res.draws("C")
-        if a and name != "estimate":  # identify(estimate) is taken to know its window
-            draws = draws - 2 * a * res.draws("M")
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            res = call(g)
+        draws = res["C"]
+        if a:
+            draws = draws - 2 * a * res["M"]
         lo, hi = np.quantile(draws, [0.05, 0.95], axis=0)
         thin = draws[np.linspace(0, draws.shape[0] - 1, N_RANK).astype(int)]
         out[name] = _errors(draws.mean(axis=0), C_true) | {
             "available": True,
             "hits": ((lo <= C_true) & (C_true <= hi))[iu].astype(int).tolist(),
             "ranks": np.sum(thin < C_true, axis=0)[iu].astype(int).tolist(),
-            "converged": bool(res.converged),
-            "adequate": bool(getattr(res, "adequate", True)),
-            "noise_model": str(getattr(res, "noise_model", "relative")),
+            "converged": res.get("converged", True),
+            "adequate": res.get("adequate", True),
+            "noise_model": res["noise_model"] if "noise_model" in res else "laplace",
+            "sd": draws.std(axis=0)[iu].tolist(),
             "warnings": sorted({type(w.message).__name__ for w in caught}),
             "seconds": time.perf_counter() - t1,
         }
@@ -232,28 +331,32 @@ def summarise(rows: list[dict]) -> dict:
                     "converged": int(sum(o["converged"] for o in ok)),
                     "adequate": int(sum(o["adequate"] for o in ok)),
                 }
-        ratio = [r["none"]["max_abs"] / r["oracle"]["max_abs"] for r in rs]
-        g["none_over_oracle_median"] = float(np.median(ratio))
-        g["none_worse_than_dsm"] = int(sum(r["none"]["max_abs"] > r["dsm"]["max_abs"] for r in rs))
-        g["oracle_over_dsm_median"] = float(
-            np.median([r["oracle"]["max_abs"] / r["dsm"]["max_abs"] for r in rs])
-        )
-        if all(r["estimate"].get("available") for r in rs):
-            g["estimate_over_oracle_median"] = float(
-                np.median([r["estimate"]["max_abs"] / r["oracle"]["max_abs"] for r in rs])
+        def ratio(m: str, ref: str) -> float:
+            x = [r[m]["max_abs"] / r[ref]["max_abs"] for r in rs if r[m].get("available", True)]
+            return float(np.median(x)) if x else float("nan")
+
+        for m, ref in (("none", "oracle"), ("estimate", "oracle"), ("oracle", "dsm")):
+            g[f"{m}_over_{ref}_median"] = ratio(m, ref)
+        for m in ("none", "estimate"):
+            g[f"{m}_over_dsm_median"] = ratio(m, "dsm")
+            g[f"{m}_worse_than_dsm"] = int(
+                sum(r[m]["max_abs"] > r["dsm"]["max_abs"] for r in rs if r[m].get("available", True))
             )
         out[name] = g
     return out
 
 
-def _rows(n: int, client: object, partial: Path) -> list[dict]:
+def _rows(n: int, client: object, partial: Path, laplace: bool = False) -> list[dict]:
     """Every dataset, on ``client`` if given; each row appended to ``partial`` when done."""
+    args = (N_LINES, N_REPEAT, None, laplace)
     if client is None:
-        done = (parallel_map(run_dataset, [(i,)])[0] for i in range(n))
+        done = (parallel_map(run_dataset, [(i, *args)])[0] for i in range(n))
     else:
         from distributed import as_completed
 
-        futures = [client.submit(_one_blas_thread, run_dataset, i, pure=False) for i in range(n)]
+        futures = [
+            client.submit(_one_blas_thread, run_dataset, i, *args, pure=False) for i in range(n)
+        ]
         done = (f.result() for f in as_completed(futures))
     rows = []
     with partial.open("w") as fh:
@@ -265,11 +368,17 @@ def _rows(n: int, client: object, partial: Path) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    args = study_args(__doc__, argv, parallel=True, quick_help="3 datasets (< 3 min)")
-    n = 3 if args.quick else 120
+    import argparse
+
+    extra = argparse.ArgumentParser(add_help=False)
+    extra.add_argument("--laplace", action="store_true")
+    extra.add_argument("--datasets", type=int, default=120)
+    own, rest = extra.parse_known_args(argv)
+    args = study_args(__doc__, rest, parallel=True, quick_help="3 datasets (< 3 min)")
+    n = 3 if args.quick else min(max(own.datasets, 1), 120)
     t0 = time.perf_counter()
     with cluster(args.workers, args.scheduler) as client:
-        rows = _rows(n, client, args.out / "realistic_suite_rows.jsonl")
+        rows = _rows(n, client, args.out / "realistic_suite_rows.jsonl", own.laplace)
     summary = summarise(rows)
     report = {
         "description": __doc__.split("\n\n")[0],
@@ -280,7 +389,7 @@ def main(argv: list[str] | None = None) -> None:
             "nperseg": NPERSEG,
             "n_lines": N_LINES,
             "n_repeat_oracle": N_REPEAT,
-            "sampler": SAMPLER,
+            "sampler": "laplace" if own.laplace else SAMPLER,
             "n_datasets": n,
         },
         "summary": summary,

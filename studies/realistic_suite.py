@@ -305,6 +305,12 @@ def _errors(C: np.ndarray, C_true: np.ndarray) -> dict:
     }
 
 
+def _ratio(rows: list[dict], m: str, ref: str) -> float:
+    """Median of ``max_abs`` of ``m`` over ``ref`` where ``m`` is available (NaN if nowhere)."""
+    x = [r[m]["max_abs"] / r[ref]["max_abs"] for r in rows if r[m].get("available", True)]
+    return float(np.median(x)) if x else float("nan")
+
+
 def summarise(rows: list[dict]) -> dict:
     """Per test type and pooled: median errors, coverage, ratios to the oracle and DSM."""
     groups = {t: [r for r in rows if r["config"]["test"] == t] for t in TESTS}
@@ -331,14 +337,10 @@ def summarise(rows: list[dict]) -> dict:
                     "converged": int(sum(o["converged"] for o in ok)),
                     "adequate": int(sum(o["adequate"] for o in ok)),
                 }
-        def ratio(m: str, ref: str) -> float:
-            x = [r[m]["max_abs"] / r[ref]["max_abs"] for r in rs if r[m].get("available", True)]
-            return float(np.median(x)) if x else float("nan")
-
         for m, ref in (("none", "oracle"), ("estimate", "oracle"), ("oracle", "dsm")):
-            g[f"{m}_over_{ref}_median"] = ratio(m, ref)
+            g[f"{m}_over_{ref}_median"] = _ratio(rs, m, ref)
         for m in ("none", "estimate"):
-            g[f"{m}_over_dsm_median"] = ratio(m, "dsm")
+            g[f"{m}_over_dsm_median"] = _ratio(rs, m, "dsm")
             g[f"{m}_worse_than_dsm"] = int(
                 sum(r[m]["max_abs"] > r["dsm"]["max_abs"] for r in rs if r[m].get("available", True))
             )
@@ -354,9 +356,7 @@ def _rows(n: int, client: object, partial: Path, laplace: bool = False) -> list[
     else:
         from distributed import as_completed
 
-        futures = [
-            client.submit(_one_blas_thread, run_dataset, i, *args, pure=False) for i in range(n)
-        ]
+        futures = [client.submit(_one_blas_thread, run_dataset, i, *args, pure=False) for i in range(n)]
         done = (f.result() for f in as_completed(futures))
     rows = []
     with partial.open("w") as fh:

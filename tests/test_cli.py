@@ -85,14 +85,12 @@ def test_demo_simulates_a_test_and_prints_dsm_posterior_and_truth(realistic_demo
     assert summary["adequate"] == post.adequate
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 12: on the realistic demo identify(FRFEstimate) is 1.9x better than the "
-    "DSM regression (largest element error 0.139 against 0.27 N s/m, seed 0) but covers only 6 "
-    "of 10 elements with its 90 % intervals (intervals too narrow); before the estimator-aware "
-    "likelihood, identify(H, noise=None) was 14x worse (3.8 N s/m, 1 of 10 covered)",
-)
 def test_demo_posterior_is_not_worse_than_dsm_on_the_realistic_path(realistic_demo):
+    # identify(FRFEstimate) whitens each line by the full error covariance (the outputs'
+    # errors correlate through the leaked transient). Measured, seed 0: largest element
+    # error 0.0208 against the DSM regression's 0.27 N s/m, 8 of 10 covered (row-by-row
+    # whitening before: 0.139, 6 of 10). At the mode over seeds 0-23 the 90 % intervals
+    # cover 0.93 of 240 (P(covered <= 6 of 10) ~ 0.03 at 0.93).
     summary = realistic_demo[0]
     assert summary["max_abs_error_C"]["posterior_mean"] <= summary["max_abs_error_C"]["dsm"]
     assert summary["covered_90"][0] >= 7

@@ -278,3 +278,19 @@ def test_bias_model_gain_on_c_with_short_segments():
     assert est < np.median([r["dsm"]["err"] for r in rows])
     # 50 intervals at 0.9: sd 2.1; >= 39 is > 2.9 sd below the expected 45
     assert sum(r["est"]["covered"] for r in rows) >= 39
+
+
+def test_free_free_estimate_mode_is_not_a_far_start_for_a_slightly_infeasible_one():
+    # The realistic suite's dataset 4 (free-free 3-dof chain, burst random, 8 averages,
+    # 0.25 % sensor noise): noise pulls the DSM start's mode slightly off the PSD cone
+    # (rigid-body damping ~0); frf_fit compared the starts before projecting it and
+    # kept the feasible modal start's mode, max|ΔC| 4e8 N s/m. Projected first:
+    # 0.025 N s/m (DSM regression 0.14); 0.5 N s/m leaves a factor 20 either way.
+    from realistic_suite import _acquire, _subset, config, laplace_identify, lines, system_of
+
+    cfg = config(4)
+    system = system_of(cfg)
+    est = _acquire(system, cfg, cfg["seed"])
+    sub = _subset(est, lines(system, est.freqs, 120))
+    C = laplace_identify(sub, seed=1)["C"].mean(axis=0)
+    assert np.abs(C - system.C).max() < 0.5

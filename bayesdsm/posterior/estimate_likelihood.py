@@ -14,8 +14,11 @@ What the estimate knows enters in three ways.
   response is one structural response seen by every sensor, so near the resonances the
   errors of different rows correlate by 0.8–0.98 (seed 4-dof, Hann, 31 averages, 0.1 %
   sensor noise; 0.3 below the median |H|). Whitened row by row, as if independent,
-  the 90 % intervals of C covered 0.77 at the mode (24 seeds; standardised errors of
-  spread 1.27).
+  the 90 % intervals of C covered 0.77 at the mode (24 seeds; standardised errors
+  ``(Ĉ − C)/sd`` of spread 1.27) with median ``max|Ĉ − C|`` 0.069 N s/m; whitened with
+  the full covariance, 0.93 (spread 0.91, mean −0.09) and 0.0124 N s/m (DSM
+  regression 0.21). The whitened errors about the kernel-smoothed truth then have
+  variance 1.00–1.04 and cross-row correlations ≤ 0.05.
 - **The correlation between neighbouring lines.** A window correlates the DFT bins of
   the noise and of the force: for white signals ``c_k = Σ w_n² e^{−j2πkn/N} / Σ w_n²``
   (Hann: ``c_1 = −2/3``, ``c_2 = 1/6``), so the H1 errors of lines ``k`` apart

@@ -144,10 +144,12 @@ def frf_fit(lik: FRFLikelihood, layout: Layout, dm, w: np.ndarray, starts: list)
 
 
 def _projected(layout: Layout, dm, w: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """``theta`` with its damping projected onto the prior's support (net damping > 0),
-    else unchanged. A free–free start whose rigid-body damping noise made slightly
+    """``theta`` with its damping projected onto the prior's support, if net positive.
+
+    Otherwise unchanged. A free–free start whose rigid-body damping noise made slightly
     negative is then compared with the other starts inside the prior, not discarded for
-    a feasible start far worse (measured: max|ΔC| 0.04 against 4e8 N s/m)."""
+    a feasible start far worse (measured: max|ΔC| 0.04 against 4e8 N s/m).
+    """
     mats = layout.unpack(theta)
     log_scale = mats.pop("log_scale", None)
     if dm.net(mats, w) <= 0:

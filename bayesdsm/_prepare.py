@@ -83,6 +83,9 @@ class Measurement:
         the receptance errors of all elements (rows correlated),
         ``estimate_likelihood.error_covariance(est) / ω^{2p}``
         on the kept lines (``noise_std`` is the square root of its diagonal).
+    row_dof : float or None
+        With an estimate: ``n_eff − n_in``, the complex degrees of freedom of its noise
+        spectrum (the matrix-t likelihood's ``ν``).
     kernel : (ndarray, ndarray) or None
         With an estimate of the Hann window: offsets (Hz) and weights of its power kernel
         (:func:`bayesdsm.posterior.estimate_likelihood.window_kernel`), the window's bias.
@@ -104,6 +107,7 @@ class Measurement:
     f_exp: int = 0
     dofs: tuple | None = None
     row_cov: np.ndarray | None = None
+    row_dof: float | None = None
     kernel: tuple | None = None
     line_step: int = 1
 
@@ -205,7 +209,9 @@ def _from_estimate(est, freqs: object, kind: object, noise: object) -> tuple:
     kind = est.kind if kind in (None, "receptance") else kind
     step = line_step(est)
     keep = slice(None, None, step)
-    return est.H[keep], est.freqs[keep], kind, error_covariance(est)[keep], bias_kernel(est), step
+    cov = error_covariance(est)[keep]
+    dof = float(est.n_effective - est.H.shape[2])  # complex dof of the noise spectrum
+    return est.H[keep], est.freqs[keep], kind, (cov, dof), bias_kernel(est), step
 
 
 def _unpack(H: object, freqs: object, kind: object, square: bool) -> tuple:
@@ -307,9 +313,9 @@ def prepare(
     """
     from .testsim import FRFEstimate
 
-    cov, kernel, step = None, None, 1
+    cov, dof, kernel, step = None, None, None, 1
     if isinstance(H, FRFEstimate):
-        H, freqs, kind, cov, kernel, step = _from_estimate(H, freqs, kind, noise)
+        H, freqs, kind, (cov, dof), kernel, step = _from_estimate(H, freqs, kind, noise)
         dofs = None
     else:
         H, freqs, kind, dofs = _unpack(H, freqs, kind, square)
@@ -364,6 +370,7 @@ def prepare(
         f_exp=_exp2(w),
         dofs=dofs,
         row_cov=cov,
+        row_dof=dof,
         kernel=kernel,
         line_step=step,
     )

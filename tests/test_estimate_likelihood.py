@@ -46,6 +46,37 @@ def test_loglik_at_truth_is_the_analytic_complex_gaussian(rng):
     np.testing.assert_allclose(lik.pointwise(theta)[0], exact + quad.sum(axis=1) * -1, rtol=1e-10)
 
 
+def test_matrix_t_is_the_closed_form_and_tends_to_the_gaussian(rng):
+    # Errors E (n_out x n_in) with E[E_oj conj(E_pl)] = A_op B_jl and A estimated with ν
+    # complex dof: the complex matrix-t, log p = log Γ̃_4(ν + 4) − log Γ̃_4(ν) − 16 log(πν)
+    # − 4 log det A − 4 log det B − (ν + 4) log det(I + A⁻¹ E B⁻ᵀ Eᴴ/ν), by direct
+    # linear algebra; ν → ∞ gives the Gaussian.
+    from scipy.special import gammaln
+
+    f = np.linspace(2.0, 60.0, 7)
+    s, w, H, theta = _truth(f)
+
+    def herm(n, scale):
+        X = rng.standard_normal((f.size, n, n)) + 1j * rng.standard_normal((f.size, n, n))
+        return scale * (X @ np.conj(np.swapaxes(X, -1, -2)) + n * np.eye(n))
+
+    A, B = herm(4, 1e-12), herm(4, 1.0)
+    cov = np.einsum("kop,kjl->kojpl", A, B)
+    E = 1e-6 * (rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape))
+    psd = damping.get("viscous").psd_lines(w)
+    nu = 6.5
+    got = el.EstimateLikelihood(H + E, w, cov, LAYOUT, psd, dof=nu).pointwise(theta)[0]
+    i = np.arange(4)
+    c = np.sum(gammaln(nu + 4 - i) - gammaln(nu - i)) - 16 * np.log(np.pi * nu)
+    Q = np.linalg.solve(A, E) @ np.linalg.solve(np.swapaxes(B, -1, -2), np.conj(np.swapaxes(E, -1, -2)))
+    ref = c - 4 * np.linalg.slogdet(A)[1] - 4 * np.linalg.slogdet(B)[1]
+    ref = ref - (nu + 4) * np.linalg.slogdet(np.eye(4) + Q / nu)[1]
+    np.testing.assert_allclose(got, ref, rtol=1e-10)
+    gauss = el.EstimateLikelihood(H + E, w, cov, LAYOUT, psd).pointwise(theta)[0]
+    big = el.EstimateLikelihood(H + E, w, cov, LAYOUT, psd, dof=1e9).pointwise(theta)[0]
+    np.testing.assert_allclose(big, gauss, rtol=1e-6)
+
+
 def test_diagonal_covariance_reproduces_diagonal_whitening(rng):
     f = np.linspace(2.0, 60.0, 25)
     s, w, H, theta = _truth(f)
@@ -205,6 +236,7 @@ def test_prepare_converts_the_row_covariance_to_receptance(small_est):
     rows = np.einsum("kojol->kojl", full)
     np.testing.assert_allclose(rows, small_est.row_covariance()[::2], rtol=1e-10)
     np.testing.assert_allclose(meas.noise_std, small_est.std()[::2] / w[:, None, None] ** 2)
+    assert meas.row_dof == pytest.approx(small_est.n_effective - 4)
     np.testing.assert_allclose(meas.receptance, small_est.H[::2] / (1j * w[:, None, None]) ** 2)
     assert "FRFEstimate" in meas.describe_noise()
     # a kind given explicitly overrides the estimate's (the default counts as not given)
@@ -280,6 +312,7 @@ def test_bias_model_gain_on_c_with_short_segments():
     assert sum(r["est"]["covered"] for r in rows) >= 39
 
 
+@pytest.mark.slow
 def test_free_free_estimate_mode_is_not_a_far_start_for_a_slightly_infeasible_one():
     # The realistic suite's dataset 4 (free-free 3-dof chain, burst random, 8 averages,
     # 0.25 % sensor noise): noise pulls the DSM start's mode slightly off the PSD cone

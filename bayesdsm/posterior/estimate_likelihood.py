@@ -74,6 +74,7 @@ __all__ = [
     "hann_pole_factors",
     "from_measurement",
     "check_estimate",
+    "t_mode",
 ]
 
 _LOG_PI = np.log(np.pi)
@@ -217,7 +218,9 @@ def error_covariance(est, *, corrected: bool = True) -> np.ndarray:
 
 
 def _full(cov: np.ndarray) -> np.ndarray:
-    """``(F, m, m)`` of a row-block ``(F, o, j, l)`` or full ``(F, o, j, p, l)`` covariance."""
+    """``(F, m, m)`` of a row-block ``(F, o, j, l)``, full ``(F, o, j, p, l)`` or square covariance."""
+    if cov.ndim == 3:
+        return cov
     if cov.ndim == 5:
         F, o, j = cov.shape[:3]
         return cov.reshape(F, o * j, o * j)
@@ -263,10 +266,12 @@ class EstimateLikelihood(Misfit):
 
     feasible = FRFLikelihood.feasible  # the same priors, M PD and L PSD on psd_lines
 
-    def __init__(self, H, w, cov, layout: Layout, psd_lines, kernel=None):
+    def __init__(self, H, w, cov, layout: Layout, psd_lines, kernel=None, dof: float | None = None):
         F, n_out, n_in = H.shape
         m = n_out * n_in
-        chol = np.linalg.cholesky(_full(cov))  # (F, m, m), lower
+        self.cov = _full(cov)
+        self.dof = None if dof is None else max(float(dof), float(n_out))
+        chol = np.linalg.cholesky(self.cov)  # (F, m, m), lower
         self.root = np.sqrt(2.0) * inv(chol)  # (F, m, m)
         factor = self.root
         self.kernel = kernel
@@ -340,10 +345,62 @@ class EstimateLikelihood(Misfit):
             e = self.whitened(part)
             return 0.5 * np.sum(e.real**2 + e.imag**2, axis=-1)
 
-        q = per_chunk(sub, self.w.size, misfit, np.inf)
         log_s = sub["log_scale"][:, None] if self.layout.log_scale else None
+        if self.dof is not None:
+            out[ok] = self._matrix_t(sub, log_s)
+            return out
+        q = per_chunk(sub, self.w.size, misfit, np.inf)
         out[ok] = loglik(self.log_norm, q, self.n_el, log_s)
         return out
+
+    def _matrix_t(self, mats: dict, log_s) -> np.ndarray:
+        """Complex matrix-t log-likelihood per line (W, n_freq), the noise spectrum marginalised.
+
+        With ``Z_k`` the whitened ``n_out × n_in`` residual (``e_k`` through ``L_k⁻¹``,
+        ``L_k`` the Cholesky factor of ``s²Σ_k``) and ``ν`` = :attr:`dof`::
+
+            log p_k = log Γ̃_o(ν + n_in) − log Γ̃_o(ν) − m log(πν) − log det(s²Σ_k)
+                      − (ν + n_in) log det(I + Z_k Z_kᴴ/ν)
+
+        (``Γ̃_o`` the complex multivariate gamma function); ``ν → ∞`` gives the Gaussian.
+        """
+        from scipy.special import gammaln
+
+        F, n_out, n_in = self.H.shape
+        nu = self.dof
+        i = np.arange(n_out)
+        const = float(np.sum(gammaln(nu + n_in - i) - gammaln(nu - i))) - self.n_el * np.log(np.pi * nu)
+        Z = self.whitened(mats).reshape(-1, F, n_out, n_in) / np.sqrt(2.0)
+        G = np.matmul(Z, np.conj(np.swapaxes(Z, -1, -2)))
+        ls = np.zeros((Z.shape[0], 1)) if log_s is None else log_s
+        with np.errstate(over="ignore", invalid="ignore"):
+            G = G * np.exp(-2.0 * ls)[..., None, None]
+            _, logdet = np.linalg.slogdet(np.eye(n_out) + G / nu)
+            ll = const + self.log_norm[None] + self.n_el * np.log(np.pi) - 2.0 * self.n_el * ls
+            ll = ll - (nu + n_in) * logdet
+        return np.where(np.isfinite(ll), ll, -np.inf)
+
+    def reweighted(self, theta: np.ndarray) -> EstimateLikelihood:
+        """The Gaussian likelihood whose mode is the next EM step of the matrix-t's.
+
+        The matrix-t is a Gaussian whose row covariance is scaled per line by
+        ``W_k⁻¹ = (νI + Z_k Z_kᴴ/s²)/(ν + n_in)`` at the current ``θ`` (``Z_k`` whitened at
+        ``s = 1``); its covariance ``L_k (W_k⁻¹ ⊗ I) L_kᴴ``. Without :attr:`dof`: ``self``.
+        """
+        if self.dof is None:
+            return self
+        F, n_out, n_in = self.H.shape
+        mats = self.layout.unpack(np.atleast_2d(theta))
+        log_s = float(mats.pop("log_scale", np.zeros(1))[0])
+        Z = self.whitened(mats)[0].reshape(F, n_out, n_in) / np.sqrt(2.0)
+        G = Z @ np.conj(np.swapaxes(Z, -1, -2)) * np.exp(-2.0 * log_s)
+        Winv = (self.dof * np.eye(n_out) + G) / (self.dof + n_in)
+        Winv = 0.5 * (Winv + np.conj(np.swapaxes(Winv, -1, -2)))
+        L = np.linalg.cholesky(self.cov)
+        big = np.einsum("kop,jl->kojpl", Winv, np.eye(n_in)).reshape(F, self.n_el, self.n_el)
+        cov = L @ big @ np.conj(np.swapaxes(L, -1, -2))
+        cov = 0.5 * (cov + np.conj(np.swapaxes(cov, -1, -2)))
+        return EstimateLikelihood(self.H, self.w, cov, self.layout, self.psd_lines, self.kernel)
 
     def __call__(self, theta: np.ndarray) -> np.ndarray:
         """Log-posterior (up to a constant) of each parameter set: (W,)."""
@@ -436,6 +493,26 @@ def check_estimate(theta, lik: EstimateLikelihood, theta_hat, H, freqs, sigma0, 
     return check(H, freqs, sigma0 * s, mats, model, None, True, point)
 
 
+def t_mode(lik: EstimateLikelihood, fit, theta_hat: np.ndarray, root: np.ndarray, n_iter: int = 8):
+    """Mode and Laplace root of the matrix-t likelihood by EM from the Gaussian's mode.
+
+    ``fit(lik, theta)`` returns ``(theta_hat, root)`` of a Gaussian likelihood started at
+    ``theta``; each step fits :meth:`EstimateLikelihood.reweighted` (the scale ``s`` is
+    re-estimated by each fit, the EM update of the t's scale). Stops when no parameter
+    moves by more than 1e-6 of its value. The root is the last weighted Gaussian's
+    (the EM curvature). Without ``lik.dof``: the inputs, unchanged.
+    """
+    if lik.dof is None:
+        return theta_hat, root
+    for _ in range(n_iter):
+        new, root = fit(lik.reweighted(theta_hat), theta_hat)
+        step = np.max(np.abs(new - theta_hat) / np.maximum(np.abs(theta_hat), 1e-12))
+        theta_hat = new
+        if step < 1e-6:
+            break
+    return theta_hat, root
+
+
 def from_measurement(meas, layout: Layout, psd_lines) -> EstimateLikelihood | None:
     """The likelihood of a :class:`bayesdsm._prepare.Measurement` made from an FRFEstimate.
 
@@ -443,4 +520,7 @@ def from_measurement(meas, layout: Layout, psd_lines) -> EstimateLikelihood | No
     """
     if getattr(meas, "row_cov", None) is None:
         return None
-    return EstimateLikelihood(meas.receptance, meas.omega, meas.row_cov, layout, psd_lines, meas.kernel)
+    dof = getattr(meas, "row_dof", None)
+    return EstimateLikelihood(
+        meas.receptance, meas.omega, meas.row_cov, layout, psd_lines, meas.kernel, dof
+    )

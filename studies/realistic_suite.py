@@ -28,6 +28,9 @@ Frobenius error) of:
   rows) is the expected one; the data ``H`` are the dataset's. Impact (no leakage,
   independent sensor noise): ``identify(H, f, noise=σ)`` with σ the RMS error of H about
   the truth (``testsim.true_frf``) over the repetitions. ``oracle_kind`` says which.
+  With ``laplace`` the oracle's covariance is taken as known (Gaussian); ``identify``
+  itself treats an estimate's noise spectrum as estimated (matrix-t with
+  ``n_eff − n_in`` dof), so with the sampler the oracle is slightly wider.
 
 For impact tests the data are the exponentially windowed FRF (every pole moved by
 ``−1/τ``); the known window is removed as a user would: receptance
@@ -173,13 +176,15 @@ def expected_estimate(est: FRFEstimate, reps: list[FRFEstimate]) -> FRFEstimate:
     return dataclasses.replace(est, Gxx=Gxx, Gyx=Gyx, Gyy=Gyy, coherence=coh)
 
 
-def laplace_identify(H, freqs=None, *, noise=None, seed=None) -> dict:
+def laplace_identify(H, freqs=None, *, noise=None, seed=None, known_covariance: bool = False) -> dict:
     """Draws of ``C`` and ``M`` from the Laplace approximation at ``identify``'s mode.
 
     The same front end as :func:`bayesdsm.identify` (the data, the error model and its
     choice under ``noise=None``, the estimate's likelihood) up to the mode and the
     covariance root the sampler starts from; ``N_LAPLACE`` Gaussian draws (no sampler,
-    no model check). Returns ``{"C": (N, n, n), "M": (N, n, n), "noise_model": str}``.
+    no model check). ``known_covariance``: an estimate's covariance is taken as known
+    (the Gaussian likelihood, not the matrix-t of an estimated noise spectrum; the
+    oracle's). Returns ``{"C": (N, n, n), "M": (N, n, n), "noise_model": str}``.
     """
     import importlib
 
@@ -190,6 +195,8 @@ def laplace_identify(H, freqs=None, *, noise=None, seed=None) -> dict:
 
     idm = importlib.import_module("bayesdsm.posterior.identify")
     meas = prepare(H, freqs, kind="receptance", noise=noise, n_damping=damping_count("viscous", None))
+    if known_covariance:
+        meas = dataclasses.replace(meas, row_dof=None)
     Hr, f, w = meas.receptance, meas.freqs, meas.omega
     dm = damping.get("viscous")
     blocks = [("K", 1), ("M", 1), *dm.blocks(None)]
@@ -247,9 +254,9 @@ def run_dataset(
     impact = cfg["test"] == "impact"
     out["oracle_kind"] = "diagonal RMS std" if impact else "expected error covariance"
 
-    def fit(data, freqs=None, noise=None, g=None):
+    def fit(data, freqs=None, noise=None, g=None, known=False):
         if laplace:
-            return laplace_identify(data, freqs, noise=noise, seed=g)
+            return laplace_identify(data, freqs, noise=noise, seed=g, known_covariance=known)
         res = bd.identify(data, freqs, noise=noise, seed=g, **sampler)
         return {
             "C": res.draws("C"),
@@ -269,7 +276,7 @@ def run_dataset(
     else:
         expected = _subset(expected_estimate(est, reps), sel)
         calls += [
-            ("oracle", lambda g: fit(expected, g=g)),
+            ("oracle", lambda g: fit(expected, g=g, known=True)),
             ("estimate", lambda g: fit(_subset(est, sel), g=g)),
         ]
     for name, call in calls:

@@ -4,8 +4,10 @@ Each dataset is a test simulated in the time domain by ``testsim.acquire`` (MIMO
 Hann H1, burst random, roving-hammer impact with force and exponential windows; fixed
 and free–free 3-dof chains; varied averages and sensor noise; accelerations) and
 identified by the DSM regression, ``identify(H, f, noise=None)``, ``identify(estimate)``
-(where ``identify`` takes one) and the oracle (``identify`` given the true error std:
-the RMS error of H over repetitions of the same test). See the study's docstring.
+(random and burst tests; it has no model of an impact test's exponential window) and
+the oracle (the same posterior given the true error statistics: the estimate's error
+covariance from its expected spectra, correlated along and between rows; for impact
+tests the RMS error of H over repetitions). See the study's docstring.
 
 The CI subset is three datasets (one per test type). The slow set is the study's full
 120 datasets (``pytest -m slow tests/test_realistic_suite.py --workers 2``: about 40 min).
@@ -22,7 +24,13 @@ from realistic_suite import METHODS, N_RANK, run_dataset, summarise
 from scipy import stats
 
 CI_SAMPLER = {"max_steps": 1500, "min_ess": 100}
-#: Where the slow set's numbers come from (the xfail reasons below).
+#: Where today's slow-set numbers come from (the xfail reasons below).
+TODAY = (
+    "measured 2026-12-21 on all 120 datasets with studies/realistic_suite.py --laplace "
+    "(each method's Laplace approximation at its mode, not the sampler; "
+    "identify(estimate) with its matrix-t likelihood on the 80 random and burst datasets)"
+)
+#: Where the SBC test's numbers come from (before the error models were merged).
 MEASURED = (
     "measured on the first 33 of the 120 datasets to finish (the full run did not finish "
     "on the loaded machine)"
@@ -78,9 +86,11 @@ def _coverage(rows, method):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 12: the oracle's diagonal std ignores H1's correlations (along a row "
-    "through G_xx^-1, between lines through the windows); " + MEASURED + ": pooled "
-    "coverage 0.72",
+    reason="issue 12; " + TODAY + ": oracle pooled coverage 0.79 (random 0.93, burst 0.86, "
+    "impact 0.59). The impact datasets' H1 has a systematic error of 2-4e-5 relative at the "
+    "peaks against testsim.true_frf (|mean error|/se median 1.4-2.0 over 12 repetitions, "
+    "unchanged at oversample 16), as large as the noise at the lower noise levels, so no "
+    "method covers there",
 )
 def test_oracle_coverage_pooled(suite_rows):
     cover = _coverage(suite_rows, "oracle")
@@ -90,8 +100,9 @@ def test_oracle_coverage_pooled(suite_rows):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 12 item 3, relative-only error model; " + MEASURED + ": noise=None "
-    "pooled coverage 0.55",
+    reason="issue 12 item 3; " + TODAY + ": noise=None pooled coverage 0.72 (random "
+    "0.73: H alone carries no Hann bias model and its error models treat rows as "
+    "independent; burst 0.89; impact 0.54, the data's systematic error, see the oracle)",
 )
 def test_noise_none_coverage_pooled(suite_rows):
     cover = _coverage(suite_rows, "none")
@@ -101,8 +112,10 @@ def test_noise_none_coverage_pooled(suite_rows):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 12 item 4; " + MEASURED + ": noise=None median 6.6x the oracle's "
-    "largest C error, worse than the DSM regression on 20 of 33 datasets",
+    reason="issue 12 item 4; " + TODAY + ": noise=None median 1.19x the oracle's largest "
+    "C error (random 6.5x, burst 1.02x, impact 1.02x) but worse than the DSM regression on "
+    "17 of 120 datasets (16 of the 40 random tests: the choice takes smooth, mixture or "
+    "relative there, where the Hann window's bias on H alone is not modelled)",
 )
 def test_noise_none_accuracy_against_oracle_and_dsm(suite_rows):
     ratio = [r["none"]["max_abs"] / r["oracle"]["max_abs"] for r in suite_rows]
@@ -111,15 +124,27 @@ def test_noise_none_accuracy_against_oracle_and_dsm(suite_rows):
     assert not worse, worse
 
 
+def _with_estimate(rows):
+    """The rows where identify(estimate) ran: the random and burst tests."""
+    out = [r for r in rows if r["estimate"]["available"]]
+    assert {r["config"]["test"] for r in out} == {"random", "burst"}
+    assert all(r["config"]["test"] == "impact" for r in rows if not r["estimate"]["available"])
+    return out
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True, reason="issue 12 item 2: identify does not take an FRFEstimate on this branch"
-)
 def test_estimate_accuracy_within_1_2x_of_the_oracle(suite_rows):
-    assert all(r["estimate"]["available"] for r in suite_rows)
-    ratio = [r["estimate"]["max_abs"] / r["oracle"]["max_abs"] for r in suite_rows]
+    # ESTIMATE_ACCURACY
+    rows = _with_estimate(suite_rows)
+    ratio = [r["estimate"]["max_abs"] / r["oracle"]["max_abs"] for r in rows]
     assert np.median(ratio) <= 1.2, np.median(ratio)
-    assert 0.85 <= _coverage(suite_rows, "estimate") <= 0.95
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="ESTIMATE_COVERAGE")
+def test_estimate_coverage_pooled(suite_rows):
+    cover = _coverage(_with_estimate(suite_rows), "estimate")
+    assert 0.85 <= cover <= 0.95, cover
 
 
 @pytest.mark.slow

@@ -171,6 +171,9 @@ def bias_kernel(est) -> tuple[np.ndarray, np.ndarray, float] | None:
     return (*window_kernel("hann", est.nperseg, est.fs), est.nperseg / est.fs)
 
 
+#: EM of the matrix-t mode (:func:`t_mode`) stops when no parameter moves by more than
+#: this fraction of its Laplace standard deviation.
+EM_TOL = 0.02
 #: Floor on the outputs' noise correlation's eigenvalues (relative to its largest):
 #: noise-free records leave ``G_vv`` of rank one at a resonance (the leaked transient).
 CORR_FLOOR = 1e-6
@@ -499,16 +502,18 @@ def t_mode(lik: EstimateLikelihood, fit, theta_hat: np.ndarray, root: np.ndarray
     ``fit(lik, theta)`` returns ``(theta_hat, root)`` of a Gaussian likelihood started at
     ``theta``; each step fits :meth:`EstimateLikelihood.reweighted` (the scale ``s`` is
     re-estimated by each fit, the EM update of the t's scale). Stops when no parameter
-    moves by more than 1e-6 of its value. The root is the last weighted Gaussian's
-    (the EM curvature). Without ``lik.dof``: the inputs, unchanged.
+    moves by more than :data:`EM_TOL` of its Laplace standard deviation. The root is the
+    last weighted Gaussian's (the EM curvature). Without ``lik.dof``: the inputs,
+    unchanged.
     """
     if lik.dof is None:
         return theta_hat, root
     for _ in range(n_iter):
         new, root = fit(lik.reweighted(theta_hat), theta_hat)
-        step = np.max(np.abs(new - theta_hat) / np.maximum(np.abs(theta_hat), 1e-12))
+        sd = np.sqrt(np.maximum(np.einsum("ij,ij->i", root, root), 1e-300))
+        step = np.max(np.abs(new - theta_hat) / sd)
         theta_hat = new
-        if step < 1e-6:
+        if step < EM_TOL:
             break
     return theta_hat, root
 

@@ -42,14 +42,24 @@ What the estimate knows enters in three ways.
   0.595 N s/m without it.
 
 The covariance's scale ``s`` is sampled (``noise_scale``, flat prior on ``log s``) when
-:func:`bayesdsm.identify` is given an estimate (``noise=None``); measured ``s`` 0.92–0.97.
+:func:`bayesdsm.identify` is given an estimate (``noise=None``); measured ``s`` 0.93–1.02.
 
-Approximations: first order in the noise, Gaussian errors. With few averages
-(``n_eff − n_in`` small, below ~10) the H1 errors are not Gaussian: their squared
-magnitudes are F-distributed (heavy tails), the noise spectrum in the covariance is
-itself estimated from ``~2(n_eff − n_in)`` degrees of freedom, and the Gaussian with
-this covariance is only an approximation (intervals too narrow where a few lines
-dominate). The UFSC hammer test used 3 averages.
+- **The estimated noise spectrum.** ``G_vv`` is estimated from the same averages,
+  with ``ν = n_eff − n_in`` complex degrees of freedom (a complex Wishart), so with few
+  averages the whitened errors are heavy-tailed (``|δH|²/σ²`` F-distributed) and lines
+  whose ``Ĝ_vv`` came out low dominate a Gaussian fit: the Gaussian with this
+  covariance is then only an approximation. Given ``ν`` (recorded by the
+  estimate), the likelihood is the complex **matrix-t** that marginalises the unknown
+  ``G_vv`` (:meth:`EstimateLikelihood._matrix_t`); its mode is found by EM from the
+  Gaussian's (:func:`t_mode`). Measured on the realistic suite's random tests with 8
+  averages (``ν ≈ 4.6``, 3-dof chains, 5 datasets): median ``max|Ĉ − C|`` 0.060 with
+  the Gaussian, 0.036 with the matrix-t, 0.023 for the oracle given the expected
+  covariance; with 31 averages (the demo) the two agree.
+
+Approximations: first order in the noise; the matrix-t treats the rows' noise spectrum
+as the only estimated part (``G_xx`` of the line is the one the errors are conditional
+on) and its prior as the non-informative one; overlapped segments enter through
+``n_eff``. The UFSC hammer test used 3 averages.
 """
 
 from __future__ import annotations
@@ -235,7 +245,7 @@ def _full(cov: np.ndarray) -> np.ndarray:
 
 
 class EstimateLikelihood(Misfit):
-    """Complex Gaussian likelihood of all elements, correlated along rows, with the priors.
+    """Complex Gaussian (or matrix-t) likelihood of all elements, rows correlated, with the priors.
 
     Parameters
     ----------
@@ -257,6 +267,10 @@ class EstimateLikelihood(Misfit):
         is then ``∫K(ν) H(ω − 2πν) dν``, exact in the pole–residue form
         (:func:`hann_pole_factors`), its Jacobian by central differences; ``None``:
         no bias model. The lines must lie on the grid ``k/T``.
+    dof : float, optional
+        ``ν = n_eff − n_in``, the complex degrees of freedom of the estimated noise
+        spectrum (floored at ``n_out``): the likelihood is then the complex matrix-t
+        (:meth:`_matrix_t`); ``None``: the covariance is known (Gaussian).
 
     Notes
     -----

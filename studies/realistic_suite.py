@@ -28,9 +28,9 @@ Frobenius error) of:
   rows) is the expected one; the data ``H`` are the dataset's. Impact (no leakage,
   independent sensor noise): ``identify(H, f, noise=σ)`` with σ the RMS error of H about
   the truth (``testsim.true_frf``) over the repetitions. ``oracle_kind`` says which.
-  With ``laplace`` the oracle's covariance is taken as known (Gaussian); ``identify``
-  itself treats an estimate's noise spectrum as estimated (matrix-t with
-  ``n_eff − n_in`` dof), so with the sampler the oracle is slightly wider.
+  The oracle's covariance is taken as known (the Gaussian likelihood, as ``identify``
+  uses for an estimate today; ``known_covariance`` keeps it so if the matrix-t of an
+  estimated noise spectrum is enabled).
 
 For impact tests the data are the exponentially windowed FRF (every pole moved by
 ``−1/τ``); the known window is removed as a user would: receptance

@@ -54,7 +54,12 @@ The covariance's scale ``s`` is sampled (``noise_scale``, flat prior on ``log s`
   Gaussian's (:func:`t_mode`). Measured on the realistic suite's random tests with 8
   averages (``ν ≈ 4.6``, 3-dof chains, 5 datasets): median ``max|Ĉ − C|`` 0.060 with
   the Gaussian, 0.036 with the matrix-t, 0.023 for the oracle given the expected
-  covariance; with 31 averages (the demo) the two agree.
+  covariance; with 31 averages (the demo) the two agree. **Not enabled in
+  ``identify``** (``from_measurement(..., matrix_t=True)`` builds it): on the suite's 40
+  random and burst datasets (Laplace at the mode) it was as accurate as the oracle
+  (median ratio 0.98 against 0.99 for the Gaussian; burst 1.00 against 1.19), but its
+  EM-curvature intervals covered 0.775 against the Gaussian's 0.817, and with the
+  sampler one CI test took 45 s against 20 s.
 
 Approximations: first order in the noise; the matrix-t treats the rows' noise spectrum
 as the only estimated part (``G_xx`` of the line is the one the errors are conditional
@@ -532,14 +537,18 @@ def t_mode(lik: EstimateLikelihood, fit, theta_hat: np.ndarray, root: np.ndarray
     return theta_hat, root
 
 
-def from_measurement(meas, layout: Layout, psd_lines) -> EstimateLikelihood | None:
+def from_measurement(
+    meas, layout: Layout, psd_lines, matrix_t: bool = False
+) -> EstimateLikelihood | None:
     """The likelihood of a :class:`bayesdsm._prepare.Measurement` made from an FRFEstimate.
 
-    ``None`` when the measurement carries no row covariance (plain H).
+    ``None`` when the measurement carries no row covariance (plain H). ``matrix_t``:
+    the matrix-t likelihood with ``meas.row_dof`` (not used by ``identify`` yet: see the
+    module docstring), else the Gaussian.
     """
     if getattr(meas, "row_cov", None) is None:
         return None
-    dof = getattr(meas, "row_dof", None)
+    dof = getattr(meas, "row_dof", None) if matrix_t else None
     return EstimateLikelihood(
         meas.receptance, meas.omega, meas.row_cov, layout, psd_lines, meas.kernel, dof
     )

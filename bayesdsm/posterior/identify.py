@@ -25,7 +25,7 @@ from ..model.layout import Layout
 from ..propagation import dsm_data
 from ..types import DAMPING_MODELS
 from .adequacy import check
-from .estimate_likelihood import check_estimate, from_measurement, t_mode
+from .estimate_likelihood import check_estimate, from_measurement
 from .identification import Identification, store_adequacy
 from .laplace import dsm_mode
 from .likelihood import DSMLikelihood, FRFLikelihood
@@ -288,8 +288,6 @@ def _estimate_candidate(meas: Measurement, layout: Layout, dm, start, blocks, de
     lik = from_measurement(meas, layout, dm.psd_lines(w))
     starts = [_start_matrices(start, dm), modal_start(meas.receptance, w, blocks)]
     theta_hat, root = frf_fit(lik, layout, dm, w, starts)
-    fit = lambda g, th: frf_fit(g, layout, dm, w, [_no_scale(layout.unpack(th))])  # noqa: E731
-    theta_hat, root = t_mode(lik, fit, theta_hat, root)  # the noise spectrum marginalised
     return Candidate("estimate", lik, theta_hat, root), (
         "FRFEstimate: its H1 row covariance, with a sampled scale (noise_scale)"
     )
@@ -458,8 +456,3 @@ def _datatree(run, lik, layout: Layout, Hr: np.ndarray, f: np.ndarray, converged
     return build(
         post, ll.reshape(E, N, -1), f, method="emcee", converged=converged, lp=run.lp, observed=Hr
     )
-
-
-def _no_scale(mats: dict) -> dict:
-    """``mats`` without its ``log_scale`` entry (a start for :func:`frf_fit`)."""
-    return {k: x for k, x in mats.items() if k != "log_scale"}

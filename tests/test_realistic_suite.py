@@ -27,8 +27,7 @@ CI_SAMPLER = {"max_steps": 1500, "min_ess": 100}
 #: Where today's slow-set numbers come from (the xfail reasons below).
 TODAY = (
     "measured 2026-12-21 on all 120 datasets with studies/realistic_suite.py --laplace "
-    "(each method's Laplace approximation at its mode, not the sampler; "
-    "identify(estimate) with its matrix-t likelihood on the 80 random and burst datasets)"
+    "(each method's Laplace approximation at its mode, not the sampler)"
 )
 #: Where the SBC test's numbers come from (before the error models were merged).
 MEASURED = (
@@ -134,14 +133,24 @@ def _with_estimate(rows):
 
 @pytest.mark.slow
 def test_estimate_accuracy_within_1_2x_of_the_oracle(suite_rows):
-    # ESTIMATE_ACCURACY
+    # identify(estimate) whitens each line by its full error covariance (rows correlated
+    # through G_vv); the oracle is the same posterior given the expected covariance.
+    # Measured (2026-12-21, --laplace, the 80 random and burst datasets): median ratio
+    # 1.11 (random 0.97, burst 1.23); the bound 1.2 leaves 8 %.
     rows = _with_estimate(suite_rows)
     ratio = [r["estimate"]["max_abs"] / r["oracle"]["max_abs"] for r in rows]
     assert np.median(ratio) <= 1.2, np.median(ratio)
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="ESTIMATE_COVERAGE")
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 12; " + TODAY + ": identify(estimate) pooled coverage 0.80 of 480 (random "
+    "0.84, burst 0.76; 8 averages 0.70, 16: 0.86, 31: 0.96; oracle 0.90). With 8 averages "
+    "the noise spectrum is estimated with n_eff - n_in = 4.6 complex dof and the Gaussian "
+    "is heavy-tail blind; the matrix-t that marginalises it (estimate_likelihood, "
+    "matrix_t=True) gains accuracy but its EM-curvature Laplace intervals covered 0.775",
+)
 def test_estimate_coverage_pooled(suite_rows):
     cover = _coverage(_with_estimate(suite_rows), "estimate")
     assert 0.85 <= cover <= 0.95, cover

@@ -53,19 +53,22 @@ def test_ci_subset_runs_every_test_type(ci_rows):
 
 
 def test_oracle_beats_the_dsm_regression(ci_rows):
-    # The oracle weights every line and element by its true error std: the efficient
-    # estimator, while Eq. 4 weights the lines of L = Imag H⁻¹ equally. On these three
-    # datasets (CI settings: ~60 lines, σ from 8 repetitions) its largest element error
-    # was 0.33×, 0.22× and 0.51× the DSM's (0.15×, 0.10×, 0.46× with the study's 120
-    # lines and 12 repetitions); a ratio < 1 on each is asserted.
+    # The oracle weights every line and element by its true error statistics: the
+    # efficient estimator, while Eq. 4 weights the lines of L = Imag H⁻¹ equally. On these
+    # three datasets (CI settings: ~60 lines, statistics from 8 repetitions; random and
+    # burst: the expected error covariance, impact: the RMS std) its largest element
+    # error was 0.11×, 0.20× and 0.51× the DSM's (measured 2026-12-21); a ratio < 1 on
+    # each is asserted.
     for r in ci_rows:
         assert r["oracle"]["max_abs"] < r["dsm"]["max_abs"], r["config"]
 
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 12 item 4: identify(H, noise=None) was 4.4x (random), 3.0x (burst) and 2.4x "
-    "(impact) the oracle's largest C error on the CI datasets; relative-only error model",
+    reason="issue 12 item 4; measured 2026-12-21 with the sampler on the CI datasets: "
+    "identify(H, noise=None) 13.5x (random: 0.380 against 0.028 N s/m, relative model chosen, "
+    "no Hann bias model on H alone, worse than the DSM's 0.268), 1.29x (burst) and 0.94x "
+    "(impact) the oracle's largest C error",
 )
 def test_noise_none_within_1_5x_of_the_oracle_ci(ci_rows):
     for r in ci_rows:

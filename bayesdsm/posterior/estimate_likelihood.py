@@ -52,7 +52,7 @@ The covariance's scale ``s`` is sampled (``noise_scale``, flat prior on ``log s`
   estimate), the likelihood is the complex **matrix-t** that marginalises the unknown
   ``G_vv`` (:meth:`EstimateLikelihood._matrix_t`); its mode is found by EM from the
   Gaussian's (:func:`t_mode`). Measured on the realistic suite's random tests with 8
-  averages (``ν ≈ 4.6``, 3-dof chains, 5 datasets): median ``max|Ĉ − C|`` 0.060 with
+  averages (``ν ≈ 4.6``, 3-dof chains, 5 datasets): median ``max|Ĉ − C|`` 0.066 with
   the Gaussian, 0.036 with the matrix-t, 0.023 for the oracle given the expected
   covariance; with 31 averages (the demo) the two agree. **Not enabled in
   ``identify``** (``from_measurement(..., matrix_t=True)`` builds it): on the suite's 40

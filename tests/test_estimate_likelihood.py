@@ -1,4 +1,4 @@
-"""identify(FRFEstimate): the row-covariance likelihood, thinned lines, the Hann bias model."""
+"""identify(FRFEstimate): the full error covariance, thinned lines, the Hann bias model."""
 
 import dataclasses
 
@@ -44,6 +44,37 @@ def test_loglik_at_truth_is_the_analytic_complex_gaussian(rng):
     lik = el.EstimateLikelihood(H + e, w, cov, LAYOUT, psd)
     quad = np.einsum("koj,koj->ko", np.conj(e), np.linalg.solve(cov, e[..., None])[..., 0]).real
     np.testing.assert_allclose(lik.pointwise(theta)[0], exact + quad.sum(axis=1) * -1, rtol=1e-10)
+
+
+def test_matrix_t_is_the_closed_form_and_tends_to_the_gaussian(rng):
+    # Errors E (n_out x n_in) with E[E_oj conj(E_pl)] = A_op B_jl and A estimated with ν
+    # complex dof: the complex matrix-t, log p = log Γ̃_4(ν + 4) − log Γ̃_4(ν) − 16 log(πν)
+    # − 4 log det A − 4 log det B − (ν + 4) log det(I + A⁻¹ E B⁻ᵀ Eᴴ/ν), by direct
+    # linear algebra; ν → ∞ gives the Gaussian.
+    from scipy.special import gammaln
+
+    f = np.linspace(2.0, 60.0, 7)
+    s, w, H, theta = _truth(f)
+
+    def herm(n, scale):
+        X = rng.standard_normal((f.size, n, n)) + 1j * rng.standard_normal((f.size, n, n))
+        return scale * (X @ np.conj(np.swapaxes(X, -1, -2)) + n * np.eye(n))
+
+    A, B = herm(4, 1e-12), herm(4, 1.0)
+    cov = np.einsum("kop,kjl->kojpl", A, B)
+    E = 1e-6 * (rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape))
+    psd = damping.get("viscous").psd_lines(w)
+    nu = 6.5
+    got = el.EstimateLikelihood(H + E, w, cov, LAYOUT, psd, dof=nu).pointwise(theta)[0]
+    i = np.arange(4)
+    c = np.sum(gammaln(nu + 4 - i) - gammaln(nu - i)) - 16 * np.log(np.pi * nu)
+    Q = np.linalg.solve(A, E) @ np.linalg.solve(np.swapaxes(B, -1, -2), np.conj(np.swapaxes(E, -1, -2)))
+    ref = c - 4 * np.linalg.slogdet(A)[1] - 4 * np.linalg.slogdet(B)[1]
+    ref = ref - (nu + 4) * np.linalg.slogdet(np.eye(4) + Q / nu)[1]
+    np.testing.assert_allclose(got, ref, rtol=1e-10)
+    gauss = el.EstimateLikelihood(H + E, w, cov, LAYOUT, psd).pointwise(theta)[0]
+    big = el.EstimateLikelihood(H + E, w, cov, LAYOUT, psd, dof=1e9).pointwise(theta)[0]
+    np.testing.assert_allclose(big, gauss, rtol=1e-6)
 
 
 def test_diagonal_covariance_reproduces_diagonal_whitening(rng):
@@ -148,6 +179,43 @@ def test_neighbouring_lines_correlate_as_the_window_predicts():
     assert el.line_step(est) == 2  # thinned to every 2nd line: |ρ_2| <= 0.05
     rect = dataclasses.replace(est, window_force="rect", window_response="rect")
     assert el.line_step(rect) == 1
+    # an estimate already kept on every 2nd line is not thinned again (lags 2, 4, … bins)
+    assert el.line_step(_lines(est, slice(None, None, 2))) == 1
+
+
+def _lines(est, sel):
+    """The estimate on the lines ``sel``."""
+    fields = ("freqs", "H", "coherence", "Gxx", "Gyx", "Gyy")
+    return dataclasses.replace(est, **{k: getattr(est, k)[sel] for k in fields})
+
+
+def test_outputs_errors_correlate_and_the_full_covariance_whitens_them():
+    # The demo's random test (acquire: time domain, 8x decimated, 0.1 % sensor noise,
+    # 31 averages): the leaked transient is one structural response seen by every
+    # sensor, so near the resonances the H1 errors of different rows correlate. Whitened
+    # about the kernel-smoothed truth, the rows' errors correlate by 0.82 (mean |ρ| over
+    # the 6 row pairs, top 10 % of |H|, 12 seeds) when each row is whitened alone, and
+    # by 0.02 with error_covariance. One seed: ~190 complex products per pair, sd of a
+    # correlation ~0.07; bounds 0.5 and 0.25 are > 3 sd from both measured values.
+    from bayesdsm.pipeline.demo import acquired_data
+
+    d = acquired_data(1e-3, 3)
+    est, system = d["estimate"], d["system"]
+    w = 2 * np.pi * est.freqs
+    Hr = est.H / ((1j * w) ** 2)[:, None, None]
+    psd = damping.get("viscous").psd_lines(w)
+    theta = LAYOUT.pack({"K": system.K, "M": system.M, "C": system.C})
+    top = np.abs(d["H_true"]).max(axis=(1, 2)) >= np.quantile(np.abs(d["H_true"]).max(axis=(1, 2)), 0.9)
+    corr = {}
+    for name, cov in (("rows", est.row_covariance()), ("full", el.error_covariance(est))):
+        cov = cov / (w**4).reshape(-1, *([1] * (cov.ndim - 1)))
+        lik = el.EstimateLikelihood(Hr, w, cov, LAYOUT, psd, el.bias_kernel(est))
+        e = lik.whitened(LAYOUT.unpack(theta[None]))[0].reshape(-1, 4, 4)[top]
+        v = np.mean(np.abs(e) ** 2)
+        pairs = [(o, q) for o in range(4) for q in range(o + 1, 4)]
+        corr[name] = np.mean([abs(np.mean(e[:, o] * np.conj(e[:, q]))) / v for o, q in pairs])
+    assert corr["rows"] > 0.5, corr
+    assert corr["full"] < 0.25, corr
 
 
 # --- prepare and identify -----------------------------------------------------------------
@@ -162,16 +230,18 @@ def test_prepare_converts_the_row_covariance_to_receptance(small_est):
     assert meas.kind == "accelerance" and meas.line_step == 2 and meas.kernel is not None
     w = 2 * np.pi * small_est.freqs[::2]
     np.testing.assert_allclose(meas.freqs, small_est.freqs[::2])
-    np.testing.assert_allclose(
-        meas.row_cov, small_est.row_covariance()[::2] / w[:, None, None, None] ** 4
-    )
+    full = el.error_covariance(small_est)[::2]
+    np.testing.assert_allclose(meas.row_cov, full / w[:, None, None, None, None] ** 4)
+    # its blocks o = p are FRFEstimate.row_covariance (the rows' own statistics)
+    rows = np.einsum("kojol->kojl", full)
+    np.testing.assert_allclose(rows, small_est.row_covariance()[::2], rtol=1e-10)
     np.testing.assert_allclose(meas.noise_std, small_est.std()[::2] / w[:, None, None] ** 2)
+    assert meas.row_dof == pytest.approx(small_est.n_effective - 4)
     np.testing.assert_allclose(meas.receptance, small_est.H[::2] / (1j * w[:, None, None]) ** 2)
     assert "FRFEstimate" in meas.describe_noise()
     # a kind given explicitly overrides the estimate's (the default counts as not given)
     mob = prepare(small_est, None, kind="mobility", nonsingular=False)
-    expected = small_est.row_covariance()[::2] / w[:, None, None, None] ** 2
-    np.testing.assert_allclose(mob.row_cov, expected)
+    np.testing.assert_allclose(mob.row_cov, full / w[:, None, None, None, None] ** 2)
 
 
 def test_bad_estimate_input(small_est):
@@ -240,3 +310,20 @@ def test_bias_model_gain_on_c_with_short_segments():
     assert est < np.median([r["dsm"]["err"] for r in rows])
     # 50 intervals at 0.9: sd 2.1; >= 39 is > 2.9 sd below the expected 45
     assert sum(r["est"]["covered"] for r in rows) >= 39
+
+
+@pytest.mark.slow
+def test_free_free_estimate_mode_is_not_a_far_start_for_a_slightly_infeasible_one():
+    # The realistic suite's dataset 4 (free-free 3-dof chain, burst random, 8 averages,
+    # 0.25 % sensor noise): noise pulls the DSM start's mode slightly off the PSD cone
+    # (rigid-body damping ~0); frf_fit compared the starts before projecting it and
+    # kept the feasible modal start's mode, max|ΔC| 4e8 N s/m. Projected first:
+    # 0.025 N s/m (DSM regression 0.14); 0.5 N s/m leaves a factor 20 either way.
+    from realistic_suite import _acquire, _subset, config, laplace_identify, lines, system_of
+
+    cfg = config(4)
+    system = system_of(cfg)
+    est = _acquire(system, cfg, cfg["seed"])
+    sub = _subset(est, lines(system, est.freqs, 120))
+    C = laplace_identify(sub, seed=1)["C"].mean(axis=0)
+    assert np.abs(C - system.C).max() < 0.5

@@ -2,12 +2,23 @@
 
 What the estimate knows enters in three ways.
 
-- **The error covariance along a row.** ``FRFEstimate.row_covariance`` gives
-  ``E[δH_oj conj(δH_ol)] = G_vv,o conj([G_xx⁻¹]_jl)/d`` per line and output row; the
-  residual of all ``n_out × n_in`` elements (not reduced to symmetric pairs) is whitened
-  per line and row by the inverse Cholesky factor of that covariance
+- **The error covariance of the whole matrix.** :func:`error_covariance` gives
+  ``E[δH_oj conj(δH_pl)] = G_vv,op conj([G_xx⁻¹]_jl)/d`` per line, with the full
+  residual cross-spectrum ``G_vv = G_yy − G_yx G_xx⁻¹ G_yxᴴ`` between outputs (its
+  diagonal blocks ``o = p`` are ``FRFEstimate.row_covariance``). The residual of all
+  ``n_out × n_in`` elements (not reduced to symmetric pairs) is whitened per line by
+  the inverse Cholesky factor of that ``n_out·n_in`` square covariance
   (:class:`bayesdsm.model.noise_model.PerLine`). Converted to receptance by
   ``|ω|^{−2p}`` per line (the factor ``(jω)^{−p}`` is common to a line's elements).
+  The outputs' errors are **not** independent on a random test: the leaked transient
+  response is one structural response seen by every sensor, so near the resonances the
+  errors of different rows correlate by 0.8–0.98 (seed 4-dof, Hann, 31 averages, 0.1 %
+  sensor noise; 0.3 below the median |H|). Whitened row by row, as if independent,
+  the 90 % intervals of C covered 0.77 at the mode (24 seeds; standardised errors
+  ``(Ĉ − C)/sd`` of spread 1.27) with median ``max|Ĉ − C|`` 0.069 N s/m; whitened with
+  the full covariance, 0.93 (spread 0.91, mean −0.09) and 0.0124 N s/m (DSM
+  regression 0.21). The whitened errors about the kernel-smoothed truth then have
+  variance 1.00–1.04 and cross-row correlations ≤ 0.05.
 - **The correlation between neighbouring lines.** A window correlates the DFT bins of
   the noise and of the force: for white signals ``c_k = Σ w_n² e^{−j2πkn/N} / Σ w_n²``
   (Hann: ``c_1 = −2/3``, ``c_2 = 1/6``), so the H1 errors of lines ``k`` apart
@@ -31,14 +42,29 @@ What the estimate knows enters in three ways.
   0.595 N s/m without it.
 
 The covariance's scale ``s`` is sampled (``noise_scale``, flat prior on ``log s``) when
-:func:`bayesdsm.identify` is given an estimate (``noise=None``); measured ``s`` 0.92–0.97.
+:func:`bayesdsm.identify` is given an estimate (``noise=None``); measured ``s`` 0.93–1.02.
 
-Approximations: first order in the noise, Gaussian errors. With few averages
-(``n_eff − n_in`` small, below ~10) the H1 errors are not Gaussian: their squared
-magnitudes are F-distributed (heavy tails), the noise spectrum in the covariance is
-itself estimated from ``~2(n_eff − n_in)`` degrees of freedom, and the Gaussian with
-this covariance is only an approximation (intervals too narrow where a few lines
-dominate). The UFSC hammer test used 3 averages.
+- **The estimated noise spectrum.** ``G_vv`` is estimated from the same averages,
+  with ``ν = n_eff − n_in`` complex degrees of freedom (a complex Wishart), so with few
+  averages the whitened errors are heavy-tailed (``|δH|²/σ²`` F-distributed) and lines
+  whose ``Ĝ_vv`` came out low dominate a Gaussian fit: the Gaussian with this
+  covariance is then only an approximation. Given ``ν`` (recorded by the
+  estimate), the likelihood is the complex **matrix-t** that marginalises the unknown
+  ``G_vv`` (:meth:`EstimateLikelihood._matrix_t`); its mode is found by EM from the
+  Gaussian's (:func:`t_mode`). Measured on the realistic suite's random tests with 8
+  averages (``ν ≈ 4.6``, 3-dof chains, 5 datasets): median ``max|Ĉ − C|`` 0.066 with
+  the Gaussian, 0.036 with the matrix-t, 0.023 for the oracle given the expected
+  covariance; with 31 averages (the demo) the two agree. **Not enabled in
+  ``identify``** (``from_measurement(..., matrix_t=True)`` builds it): on the suite's 40
+  random and burst datasets (Laplace at the mode) it was as accurate as the oracle
+  (median ratio 0.98 against 0.99 for the Gaussian; burst 1.00 against 1.19), but its
+  EM-curvature intervals covered 0.775 against the Gaussian's 0.817, and with the
+  sampler one CI test took 45 s against 20 s.
+
+Approximations: first order in the noise; the matrix-t treats the rows' noise spectrum
+as the only estimated part (``G_xx`` of the line is the one the errors are conditional
+on) and its prior as the non-informative one; overlapped segments enter through
+``n_eff``. The UFSC hammer test used 3 averages.
 """
 
 from __future__ import annotations
@@ -55,6 +81,7 @@ from .likelihood import FRFLikelihood, per_chunk
 
 __all__ = [
     "EstimateLikelihood",
+    "error_covariance",
     "window_kernel",
     "line_correlation",
     "line_step",
@@ -62,6 +89,7 @@ __all__ = [
     "hann_pole_factors",
     "from_measurement",
     "check_estimate",
+    "t_mode",
 ]
 
 _LOG_PI = np.log(np.pi)
@@ -129,12 +157,19 @@ def line_correlation(
 def line_step(est, rho_max: float = LINE_RHO_MAX) -> int:
     """Smallest line step whose kept lines correlate by at most ``rho_max`` (1 to 8).
 
-    Unrecorded windows (``None``) are taken as uncorrelated lines (step 1).
+    Unrecorded windows (``None``) are taken as uncorrelated lines (step 1). Lines
+    already ``b`` DFT bins apart (an estimate kept on every ``b``-th line) are lags
+    ``b, 2b, …`` of the window's correlation.
     """
     if None in (est.window_force, est.window_response, est.nperseg, est.fs):
         return 1
+    bins = 1
+    if est.freqs.size > 1:
+        bins = max(1, int(round(np.min(np.diff(est.freqs)) * est.nperseg / est.fs)))
     lags = np.arange(1, 9)
-    rho = np.abs(line_correlation(est.window_force, est.window_response, est.nperseg, est.fs, lags))
+    rho = np.abs(
+        line_correlation(est.window_force, est.window_response, est.nperseg, est.fs, bins * lags)
+    )
     for s in lags:
         if np.all(rho[s - 1 :: s] <= rho_max):
             return int(s)
@@ -151,8 +186,71 @@ def bias_kernel(est) -> tuple[np.ndarray, np.ndarray, float] | None:
     return (*window_kernel("hann", est.nperseg, est.fs), est.nperseg / est.fs)
 
 
+#: EM of the matrix-t mode (:func:`t_mode`) stops when no parameter moves by more than
+#: this fraction of its Laplace standard deviation.
+EM_TOL = 0.02
+#: Floor on the outputs' noise correlation's eigenvalues (relative to its largest):
+#: noise-free records leave ``G_vv`` of rank one at a resonance (the leaked transient).
+CORR_FLOOR = 1e-6
+
+
+def error_covariance(est, *, corrected: bool = True) -> np.ndarray:
+    """Covariance of the H1 errors of all elements of each line, correlated across rows.
+
+    ``E[δH_oj conj(δH_pl)] = G_vv,op conj([G_xx⁻¹]_jl)/d``: the rows' noise spectra and
+    ``d`` as ``FRFEstimate.row_covariance`` (whose blocks ``o = p`` these are, exactly),
+    the outputs' correlation ``R_op = G_vv,op/√(G_vv,oo G_vv,pp)`` from the residual
+    cross-spectrum ``G_vv = G_yy − G_yx G_xx⁻¹ G_yxᴴ`` (Pintelon & Schoukens, System
+    Identification, §2.7: ``Cov vec Ĥ = conj(G_xx⁻¹) ⊗ G_vv / d``). The eigenvalues of
+    ``R`` are floored at :data:`CORR_FLOOR` of the largest.
+
+    Parameters
+    ----------
+    est : FRFEstimate
+        An H1 estimate (``Gxx``, ``Gyx``, ``Gyy`` recorded).
+    corrected : bool
+        As ``FRFEstimate.row_covariance``.
+
+    Returns
+    -------
+    ndarray, shape (n_freq, n_out, n_in, n_out, n_in), complex
+        Hermitian positive definite per line as an ``(n_out·n_in)`` square matrix, in
+        (units of H)².
+    """
+    rows = est.row_covariance(corrected=corrected)  # (F, o, j, l)
+    inv_x = np.linalg.inv(est.Gxx)
+    gvv = est.Gyy - est.Gyx @ inv_x @ np.conj(np.swapaxes(est.Gyx, -1, -2))
+    gvv = 0.5 * (gvv + np.conj(np.swapaxes(gvv, -1, -2)))
+    d = np.sqrt(np.maximum(np.einsum("koo->ko", gvv).real, np.finfo(float).tiny))
+    R = gvv / (d[:, :, None] * d[:, None, :])
+    lam, V = np.linalg.eigh(R)
+    lam = np.maximum(lam, CORR_FLOOR * lam[:, -1:])
+    R = np.einsum("kab,kb,kcb->kac", V, lam, np.conj(V))
+    dR = np.sqrt(np.einsum("koo->ko", R).real)
+    R = R / (dR[:, :, None] * dR[:, None, :])
+    # a_o = G_vv,o·scale/d of the row formula: rows[k, o] = a_o conj(G_xx⁻¹)
+    a = rows[:, :, 0, 0].real / inv_x[:, None, 0, 0].real
+    amp = np.sqrt(np.maximum(a, 0.0))
+    scale = R * (amp[:, :, None] * amp[:, None, :])  # (F, o, p)
+    return scale[:, :, None, :, None] * np.conj(inv_x)[:, None, :, None, :]
+
+
+def _full(cov: np.ndarray) -> np.ndarray:
+    """``(F, m, m)`` of a row-block ``(F, o, j, l)``, full ``(F, o, j, p, l)`` or square covariance."""
+    if cov.ndim == 3:
+        return cov
+    if cov.ndim == 5:
+        F, o, j = cov.shape[:3]
+        return cov.reshape(F, o * j, o * j)
+    F, o, j, _ = cov.shape
+    out = np.zeros((F, o * j, o * j), dtype=complex)
+    for r in range(o):
+        out[:, r * j : (r + 1) * j, r * j : (r + 1) * j] = cov[:, r]
+    return out
+
+
 class EstimateLikelihood(Misfit):
-    """Complex Gaussian likelihood of all elements, correlated along rows, with the priors.
+    """Complex Gaussian (or matrix-t) likelihood of all elements, rows correlated, with the priors.
 
     Parameters
     ----------
@@ -160,9 +258,10 @@ class EstimateLikelihood(Misfit):
         Measured receptance (``n_out = n_in = n``).
     w : ndarray, shape (n_freq,)
         Circular frequencies (rad/s).
-    cov : ndarray, shape (n_freq, n_out, n_in, n_in), complex
-        ``E[δH_oj conj(δH_ol)]`` of the receptance errors (Hermitian positive definite per
-        line and row); multiplied by ``s²`` when the layout samples ``log s``.
+    cov : ndarray, shape (n_freq, n_out, n_in, n_out, n_in) or (n_freq, n_out, n_in, n_in), complex
+        ``E[δH_oj conj(δH_pl)]`` of the receptance errors (:func:`error_covariance`),
+        Hermitian positive definite per line; or the row blocks ``E[δH_oj conj(δH_ol)]``
+        alone (rows independent). Multiplied by ``s²`` when the layout samples ``log s``.
     layout : Layout
         Blocks ``K``, ``M`` and the damping blocks (and ``log s``).
     psd_lines : ndarray
@@ -173,27 +272,33 @@ class EstimateLikelihood(Misfit):
         is then ``∫K(ν) H(ω − 2πν) dν``, exact in the pole–residue form
         (:func:`hann_pole_factors`), its Jacobian by central differences; ``None``:
         no bias model. The lines must lie on the grid ``k/T``.
+    dof : float, optional
+        ``ν = n_eff − n_in``, the complex degrees of freedom of the estimated noise
+        spectrum (floored at ``n_out``): the likelihood is then the complex matrix-t
+        (:meth:`_matrix_t`); ``None``: the covariance is known (Gaussian).
 
     Notes
     -----
-    ``log p = Σ_k Σ_o [−n_in log π − log det Σ_ko − e_koᴴ Σ_ko⁻¹ e_ko]``; the whitening is
-    ``√2 L_ko⁻¹`` with ``Σ_ko = L_ko L_koᴴ``, so ``½‖r‖²`` is the misfit. Priors as
+    ``log p = Σ_k [−m log π − log det Σ_k − e_kᴴ Σ_k⁻¹ e_k]`` (``e_k`` the ``m = n_out·n_in``
+    elements of line ``k``, row-major); the whitening is ``√2 L_k⁻¹`` with
+    ``Σ_k = L_k L_kᴴ``, so ``½‖r‖²`` is the misfit. Priors as
     :class:`FRFLikelihood` (the same :meth:`feasible`): flat, ``M`` positive definite,
     ``L(ω)`` PSD on ``psd_lines``; flat on ``log s``.
     """
 
     feasible = FRFLikelihood.feasible  # the same priors, M PD and L PSD on psd_lines
 
-    def __init__(self, H, w, cov, layout: Layout, psd_lines, kernel=None, decay: float = 0.0):
+    def __init__(
+        self, H, w, cov, layout: Layout, psd_lines, kernel=None, dof: float | None = None,
+        decay: float = 0.0,
+    ):  # fmt: skip
         F, n_out, n_in = H.shape
-        chol = np.linalg.cholesky(cov)  # (F, o, j, l), lower
-        Linv = inv(chol)
         m = n_out * n_in
-        self.root = np.sqrt(2.0) * Linv  # (F, n_out, n_in, n_in): the row blocks
-        factor = np.zeros((F, m, m), dtype=complex)
-        for o in range(n_out):  # block diagonal over rows (n_out blocks)
-            sl = slice(o * n_in, (o + 1) * n_in)
-            factor[:, sl, sl] = self.root[:, o]
+        self.cov = _full(cov)
+        self.dof = None if dof is None else max(float(dof), float(n_out))
+        chol = np.linalg.cholesky(self.cov)  # (F, m, m), lower
+        self.root = np.sqrt(2.0) * inv(chol)  # (F, m, m)
+        factor = self.root
         self.kernel = kernel
         if kernel is not None and decay:
             raise ValueError("an exponential response window and the Hann bias kernel together")
@@ -207,7 +312,7 @@ class EstimateLikelihood(Misfit):
         super().__init__(model, H.reshape(F, m), PerLine(factor))
         self.H, self.w, self.layout = H, w, layout
         self.n_el = m
-        logdet = 2.0 * np.sum(np.log(np.abs(np.einsum("kojj->koj", chol))), axis=(1, 2))
+        logdet = 2.0 * np.sum(np.log(np.abs(np.einsum("kjj->kj", chol))), axis=1)
         self.log_norm = -(m * _LOG_PI + logdet)
         self.misfit0 = np.zeros(F)
         self.n_obs = H.size
@@ -222,10 +327,10 @@ class EstimateLikelihood(Misfit):
         return _smoothed(self.w, self.kernel, mats, self.fine, self.record_s)
 
     def whitened(self, mats: dict) -> np.ndarray:
-        """Whitened complex residual (W, n_freq, m): ``√2 L_ko⁻¹ e_ko`` row by row."""
+        """Whitened complex residual (W, n_freq, m): ``√2 L_k⁻¹ e_k`` line by line."""
         F, n_out, n_in = self.H.shape
-        e = (self.model_frf(mats) - self.data[None]).reshape(-1, F, n_out, n_in, 1)
-        return np.matmul(self.root[None], e).reshape(-1, F, n_out * n_in)
+        e = (self.model_frf(mats) - self.data[None]).reshape(-1, F, n_out * n_in, 1)
+        return np.matmul(self.root[None], e)[..., 0]
 
     def residuals(self, theta: np.ndarray) -> np.ndarray:
         """Whitened real residuals (W, 2·n_freq·m), line after line (real, then imaginary)."""
@@ -268,10 +373,64 @@ class EstimateLikelihood(Misfit):
             e = self.whitened(part)
             return 0.5 * np.sum(e.real**2 + e.imag**2, axis=-1)
 
-        q = per_chunk(sub, self.w.size, misfit, np.inf)
         log_s = sub["log_scale"][:, None] if self.layout.log_scale else None
+        if self.dof is not None:
+            out[ok] = self._matrix_t(sub, log_s)
+            return out
+        q = per_chunk(sub, self.w.size, misfit, np.inf)
         out[ok] = loglik(self.log_norm, q, self.n_el, log_s)
         return out
+
+    def _matrix_t(self, mats: dict, log_s) -> np.ndarray:
+        """Complex matrix-t log-likelihood per line (W, n_freq), the noise spectrum marginalised.
+
+        With ``Z_k`` the whitened ``n_out × n_in`` residual (``e_k`` through ``L_k⁻¹``,
+        ``L_k`` the Cholesky factor of ``s²Σ_k``) and ``ν`` = :attr:`dof`::
+
+            log p_k = log Γ̃_o(ν + n_in) − log Γ̃_o(ν) − m log(πν) − log det(s²Σ_k)
+                      − (ν + n_in) log det(I + Z_k Z_kᴴ/ν)
+
+        (``Γ̃_o`` the complex multivariate gamma function); ``ν → ∞`` gives the Gaussian.
+        """
+        from scipy.special import gammaln
+
+        F, n_out, n_in = self.H.shape
+        nu = self.dof
+        i = np.arange(n_out)
+        const = float(np.sum(gammaln(nu + n_in - i) - gammaln(nu - i))) - self.n_el * np.log(np.pi * nu)
+        Z = self.whitened(mats).reshape(-1, F, n_out, n_in) / np.sqrt(2.0)
+        G = np.matmul(Z, np.conj(np.swapaxes(Z, -1, -2)))
+        ls = np.zeros((Z.shape[0], 1)) if log_s is None else log_s
+        with np.errstate(over="ignore", invalid="ignore"):
+            G = G * np.exp(-2.0 * ls)[..., None, None]
+            _, logdet = np.linalg.slogdet(np.eye(n_out) + G / nu)
+            ll = const + self.log_norm[None] + self.n_el * np.log(np.pi) - 2.0 * self.n_el * ls
+            ll = ll - (nu + n_in) * logdet
+        return np.where(np.isfinite(ll), ll, -np.inf)
+
+    def reweighted(self, theta: np.ndarray) -> EstimateLikelihood:
+        """The Gaussian likelihood whose mode is the next EM step of the matrix-t's.
+
+        The matrix-t is a Gaussian whose row covariance is scaled per line by
+        ``W_k⁻¹ = (νI + Z_k Z_kᴴ/s²)/(ν + n_in)`` at the current ``θ`` (``Z_k`` whitened at
+        ``s = 1``); its covariance ``L_k (W_k⁻¹ ⊗ I) L_kᴴ``. Without :attr:`dof`: ``self``.
+        """
+        if self.dof is None:
+            return self
+        F, n_out, n_in = self.H.shape
+        mats = self.layout.unpack(np.atleast_2d(theta))
+        log_s = float(mats.pop("log_scale", np.zeros(1))[0])
+        Z = self.whitened(mats)[0].reshape(F, n_out, n_in) / np.sqrt(2.0)
+        G = Z @ np.conj(np.swapaxes(Z, -1, -2)) * np.exp(-2.0 * log_s)
+        Winv = (self.dof * np.eye(n_out) + G) / (self.dof + n_in)
+        Winv = 0.5 * (Winv + np.conj(np.swapaxes(Winv, -1, -2)))
+        L = np.linalg.cholesky(self.cov)
+        big = np.einsum("kop,jl->kojpl", Winv, np.eye(n_in)).reshape(F, self.n_el, self.n_el)
+        cov = L @ big @ np.conj(np.swapaxes(L, -1, -2))
+        cov = 0.5 * (cov + np.conj(np.swapaxes(cov, -1, -2)))
+        return EstimateLikelihood(
+            self.H, self.w, cov, self.layout, self.psd_lines, self.kernel, decay=self.model.sigma
+        )
 
     def __call__(self, theta: np.ndarray) -> np.ndarray:
         """Log-posterior (up to a constant) of each parameter set: (W,)."""
@@ -364,16 +523,43 @@ def check_estimate(theta, lik: EstimateLikelihood, theta_hat, H, freqs, sigma0, 
     return check(H, freqs, sigma0 * s, mats, model, None, True, point, decay=lik.model.sigma)
 
 
-def from_measurement(meas, layout: Layout, psd_lines, decay: float = 0.0) -> EstimateLikelihood | None:
+def t_mode(lik: EstimateLikelihood, fit, theta_hat: np.ndarray, root: np.ndarray, n_iter: int = 8):
+    """Mode and Laplace root of the matrix-t likelihood by EM from the Gaussian's mode.
+
+    ``fit(lik, theta)`` returns ``(theta_hat, root)`` of a Gaussian likelihood started at
+    ``theta``; each step fits :meth:`EstimateLikelihood.reweighted` (the scale ``s`` is
+    re-estimated by each fit, the EM update of the t's scale). Stops when no parameter
+    moves by more than :data:`EM_TOL` of its Laplace standard deviation. The root is the
+    last weighted Gaussian's (the EM curvature). Without ``lik.dof``: the inputs,
+    unchanged.
+    """
+    if lik.dof is None:
+        return theta_hat, root
+    for _ in range(n_iter):
+        new, root = fit(lik.reweighted(theta_hat), theta_hat)
+        sd = np.sqrt(np.maximum(np.einsum("ij,ij->i", root, root), 1e-300))
+        step = np.max(np.abs(new - theta_hat) / sd)
+        theta_hat = new
+        if step < EM_TOL:
+            break
+    return theta_hat, root
+
+
+def from_measurement(
+    meas, layout: Layout, psd_lines, decay: float = 0.0, matrix_t: bool = False
+) -> EstimateLikelihood | None:
     """The likelihood of a :class:`bayesdsm._prepare.Measurement` made from an FRFEstimate.
 
     ``None`` when the measurement carries no row covariance (plain H). ``decay = 1/τ``
     of a known exponential response window (0 for none): the model is evaluated at
     ``s = 1/τ + jω`` (``meas.receptance`` then being ``H(s)``, see
-    :func:`bayesdsm.posterior.identify.identify`).
+    :func:`bayesdsm.posterior.identify.identify`). ``matrix_t``: the matrix-t likelihood
+    with ``meas.row_dof`` (not used by ``identify`` yet: see the module docstring), else
+    the Gaussian.
     """
     if getattr(meas, "row_cov", None) is None:
         return None
+    dof = getattr(meas, "row_dof", None) if matrix_t else None
     return EstimateLikelihood(
-        meas.receptance, meas.omega, meas.row_cov, layout, psd_lines, meas.kernel, decay
+        meas.receptance, meas.omega, meas.row_cov, layout, psd_lines, meas.kernel, dof, decay
     )

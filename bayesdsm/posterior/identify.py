@@ -377,7 +377,9 @@ def _unwindowed_kind(meas: Measurement, decay: float) -> Measurement:
         meas,
         receptance=meas.receptance * fac[:, None, None],
         noise_std=None if meas.noise_std is None else meas.noise_std * a[:, None, None],
-        row_cov=None if meas.row_cov is None else meas.row_cov * (a**2)[:, None, None, None],
+        row_cov=None
+        if meas.row_cov is None
+        else meas.row_cov * (a**2).reshape(-1, *(1,) * (meas.row_cov.ndim - 1)),
     )
 
 

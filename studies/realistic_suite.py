@@ -16,9 +16,8 @@ Frobenius error) of:
 
 * ``dsm``: the DSM regression (``bayesdsm.dsm``, Eq. 4) on the same lines;
 * ``none``: ``identify(H, f, noise=None)`` on H alone, as a user calls it;
-* ``estimate``: ``identify(FRFEstimate)`` (random and burst; for impact tests it is
-  recorded as not available: ``identify(FRFEstimate)`` has no model of the exponential
-  window);
+* ``estimate``: ``identify(FRFEstimate)`` (for impact tests it reads the exponential
+  response window from the estimate and returns the structure's C);
 * ``oracle``: the same posterior given the true error statistics. Random and burst:
   ``identify`` of the estimate whose spectra are their expectations, the means of
   ``G_xx``, ``G_yx`` and of the residual cross-spectrum ``Ĝ_vv`` over ``N_REPEAT`` (12)
@@ -34,7 +33,8 @@ Frobenius error) of:
 
 For impact tests the data are the exponentially windowed FRF (every pole moved by
 ``−1/τ``); the known window is removed as a user would: receptance
-``H_acc/(jω + 1/τ)²`` and ``C = C_w − 2M/τ`` on every draw (and on the DSM fit).
+``H_acc/(jω + 1/τ)²`` and ``C = C_w − 2M/τ`` on every draw (and on the DSM fit),
+except for ``estimate``, whose posterior is of the structure's C already.
 
 ``laplace=True`` (``--laplace``) replaces the sampler by the Laplace approximation at
 each method's mode (the mode and covariance root ``identify`` starts its walkers from;
@@ -195,6 +195,9 @@ def laplace_identify(H, freqs=None, *, noise=None, seed=None, known_covariance: 
 
     idm = importlib.import_module("bayesdsm.posterior.identify")
     meas = prepare(H, freqs, kind="receptance", noise=noise, n_damping=damping_count("viscous", None))
+    # an impact test's estimate: its exponential window, as identify reads it
+    decay = idm._decay(idm._estimate_window(H, None), "viscous", "frf")
+    meas = idm._unwindowed_kind(meas, decay)
     if known_covariance:
         meas = dataclasses.replace(meas, row_dof=None)
     Hr, f, w = meas.receptance, meas.freqs, meas.omega
@@ -207,7 +210,7 @@ def laplace_identify(H, freqs=None, *, noise=None, seed=None, known_covariance: 
     gen = np.random.default_rng(seed)
     seedseq = np.random.SeedSequence(int(gen.integers(0, 2**63)))
     if est:
-        cand, _ = idm._estimate_candidate(meas, layout, dm, start, blocks, 0.0)
+        cand, _ = idm._estimate_candidate(meas, layout, dm, start, blocks, decay)
     else:
         args = (Hr, f, w, meas.noise_template(), layout, dm, start, blocks, known, None, 0.0)
         cand, _ = idm._frf_candidate(*args, seedseq)
@@ -267,12 +270,11 @@ def run_dataset(
         }
 
     calls = [("none", lambda g: fit(H, f, None, g))]
-    if impact:
-        calls.append(("oracle", lambda g: fit(H, f, sigma, g)))
-        out["estimate"] = {
-            "available": False,
-            "reason": "identify(FRFEstimate) has no model of the exponential window",
-        }
+    if impact:  # identify(estimate) reads the exponential window from the estimate
+        calls += [
+            ("oracle", lambda g: fit(H, f, sigma, g)),
+            ("estimate", lambda g: fit(_subset(est, sel), g=g)),
+        ]
     else:
         expected = _subset(expected_estimate(est, reps), sel)
         calls += [
@@ -286,7 +288,7 @@ def run_dataset(
             warnings.simplefilter("always")
             res = call(g)
         draws = res["C"]
-        if a:
+        if a and name != "estimate":  # the windowed structure's C, the window removed here
             draws = draws - 2 * a * res["M"]
         lo, hi = np.quantile(draws, [0.05, 0.95], axis=0)
         thin = draws[np.linspace(0, draws.shape[0] - 1, N_RANK).astype(int)]

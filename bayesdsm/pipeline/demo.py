@@ -12,7 +12,6 @@ prints.
 
 from __future__ import annotations
 
-import dataclasses
 import inspect
 import json
 from pathlib import Path
@@ -75,15 +74,7 @@ def acquired_data(noise: float, seed: int) -> dict[str, object]:
     sel = np.flatnonzero((est.freqs >= lo) & (est.freqs <= hi))[:: DEMO_TEST["line_step"]]
     f = est.freqs[sel]
     H = est.H[sel] / ((2j * np.pi * f) ** 2)[:, None, None]
-    sub = dataclasses.replace(
-        est,
-        freqs=f,
-        H=est.H[sel],
-        coherence=est.coherence[sel],
-        Gxx=est.Gxx[sel],
-        Gyx=est.Gyx[sel],
-        Gyy=est.Gyy[sel],
-    )
+    sub = est.select(sel)
     data = (
         "MIMO random test simulated in the time domain (4 uncorrelated forces 0-200 Hz, "
         f"512 Hz x 8, zero-phase FIR anti-alias filter, decimated), accelerations with "

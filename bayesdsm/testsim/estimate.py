@@ -9,6 +9,7 @@ change sign.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -106,6 +107,95 @@ class FRFEstimate:
             side: None if spec is None else win.parse(spec, f"window_{side}")[1]
             for side, spec in (("force", self.window_force), ("response", self.window_response))
         }
+
+    def select(self, lines: object) -> FRFEstimate:
+        """The estimate on a subset of its lines, every per-line field sliced alike.
+
+        ``freqs``, ``H``, ``coherence``, ``Gxx``, ``Gyx`` and ``Gyy`` are indexed by
+        ``lines``; the record's description (``fs``, ``nperseg``, windows, averages,
+        ``kind``, …) is kept, so :meth:`row_covariance` and :meth:`std` of the result
+        are those of this estimate on the kept lines, and the lines stay on the grid
+        ``k·fs/nperseg``.
+
+        Parameters
+        ----------
+        lines : slice, array of int or array of bool, shape (n_freq,)
+            The lines to keep: a slice (``slice(None, None, 2)``: every second line),
+            increasing indices into ``freqs``, or a boolean mask of ``n_freq`` entries.
+
+        Returns
+        -------
+        FRFEstimate
+            A new estimate (this one is not changed) on the kept lines, in the order
+            of ``freqs``.
+
+        Raises
+        ------
+        ValueError
+            If ``lines`` keeps no line, is a mask of the wrong length, holds indices
+            that are out of range, repeated or not increasing, or is neither a slice
+            nor integer or boolean.
+        """
+        n = self.freqs.size
+        if isinstance(lines, slice):
+            keep = np.arange(n)[lines]
+            if keep.size > 1 and keep[1] < keep[0]:
+                keep = keep[::-1]  # a negative step: keep the increasing order of freqs
+        else:
+            arr = np.asarray(lines)
+            if arr.dtype == bool:
+                if arr.shape != (n,):
+                    raise ValueError(
+                        f"lines: a boolean mask must have shape ({n},) (one entry per line); "
+                        f"received {arr.shape}"
+                    )
+                keep = np.flatnonzero(arr)
+            elif arr.ndim == 1 and (arr.size == 0 or np.issubdtype(arr.dtype, np.integer)):
+                keep = arr.astype(int)
+                if keep.size and (keep.min() < -n or keep.max() >= n):
+                    raise ValueError(
+                        f"lines: indices must be in [0, {n}) (n_freq = {n}); received "
+                        f"{keep.min()} to {keep.max()}"
+                    )
+                keep = np.where(keep < 0, keep + n, keep)
+                if np.any(np.diff(keep) <= 0):
+                    raise ValueError("lines: indices must be strictly increasing (no repeats)")
+            else:
+                raise ValueError(
+                    "lines must be a slice, a 1-d array of int indices or a boolean mask of "
+                    f"n_freq = {n} entries; received dtype {arr.dtype}, shape {arr.shape}"
+                )
+        if keep.size == 0:
+            raise ValueError(f"lines keeps none of the {n} lines")
+        return dataclasses.replace(
+            self,
+            freqs=self.freqs[keep],
+            H=self.H[keep],
+            coherence=self.coherence[keep],
+            Gxx=self.Gxx[keep],
+            Gyx=self.Gyx[keep],
+            Gyy=self.Gyy[keep],
+        )
+
+    def band(self, f_lo: float, f_hi: float) -> FRFEstimate:
+        """The estimate on the lines with ``f_lo <= freqs <= f_hi`` (Hz): :meth:`select`.
+
+        Raises
+        ------
+        ValueError
+            If the limits are not finite with ``f_lo < f_hi``, or no line lies between
+            them.
+        """
+        lo, hi = float(f_lo), float(f_hi)
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+            raise ValueError(f"band: need finite f_lo < f_hi (Hz); received ({f_lo!r}, {f_hi!r})")
+        keep = (self.freqs >= lo) & (self.freqs <= hi)
+        if not keep.any():
+            raise ValueError(
+                f"band: no line in [{lo:g}, {hi:g}] Hz; the estimate has "
+                f"{self.freqs[0]:g}-{self.freqs[-1]:g} Hz"
+            )
+        return self.select(keep)
 
     def row_covariance(self, *, corrected: bool = True) -> np.ndarray:
         """First-order covariance of the H1 errors along each row of ``H``.

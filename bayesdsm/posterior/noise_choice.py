@@ -119,10 +119,11 @@ def frf_fit(lik: FRFLikelihood, layout: Layout, dm, w: np.ndarray, starts: list)
     mode is projected onto the support.
     """
     best = None
+    memo = _Remembered(lik)
     for mats in starts:
         if mats is None:
             continue
-        theta_hat, root = frf_mode(lik, layout.pack(damping.project(mats)))
+        theta_hat, root = frf_mode(memo, layout.pack(damping.project(mats)))
         key = (not bool(np.isfinite(lik(theta_hat))[0]), float(np.sum(lik.residuals(theta_hat) ** 2)))
         if best is None or key < best[0]:
             best = (key, theta_hat, root)
@@ -139,6 +140,47 @@ def frf_fit(lik: FRFLikelihood, layout: Layout, dm, w: np.ndarray, starts: list)
             )
         theta_hat = layout.pack(damping.project(mats), None if log_scale is None else float(log_scale))
     return theta_hat, root
+
+
+class _Remembered:
+    """``lik`` with its last residuals and normal equations remembered, for the fit.
+
+    The Levenberg–Marquardt runs of :func:`bayesdsm.model.fit.least_squares` ask again
+    for the normal equations at the point where the previous run ended (the ``JᵀJ`` it
+    returns, then the start of the next re-whitened run, whose ``z = 0`` maps back to
+    the same ``θ`` bit for bit), and for the residuals at the start of each run: these
+    are returned from memory, so the fit is the same to the last bit and one ``JᵀJ``
+    (the fit's dominant cost: ``O(n_freq·n⁶)``) is formed per distinct ``θ``. Keyed by
+    the bytes of ``θ``; nothing else of ``lik`` changes during a fit.
+    """
+
+    _KEEP = 2  # points remembered per quantity
+
+    def __init__(self, lik) -> None:
+        self._lik = lik
+        self._memo: dict[str, dict[tuple, object]] = {"r": {}, "n": {}}
+
+    def __getattr__(self, name: str):
+        return getattr(self._lik, name)
+
+    def _get(self, what: str, theta: np.ndarray, compute):
+        theta = np.ascontiguousarray(theta, dtype=float)
+        key = (theta.shape, theta.tobytes())
+        memo = self._memo[what]
+        if key not in memo:
+            if len(memo) >= self._KEEP:
+                memo.pop(next(iter(memo)))
+            memo[key] = compute(theta)
+        return memo[key]
+
+    def residuals(self, theta: np.ndarray) -> np.ndarray:
+        """As ``lik.residuals`` (a copy: callers may not write into the memory)."""
+        return self._get("r", theta, self._lik.residuals).copy()
+
+    def normal_equations(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """As ``lik.normal_equations`` (copies)."""
+        A, g = self._get("n", theta, self._lik.normal_equations)
+        return A.copy(), g.copy()
 
 
 def error_mode(

@@ -332,6 +332,36 @@ def _holdout_loglik(cand: Candidate, X: np.ndarray) -> np.ndarray:
     return np.concatenate(out)
 
 
+def _block_loo(lls: dict[str, np.ndarray], failed: list[str]) -> tuple[dict, dict]:
+    """PSIS-LOO ELPD of every block and the largest Pareto k of each candidate.
+
+    ``lls``: each candidate's ``(4, n_draw, n_block)`` from :func:`block_loglik`.
+    Candidates with the same number of draws go through one ArviZ call, their blocks
+    side by side: PSIS smooths each point's weights on its own (the relative efficiency
+    comes from the posterior group, the same for all), so the result is that of one
+    call per candidate, for one call's overhead. Should that call fail, each candidate
+    is scored alone, and one that fails is appended to ``failed``.
+    """
+    from ..criticism.compare import _psis, loo_pointwise
+
+    elpd, kmax = {}, {}
+    for shape in sorted({ll.shape[:2] for ll in lls.values()}):
+        names = [m for m, ll in lls.items() if ll.shape[:2] == shape]
+        try:
+            e, k = _psis(np.concatenate([lls[m] for m in names], axis=-1))
+        except ValueError:
+            for m in names:
+                try:
+                    elpd[m], kmax[m] = loo_pointwise(lls[m])
+                except ValueError as exc:
+                    failed.append(f"{m} not scored ({exc})")
+            continue
+        edges = np.cumsum([0] + [lls[m].shape[-1] for m in names])
+        for m, lo, hi in zip(names, edges[:-1], edges[1:], strict=True):
+            elpd[m], kmax[m] = e[lo:hi], float(np.max(k[lo:hi]))
+    return elpd, kmax
+
+
 def _clearly_better(a: np.ndarray, b: np.ndarray) -> bool:
     """Whether blockwise ELPDs ``a`` beat ``b`` clearly (the rule of :func:`select`)."""
     from scipy.stats import binom
@@ -344,15 +374,16 @@ def _clearly_better(a: np.ndarray, b: np.ndarray) -> bool:
 
 def select(cands: list[Candidate], seedseq: np.random.SeedSequence) -> tuple[Candidate, str]:
     """The chosen candidate by block PSIS-LOO (module docstring) and the comparison text."""
-    from ..criticism.compare import delta, loo_pointwise
+    from ..criticism.compare import delta
 
-    elpd, kmax, failed = {}, {}, []
+    lls, failed = {}, []
     for i, c in enumerate(cands):
         child = np.random.SeedSequence(seedseq.entropy, spawn_key=(7919, i))
         try:
-            elpd[c.name], kmax[c.name] = loo_pointwise(block_loglik(c, child))
+            lls[c.name] = block_loglik(c, child)
         except ValueError as exc:
             failed.append(f"{c.name} not scored ({exc})")
+    elpd, kmax = _block_loo(lls, failed)
     cands = [c for c in cands if c.name in elpd]
     if not cands:
         raise ValueError("no error model could be scored: " + "; ".join(failed))

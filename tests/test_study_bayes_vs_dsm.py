@@ -70,20 +70,15 @@ def test_table2c_summary_arithmetic(study):
     assert s["adequate_unknown_fraction"] == pytest.approx(2 / 3)
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="issue 12 item 4: noise=None is relative only. Measured 2026-12-17, seeds 0-2, "
-    "default sampler: median largest element error of C 18.0 N s/m (11.7-22.5) with "
-    "noise=None against 1.68 (1.19-2.28) with the true std, 10.7x (target 1.5x); DSM "
-    "38.5. Every noise=None fit raised ModelInadequacyWarning (not credible)",
-)
+@pytest.mark.slow  # 6 posteriors: ~3 min
 def test_table2c_unknown_noise_within_1p5_of_known(study):
     # Table 2(c): seed 4-dof, 240 lines 0.5-120 Hz, 1 % range noise. The known-noise
     # posterior is the limit (per-element sd 0.5-2 N s/m); the target is issue 12's.
+    # Measured 2026-12-21 (seeds 0-2): noise=None 1.65 (1.21-2.31) N s/m against 1.68
+    # (1.19-2.28) known, 0.98x, the absolute model chosen on every seed; DSM 38.5.
     s = study["table2c"]((0, 1, 2))
     assert s["max_element_error_unknown_median"] <= 1.5 * s["max_element_error_known_median"]
+    assert s["noise_models_unknown"] == ["absolute"]  # the range reading is absolute noise
 
 
 @pytest.mark.slow

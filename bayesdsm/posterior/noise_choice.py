@@ -277,12 +277,14 @@ def _residual2(H, w, layout: Layout, theta: np.ndarray, decay: float) -> np.ndar
     return np.abs(H - Hm) ** 2
 
 
-def block_loglik(cand: Candidate, seedseq: np.random.SeedSequence, n_draws: int = N_DRAWS):
+def block_loglik(cand: Candidate, seedseq: np.random.SeedSequence, n_draws: int | None = None):
     """Laplace draws' log-likelihood per block of lines: ``(4, n_draws/4, n_block)``.
 
     Draws outside the prior's support are dropped (the Laplace approximation of a
     truncated posterior), and the rest trimmed to a multiple of 4 chains.
+    ``n_draws``: default :data:`N_DRAWS`.
     """
+    n_draws = N_DRAWS if n_draws is None else int(n_draws)
     rng = np.random.default_rng(seedseq)
     parts, have = [], 0
     for _ in range(_DRAW_ROUNDS):  # rejection: the Laplace approximation truncated to the prior

@@ -59,8 +59,15 @@ NOISE_MODELS = (*ERROR_MODELS, "local")
 BLOCK_LINES = 6
 #: Adjacent lines over which the ``"local"`` model averages the squared residuals.
 LOCAL_LINES = 9
-#: Laplace draws per candidate for the comparison.
-N_DRAWS = 400
+#: Laplace draws per candidate for the comparison. 200, not 400: on a seeded set of 30
+#: data sets (4-dof, 1 % range noise x 10 seeds and 1 % line noise x 10 at 120 lines;
+#: Table 2(c) x 5; the benchmark's 0.1 % relative noise x 3 at 240 lines; two MIMO
+#: random H1 tests) the choice was the same with 400, 200 and 100 draws (absolute,
+#: relative, absolute, relative, local), and the comparison costs a third less. The
+#: blocks a nested richer model wins move with the draws (mixture against relative on
+#: the benchmark's data: 29, 24 and 23 of 40 with 400, 200, 100), but there the median
+#: gain stays below :data:`SELECT_FLOOR`.
+N_DRAWS = 200
 #: One-sided false-switch rate of the sign test, and the ELPD floor, of :func:`select`.
 SIGN_ALPHA = 0.025
 SELECT_FLOOR = 4.0

@@ -131,11 +131,11 @@ def frf_fit(lik: FRFLikelihood, layout: Layout, dm, w: np.ndarray, starts: list)
         if mats is None:
             continue
         theta_hat, root = frf_mode(memo, layout.pack(damping.project(mats)))
-        key = (not bool(np.isfinite(lik(theta_hat))[0]), float(np.sum(lik.residuals(theta_hat) ** 2)))
+        key = (not bool(np.isfinite(lik(theta_hat))[0]), float(np.sum(memo.residuals(theta_hat) ** 2)))
         if best is None or key < best[0]:
             best = (key, theta_hat, root)
-    theta_hat, root = best[1], best[2]
-    if not np.isfinite(lik(theta_hat))[0]:
+    (outside, _), theta_hat, root = best
+    if outside:
         mats = layout.unpack(theta_hat)
         log_scale = mats.pop("log_scale", None)
         if dm.net(mats, w) <= 0:

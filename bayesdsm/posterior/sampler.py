@@ -293,6 +293,31 @@ def _check_runaway(samplers: list, steps: int) -> None:
         )
 
 
+def integrated_time(x: np.ndarray, c: float = 5.0) -> np.ndarray:
+    """``emcee.autocorr.integrated_time(x, c, tol=0, quiet=True)``, all series at once.
+
+    ``x``: one ensemble's chain, shape (n_step, n_walker, d); returns τ of each
+    parameter, shape (d,). emcee transforms each walker's series of each parameter in
+    a Python loop; here one FFT covers them all (the same sums in the same order,
+    equal to emcee's to round-off, ~1e-15 of τ), 2-9x faster on identify's sizes.
+    A walker that has not moved gives NaN, as in emcee.
+    """
+    n_t, n_w, n_d = x.shape
+    n = 1 << max(n_t - 1, 0).bit_length()  # next power of two >= n_t
+    xt = np.ascontiguousarray(np.transpose(x, (2, 1, 0)))  # (d, W, N): each series contiguous
+    f = np.fft.fft(xt - xt.mean(axis=-1, keepdims=True), n=2 * n, axis=-1)
+    acf = np.fft.ifft(f * np.conjugate(f), axis=-1)[..., :n_t].real
+    acf /= acf[..., :1]
+    g = np.zeros((n_d, n_t))
+    for k in range(n_w):  # walker after walker, as emcee sums them
+        g += acf[:, k]
+    g /= n_w
+    taus = 2.0 * np.cumsum(g, axis=-1) - 1.0
+    inside = np.arange(n_t)[None] < c * taus  # Sokal's window: the first lag >= c τ
+    win = np.where(inside.any(axis=-1), np.argmin(inside, axis=-1), n_t - 1)
+    return taus[np.arange(n_d), win]
+
+
 def _diagnose(samplers, steps, theta_hat, root, opts, az_rhat, az_ess, emcee) -> Run:
     """Burn-in, thinning, pooling and R-hat/ESS of the chains so far."""
     burn = steps // 4
@@ -303,7 +328,7 @@ def _diagnose(samplers, steps, theta_hat, root, opts, az_rhat, az_ess, emcee) ->
     # NaN autocorrelation: no evidence of mixing, so tau = N keeps the run going
     # (12·tau > steps). (Python's max() would silently drop a NaN that is not first.)
     with np.errstate(invalid="ignore", divide="ignore"):
-        taus = np.array([emcee.autocorr.integrated_time(c, tol=0, quiet=True) for c in chains])
+        taus = np.array([integrated_time(c) for c in chains])
     tau = float(N) if not np.all(np.isfinite(taus)) else float(taus.max())
     thin = max(1, int(min(0.5 * tau, N / 20)), int(np.ceil(W * N / opts["max_draws"])))
     z = np.swapaxes(chains[:, ::thin], 1, 2).reshape(E, -1, d)  # walker-major pooling

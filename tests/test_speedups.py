@@ -1,4 +1,4 @@
-"""The noise choice's speed-ups change nothing: remembered fits and one stacked PSIS call."""
+"""Speed-ups that change nothing: remembered fits, one stacked PSIS call, batched autocorrelation."""
 
 import numpy as np
 
@@ -58,3 +58,19 @@ def test_stacked_psis_equals_one_call_per_candidate(rng):
         e, k = loo_pointwise(ll)
         np.testing.assert_array_equal(elpd[m], e)
         assert kmax[m] == k
+
+
+def test_batched_integrated_time_equals_emcee(rng):
+    import emcee
+
+    from bayesdsm.posterior.sampler import integrated_time
+
+    for n_t, n_w, d in ((22, 62, 30), (61, 16, 5), (7, 10, 3)):
+        x = np.cumsum(rng.standard_normal((n_t, n_w, d)), axis=0) * 0.1
+        x += rng.standard_normal(x.shape)
+        x[:, 3, 1] = 2.5  # a walker that has not moved: NaN for that parameter
+        with np.errstate(invalid="ignore", divide="ignore"):
+            want = emcee.autocorr.integrated_time(x, tol=0, quiet=True)
+            got = integrated_time(x)
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=0, equal_nan=True)
+        assert np.isnan(got[1]) and np.all(np.isfinite(np.delete(got, 1)))

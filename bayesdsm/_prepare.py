@@ -203,8 +203,8 @@ def _from_estimate(est, freqs: object, kind: object, noise: object) -> tuple:
         )
     kind = est.kind if kind in (None, "receptance") else kind
     step = line_step(est)
-    keep = slice(None, None, step)
-    return est.H[keep], est.freqs[keep], kind, est.row_covariance()[keep], bias_kernel(est), step
+    sub = est.select(slice(None, None, step))
+    return sub.H, sub.freqs, kind, sub.row_covariance(), bias_kernel(est), step
 
 
 def _unpack(H: object, freqs: object, kind: object, square: bool) -> tuple:

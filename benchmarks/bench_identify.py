@@ -12,10 +12,15 @@ against the DSM regression on the same data (the plain baseline).
 
     python benchmarks/bench_identify.py [--quick]
 
-Timings are from a shared machine: the ratios are the meaningful part.
+Timings are from a shared machine: the ratios are the meaningful part. The posterior
+lines give wall and CPU time (``time.process_time``) and the 1-min load average: on a
+loaded machine the CPU time is the closer measure of the cost; run with
+``OPENBLAS_NUM_THREADS=1`` (with default threads under load one BLAS call was seen to
+run 36x slower).
 """
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -109,13 +114,14 @@ def fit_start(system, f, rng):
 def posterior(system, f, target, seed=0, noise=1e-3):
     H = noisy(system.frf(f), 1e-3, np.random.default_rng(seed))
     t_dsm = best_of(lambda: bayesdsm.dsm(H, f), repeat=3)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     res = bayesdsm.identify(H, f, noise=noise, seed=seed)
-    dt = time.perf_counter() - t
+    dt, dc = time.perf_counter() - t, time.process_time() - c
     a = res.idata.attrs
     what = "noise=None" if noise is None else f"noise={noise:g}"
     print(
-        f"  {system.n}-dof, {f.size} lines, {what}: {dt:6.1f} s (target {target:.0f} s; "
+        f"  {system.n}-dof, {f.size} lines, {what}: {dt:6.1f} s wall, {dc:6.1f} s CPU, load "
+        f"{os.getloadavg()[0]:.1f} (target {target:.0f} s; "
         f"{dt / t_dsm:.0f}x the DSM regression's {1e3 * t_dsm:.1f} ms), "
         f"converged={res.converged}, R-hat max {res.rhat_max:.4f}, ESS min {res.ess_min:.0f}, "
         f"{a['n_steps']} steps x {a['n_walkers']} walkers x {a['n_ensembles']} ensembles, "

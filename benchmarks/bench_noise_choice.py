@@ -24,6 +24,7 @@ from bayesdsm.dsm import fit_stiffness
 from bayesdsm.model import damping
 from bayesdsm.model.layout import Layout
 from bayesdsm.posterior import noise_choice as nc
+from bayesdsm.systems import random_system
 
 ident = importlib.import_module("bayesdsm.posterior.identify")  # the module, not the function
 
@@ -32,7 +33,7 @@ def data(dof: int):
     if dof == 4:
         system, f = bayesdsm.seed_4dof(), np.linspace(5.0, 120.0, 240)
     else:
-        system = bayesdsm.random_system(12, seed=12)
+        system = random_system(12, seed=12)
         fn = system.natural_frequencies()
         f = np.linspace(0.5 * fn[0], 1.2 * fn[-1], 240)
     H = system.frf(f)

@@ -208,10 +208,9 @@ def _from_estimate(est, freqs: object, kind: object, noise: object) -> tuple:
         )
     kind = est.kind if kind in (None, "receptance") else kind
     step = line_step(est)
-    keep = slice(None, None, step)
-    cov = error_covariance(est)[keep]
+    sub = est.select(slice(None, None, step))
     dof = float(est.n_effective - est.H.shape[2])  # complex dof of the noise spectrum
-    return est.H[keep], est.freqs[keep], kind, (cov, dof), bias_kernel(est), step
+    return sub.H, sub.freqs, kind, (error_covariance(sub), dof), bias_kernel(est), step
 
 
 def _unpack(H: object, freqs: object, kind: object, square: bool) -> tuple:

@@ -59,8 +59,15 @@ NOISE_MODELS = (*ERROR_MODELS, "local")
 BLOCK_LINES = 6
 #: Adjacent lines over which the ``"local"`` model averages the squared residuals.
 LOCAL_LINES = 9
-#: Laplace draws per candidate for the comparison.
-N_DRAWS = 400
+#: Laplace draws per candidate for the comparison. 200, not 400: on a seeded set of 30
+#: data sets (4-dof, 1 % range noise x 10 seeds and 1 % line noise x 10 at 120 lines;
+#: Table 2(c) x 5; the benchmark's 0.1 % relative noise x 3 at 240 lines; two MIMO
+#: random H1 tests) the choice was the same with 400, 200 and 100 draws (absolute,
+#: relative, absolute, relative, local), and the comparison costs a third less. The
+#: blocks a nested richer model wins move with the draws (mixture against relative on
+#: the benchmark's data: 29, 24 and 23 of 40 with 400, 200, 100), but there the median
+#: gain stays below :data:`SELECT_FLOOR`.
+N_DRAWS = 200
 #: One-sided false-switch rate of the sign test, and the ELPD floor, of :func:`select`.
 SIGN_ALPHA = 0.025
 SELECT_FLOOR = 4.0
@@ -119,17 +126,18 @@ def frf_fit(lik: FRFLikelihood, layout: Layout, dm, w: np.ndarray, starts: list)
     mode is projected onto the support.
     """
     best = None
+    memo = _Remembered(lik)
     for mats in starts:
         if mats is None:
             continue
-        theta_hat, root = frf_mode(lik, layout.pack(damping.project(mats)))
+        theta_hat, root = frf_mode(memo, layout.pack(damping.project(mats)))
         if not np.isfinite(lik(theta_hat))[0]:  # compare starts inside the prior
             theta_hat = _projected(layout, dm, w, theta_hat)
-        key = (not bool(np.isfinite(lik(theta_hat))[0]), float(np.sum(lik.residuals(theta_hat) ** 2)))
+        key = (not bool(np.isfinite(lik(theta_hat))[0]), float(np.sum(memo.residuals(theta_hat) ** 2)))
         if best is None or key < best[0]:
             best = (key, theta_hat, root)
-    theta_hat, root = best[1], best[2]
-    if not np.isfinite(lik(theta_hat))[0]:
+    (outside, _), theta_hat, root = best
+    if outside:
         mats = layout.unpack(theta_hat)
         log_scale = mats.pop("log_scale", None)
         if dm.net(mats, w) <= 0:
@@ -155,6 +163,47 @@ def _projected(layout: Layout, dm, w: np.ndarray, theta: np.ndarray) -> np.ndarr
     if dm.net(mats, w) <= 0:
         return theta
     return layout.pack(damping.project(mats), None if log_scale is None else float(log_scale))
+
+
+class _Remembered:
+    """``lik`` with its last residuals and normal equations remembered, for the fit.
+
+    The Levenberg–Marquardt runs of :func:`bayesdsm.model.fit.least_squares` ask again
+    for the normal equations at the point where the previous run ended (the ``JᵀJ`` it
+    returns, then the start of the next re-whitened run, whose ``z = 0`` maps back to
+    the same ``θ`` bit for bit), and for the residuals at the start of each run: these
+    are returned from memory, so the fit is the same to the last bit and one ``JᵀJ``
+    (the fit's dominant cost: ``O(n_freq·n⁶)``) is formed per distinct ``θ``. Keyed by
+    the bytes of ``θ``; nothing else of ``lik`` changes during a fit.
+    """
+
+    _KEEP = 2  # points remembered per quantity
+
+    def __init__(self, lik) -> None:
+        self._lik = lik
+        self._memo: dict[str, dict[tuple, object]] = {"r": {}, "n": {}}
+
+    def __getattr__(self, name: str):
+        return getattr(self._lik, name)
+
+    def _get(self, what: str, theta: np.ndarray, compute):
+        theta = np.ascontiguousarray(theta, dtype=float)
+        key = (theta.shape, theta.tobytes())
+        memo = self._memo[what]
+        if key not in memo:
+            if len(memo) >= self._KEEP:
+                memo.pop(next(iter(memo)))
+            memo[key] = compute(theta)
+        return memo[key]
+
+    def residuals(self, theta: np.ndarray) -> np.ndarray:
+        """As ``lik.residuals`` (a copy: callers may not write into the memory)."""
+        return self._get("r", theta, self._lik.residuals).copy()
+
+    def normal_equations(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """As ``lik.normal_equations`` (copies)."""
+        A, g = self._get("n", theta, self._lik.normal_equations)
+        return A.copy(), g.copy()
 
 
 def error_mode(
@@ -251,12 +300,14 @@ def _residual2(H, w, layout: Layout, theta: np.ndarray, decay: float) -> np.ndar
     return np.abs(H - Hm) ** 2
 
 
-def block_loglik(cand: Candidate, seedseq: np.random.SeedSequence, n_draws: int = N_DRAWS):
+def block_loglik(cand: Candidate, seedseq: np.random.SeedSequence, n_draws: int | None = None):
     """Laplace draws' log-likelihood per block of lines: ``(4, n_draws/4, n_block)``.
 
     Draws outside the prior's support are dropped (the Laplace approximation of a
     truncated posterior), and the rest trimmed to a multiple of 4 chains.
+    ``n_draws``: default :data:`N_DRAWS`.
     """
+    n_draws = N_DRAWS if n_draws is None else int(n_draws)
     rng = np.random.default_rng(seedseq)
     parts, have = [], 0
     for _ in range(_DRAW_ROUNDS):  # rejection: the Laplace approximation truncated to the prior
@@ -306,6 +357,36 @@ def _holdout_loglik(cand: Candidate, X: np.ndarray) -> np.ndarray:
     return np.concatenate(out)
 
 
+def _block_loo(lls: dict[str, np.ndarray], failed: list[str]) -> tuple[dict, dict]:
+    """PSIS-LOO ELPD of every block and the largest Pareto k of each candidate.
+
+    ``lls``: each candidate's ``(4, n_draw, n_block)`` from :func:`block_loglik`.
+    Candidates with the same number of draws go through one ArviZ call, their blocks
+    side by side: PSIS smooths each point's weights on its own (the relative efficiency
+    comes from the posterior group, the same for all), so the result is that of one
+    call per candidate, for one call's overhead. Should that call fail, each candidate
+    is scored alone, and one that fails is appended to ``failed``.
+    """
+    from ..criticism.compare import _psis, loo_pointwise
+
+    elpd, kmax = {}, {}
+    for shape in sorted({ll.shape[:2] for ll in lls.values()}):
+        names = [m for m, ll in lls.items() if ll.shape[:2] == shape]
+        try:
+            e, k = _psis(np.concatenate([lls[m] for m in names], axis=-1))
+        except ValueError:
+            for m in names:
+                try:
+                    elpd[m], kmax[m] = loo_pointwise(lls[m])
+                except ValueError as exc:
+                    failed.append(f"{m} not scored ({exc})")
+            continue
+        edges = np.cumsum([0] + [lls[m].shape[-1] for m in names])
+        for m, lo, hi in zip(names, edges[:-1], edges[1:], strict=True):
+            elpd[m], kmax[m] = e[lo:hi], float(np.max(k[lo:hi]))
+    return elpd, kmax
+
+
 def _clearly_better(a: np.ndarray, b: np.ndarray) -> bool:
     """Whether blockwise ELPDs ``a`` beat ``b`` clearly (the rule of :func:`select`)."""
     from scipy.stats import binom
@@ -318,15 +399,16 @@ def _clearly_better(a: np.ndarray, b: np.ndarray) -> bool:
 
 def select(cands: list[Candidate], seedseq: np.random.SeedSequence) -> tuple[Candidate, str]:
     """The chosen candidate by block PSIS-LOO (module docstring) and the comparison text."""
-    from ..criticism.compare import delta, loo_pointwise
+    from ..criticism.compare import delta
 
-    elpd, kmax, failed = {}, {}, []
+    lls, failed = {}, []
     for i, c in enumerate(cands):
         child = np.random.SeedSequence(seedseq.entropy, spawn_key=(7919, i))
         try:
-            elpd[c.name], kmax[c.name] = loo_pointwise(block_loglik(c, child))
+            lls[c.name] = block_loglik(c, child)
         except ValueError as exc:
             failed.append(f"{c.name} not scored ({exc})")
+    elpd, kmax = _block_loo(lls, failed)
     cands = [c for c in cands if c.name in elpd]
     if not cands:
         raise ValueError("no error model could be scored: " + "; ".join(failed))

@@ -76,7 +76,8 @@ def test_correct_model_with_absolute_noise_is_adequate(seed):
     sd = 1e-4 * np.abs(H).max()
     Hn = _noisy(H, sd, seed)
     a = _adequate(Hn).adequacy
-    assert a.noise_level < adq.NOISE_MAX and a.limiting_frequency is None
+    # an absolute or smooth error model has no relative level to judge (rule a): None
+    assert (a.noise_level is None or a.noise_level < adq.NOISE_MAX) and a.limiting_frequency is None
     # the same data with their std given: the misfit is chi-square, well under threshold
     b = _adequate(Hn, noise=np.full(H.shape, sd)).adequacy
     assert b.reference == 1.0 and b.misfit.max() < b.threshold
@@ -137,3 +138,23 @@ def test_netcdf_roundtrip_keeps_the_check(tmp_path):
     np.testing.assert_array_equal(b.bands, a.bands)
     assert b.noise_level == a.noise_level and b.limiting_frequency == a.limiting_frequency
     assert back.verdict == res.verdict and "adequate=False" in repr(back)
+
+
+def test_range_noise_unknown_is_adequate_and_a_missed_effect_is_not():
+    # Table 2(c)'s reading: complex noise of std 1 % of each element's largest |H|, so
+    # σ/|H| is large (median ≈ 0.4) wherever |H| is small. With noise=None the absolute
+    # model is chosen; its level is not a relative miss (the known-noise posterior of
+    # the same data is adequate), so the correct model must pass. The same noise on data
+    # with a frequency-dependent damping (L = ω³C/ω0², 50 % more at 61 Hz) must still
+    # fail, on its structured misfit.
+    s = bayesdsm.seed_4dof()
+    H = s.frf(F)
+    sd = bayesdsm.noise_std(H, 1e-2, reading="range")
+    ok = _adequate(_noisy(H, sd, 3))
+    assert ok.noise_model == "absolute" and ok.adequacy.noise_level is None
+    w0 = 2 * np.pi * 50
+    extra = bayesdsm.System(s.M, s.K, L_extra=lambda w: (w**3 / w0**2)[:, None, None] * s.C)
+    He = extra.frf(F)
+    bad = _inadequate(_noisy(He, bayesdsm.noise_std(He, 1e-3, reading="range"), 3))
+    assert bad.noise_model == "absolute"
+    assert any("misfit" in r and "fitted to these residuals" in r for r in bad.adequacy.reasons)

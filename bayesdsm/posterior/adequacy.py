@@ -75,6 +75,14 @@ ALPHA = 0.01
 MISFIT_FLOOR = 4.0
 #: Smallest lag-1 correlation of a failing cell's residuals along frequency (rule b).
 RHO_MIN = 0.5
+#: Rule (b) for an error model whose σ is fitted to the residuals (absolute, smooth,
+#: mixture): a missed effect inflates σ by its share of the residual power, diluting its
+#: own band's ratio (a frequency-dependent damping on the seed chain at 0.1 % range noise:
+#: 3.9 against 4, while the known σ gives 37). Then a band-element cell also fails at a
+#: ratio above ``FITTED_MISFIT`` with ``ρ > RHO_MIN``, when at least ``FITTED_CELLS`` cells
+#: do. Under the model a cell of ≥ 8 lines exceeds 2 with p ≈ 2.5e-3 (χ²₁₆/8) and has
+#: ``ρ > 0.5`` with p ≈ 0.04, so two such cells among ≤ 80 arise with p < 1e-4.
+FITTED_MISFIT, FITTED_CELLS = 2.0, 2
 #: Posterior probability of a non-PSD L(ω) that is called non-passive (rule c).
 NONPSD_PROB = 0.95
 #: Number of frequency bands of equal line count (fewer when there are < 8 lines each).
@@ -132,6 +140,7 @@ def check(
     judge_misfit: bool = True,
     relative_level: float | None = None,
     decay: float = 0.0,
+    fitted_sigma: bool = False,
 ) -> Adequacy:
     """Posterior predictive check of the model ``mats`` against the receptance ``H``.
 
@@ -170,6 +179,9 @@ def check(
         ``1/τ`` (1/s) of a known exponential window (viscous model only): ``H`` is then
         ``H(s)`` at ``s = decay + jω`` and the model is synthesised there,
         ``(s²M + sC + K)⁻¹``.
+    fitted_sigma : bool
+        ``sigma`` is a parametric error model fitted to these residuals: rule (b) also
+        applies :data:`FITTED_MISFIT` (see there).
     """
     f = np.asarray(freqs, dtype=float)
     w = 2.0 * np.pi * f
@@ -206,16 +218,26 @@ def check(
             f"or model the missing effect"
         )
     bad = (misfit / ref > threshold) & (rho > RHO_MIN) & judge_misfit
+    soft = (misfit / ref > FITTED_MISFIT) & (rho > RHO_MIN) & judge_misfit & fitted_sigma
+    soft_used = int(soft.sum()) >= FITTED_CELLS and not bad.any()
+    if soft_used:
+        bad = soft
     if bad.any():
         b, i, j = np.nonzero(bad)
         cells = sorted(set(zip(b.tolist(), zip(i.tolist(), j.tolist(), strict=True), strict=True)))
         worst = tuple(int(x) for x in np.unravel_index(np.argmax(misfit), misfit.shape))
         lo, hi = bands[b.min(), 0], bands[b.max(), 1]
         els = sorted({el for _, el in cells})
+        rule = (
+            f"threshold {FITTED_MISFIT:g} with correlated residuals in {FITTED_CELLS} or more "
+            "cells, for an error model fitted to these residuals"
+            if soft_used
+            else f"threshold {threshold:.3g}"
+        )
         reasons.append(
             f"the misfit is {misfit[worst] / ref:.3g} times the noise in band "
             f"{bands[worst[0], 0]:.4g}-{bands[worst[0], 1]:.4g} Hz, element {worst[1:]} "
-            f"(threshold {threshold:.3g}; {len(cells)} band-element cells fail, in "
+            f"({rule}; {len(cells)} band-element cells fail, in "
             f"{lo:.4g}-{hi:.4g} Hz, elements {els[:6]}{' ...' if len(els) > 6 else ''}): "
             f"an unmodelled mode or effect there; exclude that band, measure more dofs, or "
             f"model the effect (a frequency-dependent damping: model='poly')"

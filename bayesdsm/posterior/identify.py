@@ -300,7 +300,8 @@ def _check(run, cand: Candidate, start, likelihood: str, Hr, f, sigma0, model, k
     The FRF likelihood is checked at its mode, the DSM likelihood at its posterior mean
     with the DSM fit's K, M (it samples the damping only). An error model with
     parameters ``η`` is checked with its ``σ`` at their posterior mean, as a given
-    noise, and rule (a) reads its median ``σ/|H|`` (for the relative model, ``s``).
+    noise; rule (a) reads the relative level: ``s`` of the relative model, ``r`` of the
+    mixture, the median ``σ/|H|`` of ``local``, none for ``absolute`` and ``smooth``.
     """
     layout = cand.lik.layout
     n0 = layout.n_par
@@ -315,13 +316,19 @@ def _check(run, cand: Candidate, start, likelihood: str, Hr, f, sigma0, model, k
     if cand.error is not None or cand.name == "local":
         if cand.error is None:
             sigma = cand.lik.sigma0
+            # a plug-in σ follows any residual: a model that misses shows as a level
+            ratio = float(np.median(sigma / np.abs(Hr)))
         else:
             eta = run.theta[..., n0:].reshape(-1, cand.error.k).mean(axis=0)
             sigma = cand.error.sigma(eta)
-        ratio = float(np.median(sigma / np.abs(Hr)))
+            # the relative part r of the mixture; an absolute or smooth σ does not scale
+            # with |H|, so a miss cannot hide in it as a level (σ/|H| is large wherever
+            # |H| is small: 0.42 median on Table 2(c), whose posterior covers 0.90), and
+            # shows as a structured misfit against σ (rule b)
+            ratio = float(np.exp(eta[-1])) if cand.name == "mixture" else None
         return check(
             Hr, f, sigma, mats, model, None, True, point, judge_misfit=frf, relative_level=ratio,
-            decay=decay,
+            decay=decay, fitted_sigma=cand.error is not None,
         )  # fmt: skip
     level = None if log_s is None else float(np.mean(np.exp(log_s)))
     return check(Hr, f, sigma0, mats, model, level, known, point, judge_misfit=frf, decay=decay)

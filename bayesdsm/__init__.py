@@ -23,7 +23,7 @@ from .errors import (
     SamplerError,
 )
 from .noise import add_noise, monte_carlo, noise_std
-from .posterior import Identification, identify, load
+from .posterior import Identification, Prior, identify, load
 from .systems import System, chain, modal_damping, proportional_damping, seed_4dof, seed_6dof
 from .testsim import FRFEstimate, estimate_frf
 from .types import DSMResult, Failure, MonteCarloResult
@@ -41,6 +41,7 @@ __all__ = [
     "identify",
     "load",
     "Identification",
+    "Prior",
     "identify_many",
     "criticize_many",
     "Failure",

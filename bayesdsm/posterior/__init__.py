@@ -2,5 +2,6 @@
 
 from .identification import Identification, load
 from .identify import identify
+from .prior import Prior
 
-__all__ = ["identify", "load", "Identification"]
+__all__ = ["identify", "load", "Identification", "Prior"]

@@ -30,6 +30,7 @@ from .identification import Identification, store_adequacy
 from .laplace import dsm_mode
 from .likelihood import DSMLikelihood, FRFLikelihood
 from .noise_choice import NOISE_MODELS, Candidate, error_mode, frf_fit, local_mode, select
+from .prior import Prior, check_prior, log_posterior, posterior_mode
 from .sampler import RHAT_MAX, run_ensembles, sampler_options
 from .start import modal_start
 
@@ -54,6 +55,7 @@ def identify(
     order: int | None = None,
     seed: object = None,
     progress: bool = False,
+    prior: Prior | None = None,
     **sampler: object,
 ) -> Identification:
     """Posterior distribution of the damping matrix (and K, M) of a measured FRF matrix.
@@ -108,6 +110,13 @@ def identify(
         Source of all randomness; the same seed gives bit-identical results.
     progress : bool
         Show a progress bar.
+    prior : Prior, optional
+        A proper, weakly informative prior (:class:`bayesdsm.Prior`: Wishart on ``M``,
+        ``K`` and the damping blocks around reference matrices, log-normal on the
+        noise scale), with ``likelihood="frf"`` and a linear damping model. The
+        sampler's start is then the posterior mode under it and emcee draws from
+        likelihood × prior; the ``log_likelihood`` group stays the likelihood's.
+        ``None`` (default): the flat prior above, results unchanged.
     **sampler
         ``n_walkers`` (even; default max(32, min(2·n_par + 2, n_par + 34)); raised to
         ``n_par + 2`` where the chosen error model needs it), ``n_ensembles`` (4),
@@ -161,6 +170,7 @@ def identify(
         )
     known = meas.noise_std is not None and not est
     layout = Layout(Hr.shape[-1], tuple(blocks), not known)
+    prior = check_prior(prior, layout, likelihood)
     sampler_options(sampler, layout.n_par)  # refuse bad options before any work
 
     start = fit_stiffness(inv(Hr), f, model, p)
@@ -183,9 +193,14 @@ def identify(
             "relative": "likelihood='dsm' has the relative error model only",
         }[name]
     lik, theta_hat, root = cand.lik, cand.theta_hat, cand.root
+    logp = lik
+    if prior is not None:  # the mode and the density of likelihood × prior
+        theta_hat, root = posterior_mode(lik, prior, theta_hat, root)
+        cand = dataclasses.replace(cand, theta_hat=theta_hat, root=root)
+        logp = log_posterior(lik, prior)
     opts = sampler_options(_walkers(sampler, theta_hat.size), theta_hat.size)
 
-    run = run_ensembles(lik, theta_hat, root, seedseq, opts, progress)
+    run = run_ensembles(logp, theta_hat, root, seedseq, opts, progress)
     converged = bool(run.rhat.max() <= RHAT_MAX and run.ess.min() >= opts["min_ess"])
     if not converged:
         warnings.warn(
@@ -224,6 +239,10 @@ def identify(
     )
     if lims is not None:
         tree.attrs["band"] = np.asarray(lims, dtype=float)
+    if prior is not None:
+        tree.attrs["prior"] = (
+            f"Wishart (dof {prior.dof:g}) on {', '.join(n for n, _ in layout.blocks)}; log-normal noise scale"
+        )
     if decay:
         tree.attrs["exponential_window_tau_s"] = 1.0 / decay
     if est and likelihood == "frf":  # judged on the estimate's covariance

@@ -240,9 +240,8 @@ def identify(
     if lims is not None:
         tree.attrs["band"] = np.asarray(lims, dtype=float)
     if prior is not None:
-        tree.attrs["prior"] = (
-            f"Wishart (dof {prior.dof:g}) on {', '.join(n for n, _ in layout.blocks)}; log-normal noise scale"
-        )
+        on = ", ".join(name for name, _ in layout.blocks)
+        tree.attrs["prior"] = f"Wishart (dof {prior.dof:g}) on {on}; log-normal noise scale"
     if decay:
         tree.attrs["exponential_window_tau_s"] = 1.0 / decay
     if est and likelihood == "frf":  # judged on the estimate's covariance

@@ -311,6 +311,7 @@ def posterior_mode(lik, prior: Prior, theta_hat: np.ndarray, root: np.ndarray):
     lik : FRFLikelihood or EstimateLikelihood
         ``residuals``, ``normal_equations``, ``layout``, ``misfit0``, ``n_obs``.
     prior : Prior
+        The prior (its matrix blocks those of ``lik.layout``).
     theta_hat : ndarray, shape (d,)
         The likelihood's mode (the start).
     root : ndarray, shape (d, d)

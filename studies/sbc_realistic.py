@@ -183,10 +183,22 @@ def summarise(rows: list[dict]) -> dict:
     ranks = np.array([r["ranks"] for r in rows])
     hits = np.array([r["hits"] for r in rows])
     z = np.array([r["z"] for r in rows])
+    avg = np.array([r["config"]["n_averages"] for r in rows])
     return {
         "n_datasets": len(rows),
         "ranks": rank_statistics(ranks),
         "coverage_90_pooled": float(hits.mean()),
+        "by_averages": {
+            int(a): {
+                "n_datasets": int(np.sum(avg == a)),
+                "coverage_90": float(hits[avg == a].mean()),
+                "outer_share": float(
+                    np.mean((ranks[avg == a] * N_BINS // (N_RANK + 1)) % (N_BINS - 1) == 0)
+                ),
+                "z_sd": float(z[avg == a].std()),
+            }
+            for a in np.unique(avg)
+        },
         "z_sd_pooled": float(z.std()),
         "converged": int(sum(r["converged"] for r in rows)),
         "adequate": int(sum(r["adequate"] for r in rows)),
@@ -206,6 +218,11 @@ def report(summary: dict) -> str:
         lines.append(
             f"{name:8s} {' '.join(f'{c:3d}' for c in s['counts']):44s} {s['chi2_p']:8.2g} "
             f"{s['ks_p']:8.2g} {s['mean_u']:7.3f} {s['outer_share']:6.3f}"
+        )
+    for a, g in summary["by_averages"].items():
+        lines.append(
+            f"{a:3d} averages ({g['n_datasets']} datasets): 90 % coverage {g['coverage_90']:.3f}, "
+            f"outer-bin share {g['outer_share']:.3f}, sd of z {g['z_sd']:.2f}"
         )
     lines.append(
         f"90 % coverage pooled {summary['coverage_90_pooled']:.3f}; sd of (mean - truth)/sd "

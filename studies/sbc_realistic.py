@@ -30,6 +30,16 @@ errors are those of the H1 estimator, ``s ≈ 1``, whatever the prior says). It 
 determined by the data (thousands of lines and elements), so the posterior of C is
 effectively conditional on it.
 
+**Measured** (``--n 200``, 2026-12-21, one core under a load of 5–7, median 7.8 s per
+dataset; all 200 converged and adequate): ranks U-shaped, not shifted. Pooled over the
+6 elements: 166 and 173 of 1200 ranks in the two outer bins against 120 expected (share
+0.283 ± 0.015 per dataset, against 0.20), chi-square p 6e-10; mean rank/99 0.498.
+Per element chi-square p 0.00092 (C[00]) to 0.4. 90 % coverage 0.841; sd of (posterior
+mean − truth)/posterior sd 1.16: the intervals are about 15–20 % too narrow. By
+averages: 8 → coverage 0.833, z sd 1.21; 16 → 0.842, 1.13; 31 → 0.850, 1.11. Not
+related to the sensor noise level, the smallest damping ratio or the highest mode
+(Spearman p > 0.1 for each, against the per-dataset mean z²).
+
     python studies/sbc_realistic.py --out DIR [--quick] [--n 100] [--workers N]
 
 ``--quick``: 3 datasets. Each dataset takes ~15 s on one idle core.

@@ -69,13 +69,19 @@ MEASURED = (
     "measured on the slow set's 100 datasets: pooled 90 % coverage 0.817 (8 averages 0.829, "
     "16: 0.768, 31: 0.844); sd of (posterior mean - truth)/posterior sd 1.20; ranks in the "
     "two outer bins 0.302 (expected 0.20): U-shaped, the posterior too narrow by about 20 %, "
-    "not biased (mean rank/99 0.503)"
+    "not biased (mean rank/99 0.503). On 200 datasets: coverage 0.841, outer share "
+    "0.283 +- 0.015, z sd 1.16"
 )
 
 
 @pytest.mark.slow
 def test_ranks_of_c_are_uniform_per_element(sbc_rows):
-    """Chi-square on 10 bins per element (100 ranks each), Bonferroni over 6 at 1 %."""
+    """Chi-square on 10 bins per element (100 ranks each), Bonferroni over 6 at 1 %.
+
+    Passes on the slow set (smallest p 0.0089, C[12]) but has little power against the
+    ~20 % too narrow posterior that the outer-bin test sees: on the study's 200 datasets
+    C[00] gives p = 0.00092, below 0.01/6.
+    """
     summary = summarise(sbc_rows)
     p = [s["chi2_p"] for name, s in summary["ranks"].items() if name != "pooled"]
     assert min(p) > 0.01 / len(p), summary["ranks"]

@@ -138,6 +138,7 @@ def _quiet(call):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         warnings.simplefilter("ignore", ModelInadequacyWarning)
+        warnings.simplefilter("ignore", bd.ConventionWarning)  # heavy noise trips the sign check
         return call()
 
 
@@ -207,9 +208,11 @@ def test_sbc_where_the_prior_matters():
     """SBC of the prior's machinery (mode, density, sampler) on the model's own noise.
 
     200 truths from a Wishart prior (ν = 30) around a 2-dof chain; 20 lines with
-    complex noise of a fixed, known std (20 % of the reference's mean |H| per element:
-    not a function of the truth), so that the posterior sd of C is 0.16–0.5 of the
-    prior's and the prior shapes the posterior. Ranks of C's 3 elements among 99 draws:
+    complex noise of a fixed, known std (10 % of the reference's mean |H| per element:
+    not a function of the truth), so that the prior shapes the posterior (the ratio of
+    posterior to prior sd of C is printed). At 20 % the likelihood's least-squares fit
+    of some datasets has net negative damping and ``identify`` refuses them, which would
+    select the datasets. Ranks of C's 3 elements among 99 draws:
     chi-square on 10 bins (20 expected per bin) per element, Bonferroni over 3 at 1 %;
     the share of ranks in the two outer bins within 3 SE of 0.2 (one share per
     dataset; SE of the mean of 200 independent shares). About 6 min on one core.
@@ -217,10 +220,11 @@ def test_sbc_where_the_prior_matters():
     ref = random_system(2, seed=3)
     fn = ref.natural_frequencies()
     f = np.linspace(0.6 * fn[0], 1.4 * fn[-1], 20)
-    sigma = 0.2 * np.abs(ref.frf(f)).mean(axis=0) * np.ones((f.size, 1, 1))
+    sigma = 0.1 * np.abs(ref.frf(f)).mean(axis=0) * np.ones((f.size, 1, 1))
     pr = bd.Prior(M=ref.M, K=ref.K, C=ref.C, dof=30.0)
     iu = np.triu_indices(2)
-    ranks = []
+    prior_sd = np.sqrt((ref.C**2 + np.outer(np.diag(ref.C), np.diag(ref.C))) / 30.0)[iu]
+    ranks, ratio = [], []
     for i in range(200):
         g = np.random.default_rng([7, i])
         th = pr.sample(g)
@@ -234,11 +238,15 @@ def test_sbc_where_the_prior_matters():
         d = res.draws("C")
         thin = d[np.linspace(0, d.shape[0] - 1, 99).astype(int)]
         ranks.append(np.sum(thin < th["C"], axis=0)[iu])
+        ratio.append(d.std(axis=0)[iu] / prior_sd)
     ranks = np.array(ranks)
     bins = ranks * 10 // 100
     p = [stats.chisquare(np.bincount(b, minlength=10)).pvalue for b in bins.T]
     share = np.mean((bins == 0) | (bins == 9), axis=1)
     se = share.std(ddof=1) / np.sqrt(share.size)
-    print(f"chi-square p {np.round(p, 4)}; outer-bin share {share.mean():.3f} +- {se:.3f}")
+    print(
+        f"chi-square p {np.round(p, 4)}; outer share {share.mean():.3f} +- {se:.3f}; "
+        f"posterior/prior sd {np.round(np.median(ratio, axis=0), 3)}"
+    )
     assert min(p) > 0.01 / 3, p
     assert abs(share.mean() - 0.2) <= 3 * se, (share.mean(), se)

@@ -215,7 +215,10 @@ def test_sbc_where_the_prior_matters():
     select the datasets. Ranks of C's 3 elements among 99 draws:
     chi-square on 10 bins (20 expected per bin) per element, Bonferroni over 3 at 1 %;
     the share of ranks in the two outer bins within 3 SE of 0.2 (one share per
-    dataset; SE of the mean of 200 independent shares). About 6 min on one core.
+    dataset; SE of the mean of 200 independent shares). About 4 min on one core.
+    Measured (2026-12-21): chi-square p 0.43, 0.21, 0.0052 (C[11], near the 0.0033
+    bound); outer share 0.145 ± 0.020 (2.75 SE below 0.2: slightly too wide, if
+    anything; runs that did not converge are kept); posterior/prior sd 0.16–0.42.
     """
     ref = random_system(2, seed=3)
     fn = ref.natural_frequencies()

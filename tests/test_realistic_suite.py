@@ -4,7 +4,7 @@ Each dataset is a test simulated in the time domain by ``testsim.acquire`` (MIMO
 Hann H1, burst random, roving-hammer impact with force and exponential windows; fixed
 and free–free 3-dof chains; varied averages and sensor noise; accelerations) and
 identified by the DSM regression, ``identify(H, f, noise=None)``, ``identify(estimate)``
-(random and burst tests; it has no model of an impact test's exponential window) and
+(for impact tests through the exponential window the estimate records) and
 the oracle (the same posterior given the true error statistics: the estimate's error
 covariance from its expected spectra, correlated along and between rows; for impact
 tests the RMS error of H over repetitions). See the study's docstring.
@@ -127,10 +127,10 @@ def test_noise_none_accuracy_against_oracle_and_dsm(suite_rows):
 
 
 def _with_estimate(rows):
-    """The rows where identify(estimate) ran: the random and burst tests."""
+    """The rows where identify(estimate) ran: every test type (an impact test's estimate
+    records its exponential window, which identify reads)."""
     out = [r for r in rows if r["estimate"]["available"]]
-    assert {r["config"]["test"] for r in out} == {"random", "burst"}
-    assert all(r["config"]["test"] == "impact" for r in rows if not r["estimate"]["available"])
+    assert {r["config"]["test"] for r in out} == {"random", "burst", "impact"}
     return out
 
 

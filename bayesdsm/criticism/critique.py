@@ -18,8 +18,9 @@ from ..model.forward import unwindow
 from ..posterior import Identification
 from . import _model as m
 from .checks import base_checks, channel_candidates
-from .compare import block_starts, clear, delta, loo_blocks, loo_pointwise
+from .compare import ELPD_FLOOR, block_starts, clear, delta, loo_blocks, loo_pointwise
 from .delay import ChannelDelay
+from .error_choice import chosen_sigma
 from .expwindow import ExponentialWindow
 from .freqdep import FrequencyDependentDamping
 from .gain import ChannelGain
@@ -94,13 +95,22 @@ def _settings(settings: Mapping | None) -> dict:
 
 
 def _data(
-    H: np.ndarray, f: np.ndarray, std: np.ndarray | None, settings: dict, kind: str = "receptance"
-) -> tuple[m.Data, np.ndarray]:
-    """Data container and the base model's DSM start (``std``: receptance noise or None).
+    H: np.ndarray,
+    f: np.ndarray,
+    std: np.ndarray | None,
+    settings: dict,
+    kind: str = "receptance",
+    gen: np.random.Generator | None = None,
+) -> tuple[m.Data, np.ndarray, dict]:
+    """Data container, the base model's DSM start, and the error model used.
 
-    ``H`` and ``std`` are the receptance ``H_measured/(jω)^p``. Under a known exponential
-    window the measured FRF is ``s^p H(s)``, ``s = 1/τ + jω``, so both are multiplied by
-    ``(jω/s)^p`` to give ``H(s)``.
+    ``H`` and ``std`` are the receptance ``H_measured/(jω)^p`` (``std``: a given noise,
+    or ``None``). Under a known exponential window the measured FRF is ``s^p H(s)``,
+    ``s = 1/τ + jω``, so both are multiplied by ``(jω/s)^p`` to give ``H(s)``.
+
+    With ``std=None`` and a generator ``gen``, the noise's shape is the ``σ`` of the
+    error model ``identify(noise=None)`` chooses (:mod:`.error_choice`), its level
+    estimated in every model; without ``gen``, the relative shape ``|H|``.
     """
     w = v.omega(f)
     sig = 1.0 / settings["exponential_window_tau_s"] if "exponential_window_tau_s" in settings else 0.0
@@ -114,7 +124,14 @@ def _data(
     sM = float(np.mean(np.abs(np.diag(M0)))) or 1.0
     sK = float(np.mean(np.abs(np.diag(K0)))) or 1.0
     sC = max(float(np.mean(np.abs(np.diag(C0)))), 1e-4 * np.sqrt(sK * sM))
-    wts = 1.0 / np.abs(H) if std is None else 1.0 / std
+    noise = {"noise_model": "given" if std is not None else "relative", "noise_model_reason": ""}
+    if std is None and gen is not None and np.all(H != 0):
+        start = {"M": M0, "K": K0, "C": C0}
+        sigma, name, why = chosen_sigma(H, f, w, start, gen, sig)
+        noise = {"noise_model": name, "noise_model_reason": why}
+        wts = 1.0 / sigma
+    else:
+        wts = 1.0 / np.abs(H) if std is None else 1.0 / std
     if not np.all(np.isfinite(wts)):
         raise ValueError(
             "H has exactly zero elements: relative noise weights 1/|H| do not exist; "
@@ -129,8 +146,9 @@ def _data(
         noise_known=std is not None,
         scales={"M": sM, "K": sK, "C": sC, "wbar": float(np.mean(w))},
         kind=kind,
+        noise_model=noise["noise_model"],
     )
-    return data, m.base_x(M0, K0, C0, data)
+    return data, m.base_x(M0, K0, C0, data), noise
 
 
 @dataclass(frozen=True, eq=False)
@@ -325,7 +343,7 @@ def criticize(
     meas = prepare(H, freqs, kind=kind, noise=noise, n_damping=3)
     Hr, f, std = meas.receptance, meas.freqs, meas.noise_std
     n = Hr.shape[-1]
-    data, x0 = _data(Hr, f, std, sets, meas.kind)
+    data, x0, noise_used = _data(Hr, f, std, sets, meas.kind, gen.spawn(1)[0])
     blocks = block_starts(f.size)
     t_start = time.perf_counter()
 
@@ -338,6 +356,7 @@ def criticize(
 
     runs, failed = _fit_effects(names, data, chk, base, gens, blocks, n)
     chk["failed_models"] = failed
+    chk.update(noise_used)
     scores, t_kfold = score(base, runs, blocks, gens[63], N_DRAWS)
     findings = [_finding(r, base, sc, meas.dofs) for r, sc in zip(runs, scores, strict=True)]
     if "exponential_window" in names:
@@ -353,7 +372,7 @@ def criticize(
     scores = [scores[i] for i in order]
     findings = [findings[i] for i in order]
 
-    cause, tied, ext = _name(runs, scores, findings, base)
+    cause, tied, ext, chk["naming_rule"] = _name(runs, scores, findings, base, base_adequacy.adequate)
     chk["comparison_seconds"] = time.perf_counter() - t_start
     chk["kfold_seconds"] = t_kfold
     curves = {
@@ -406,19 +425,46 @@ def _fit_effects(names, data: m.Data, chk: dict, base: _Run, gens, blocks, n: in
     return runs, failed
 
 
-def _name(runs: list, scores: list, findings: list, base: _Run):
-    """The cause, the effects tied with it, and its run (the rule of ``compare``)."""
+def _paired(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """``delta`` of two blockwise gains over the blocks both compared (a K-fold may drop one fold)."""
+    ok = np.isfinite(a) & np.isfinite(b)
+    return delta(a[ok], b[ok]) if ok.sum() >= 2 else (float("nan"), float("nan"))
+
+
+def _name(runs: list, scores: list, findings: list, base: _Run, base_ok: bool | None = None):
+    """The cause, the effects tied with it, its run, and the rule that named it.
+
+    Two rules, in this order, over the reliable comparisons (best ΔELPD first):
+
+    1. ``"delta_elpd"``: the top effect's ``ΔELPD > max(4 SE, 4)`` (:func:`.compare.clear`).
+    2. ``"adequacy"``: the base model fails ``identify``'s model check (``base_ok`` is
+       False) and the best effect whose own model passes it gains ``ΔELPD > 4``
+       (:data:`.compare.ELPD_FLOOR`): that effect is what makes the model adequate.
+       The SE over blocks cannot carry evidence that sits in one or two resonance
+       blocks (one block of gain ``G`` among zeros gives ``ΔELPD ≈ G ± G``, whatever
+       ``G``); the check judges each band and element against the noise instead, with
+       a false-alarm rate of at most 1 % under the base model
+       (:mod:`bayesdsm.posterior.adequacy`), so on data the base model explains this
+       rule fires at most that often, and then only if an effect also gains > 4.
+
+    In either, an effect whose gain is not clearly different from the top's
+    (:func:`_paired`, the same 4-SE rule; for rule 2 among the adequate ones) is tied
+    with it, and a tie goes to the simpler effect the top nests.
+    """
     cand = [i for i, fd in enumerate(findings) if fd.reliable and runs[i] is not None]
-    if not cand or not clear(findings[cand[0]].delta_elpd, findings[cand[0]].delta_elpd_se):
-        return "none", (), base
-    top = cand[0]
-    tie = [
-        i
-        for i in cand[1:]
-        if clear(findings[i].delta_elpd, findings[i].delta_elpd_se)
-        and not clear(*delta(scores[top].gain_b, scores[i].gain_b))
-    ]
+    if cand and clear(findings[cand[0]].delta_elpd, findings[cand[0]].delta_elpd_se):
+        pool = [i for i in cand if clear(findings[i].delta_elpd, findings[i].delta_elpd_se)]
+        rule = "delta_elpd"
+    elif base_ok is False:
+        pool = [i for i in cand if findings[i].adequate and findings[i].delta_elpd > ELPD_FLOOR]
+        rule = "adequacy"
+    else:
+        pool = []
+    if not pool:
+        return "none", (), base, "none"
+    top = pool[0]
+    tie = [i for i in pool[1:] if not clear(*_paired(scores[top].gain_b, scores[i].gain_b))]
     simpler = [i for i in tie if runs[i].effect.name in runs[top].effect.nests]
     pick = simpler[0] if simpler else top
     tied = tuple(runs[i].effect.name for i in [top, *tie] if i != pick)
-    return runs[pick].effect.name, tied, runs[pick]
+    return runs[pick].effect.name, tied, runs[pick], rule

@@ -9,7 +9,8 @@
   that is non-finite or absurd (:func:`.compare.absurd`) means a fit or its draws failed:
   it is marked unreliable and never ranked or named.
 - :func:`adequacy`: the posterior predictive check of ``identify``
-  (:func:`bayesdsm.posterior.adequacy.check`) applied to any model's fit. The check
+  (:func:`bayesdsm.posterior.adequacy.check`) applied to any model's fit (an error
+  model's ``σ`` with its fitted level as a given noise, as ``identify`` checks it). The check
   synthesises the viscous ``(K − ω²M + jωC)⁻¹`` of the fitted structure; it is given the
   data with the model's own effect taken out, ``H − Ĥ_model + Ĥ_structure``, so its
   residuals are exactly the model's ``H − Ĥ_model`` and its passivity and incompleteness
@@ -28,7 +29,7 @@ from ..model import damping
 from ..posterior.adequacy import Adequacy, check
 from . import _model as m
 from .compare import BLOCK_LINES, ELPD_FLOOR, K_MAX, absurd, delta
-from .kfold import N_FOLDS, kfold_blocks
+from .kfold import MAX_DROPPED_FOLDS, N_FOLDS, kfold_blocks, usable
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,16 +103,35 @@ def score(base, runs: list, starts: np.ndarray, gen: np.random.Generator, n_draw
                 f"<= {ELPD_FLOOR:g} bounds ΔELPD below the naming floor"
             )
         else:
-            (eb, okb), (er, okr) = kfold(base), kfold(r)
-            g, method, ok = er - eb, "k-fold", okb and okr
+            (eb, okb, cvb), (er, okr, cvr) = kfold(base), kfold(r)
+            keep, ok = usable(okb, okr)
+            n_stop = int(np.unique(np.flatnonzero(~cvb & okb) % N_FOLDS).size)
+            n_stop_r = int(np.unique(np.flatnonzero(~cvr & okr) % N_FOLDS).size)
+            g, method = np.where(keep, er - eb, np.nan), "k-fold"
             why = f"Pareto k up to {k_max:.3g} > {K_MAX}" if np.isfinite(k_max) else "non-finite"
             note = (
                 f"PSIS-LOO unreliable ({why}); recomputed by exact {N_FOLDS}-fold over blocks "
                 f"of {BLOCK_LINES} lines"
             )
             if not ok:
-                note += "; a fold's refit did not converge, so the K-fold value is not trusted"
-        dl, se = delta(g, np.zeros_like(g)) if np.all(np.isfinite(g)) else (np.nan, np.nan)
+                note += (
+                    f"; more than {MAX_DROPPED_FOLDS} fold's refit failed, so the K-fold "
+                    "value is not trusted"
+                )
+            elif not keep.all():
+                note += (
+                    f"; one fold's refit failed: its {int(np.sum(~keep))} of {keep.size} "
+                    "blocks are left out of the comparison"
+                )
+            if n_stop or n_stop_r:
+                note += (
+                    f"; refits that stopped on their iteration limit (kept): base {n_stop}, "
+                    f"this model {n_stop_r} of {N_FOLDS}"
+                )
+        fin = g[np.isfinite(g)]
+        dl, se = delta(fin, np.zeros_like(fin)) if fin.size >= 2 else (np.nan, np.nan)
+        if method != "k-fold" and fin.size < g.size:
+            dl, se = np.nan, np.nan
         if absurd(dl, d.freqs.size, n_el, gain_in):
             ok = False
             note = (note + "; " if note else "") + (
@@ -143,4 +163,10 @@ def adequacy(run) -> Adequacy:
         H_struct = inv(point["K"][None] - w**2 * point["M"][None] + 1j * e.L(x)[0])
     Hc = d.H - H_fit + H_struct
     level = None if d.noise_known else float(np.sqrt(run.fit.r2))
-    return check(Hc, d.freqs, 1.0 / d.w, mats(run.X), e.damping, level, d.noise_known, point)
+    if d.noise_known or d.noise_model == "relative":
+        return check(Hc, d.freqs, 1.0 / d.w, mats(run.X), e.damping, level, d.noise_known, point)
+    # an error model's σ shape with its fitted level, checked as identify checks it:
+    # as a given noise, rule (a) reading its median σ/|H|
+    sigma = level / d.w
+    ratio = float(np.median(sigma / np.abs(d.H)))
+    return check(Hc, d.freqs, sigma, mats(run.X), e.damping, None, True, point, relative_level=ratio)

@@ -49,14 +49,26 @@ def markdown(c) -> str:
     if c.cause == "none":
         lines.append(
             "**Cause: none.** No extended model beats the viscous base model by "
-            f"ΔELPD > max({N_SE:g} SE, {ELPD_FLOOR:g}) in a reliable comparison."
+            f"ΔELPD > max({N_SE:g} SE, {ELPD_FLOOR:g}) in a reliable comparison"
+            + (
+                f", and none that gains ΔELPD > {ELPD_FLOOR:g} makes the failing base model adequate."
+                if c.adequacy is not None and c.adequacy.adequate is False
+                else "."
+            )
         )
     else:
         top = next(f for f in c.findings if f.effect == c.cause)
         loc = f" at {top.location}" if top.location else ""
         lines.append(
             f"**Cause: {c.cause}{loc}** (ΔELPD = {top.delta_elpd:.1f} ± {top.delta_elpd_se:.1f}, "
-            f"{top.comparison})."
+            f"{top.comparison})"
+            + (
+                f": the base model fails the model check and this effect's model passes it "
+                f"(ΔELPD > {ELPD_FLOOR:g}; the SE over blocks is set by the few blocks that "
+                "carry the evidence)."
+                if c.checks.get("naming_rule") == "adequacy"
+                else "."
+            )
         )
         if top.adequate is False:
             lines.append(
@@ -110,7 +122,9 @@ def markdown(c) -> str:
         "",
         "## Posterior predictive checks of the base model",
         "",
-        f"- fitted relative noise level: {ch['noise']:.3g}",
+        f"- error model: {ch.get('noise_model', 'relative')} (identify's choice where the noise "
+        "is not given; its level estimated in every model)",
+        f"- fitted noise level (scale of the error model): {ch['noise']:.3g}",
         "- residual per channel (≈1 if right): " + ", ".join(f"{x:.2f}" for x in ch["row_residual"]),
         "- residual per exciter (≈1 if right): " + ", ".join(f"{x:.2f}" for x in ch["col_residual"]),
         "- reciprocity per channel (≈1 if reciprocal): "

@@ -34,6 +34,9 @@ def run_case(i: int, seed: int) -> tuple:
         crit = bd.criticize(est.H, est.freqs, kind=est.kind, seed=seed)
     else:
         crit = bd.criticize(est, seed=seed)
+    named = next((f for f in crit.findings if f.effect == crit.cause), None)
+    if named is None:  # "none": the best reliable finding, for the table
+        named = next((f for f in crit.findings if f.reliable), None)
     row = {
         "case": i,
         "seed": seed,
@@ -44,6 +47,11 @@ def run_case(i: int, seed: int) -> tuple:
         "cause": crit.cause,
         "outcome": outcome(case, crit),
         "base_adequate": bool(crit.adequacy.adequate),
+        "noise_model": crit.checks.get("noise_model"),
+        "naming_rule": crit.checks.get("naming_rule"),
+        "top_effect": None if named is None else named.effect,
+        "top_delta_elpd": float("nan") if named is None else named.delta_elpd,
+        "top_se": float("nan") if named is None else named.delta_elpd_se,
         "seconds": time.perf_counter() - t,
         "cpu_seconds": time.process_time() - cpu,
         "truth": case.truth,
@@ -70,10 +78,12 @@ def main(argv=None) -> dict:
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--seeds", type=int, default=1)
+    ap.add_argument("--cases", type=int, nargs="*", help="indices into CASES (default: all)")
     args = ap.parse_args(argv)
-    idx = range(2) if args.quick else range(len(CASES))
+    idx = range(2) if args.quick else (args.cases or range(len(CASES)))
     seeds = range(1) if args.quick else range(args.seeds)
     results, rows = [], []
+    args.out.mkdir(parents=True, exist_ok=True)
     for s in seeds:
         for i in idx:
             case, crit, row = run_case(i, s)
@@ -81,13 +91,14 @@ def main(argv=None) -> dict:
             rows.append(row)
             print(
                 f"{row['effect']:20s} {row['test']:7s} {row['system']:6s} -> {row['cause']:28s} "
-                f"{row['outcome']:6s} cpu {row['cpu_seconds']:.0f}s",
+                f"{row['outcome']:6s} [{row['top_effect']} {row['top_delta_elpd']:.4g} ± "
+                f"{row['top_se']:.3g}; rule {row['naming_rule']}; noise {row['noise_model']}] "
+                f"cpu {row['cpu_seconds']:.0f}s",
                 flush=True,
             )
-    out = {"rates": rates(results), "cases": rows}
+            out = {"rates": rates(results), "cases": rows}  # written after every case
+            (args.out / "criticism_td.json").write_text(json.dumps(out, indent=1, default=float))
     print(json.dumps(out["rates"], indent=1))
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "criticism_td.json").write_text(json.dumps(out, indent=1, default=float))
     return out
 
 

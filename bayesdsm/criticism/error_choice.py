@@ -3,8 +3,7 @@
 ``identify(noise=None)`` fits every error model of
 :data:`bayesdsm.posterior.noise_choice.NOISE_MODELS` to the viscous model and chooses
 one by block PSIS-LOO (:func:`bayesdsm.posterior.noise_choice.select`). Criticism
-makes the same choice on the same data, among the parametric models (:data:`CHOICES`),
-and weighs every model (base and extended)
+makes the same choice on the same data (:data:`CHOICES`) and weighs every model (base and extended)
 by the chosen ``σ`` (:attr:`~bayesdsm.posterior.noise_choice.Candidate.sigma`, at the
 base model's mode) as the *shape* of the noise, its overall level still estimated in
 each model. So a noise that the relative model ``r·|H|`` mis-models (an output noise
@@ -22,18 +21,20 @@ import numpy as np
 from ..model import damping
 from ..model.layout import Layout
 from ..posterior.likelihood import FRFLikelihood
-from ..posterior.noise_choice import NOISE_MODELS, Candidate, error_mode, frf_fit, select
+from ..posterior.noise_choice import NOISE_MODELS, Candidate, error_mode, frf_fit, local_mode, select
 
 __all__ = ["chosen_sigma", "CHOICES"]
 
-#: The error models criticism chooses among: ``identify``'s, less ``"local"``. The local
-#: model's ``σ²`` is the local mean of the base model's own squared residuals, so it
-#: follows a model error wherever it sits (leakage or a missing mode at a resonance):
-#: fixed at the base fit, it would weigh down exactly the lines where an effect shows
-#: (measured on a 1 s impact test of the fixed chain: the true leakage model's ΔELPD
-#: fell from 21847 to 5006, its gain confined to one block). The parametric models
-#: (a few parameters for the whole band) cannot follow a resonance's misfit.
-CHOICES = tuple(n for n in NOISE_MODELS if n != "local")
+#: The error models criticism chooses among: all of ``identify``'s. Measured on the
+#: time-domain set (``studies/_td_cases.py``, seed 0): without ``"local"`` (whose
+#: ``σ²``, the local mean of the base model's own squared residuals, can follow a model
+#: error at a resonance) the null impact test of the fixed chain chose ``"mixture"``
+#: and named frequency-dependent damping at 4.1 SE (a 0.3 % systematic error of the
+#: simulated estimate near the resonances), and a gain on the free–free chain was
+#: missed (513 ± 787); with it, ``"local"`` was chosen, the null gave ``"none"`` and the
+#: gain was named (1183 ± 72). The 1 s impact test's leakage was missed either way
+#: (ΔELPD ≈ 5000 ± 5000: its gain sits in one resonance block).
+CHOICES = NOISE_MODELS
 
 
 def chosen_sigma(
@@ -86,7 +87,10 @@ def chosen_sigma(
         if name == "relative":
             continue
         try:
-            cands.append(error_mode(H, freqs, omega, plain, dm, name, theta0, decay))
+            if name == "local":
+                cands.append(local_mode(H, freqs, omega, plain, dm, theta0, decay))
+            else:
+                cands.append(error_mode(H, freqs, omega, plain, dm, name, theta0, decay))
         except (ValueError, np.linalg.LinAlgError) as exc:
             failed.append(f"{name} not fitted ({str(exc)[:80]})")
     seedseq = np.random.SeedSequence(int(seed.integers(0, 2**63)))

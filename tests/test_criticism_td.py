@@ -2,8 +2,9 @@
 
 The cases are ``studies/_td_cases.py`` (impact, burst and random tests of fixed and
 free–free chains, simulated at 8× and decimated by a zero-phase FIR, acceleration
-measured, noise not given). The CI subset runs three cases (about a minute of CPU);
-the full set is slow (``-m slow``) and ``studies/criticism_td.py`` prints its rates.
+measured, noise not given). The CI subset runs two cases (the fixed chain's null and
+its 1 s impact records, about 40 s of CPU); the rest is slow (``-m slow``) and
+``studies/criticism_td.py`` prints the table and the rates.
 Targets of the issue: the cause right in ≥ 90 % of effect cases, "none" on ≥ 90 % of
 null cases, a wrong cause in ≤ 5 % of all cases.
 """
@@ -13,6 +14,7 @@ import pytest
 from _td_cases import CASES, outcome, rates, td_case
 
 from bayesdsm.criticism import criticize
+from bayesdsm.posterior.noise_choice import NOISE_MODELS
 
 
 def _run(i, seed=0):
@@ -33,15 +35,21 @@ def test_null_impact_tests_name_none(i):
     assert outcome(case, r) == "right", [(f.effect, f.delta_elpd, f.delta_elpd_se) for f in r.findings]
     for f in r.findings:
         assert f.reliable == bool(np.isfinite(f.delta_elpd))
+    # The noise is white in the measured acceleration, not a fixed fraction of |H|: the
+    # base is weighed by identify's choice of error model, which is not the relative one.
+    assert r.checks["noise_model"] in NOISE_MODELS and r.checks["noise_model"] != "relative"
+    assert f"error model: {r.checks['noise_model']}" in r.report()
 
 
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "measured: cause 'none'. The leakage model is the only adequate one and recovers "
-        "T = 0.98 s (true 1.0 s), but its K-fold ΔELPD 21847 ± 14992 is 1.5 SE: the "
-        "gain sits in the few blocks at the resonances, so the SE over 17 blocks is "
-        "dominated by them and the 4 SE rule does not name it"
+        "measured (seed 0): cause 'none'. The leakage model recovers T = 0.98 s (true "
+        "1.0 s) and is adequate, but its K-fold ΔELPD 5006 ± 4940 is 1.0 SE: 4943 of it "
+        "sits in one block (the first resonance, about two lines per half-power "
+        "bandwidth), and one block of gain G among small ones gives G ± G whatever G; "
+        "the second rule (the effect that makes a failing base adequate) cannot fire "
+        "because the base passes the check under the chosen 'local' error model"
     ),
 )
 def test_short_impact_records_name_leakage():
@@ -50,15 +58,35 @@ def test_short_impact_records_name_leakage():
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("i", [2, 3])  # burst and random (Hann, H1) nulls, ~15 s each
+def test_null_burst_and_random_tests_name_none(i):
+    case, r = _run(i)
+    assert outcome(case, r) == "right", [(f.effect, f.delta_elpd, f.delta_elpd_se) for f in r.findings]
+
+
+@pytest.mark.slow
+def test_reversed_polarity_is_a_gain_of_minus_one():
+    # The base model cannot fit a reversed channel (its misfit is ~10^4 times the noise)
+    # and every K-fold refit of it stops on its iteration limit: those refits are kept
+    # (kfold.usable), so the gain model's comparison is trusted and the polarity named.
+    case, r = _run(10)
+    assert r.cause == "channel_gain", [(f.effect, f.delta_elpd, f.reliable) for f in r.findings]
+    top = r.findings[0]
+    assert top.location == (1,) and abs(top.estimate["gain"] + 1.0) < 0.01
+
+
+@pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "measured on 9 of the 14 cases (seed 0; burst, random, delay and unmeasured-mode "
-        "cases not run before the deadline): effects named right 3/6 (leakage free, mass "
-        "loading, gain fixed; missed: leakage fixed, 1.5 SE; gain free-free, structural "
-        "damping 11812 +- 11763 not clear; polarity, gain -1.0006 at 21.7 SE but a K-fold "
-        "refit hit its iteration limit, so the comparison was marked unreliable), 'none' "
-        "3/3 (two nulls and the unknown exponential window), wrong cause 0/9"
+        "measured on all 14 cases (seed 0; studies/criticism_td.py): effects named right "
+        "7/9 = 78 % (leakage free, mass loading, gain fixed/free/burst, polarity -1.001, "
+        "delay; missed: leakage on the fixed chain, 5006 ± 4940 with its gain in one "
+        "resonance block, and the unmeasured mode, whose fit stops at 31.8 Hz (true "
+        "hidden-dof frequency 34 Hz) and is neither adequate nor ahead in K-fold, "
+        "-30924 ± 35611, while structural damping reaches 1483 ± 1411), 'none' on the "
+        "nulls 5/5 (impact fixed/free, burst, random, the unknown exponential window), "
+        "wrong cause 0/14"
     ),
 )
 def test_time_domain_hidden_effect_rates():

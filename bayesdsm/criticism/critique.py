@@ -127,9 +127,15 @@ def _data(
     noise = {"noise_model": "given" if std is not None else "relative", "noise_model_reason": ""}
     if std is None and gen is not None and np.all(H != 0):
         start = {"M": M0, "K": K0, "C": C0}
-        sigma, name, why = chosen_sigma(H, f, w, start, gen, sig)
-        noise = {"noise_model": name, "noise_model_reason": why}
-        wts = 1.0 / sigma
+        try:
+            sigma, name, why = chosen_sigma(H, f, w, start, gen, sig)
+            noise = {"noise_model": name, "noise_model_reason": why}
+            wts = 1.0 / sigma
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            # identify's fit refuses these data (e.g. a net negative damping, which a
+            # truncated record or a reversed channel gives): the relative model, as before
+            noise["noise_model_reason"] = f"the error-model choice failed ({str(exc)[:120]})"
+            wts = 1.0 / np.abs(H)
     else:
         wts = 1.0 / np.abs(H) if std is None else 1.0 / std
     if not np.all(np.isfinite(wts)):
@@ -188,7 +194,8 @@ def _identification(run: _Run):
         "model": e.damping,
         "likelihood": "frf",
         "kind": "receptance",
-        "noise": "known" if d.noise_known else "relative, level estimated",
+        "noise": "known" if d.noise_known else f"{d.noise_model}, level estimated",
+        "noise_model": d.noise_model,
         "effect": e.name,
         "convention": "exp(+jwt); H = (K - w^2 M + j L(w))^-1; L = Imag H^-1 PSD; w in rad/s",
         "chains": "independent Laplace (Gauss-Newton) draws split into 4 chains",

@@ -130,7 +130,8 @@ def _data(
         try:
             sigma, name, why = chosen_sigma(H, f, w, start, gen, sig)
             noise = {"noise_model": name, "noise_model_reason": why}
-            wts = 1.0 / sigma
+            # the relative model's shape is |H| itself, its level the relative level
+            wts = 1.0 / np.abs(H) if name == "relative" else 1.0 / sigma
         except (ValueError, np.linalg.LinAlgError) as exc:
             # identify's fit refuses these data (e.g. a net negative damping, which a
             # truncated record or a reversed channel gives): the relative model, as before

@@ -10,7 +10,9 @@
   it is marked unreliable and never ranked or named.
 - :func:`adequacy`: the posterior predictive check of ``identify``
   (:func:`bayesdsm.posterior.adequacy.check`) applied to any model's fit (an error
-  model's ``σ`` with its fitted level as a given noise, as ``identify`` checks it). The check
+  model's ``σ`` with its fitted level as a given noise, as ``identify`` checks it;
+  under the ``"local"`` model, which follows the base fit's residuals, the relative
+  model's ``|H|`` with its level, so that the check is not vacuous). The check
   synthesises the viscous ``(K − ω²M + jωC)⁻¹`` of the fitted structure; it is given the
   data with the model's own effect taken out, ``H − Ĥ_model + Ĥ_structure``, so its
   residuals are exactly the model's ``H − Ĥ_model`` and its passivity and incompleteness
@@ -165,6 +167,13 @@ def adequacy(run) -> Adequacy:
     level = None if d.noise_known else float(np.sqrt(run.fit.r2))
     if d.noise_known or d.noise_model == "relative":
         return check(Hc, d.freqs, 1.0 / d.w, mats(run.X), e.damping, level, d.noise_known, point)
+    if d.noise_model == "local":
+        # The local σ² is the local mean of the base fit's own squared residuals: a misfit
+        # judged against it is ≈ 1 in every band by construction, so the check reads the
+        # residuals against the relative model |H| (its ML level), as without a choice.
+        with np.errstate(all="ignore"):
+            rel = float(np.sqrt(np.mean(np.abs((d.H - H_fit) / d.H) ** 2)))
+        return check(Hc, d.freqs, np.abs(d.H), mats(run.X), e.damping, rel, False, point)
     # an error model's σ shape with its fitted level, checked as identify checks it:
     # as a given noise, rule (a) reading its median σ/|H|
     sigma = level / d.w

@@ -41,20 +41,16 @@ def test_null_impact_tests_name_none(i):
     assert f"error model: {r.checks['noise_model']}" in r.report()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "measured (seed 0): cause 'none'. The leakage model recovers T = 0.98 s (true "
-        "1.0 s) and is adequate, but its K-fold ΔELPD 5006 ± 4940 is 1.0 SE: 4943 of it "
-        "sits in one block (the first resonance, about two lines per half-power "
-        "bandwidth), and one block of gain G among small ones gives G ± G whatever G; "
-        "the second rule (the effect that makes a failing base adequate) cannot fire "
-        "because the base passes the check under the chosen 'local' error model"
-    ),
-)
 def test_short_impact_records_name_leakage():
+    # 1 s records of the fixed chain: the leakage model's K-fold gain is about 5000 ± 5000,
+    # nearly all of it in the block of the first resonance, so the 4-SE rule cannot
+    # name it; the base model fails the model check and the leakage model passes it
+    # (the second naming rule), with the record length recovered.
     case, r = _run(4)
-    assert outcome(case, r) == "right"
+    assert outcome(case, r) == "right", [(f.effect, f.delta_elpd, f.adequate) for f in r.findings]
+    assert r.checks["naming_rule"] == "adequacy" and not r.adequacy.adequate
+    top = next(f for f in r.findings if f.effect == "leakage")
+    assert top.adequate and abs(top.estimate["record_length_s"] - 1.0) < 0.05
 
 
 @pytest.mark.slow
@@ -80,13 +76,12 @@ def test_reversed_polarity_is_a_gain_of_minus_one():
     strict=True,
     reason=(
         "measured on all 14 cases (seed 0; studies/criticism_td.py): effects named right "
-        "7/9 = 78 % (leakage free, mass loading, gain fixed/free/burst, polarity -1.001, "
-        "delay; missed: leakage on the fixed chain, 5006 ± 4940 with its gain in one "
-        "resonance block, and the unmeasured mode, whose fit stops at 31.8 Hz (true "
-        "hidden-dof frequency 34 Hz) and is neither adequate nor ahead in K-fold, "
-        "-30924 ± 35611, while structural damping reaches 1483 ± 1411), 'none' on the "
-        "nulls 5/5 (impact fixed/free, burst, random, the unknown exponential window), "
-        "wrong cause 0/14"
+        "8/9 = 89 % (target 90 %): leakage fixed (by the model-check rule) and free, mass "
+        "loading, gain fixed/free/burst, polarity -1.001, delay; missed: the unmeasured "
+        "mode, whose fit stops at 31.8 Hz (true hidden-dof frequency 34 Hz) and is "
+        "neither adequate nor ahead in K-fold (-30924 ± 35611), while structural damping "
+        "reaches 1483 ± 1411 (not clear, not adequate). 'none' on the nulls 5/5 (impact "
+        "fixed/free, burst, random, the unknown exponential window), wrong cause 0/14"
     ),
 )
 def test_time_domain_hidden_effect_rates():

@@ -312,7 +312,9 @@ def criticize(
         Units of ``H`` (converted to receptance by powers of ``jω``): the measured
         quantity, whose record a truncation cuts (``"leakage"``).
     noise : None, float or array
-        ``None``: relative noise ``r·|H|`` with ``r`` unknown (estimated); else as in the
+        ``None``: unknown; the shape of its standard deviation is that of the error
+        model ``identify(noise=None)`` chooses (relative ``r·|H|`` where that is the
+        choice or where the choice fails), its level estimated; else as in the
         contract (a known relative level or absolute standard deviations).
     seed : int or numpy.random.Generator, optional
         Seeds the posterior draws.
@@ -336,7 +338,12 @@ def criticize(
     compared over blocks of adjacent lines by PSIS-LOO, or by exact K-fold where PSIS is
     unreliable (:mod:`bayesdsm.criticism.honest`); an effect is named when
     ``ΔELPD > max(4 SE, 4)`` and its comparison is reliable (see
-    ``bayesdsm.criticism.compare``). The base model gets ``identify``'s model check.
+    ``bayesdsm.criticism.compare``), or, where the base model fails ``identify``'s model
+    check, when its own model passes it with ``ΔELPD > 4`` (evidence confined to a few
+    resonance blocks, which the SE over blocks cannot carry; see :func:`_name`).
+    Where ``noise`` is not given, every model is weighed by the error model
+    ``identify(noise=None)`` chooses (:mod:`.error_choice`), its level estimated;
+    ``checks["noise_model"]`` names it and ``checks["naming_rule"]`` the rule used.
     """
     from .measured import dispatch_measured  # a row or column of an FRFData: modal model
 

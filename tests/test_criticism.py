@@ -181,16 +181,6 @@ def test_laplace_base_posterior_matches_emcee_identify():
         assert 0.8 < ratio.min() and ratio.max() < 1.25, name
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "measured: criticize(noise=None) chooses the error model on the base fit "
-        "(criticism.error_choice); with the effect present the base residuals hold the "
-        "model error, and 'local' is chosen on this relative-noise gain case; the "
-        "gain is 0.851 [0.846, 0.857] (90 %), 10x wider than with the true noise given "
-        "(width ratio 0.098, need > 0.7)"
-    ),
-)
 def test_known_noise_matches_estimated(gain_case):
     # With the true relative level given, the gain estimate and its interval are those of
     # the estimated-level fit up to the level's own uncertainty (a few %, 120x9 lines).
@@ -218,15 +208,6 @@ def test_one_dof_skips_what_needs_reciprocity(rng):
     assert any("channel_gain" in t for t in r.checks["failed_models"])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "measured: criticize(noise=None) chooses the error model on the base fit "
-        "(criticism.error_choice); with the effect present the base residuals hold the "
-        "model error, and the CLI names 'unmeasured_mode' (ΔELPD 113.8) for a "
-        "hidden channel gain"
-    ),
-)
 def test_cli_criticize_names_a_hidden_gain_and_writes_the_report(tmp_path, capsys):
     from bayesdsm import cli
     from bayesdsm.criticism.simulate import hidden_case
@@ -250,14 +231,6 @@ def test_cli_criticize_rejects_a_bad_file(tmp_path, capsys):
     assert "FILE must be an existing" in capsys.readouterr().err
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "measured: on noise-free data the error-model choice picks 'smooth', whose σ at "
-        "round-off bypasses the floor on the relative level (R2_FLOOR): channel_gain is "
-        "named at ΔELPD 2546 (mass_loading 2290)"
-    ),
-)
 def test_noise_free_data_name_no_cause_and_score_no_difference():
     # Exact H of the seed's chain: the base model is the truth, so no effect can gain.
     # Without the floor on the estimated noise level (R2_FLOOR, relative 1e-9) the

@@ -33,6 +33,17 @@ from .unmeasured import UnmeasuredMode
 
 __all__ = ["criticize", "Critique", "Finding", "EFFECTS", "SETTINGS", "LIMITS"]
 
+#: Whether criticism's base fit is weighed by the error model ``identify(noise=None)``
+#: chooses (:mod:`.error_choice`) when the noise is not given. Off: the relative shape
+#: ``|H|``, its level estimated. Measured with it on (2026-12-21): the time-domain set
+#: named 8 of 9 effects right, 5 of 5 nulls "none"; but on criticism's own relative-noise
+#: cases the choice, made on a base fit that still holds the effect's misfit, named a
+#: wrong cause twice (a hidden gain named "unmeasured_mode" at ΔELPD 114 from the CLI;
+#: "channel_gain" at 2546 on noise-free data, the "smooth" model's round-off σ) and made a
+#: gain's interval 10× too wide ("local"). A wrong cause is the worst answer, so it stays
+#: off until the choice is made on residuals that do not hold the effect.
+CHOOSE_ERROR_MODEL = False
+
 #: Effect models by contract name; channel effects are fitted at candidate channels.
 _MODELS = {
     "structural_damping": StructuralDamping,
@@ -358,7 +369,8 @@ def criticize(
     meas = prepare(H, freqs, kind=kind, noise=noise, n_damping=3)
     Hr, f, std = meas.receptance, meas.freqs, meas.noise_std
     n = Hr.shape[-1]
-    data, x0, noise_used = _data(Hr, f, std, sets, meas.kind, gen.spawn(1)[0])
+    choice_gen = gen.spawn(1)[0]  # spawned either way: the draws below do not depend on it
+    data, x0, noise_used = _data(Hr, f, std, sets, meas.kind, choice_gen if CHOOSE_ERROR_MODEL else None)
     blocks = block_starts(f.size)
     t_start = time.perf_counter()
 

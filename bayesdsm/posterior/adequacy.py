@@ -83,6 +83,15 @@ RHO_MIN = 0.5
 #: do. Under the model a cell of ≥ 8 lines exceeds 2 with p ≈ 2.5e-3 (χ²₁₆/8) and has
 #: ``ρ > 0.5`` with p ≈ 0.04, so two such cells among ≤ 80 arise with p < 1e-4.
 FITTED_MISFIT, FITTED_CELLS = 2.0, 2
+#: Rule (d), for the ``"local"`` error model (σ² the local mean of the model's own
+#: squared residuals): its σ follows any residual, so rule (b)'s ratio stays near 1 and
+#: a systematic miss shows only as residuals correlated along frequency. The fit is
+#: inadequate when more band-element cells have ``ρ > RHO_MIN`` than independent
+#: residuals give with probability ``ALPHA`` (binomial, ``P(ρ > RHO_MIN)`` of a cell of
+#: ``n`` lines taken as ``N(0, 1/n)``'s). Measured on the demo's H1 random test
+#: (3 seeds): 0 of 80 upper-triangle cells without a miss; a 5 % gain error on one
+#: channel 16–18 (C's largest error 0.79 against 0.10 N s/m, which rule (b) passed at
+#: 1.66), 20 %: 23–24.
 #: Posterior probability of a non-PSD L(ω) that is called non-passive (rule c).
 NONPSD_PROB = 0.95
 #: Number of frequency bands of equal line count (fewer when there are < 8 lines each).
@@ -141,6 +150,7 @@ def check(
     relative_level: float | None = None,
     decay: float = 0.0,
     fitted_sigma: bool = False,
+    local_sigma: bool = False,
 ) -> Adequacy:
     """Posterior predictive check of the model ``mats`` against the receptance ``H``.
 
@@ -182,6 +192,9 @@ def check(
     fitted_sigma : bool
         ``sigma`` is a parametric error model fitted to these residuals: rule (b) also
         applies :data:`FITTED_MISFIT` (see there).
+    local_sigma : bool
+        ``sigma`` is the ``"local"`` plug-in of these residuals: rule (d), the count of
+        cells with correlated residuals (see the module's constants).
     """
     f = np.asarray(freqs, dtype=float)
     w = 2.0 * np.pi * f
@@ -242,6 +255,8 @@ def check(
             f"an unmodelled mode or effect there; exclude that band, measure more dofs, or "
             f"model the effect (a frequency-dependent damping: model='poly')"
         )
+    if local_sigma and judge_misfit:
+        reasons += _correlated(rho, bands, int(counts.min()))
     reasons += _passivity(mats, mean, dm, w)
     level = 1.0 if noise_given else min(noise_level or 0.0, NOISE_MAX)
     floor = noise_floor(level * sigma) if (noise_given or noise_level is not None) else None
@@ -268,6 +283,26 @@ def check(
 
 def _these(n: int) -> str:
     return "this dof" if n == 1 else f"these {n} dofs"
+
+
+def _correlated(rho: np.ndarray, bands: np.ndarray, n_lines: int) -> list[str]:
+    """Rule (d): more cells with correlated residuals than independent ones give."""
+    from scipy.stats import binom, norm
+
+    p0 = float(norm.sf(RHO_MIN * np.sqrt(n_lines)))
+    limit = int(binom.isf(ALPHA, rho.size, p0)) + 1
+    hit = rho > RHO_MIN
+    if hit.sum() < limit:
+        return []
+    b = np.nonzero(hit)[0]
+    return [
+        f"the residuals are correlated along frequency (lag-1 ρ > {RHO_MIN}) in "
+        f"{int(hit.sum())} of {rho.size} band-element cells, in {bands[b.min(), 0]:.4g}-"
+        f"{bands[b.max(), 1]:.4g} Hz (independent errors give at most {limit - 1} at "
+        f"{ALPHA:g}): a systematic misfit, which the 'local' error model absorbs into its "
+        f"σ (a channel gain or polarity, an unmodelled mode or effect); check the channels "
+        f"(bayesdsm.diagnose), fit a narrower band or model the effect"
+    ]
 
 
 def _chi2_ratio(alpha: float, n: int) -> float:

@@ -346,7 +346,7 @@ def _check(run, cand: Candidate, start, likelihood: str, Hr, f, sigma0, model, k
             ratio = float(np.exp(eta[-1])) if cand.name == "mixture" else None
         return check(
             Hr, f, sigma, mats, model, None, True, point, judge_misfit=frf, relative_level=ratio,
-            decay=decay, fitted_sigma=cand.error is not None,
+            decay=decay, fitted_sigma=cand.error is not None, local_sigma=cand.name == "local",
         )  # fmt: skip
     level = None if log_s is None else float(np.mean(np.exp(log_s)))
     return check(Hr, f, sigma0, mats, model, level, known, point, judge_misfit=frf, decay=decay)

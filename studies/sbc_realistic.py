@@ -38,7 +38,16 @@ Per element chi-square p 0.00092 (C[00]) to 0.4. 90 % coverage 0.841; sd of (pos
 mean − truth)/posterior sd 1.16: the intervals are about 15–20 % too narrow. By
 averages: 8 → coverage 0.833, z sd 1.21; 16 → 0.842, 1.13; 31 → 0.850, 1.11. Not
 related to the sensor noise level, the smallest damping ratio or the highest mode
-(Spearman p > 0.1 for each, against the per-dataset mean z²).
+(Spearman p > 0.1 for each, against the per-dataset mean z²). Those numbers are with
+the likelihood whitening each output row independently.
+
+**Measured again** (``--n 100``, 2026-12-21, after ``identify(estimate)`` whitens each
+line by its full error covariance, rows correlated through ``G_vv``; median 4.4 s per
+dataset, all converged and adequate): pooled chi-square p 0.026, per element 0.059 to
+0.88; outer-bin share 0.248 ± 0.021; 90 % coverage 0.852; z sd 1.18. By averages:
+8 → coverage 0.758, outer share 0.369, z sd 1.40; 16 → 0.887, 0.190, 1.10; 31 → 0.950,
+0.133, 0.86: too narrow with few averages (the H1 errors' heavy tails, which the
+Gaussian ignores), slightly too wide with many.
 
     python studies/sbc_realistic.py --out DIR [--quick] [--n 100] [--workers N]
 

@@ -63,24 +63,23 @@ def sbc_rows(pmap):
     return pmap(run_dataset, [(i,) for i in range(N_SLOW)])
 
 
-#: The slow set's numbers (the xfail reasons below): ``python studies/sbc_realistic.py
-#: --out DIR --n 200`` on this code, first 100 datasets (the slow set's own), 2026-12-21.
-MEASURED = (
-    "measured on the slow set's 100 datasets: pooled 90 % coverage 0.817 (8 averages 0.829, "
-    "16: 0.768, 31: 0.844); sd of (posterior mean - truth)/posterior sd 1.20; ranks in the "
-    "two outer bins 0.302 (expected 0.20): U-shaped, the posterior too narrow by about 20 %, "
-    "not biased (mean rank/99 0.503). On 200 datasets: coverage 0.841, outer share "
-    "0.283 +- 0.015, z sd 1.16"
-)
+#: The slow set's numbers: ``python studies/sbc_realistic.py --out DIR --n 100`` (the slow
+#: set's own datasets), 2026-12-21, after identify(estimate) whitens each line by its full
+#: error covariance (rows correlated): pooled 90 % coverage 0.852 (8 averages 0.758, 16:
+#: 0.887, 31: 0.950), outer-bin share 0.248 ± 0.021 (2.3 SE above 0.2), smallest
+#: per-element chi-square p 0.059, sd of z 1.18. Before that change (row blocks
+#: independent): 0.817, 0.302 ± 0.022, p 0.0089 on the same datasets. The coverage bound
+#: holds by 0.002 and the outer-bin one by 0.7 SE: thin margins, from the few-average
+#: datasets (8 averages: heavy H1 tails, the Gaussian's approximation).
 
 
 @pytest.mark.slow
 def test_ranks_of_c_are_uniform_per_element(sbc_rows):
     """Chi-square on 10 bins per element (100 ranks each), Bonferroni over 6 at 1 %.
 
-    Passes on the slow set (smallest p 0.0089, C[12]) but has little power against the
-    ~20 % too narrow posterior that the outer-bin test sees: on the study's 200 datasets
-    C[00] gives p = 0.00092, below 0.01/6.
+    Passes on the slow set (smallest p 0.059; 0.0089 before the full error covariance);
+    it has little power against a posterior too narrow by ~20 %, which the outer-bin
+    test sees.
     """
     summary = summarise(sbc_rows)
     p = [s["chi2_p"] for name, s in summary["ranks"].items() if name != "pooled"]
@@ -88,7 +87,6 @@ def test_ranks_of_c_are_uniform_per_element(sbc_rows):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=MEASURED)
 def test_ranks_not_piled_in_the_outer_bins(sbc_rows):
     """Share of ranks in the two outer bins (0.2 if calibrated) within 3 SE of 0.2.
 
@@ -104,7 +102,6 @@ def test_ranks_not_piled_in_the_outer_bins(sbc_rows):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=MEASURED)
 def test_pooled_90_percent_coverage(sbc_rows):
     cov = summarise(sbc_rows)["coverage_90_pooled"]
     assert 0.85 <= cov <= 0.95, cov

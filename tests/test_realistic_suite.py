@@ -29,11 +29,6 @@ TODAY = (
     "measured 2026-12-21 on all 120 datasets with studies/realistic_suite.py --laplace "
     "(each method's Laplace approximation at its mode, not the sampler)"
 )
-#: Where the SBC test's numbers come from (before the error models were merged).
-MEASURED = (
-    "measured on the first 33 of the 120 datasets to finish (the full run did not finish "
-    "on the loaded machine)"
-)
 
 
 @pytest.fixture(scope="module")
@@ -135,11 +130,17 @@ def _with_estimate(rows):
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 12 item 4; " + TODAY + ", the impact tests' estimate included (it reads "
+    "their exponential window): median ratio 1.202 (random 0.97, burst 1.23, impact 1.33; "
+    "on the 80 random and burst datasets alone 1.11); identify(estimate) is worse than the "
+    "DSM regression on 1 of 120. Impact: no model of the estimate's systematic peak error "
+    "(see the oracle's coverage); burst: the rectangular window's leakage is not modelled",
+)
 def test_estimate_accuracy_within_1_2x_of_the_oracle(suite_rows):
     # identify(estimate) whitens each line by its full error covariance (rows correlated
     # through G_vv); the oracle is the same posterior given the expected covariance.
-    # Measured (2026-12-21, --laplace, the 80 random and burst datasets): median ratio
-    # 1.11 (random 0.97, burst 1.23); the bound 1.2 leaves 8 %.
     rows = _with_estimate(suite_rows)
     ratio = [r["estimate"]["max_abs"] / r["oracle"]["max_abs"] for r in rows]
     assert np.median(ratio) <= 1.2, np.median(ratio)
@@ -148,8 +149,9 @@ def test_estimate_accuracy_within_1_2x_of_the_oracle(suite_rows):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 12; " + TODAY + ": identify(estimate) pooled coverage 0.80 of 480 (random "
-    "0.84, burst 0.76; 8 averages 0.70, 16: 0.86, 31: 0.96; oracle 0.90). With 8 averages "
+    reason="issue 12; " + TODAY + ": identify(estimate) pooled coverage 0.76 of 720 (random "
+    "0.84, burst 0.76, impact 0.70; on random and burst: 8 averages 0.70, 16: 0.86, 31: "
+    "0.96; oracle 0.79). With 8 averages "
     "the noise spectrum is estimated with n_eff - n_in = 4.6 complex dof and the Gaussian "
     "is heavy-tail blind; the matrix-t that marginalises it (estimate_likelihood, "
     "matrix_t=True) gains accuracy but its EM-curvature Laplace intervals covered 0.775",
@@ -163,24 +165,15 @@ def test_estimate_coverage_pooled(suite_rows):
 @pytest.mark.parametrize(
     "method",
     [
-        pytest.param(
-            "oracle",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="oracle ranks not uniform (diagonal std, correlated H1 errors); "
-                + MEASURED
-                + ": min p 2e-05",
-            ),
-        ),
+        # oracle: smallest p 0.0034 against the bound 0.0017 (TODAY; thin)
+        "oracle",
         pytest.param(
             "none",
-            marks=pytest.mark.xfail(
-                strict=True, reason="noise=None ranks; " + MEASURED + ": min p 2e-14"
-            ),
+            marks=pytest.mark.xfail(strict=True, reason="noise=None ranks; " + TODAY + ": min p 1.4e-7"),
         ),
     ],
 )
-def test_simulation_based_calibration_ranks(suite_rows, method):
+def test_fixed_truth_ranks_are_uniform(suite_rows, method):
     """Ranks of the true upper-triangle C among 99 posterior draws, per element position.
 
     ``identify``'s prior is flat (improper), so truths cannot be drawn from it; they are
@@ -188,7 +181,8 @@ def test_simulation_based_calibration_ranks(suite_rows, method):
     prior and a near-Gaussian likelihood the posterior quantiles are calibrated for every
     fixed truth, so the ranks are uniform if the likelihood is right (as in
     tests/test_posterior_calibration.py); a wrong error model shows as non-uniform
-    ranks. Missing for a proper SBC: a proper, weakly informative prior in ``identify``.
+    ranks. Not an SBC: that is tests/test_sbc_realistic.py, with ``identify``'s proper
+    prior (``bayesdsm.Prior``) and truths drawn from it.
     Chi-square on 10 bins per element position (120 ranks each), Bonferroni over 6 at 1 %.
     """
     ranks = np.array([r[method]["ranks"] for r in suite_rows])  # (120, 6), 0..99

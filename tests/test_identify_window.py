@@ -21,12 +21,17 @@ def _chain():
     return bd.System(M, K, bd.modal_damping(M, K, 0.02))
 
 
-def test_impact_estimate_is_identified_through_its_exponential_window():
+@pytest.fixture(scope="module")
+def impact():
+    system = _chain()
+    return system, acquire(system, test="impact", n_averages=5, seed=1)
+
+
+def test_impact_estimate_is_identified_through_its_exponential_window(impact):
     # time-domain roving-hammer test (acquire: simulated 8x faster, decimated, H1), the
     # estimate records ("exponential", 0.8 s) on the response: identify(estimate) must
     # return the structure's C, not the windowed C + 2M/τ (2.5 N s/m on the diagonal)
-    system = _chain()
-    est = acquire(system, test="impact", n_averages=5, seed=1)
+    system, est = impact
     tau = est.window_parameters["response"]
     bias = np.max(np.abs(2 * system.M / tau))
     with warnings.catch_warnings():
@@ -55,3 +60,13 @@ def test_windowed_mobility_and_accelerance_are_converted_by_s(kind):
     # exact data, 1e-6 noise: C to 1e-4 of its largest element (the (jω)^p conversion
     # misses by the window's 2M/τ order near 5 Hz)
     assert np.max(np.abs(r.mean("C") - system.C)) < 1e-4 * np.max(np.abs(system.C))
+
+
+def test_a_windowed_estimate_needs_the_viscous_frf_model(impact):
+    # the window is read from the estimate, so the refusal must say where it came from,
+    # before any work
+    _, est = impact
+    with pytest.raises(ValueError, match="exponential response window.*model='structural'"):
+        bd.identify(est, model="structural", seed=0)
+    with pytest.raises(TypeError, match="settings must be a dict"):
+        bd.identify(est, settings=[("exponential_window_tau_s", 0.8)], seed=0)

@@ -376,7 +376,9 @@ def _estimate_window(H, settings: Mapping | None) -> Mapping | None:
     """
     from ..testsim.estimate import FRFEstimate
 
-    if not isinstance(H, FRFEstimate) or (settings and "exponential_window_tau_s" in settings):
+    if not isinstance(H, FRFEstimate) or not (settings is None or isinstance(settings, Mapping)):
+        return settings  # a bad settings is refused by _decay, naming it
+    if settings and "exponential_window_tau_s" in settings:
         return settings
     spec = H.window_response
     name = spec if isinstance(spec, str) else (spec[0] if spec else None)
@@ -429,8 +431,9 @@ def _decay(settings: Mapping | None, model: str, likelihood: str) -> float:
         raise ValueError(f"settings['exponential_window_tau_s'] must be finite and > 0; received {tau}")
     if model != "viscous" or likelihood != "frf":
         raise ValueError(
-            "settings (an exponential window) needs model='viscous' and likelihood='frf'; "
-            f"received model={model!r}, likelihood={likelihood!r}"
+            "an exponential window (settings['exponential_window_tau_s'], or an "
+            "FRFEstimate's exponential response window) needs model='viscous' and "
+            f"likelihood='frf'; received model={model!r}, likelihood={likelihood!r}"
         )
     return 1.0 / tau
 

@@ -307,3 +307,20 @@ def test_h1_noise_none_beats_relative_and_dsm_and_nears_the_oracle(h1_modes):
     assert r["chosen"] == "local", r
     assert r["none"] <= 1.5 * r["oracle"], r
     assert r["none"] < r["dsm"] and r["none"] < r["relative"], r
+
+
+def test_a_level_on_the_edge_of_its_prior_box_refuses_the_model():
+    # exact data: every parametric level runs to the box's floor (1e-9 of the channel's
+    # largest |H|), where the sampler cannot start walkers inside the box (measured on a
+    # realistic-suite dataset: a smooth level at its ceiling, no walker placed in 25
+    # tries). The model is refused, so the choice passes it over.
+    from bayesdsm.posterior import noise_choice as nc
+
+    S = bd.seed_4dof()
+    f = np.linspace(5.0, 120.0, 96)
+    dm = damping.get("viscous")
+    lay = Layout(4, (("K", 1), ("M", 1), *dm.blocks(None)), False)
+    theta0 = lay.pack({"K": S.K, "M": S.M, "C": S.C})
+    for name in ("absolute", "smooth", "mixture"):
+        with pytest.raises(ValueError, match="edge of their prior box"):
+            nc.error_mode(S.frf(f), f, 2 * np.pi * f, lay, dm, name, theta0)

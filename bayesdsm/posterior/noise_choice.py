@@ -206,6 +206,11 @@ class _Remembered:
         return A.copy(), g.copy()
 
 
+#: Fraction of the prior box's width within which a fitted error-model parameter counts
+#: as on its edge (:func:`error_mode` then refuses the model).
+_EDGE = 1e-6
+
+
 def error_mode(
     H, f, w, layout: Layout, dm, name: str, theta0: np.ndarray, decay: float = 0.0
 ) -> Candidate:
@@ -228,6 +233,16 @@ def error_mode(
         theta, root = frf_fit(lik, layout, dm, w, [layout.unpack(theta)])
         if moved < _ETA_TOL:
             break
+    edge = (eta - err.lo < _EDGE * (err.hi - err.lo)) | (err.hi - eta < _EDGE * (err.hi - err.lo))
+    if np.any(edge):
+        # its maximum-likelihood level sits on the edge of the prior's box (measured: the
+        # constant of a channel's smooth level at 10x that channel's max |H|, its shape
+        # terms offsetting it): the model does not represent these errors, and the
+        # sampler cannot start its walkers inside the box around such a mode
+        raise ValueError(
+            f"the {name} error model's parameters {np.flatnonzero(edge).tolist()} sit on "
+            "the edge of their prior box"
+        )
     info = fisher(err, eta)
     cov = np.linalg.pinv(info, hermitian=True)
     sd = np.minimum(np.sqrt(np.clip(np.diag(cov), 0.0, None)), _ETA_SD_MAX)

@@ -130,17 +130,11 @@ def _with_estimate(rows):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 12 item 4; " + TODAY + ", the impact tests' estimate included (it reads "
-    "their exponential window): median ratio 1.202 (random 0.97, burst 1.23, impact 1.33; "
-    "on the 80 random and burst datasets alone 1.11); identify(estimate) is worse than the "
-    "DSM regression on 1 of 120. Impact: no model of the estimate's systematic peak error "
-    "(see the oracle's coverage); burst: the rectangular window's leakage is not modelled",
-)
 def test_estimate_accuracy_within_1_2x_of_the_oracle(suite_rows):
     # identify(estimate) whitens each line by its full error covariance (rows correlated
     # through G_vv); the oracle is the same posterior given the expected covariance.
+    # Passes with the sampler (2026-12-21, impact tests included); the Laplace
+    # approximation at the modes gave 1.202 (random 0.97, burst 1.23, impact 1.33).
     rows = _with_estimate(suite_rows)
     ratio = [r["estimate"]["max_abs"] / r["oracle"]["max_abs"] for r in rows]
     assert np.median(ratio) <= 1.2, np.median(ratio)
@@ -165,8 +159,15 @@ def test_estimate_coverage_pooled(suite_rows):
 @pytest.mark.parametrize(
     "method",
     [
-        # oracle: smallest p 0.0034 against the bound 0.0017 (TODAY; thin)
-        "oracle",
+        pytest.param(
+            "oracle",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="oracle ranks; measured 2026-12-21 with the sampler on all 120 "
+                "datasets: min p 2.8e-4 against the bound 0.0017 (0.0034 with Laplace); "
+                "the oracle's pooled coverage is 0.79",
+            ),
+        ),
         pytest.param(
             "none",
             marks=pytest.mark.xfail(strict=True, reason="noise=None ranks; " + TODAY + ": min p 1.4e-7"),

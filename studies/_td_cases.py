@@ -165,21 +165,8 @@ def td_case(effect: str, test: str, system: str, expected: str, seed: int) -> TD
     keep = (est.freqs >= BAND[0]) & (est.freqs <= BAND[1])
     if est.freqs[0] < 0.5:  # long records: every other line (speed; still > 5 per mode)
         keep &= np.arange(keep.size) % 2 == 0
-    est = _lines(est, keep)
+    est = est.select(keep)
     return TDCase(est, effect, test, system, expected, truth)
-
-
-def _lines(est, keep: np.ndarray):
-    """The estimate on the lines ``keep`` only (the fields indexed by line)."""
-    import dataclasses
-
-    per_line = {
-        f.name: getattr(est, f.name)[keep]
-        for f in dataclasses.fields(est)
-        if isinstance(getattr(est, f.name), np.ndarray)
-        and getattr(est, f.name).shape[:1] == est.freqs.shape
-    }
-    return dataclasses.replace(est, **per_line)
 
 
 def outcome(case: TDCase, crit) -> str:

@@ -140,19 +140,6 @@ def _acquire(system: bd.System, cfg: dict, seed: int, realisations: int | None =
     )
 
 
-def _subset(est, sel: np.ndarray):
-    """The estimate on the lines ``sel`` (still on its grid)."""
-    return dataclasses.replace(
-        est,
-        freqs=est.freqs[sel],
-        H=est.H[sel],
-        coherence=est.coherence[sel],
-        Gxx=est.Gxx[sel],
-        Gyx=est.Gyx[sel],
-        Gyy=est.Gyy[sel],
-    )
-
-
 def expected_estimate(est: FRFEstimate, reps: list[FRFEstimate]) -> FRFEstimate:
     """``est`` with its spectra replaced by their means over the repetitions ``reps``.
 
@@ -273,13 +260,13 @@ def run_dataset(
     if impact:  # identify(estimate) reads the exponential window from the estimate
         calls += [
             ("oracle", lambda g: fit(H, f, sigma, g)),
-            ("estimate", lambda g: fit(_subset(est, sel), g=g)),
+            ("estimate", lambda g: fit(est.select(sel), g=g)),
         ]
     else:
-        expected = _subset(expected_estimate(est, reps), sel)
+        expected = expected_estimate(est, reps).select(sel)
         calls += [
             ("oracle", lambda g: fit(expected, g=g, known=True)),
-            ("estimate", lambda g: fit(_subset(est, sel), g=g)),
+            ("estimate", lambda g: fit(est.select(sel), g=g)),
         ]
     for name, call in calls:
         g = seeds[METHODS.index(name) - 1]

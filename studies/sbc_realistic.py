@@ -56,7 +56,6 @@ Gaussian ignores), slightly too wide with many.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import time
 import warnings
@@ -113,18 +112,6 @@ def draw(i: int) -> tuple[bd.System, dict]:
     return system, cfg
 
 
-def _subset(est, sel: np.ndarray):
-    return dataclasses.replace(
-        est,
-        freqs=est.freqs[sel],
-        H=est.H[sel],
-        coherence=est.coherence[sel],
-        Gxx=est.Gxx[sel],
-        Gyx=est.Gyx[sel],
-        Gyy=est.Gyy[sel],
-    )
-
-
 def run_dataset(i: int, sampler: dict | None = None) -> dict:
     """Dataset ``i``: truth, simulated test, identification, ranks of C's upper triangle."""
     sampler = SAMPLER if sampler is None else sampler
@@ -146,7 +133,7 @@ def run_dataset(i: int, sampler: dict | None = None) -> dict:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         res = bd.identify(
-            _subset(est, sel), prior=prior(), seed=np.random.default_rng([2030, i]), **sampler
+            est.select(sel), prior=prior(), seed=np.random.default_rng([2030, i]), **sampler
         )
     draws = res.draws("C")
     thin = draws[np.linspace(0, draws.shape[0] - 1, N_RANK).astype(int)]

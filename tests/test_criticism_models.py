@@ -22,7 +22,7 @@ def rel(a, b):
 
 def setup(sys, f, settings=None):
     H = sys.frf(f)
-    data, _, _ = cr._data(H, f, None, settings or {})
+    data, _ = cr._data(H, f, None, settings or {})
     return data, m.base_x(sys.M, sys.K, sys.C, data)
 
 
@@ -145,7 +145,7 @@ def test_freqdep_start_is_exact_on_noise_free_quadratic_damping(sys4, band):
     w = 2 * np.pi * band
     S = sys4.S(band) + 1j * (A0[None] + (w**2)[:, None, None] * A2[None])
     H = np.linalg.inv(S)
-    data, _, _ = cr._data(H, band, None, {})
+    data, _ = cr._data(H, band, None, {})
     eff = FrequencyDependentDamping(data)
     x = eff.initial(m.base_x(sys4.M, sys4.K, sys4.C, data))[1]
     assert rel(eff.forward(x[None])[0], H) < 1e-6

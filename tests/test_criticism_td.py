@@ -29,7 +29,7 @@ def _run(i, seed=0):
 FREE_NULL = (
     "measured 2026-12-21 (seed 0): the free–free null impact test names 'leakage' "
     "(224 ± 221, by the model-check rule): its base model, weighed by the relative shape "
-    "|H| (criticism.critique.CHOOSE_ERROR_MODEL off), fails the check on passivity (L not "
+    "|H| (not identify's error-model choice), fails the check on passivity (L not "
     "PSD in 100 % of draws: the rigid-body motion never decays, so its record is truncated "
     "however long); with identify's error-model choice on it gave 'none' (73.7 ± 70.3)"
 )
@@ -92,8 +92,8 @@ def test_reversed_polarity_is_a_gain_of_minus_one():
         "(mass_loading 23330 ± 23330, not clear). 'none' on the nulls 4/5 (impact fixed, "
         "burst, random, the unknown exponential window; the free–free impact null names "
         "leakage, see FREE_NULL), wrong cause 1/14 = 7 %. With identify's error-model choice "
-        "on (CHOOSE_ERROR_MODEL): 8/9, 5/5, 0/14, but it named wrong causes on criticism's "
-        "own relative-noise cases"
+        "on (weights from the base fit, since removed): 8/9, 5/5, 0/14, but it named "
+        "wrong causes on criticism's own relative-noise cases"
     ),
 )
 def test_time_domain_hidden_effect_rates():

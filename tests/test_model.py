@@ -113,7 +113,7 @@ def test_forward_jacobian_matches_central_differences(sys3, band, model, sigma, 
 
 def _effect_case(cls, sys3, band, sigma):
     H = sys3.frf(band)
-    data, _, _ = cr._data(H, band, None, {"exponential_window_tau_s": 1 / sigma} if sigma else {})
+    data, _ = cr._data(H, band, None, {"exponential_window_tau_s": 1 / sigma} if sigma else {})
     eff = cls(data, (1,))
     xb = m.base_x(sys3.M, sys3.K, sys3.C, data)
     extra = {
@@ -196,7 +196,7 @@ def test_shared_fit_recovers_M_K_C_exactly_for_identify(sys3, band):
 def test_shared_fit_recovers_M_K_C_and_the_gain_of_a_criticism_effect(sys3, band):
     H = sys3.frf(band)
     H[:, 1, :] *= 1.3
-    data, _, _ = cr._data(H, band, None, {})
+    data, _ = cr._data(H, band, None, {})
     eff = ChannelGain(data, (1,))
     truth = np.concatenate([m.base_x(sys3.M, sys3.K, sys3.C, data), [1.3]])
     start = truth * (1 + 0.02 * np.cos(np.arange(truth.size)))
@@ -212,7 +212,7 @@ def test_shared_fit_recovers_M_K_C_and_the_gain_of_a_criticism_effect(sys3, band
 def test_laplace_datatree_reports_not_converged_when_the_fit_hit_its_iteration_limit(sys3, band, rng):
     H = sys3.frf(band)
     H = H + 1e-3 * np.abs(H) * (rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape))
-    data, x0, _ = cr._data(H, band, None, {})
+    data, x0 = cr._data(H, band, None, {})
     eff = m.Effect(data)
     trees = {}
     for max_iter in (1, 100):

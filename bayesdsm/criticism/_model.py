@@ -65,10 +65,6 @@ class Data:
     kind : str
         The measured quantity (``"receptance"``, ``"mobility"``, ``"accelerance"``):
         what a record truncates (see :mod:`bayesdsm.criticism.leakage`).
-    noise_model : str
-        The error model whose ``σ`` is ``1/w`` (up to the estimated level):
-        ``"relative"`` (``w = 1/|H|``), ``"given"``, or a model of
-        :mod:`.error_choice` (its ``σ`` at the base fit, a shape with a level).
     """
 
     H: np.ndarray
@@ -79,7 +75,6 @@ class Data:
     noise_known: bool
     scales: dict
     kind: str = "receptance"
-    noise_model: str = "relative"
 
     def subset(self, lines: np.ndarray) -> Data:
         """The same measurement on the lines ``lines`` only (scales unchanged)."""

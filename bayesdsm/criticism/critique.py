@@ -20,7 +20,6 @@ from . import _model as m
 from .checks import base_checks, channel_candidates
 from .compare import ELPD_FLOOR, block_starts, clear, delta, loo_blocks, loo_pointwise
 from .delay import ChannelDelay
-from .error_choice import chosen_sigma
 from .expwindow import ExponentialWindow
 from .freqdep import FrequencyDependentDamping
 from .gain import ChannelGain
@@ -32,17 +31,6 @@ from .structural import StructuralDamping
 from .unmeasured import UnmeasuredMode
 
 __all__ = ["criticize", "Critique", "Finding", "EFFECTS", "SETTINGS", "LIMITS"]
-
-#: Whether criticism's base fit is weighed by the error model ``identify(noise=None)``
-#: chooses (:mod:`.error_choice`) when the noise is not given. Off: the relative shape
-#: ``|H|``, its level estimated. Measured with it on (2026-12-21): the time-domain set
-#: named 8 of 9 effects right, 5 of 5 nulls "none"; but on criticism's own relative-noise
-#: cases the choice, made on a base fit that still holds the effect's misfit, named a
-#: wrong cause twice (a hidden gain named "unmeasured_mode" at ΔELPD 114 from the CLI;
-#: "channel_gain" at 2546 on noise-free data, the "smooth" model's round-off σ) and made a
-#: gain's interval 10× too wide ("local"). A wrong cause is the worst answer, so it stays
-#: off until the choice is made on residuals that do not hold the effect.
-CHOOSE_ERROR_MODEL = False
 
 #: Effect models by contract name; channel effects are fitted at candidate channels.
 _MODELS = {
@@ -106,22 +94,22 @@ def _settings(settings: Mapping | None) -> dict:
 
 
 def _data(
-    H: np.ndarray,
-    f: np.ndarray,
-    std: np.ndarray | None,
-    settings: dict,
-    kind: str = "receptance",
-    gen: np.random.Generator | None = None,
-) -> tuple[m.Data, np.ndarray, dict]:
-    """Data container, the base model's DSM start, and the error model used.
+    H: np.ndarray, f: np.ndarray, std: np.ndarray | None, settings: dict, kind: str = "receptance"
+) -> tuple[m.Data, np.ndarray]:
+    """Data container and the base model's DSM start (``std``: receptance noise or None).
 
-    ``H`` and ``std`` are the receptance ``H_measured/(jω)^p`` (``std``: a given noise,
-    or ``None``). Under a known exponential window the measured FRF is ``s^p H(s)``,
-    ``s = 1/τ + jω``, so both are multiplied by ``(jω/s)^p`` to give ``H(s)``.
+    ``H`` and ``std`` are the receptance ``H_measured/(jω)^p``. Under a known exponential
+    window the measured FRF is ``s^p H(s)``, ``s = 1/τ + jω``, so both are multiplied by
+    ``(jω/s)^p`` to give ``H(s)``.
 
-    With ``std=None`` and a generator ``gen``, the noise's shape is the ``σ`` of the
-    error model ``identify(noise=None)`` chooses (:mod:`.error_choice`), its level
-    estimated in every model; without ``gen``, the relative shape ``|H|``.
+    Without ``std`` the weights are the relative shape ``1/|H|``, the level estimated in
+    every model, not the error model ``identify(noise=None)`` would choose. Measured
+    2026-12-21 with that choice made on the base fit: the time-domain set named 8 of 9
+    effects right and 5 of 5 nulls "none", but on criticism's own relative-noise cases,
+    whose base fit still holds the effect's misfit, it named a wrong cause twice (a
+    hidden gain as "unmeasured_mode", ΔELPD 114; "channel_gain" at 2546 on noise-free
+    data) and made a gain's interval 10× too wide (issue 13's note; the code is in the
+    history at 6653d3e, ``criticism/error_choice.py``).
     """
     w = v.omega(f)
     sig = 1.0 / settings["exponential_window_tau_s"] if "exponential_window_tau_s" in settings else 0.0
@@ -135,21 +123,7 @@ def _data(
     sM = float(np.mean(np.abs(np.diag(M0)))) or 1.0
     sK = float(np.mean(np.abs(np.diag(K0)))) or 1.0
     sC = max(float(np.mean(np.abs(np.diag(C0)))), 1e-4 * np.sqrt(sK * sM))
-    noise = {"noise_model": "given" if std is not None else "relative", "noise_model_reason": ""}
-    if std is None and gen is not None and np.all(H != 0):
-        start = {"M": M0, "K": K0, "C": C0}
-        try:
-            sigma, name, why = chosen_sigma(H, f, w, start, gen, sig)
-            noise = {"noise_model": name, "noise_model_reason": why}
-            # the relative model's shape is |H| itself, its level the relative level
-            wts = 1.0 / np.abs(H) if name == "relative" else 1.0 / sigma
-        except (ValueError, np.linalg.LinAlgError) as exc:
-            # identify's fit refuses these data (e.g. a net negative damping, which a
-            # truncated record or a reversed channel gives): the relative model, as before
-            noise["noise_model_reason"] = f"the error-model choice failed ({str(exc)[:120]})"
-            wts = 1.0 / np.abs(H)
-    else:
-        wts = 1.0 / np.abs(H) if std is None else 1.0 / std
+    wts = 1.0 / np.abs(H) if std is None else 1.0 / std
     if not np.all(np.isfinite(wts)):
         raise ValueError(
             "H has exactly zero elements: relative noise weights 1/|H| do not exist; "
@@ -164,9 +138,8 @@ def _data(
         noise_known=std is not None,
         scales={"M": sM, "K": sK, "C": sC, "wbar": float(np.mean(w))},
         kind=kind,
-        noise_model=noise["noise_model"],
     )
-    return data, m.base_x(M0, K0, C0, data), noise
+    return data, m.base_x(M0, K0, C0, data)
 
 
 @dataclass(frozen=True, eq=False)
@@ -206,8 +179,7 @@ def _identification(run: _Run):
         "model": e.damping,
         "likelihood": "frf",
         "kind": "receptance",
-        "noise": "known" if d.noise_known else f"{d.noise_model}, level estimated",
-        "noise_model": d.noise_model,
+        "noise": "known" if d.noise_known else "relative, level estimated",
         "effect": e.name,
         "convention": "exp(+jwt); H = (K - w^2 M + j L(w))^-1; L = Imag H^-1 PSD; w in rad/s",
         "chains": "independent Laplace (Gauss-Newton) draws split into 4 chains",
@@ -323,9 +295,7 @@ def criticize(
         Units of ``H`` (converted to receptance by powers of ``jω``): the measured
         quantity, whose record a truncation cuts (``"leakage"``).
     noise : None, float or array
-        ``None``: unknown; the shape of its standard deviation is that of the error
-        model ``identify(noise=None)`` chooses (relative ``r·|H|`` where that is the
-        choice or where the choice fails), its level estimated; else as in the
+        ``None``: relative noise ``r·|H|`` with ``r`` unknown (estimated); else as in the
         contract (a known relative level or absolute standard deviations).
     seed : int or numpy.random.Generator, optional
         Seeds the posterior draws.
@@ -352,9 +322,8 @@ def criticize(
     ``bayesdsm.criticism.compare``), or, where the base model fails ``identify``'s model
     check, when its own model passes it with ``ΔELPD > 4`` (evidence confined to a few
     resonance blocks, which the SE over blocks cannot carry; see :func:`_name`).
-    Where ``noise`` is not given, every model is weighed by the error model
-    ``identify(noise=None)`` chooses (:mod:`.error_choice`), its level estimated;
-    ``checks["noise_model"]`` names it and ``checks["naming_rule"]`` the rule used.
+    ``checks["noise_model"]`` names the error model (``"relative"`` or ``"given"``) and
+    ``checks["naming_rule"]`` the rule that named the cause.
     """
     from .measured import dispatch_measured  # a row or column of an FRFData: modal model
 
@@ -369,8 +338,9 @@ def criticize(
     meas = prepare(H, freqs, kind=kind, noise=noise, n_damping=3)
     Hr, f, std = meas.receptance, meas.freqs, meas.noise_std
     n = Hr.shape[-1]
-    choice_gen = gen.spawn(1)[0]  # spawned either way: the draws below do not depend on it
-    data, x0, noise_used = _data(Hr, f, std, sets, meas.kind, choice_gen if CHOOSE_ERROR_MODEL else None)
+    gen.spawn(1)  # a child once reserved for an error-model choice: kept, so that the seeded
+    # results below stay those measured (the 64 children depend on the spawn count)
+    data, x0 = _data(Hr, f, std, sets, meas.kind)
     blocks = block_starts(f.size)
     t_start = time.perf_counter()
 
@@ -383,7 +353,7 @@ def criticize(
 
     runs, failed = _fit_effects(names, data, chk, base, gens, blocks, n)
     chk["failed_models"] = failed
-    chk.update(noise_used)
+    chk["noise_model"] = "given" if data.noise_known else "relative"
     scores, t_kfold = score(base, runs, blocks, gens[63], N_DRAWS)
     findings = [_finding(r, base, sc, meas.dofs) for r, sc in zip(runs, scores, strict=True)]
     if "exponential_window" in names:

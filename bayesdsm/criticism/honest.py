@@ -9,11 +9,7 @@
   that is non-finite or absurd (:func:`.compare.absurd`) means a fit or its draws failed:
   it is marked unreliable and never ranked or named.
 - :func:`adequacy`: the posterior predictive check of ``identify``
-  (:func:`bayesdsm.posterior.adequacy.check`) applied to any model's fit (an error
-  model's ``σ`` with its fitted level as a given noise, as ``identify`` checks it;
-  under the ``"local"`` model, which follows the base fit's residuals, the model
-  refitted with the relative model's ``|H|`` and checked against it, so that the
-  check is not vacuous). The check
+  (:func:`bayesdsm.posterior.adequacy.check`) applied to any model's fit. The check
   synthesises the viscous ``(K − ω²M + jωC)⁻¹`` of the fitted structure; it is given the
   data with the model's own effect taken out, ``H − Ĥ_model + Ĥ_structure``, so its
   residuals are exactly the model's ``H − Ĥ_model`` and its passivity and incompleteness
@@ -23,8 +19,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
-from types import SimpleNamespace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -34,9 +29,6 @@ from ..posterior.adequacy import Adequacy, check
 from . import _model as m
 from .compare import BLOCK_LINES, ELPD_FLOOR, K_MAX, absurd, delta
 from .kfold import MAX_DROPPED_FOLDS, N_FOLDS, kfold_blocks, usable
-
-#: Seed of the draws of a model refitted for its check (the ``"local"`` error model).
-_CHECK_SEED = 20261221
 
 
 @dataclass(frozen=True, eq=False)
@@ -170,20 +162,4 @@ def adequacy(run) -> Adequacy:
         H_struct = inv(point["K"][None] - w**2 * point["M"][None] + 1j * e.L(x)[0])
     Hc = d.H - H_fit + H_struct
     level = None if d.noise_known else float(np.sqrt(run.fit.r2))
-    if d.noise_known or d.noise_model == "relative":
-        return check(Hc, d.freqs, 1.0 / d.w, mats(run.X), e.damping, level, d.noise_known, point)
-    if d.noise_model == "local":
-        # The local σ² is the local mean of the base fit's own squared residuals: a misfit
-        # judged against it is ≈ 1 in every band by construction. The check is made as
-        # without a choice: on the model refitted with the relative model |H| (from its
-        # optimum), read against that model.
-        rel = replace(d, w=1.0 / np.abs(d.H), noise_model="relative")
-        eff = type(e)(rel, e.location)
-        f = m.refit(eff, run.fit.x)
-        X, _ = m.draw(f, np.random.default_rng(_CHECK_SEED), run.X.shape[0], False)
-        return adequacy(SimpleNamespace(effect=eff, fit=f, X=X))
-    # an error model's σ shape with its fitted level, checked as identify checks it:
-    # as a given noise, rule (a) reading its median σ/|H|
-    sigma = level / d.w
-    ratio = float(np.median(sigma / np.abs(d.H)))
-    return check(Hc, d.freqs, sigma, mats(run.X), e.damping, None, True, point, relative_level=ratio)
+    return check(Hc, d.freqs, 1.0 / d.w, mats(run.X), e.damping, level, d.noise_known, point)

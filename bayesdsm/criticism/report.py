@@ -122,8 +122,8 @@ def markdown(c) -> str:
         "",
         "## Posterior predictive checks of the base model",
         "",
-        f"- error model: {ch.get('noise_model', 'relative')} (identify's choice where the noise "
-        "is not given; its level estimated in every model)",
+        f"- error model: {ch.get('noise_model', 'relative')} (its level estimated in every "
+        "model where the noise is not given)",
         f"- fitted noise level (scale of the error model): {ch['noise']:.3g}",
         "- residual per channel (≈1 if right): " + ", ".join(f"{x:.2f}" for x in ch["row_residual"]),
         "- residual per exciter (≈1 if right): " + ", ".join(f"{x:.2f}" for x in ch["col_residual"]),

@@ -33,6 +33,7 @@ def test_impact_estimate_is_identified_through_its_exponential_window(impact):
     # return the structure's C, not the windowed C + 2M/τ (2.5 N s/m on the diagonal)
     system, est = impact
     tau = est.window_parameters["response"]
+    assert est.window_response[0] == "exponential" and est.exponential_tau == tau
     bias = np.max(np.abs(2 * system.M / tau))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bd.ConvergenceWarning)

@@ -259,11 +259,8 @@ def _measurement(H, freqs, kind: str, settings: Mapping | None):
     if kind not in ("receptance", H.kind):
         raise ValueError(f"kind={kind!r} disagrees with FRFEstimate.kind={H.kind!r}; leave it out")
     sets = dict(settings or {})
-    tau = H.window_parameters.get("response")
-    spec = H.window_response
-    name = spec if isinstance(spec, str) else (spec[0] if spec else None)
-    if name == "exponential" and tau and "exponential_window_tau_s" not in sets:
-        sets["exponential_window_tau_s"] = float(tau)
+    if H.exponential_tau and "exponential_window_tau_s" not in sets:
+        sets["exponential_window_tau_s"] = H.exponential_tau
     return H.H, H.freqs, H.kind, sets
 
 

@@ -378,14 +378,9 @@ def _estimate_window(H, settings: Mapping | None) -> Mapping | None:
 
     if not isinstance(H, FRFEstimate) or not (settings is None or isinstance(settings, Mapping)):
         return settings  # a bad settings is refused by _decay, naming it
-    if settings and "exponential_window_tau_s" in settings:
+    if (settings and "exponential_window_tau_s" in settings) or not H.exponential_tau:
         return settings
-    spec = H.window_response
-    name = spec if isinstance(spec, str) else (spec[0] if spec else None)
-    tau = H.window_parameters.get("response")
-    if name != "exponential" or not tau:
-        return settings
-    return {**(settings or {}), "exponential_window_tau_s": float(tau)}
+    return {**(settings or {}), "exponential_window_tau_s": H.exponential_tau}
 
 
 def _unwindowed_kind(meas: Measurement, decay: float) -> Measurement:

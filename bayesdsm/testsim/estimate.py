@@ -108,6 +108,14 @@ class FRFEstimate:
             for side, spec in (("force", self.window_force), ("response", self.window_response))
         }
 
+    @property
+    def exponential_tau(self) -> float | None:
+        """``τ`` (s) of an exponential response window ``e^{−t/τ}`` (an impact test), else ``None``."""
+        spec = self.window_response
+        name = spec if isinstance(spec, str) else (spec[0] if spec else None)
+        tau = self.window_parameters["response"]
+        return float(tau) if name == "exponential" and tau else None
+
     def select(self, lines: object) -> FRFEstimate:
         """The estimate on a subset of its lines, every per-line field sliced alike.
 

@@ -82,7 +82,9 @@ class Measurement:
         When ``H`` was an H1 :class:`bayesdsm.testsim.FRFEstimate`: the covariance of
         the receptance errors of all elements (rows correlated),
         ``estimate_likelihood.error_covariance(est) / ω^{2p}``
-        on the kept lines (``noise_std`` is the square root of its diagonal).
+        on the kept lines (``noise_std`` is the square root of its diagonal). With
+        ``prepare(..., coherence=True)`` and an ``FRFData`` carrying coherence: the
+        diagonal covariance of :func:`bayesdsm._coherence_noise.coherence_variance`.
     row_dof : float or None
         With an estimate: ``n_eff − n_in``, the complex degrees of freedom of its noise
         spectrum (the matrix-t likelihood's ``ν``).
@@ -93,6 +95,10 @@ class Measurement:
         With an estimate: every ``line_step``-th of its lines is kept (1 otherwise), so
         that the kept lines' errors are nearly uncorrelated
         (:func:`bayesdsm.posterior.estimate_likelihood.line_step`).
+    cov_source : str
+        Where ``row_cov`` came from (``""`` without one): an ``FRFEstimate``, or an
+        ``FRFData``'s coherence (diagonal, uncorrelated references of equal spectra
+        assumed: :mod:`bayesdsm._coherence_noise`).
     """
 
     H: np.ndarray
@@ -110,6 +116,7 @@ class Measurement:
     row_dof: float | None = None
     kernel: tuple | None = None
     line_step: int = 1
+    cov_source: str = ""
 
     def scaled(self) -> tuple[np.ndarray, np.ndarray]:
         """``(H_receptance · 2^−h_exp, ω · 2^−f_exp)``: exact, magnitudes ≤ 1."""
@@ -148,7 +155,7 @@ class Measurement:
         if self.row_cov is not None:
             step = f", every {self.line_step}th line" if self.line_step > 1 else ""
             return (
-                "FRFEstimate: H1 row covariance (d = n_eff - n_in) times noise_scale^2"
+                f"{self.cov_source} times noise_scale^2"
                 f"{step}{', Hann bias kernel' if self.kernel is not None else ''}"
             )
         if self.noise_std is None:
@@ -213,6 +220,25 @@ def _from_estimate(est, freqs: object, kind: object, noise: object) -> tuple:
     return sub.H, sub.freqs, kind, (error_covariance(sub), dof), bias_kernel(est), step
 
 
+def _has_coherence(data) -> bool:
+    """An FRFData whose coherence applies to every element (none filled by reciprocity)."""
+    from .io.records import FRFData
+
+    return isinstance(data, FRFData) and data.coherence is not None and not data.reciprocal.any()
+
+
+def _coherence_cov(data) -> np.ndarray:
+    """Diagonal ``row_cov`` (n_freq, n_out, n_in, n_out, n_in) of an FRFData's coherence."""
+    from ._coherence_noise import coherence_variance
+
+    var = coherence_variance(data.H, data.coherence, data.n_averages or 1)
+    n_f, n_o, n_i = var.shape
+    cov = np.zeros((n_f, n_o * n_i, n_o * n_i), dtype=complex)
+    idx = np.arange(n_o * n_i)
+    cov[:, idx, idx] = var.reshape(n_f, -1)
+    return cov.reshape(n_f, n_o, n_i, n_o, n_i)
+
+
 def _unpack(H: object, freqs: object, kind: object, square: bool) -> tuple:
     """``H, freqs, kind, dofs`` from an :class:`bayesdsm.io.FRFData` or as given."""
     from .io.records import FRFData
@@ -250,6 +276,7 @@ def prepare(
     n_damping: int | None = 1,
     square: bool = True,
     nonsingular: bool = True,
+    coherence: bool = False,
 ) -> Measurement:
     """Validate a measured FRF matrix and its noise; convert both to receptance.
 
@@ -286,6 +313,11 @@ def prepare(
         Reject a receptance that is singular on some line (for callers that invert it).
         Then (square matrices) the sign and unit test of :mod:`bayesdsm._convention`
         runs too and warns when the data look conjugated or of another kind.
+    coherence : bool
+        With an ``FRFData`` that carries ``coherence`` (and no element filled by
+        reciprocity) and ``noise=None``: its H1 error variances
+        (:func:`bayesdsm._coherence_noise.coherence_variance`, ``n_averages`` or 1)
+        become ``row_cov`` (diagonal), as an estimate's covariance does.
 
     Returns
     -------
@@ -312,11 +344,14 @@ def prepare(
     """
     from .testsim import FRFEstimate
 
-    cov, dof, kernel, step = None, None, None, 1
+    cov, dof, kernel, step, source = None, None, None, 1, ""
     if isinstance(H, FRFEstimate):
         H, freqs, kind, (cov, dof), kernel, step = _from_estimate(H, freqs, kind, noise)
-        dofs = None
+        dofs, source = None, "FRFEstimate: its H1 row covariance"
     else:
+        if coherence and noise is None and _has_coherence(H):
+            cov, dof = _coherence_cov(H), float(H.n_averages or 1)
+            source = "FRFData: H1 variances from its coherence and averages"
         H, freqs, kind, dofs = _unpack(H, freqs, kind, square)
     Hm = v.frf(H, square=square)
     f = v.freqs(freqs, Hm.shape[0])
@@ -372,4 +407,5 @@ def prepare(
         row_dof=dof,
         kernel=kernel,
         line_step=step,
+        cov_source=source,
     )

@@ -65,7 +65,12 @@ def identify(
     H : ndarray, shape (n_freq, n, n), complex, or FRFData
         Measured FRF matrix, convention ``exp(+jωt)``: ``H = (K − ω²M + jL(ω))⁻¹`` for
         receptance. A conjugated FRF flips the sign of L and violates the PSD prior.
-        An :class:`bayesdsm.io.FRFData` gives ``freqs`` and ``kind`` too.
+        An :class:`bayesdsm.io.FRFData` gives ``freqs`` and ``kind`` too; one that
+        carries the multiple ``coherence`` of a single test (no element filled by
+        reciprocity) gives, with ``noise=None``, the H1 error variances
+        ``(1 − γ²_o)/γ²_o · ‖H_o‖² / n_averages`` (exact for uncorrelated references of
+        equal spectra; :mod:`bayesdsm._coherence_noise`) with a sampled scale, as an
+        estimate's covariance (``noise_model`` ``"estimate"``).
     freqs : ndarray, shape (n_freq,), optional
         Frequencies in Hz, strictly increasing, > 0; ``None`` only with an ``FRFData``.
     band : (float, float), optional
@@ -154,7 +159,7 @@ def identify(
     decay = _decay(_estimate_window(H, settings), model, likelihood)
     lims = _band(band)
     n_damping = damping_count(model, p)
-    meas = prepare(H, freqs, kind=kind, noise=noise_arg, n_damping=n_damping)
+    meas = prepare(H, freqs, kind=kind, noise=noise_arg, n_damping=n_damping, coherence=forced is None)
     if lims is not None:
         meas = _in_band(meas, lims, n_damping)
     meas = _unwindowed_kind(meas, decay)
@@ -169,8 +174,8 @@ def identify(
     est = meas.row_cov is not None  # an FRFEstimate: its covariance, a scale sampled
     if est and forced:
         raise ValueError(
-            f"noise={forced!r} with an FRFEstimate: its error covariance comes from the "
-            "estimate; leave noise=None"
+            f"noise={forced!r} with an H that carries its error statistics "
+            f"({meas.cov_source}); leave noise=None"
         )
     known = meas.noise_std is not None and not est
     layout = Layout(Hr.shape[-1], tuple(blocks), not known)
@@ -193,7 +198,7 @@ def identify(
         cand = Candidate(name, lik, *dsm_mode(lik))
         reason = {
             "given": "noise given",
-            "estimate": "FRFEstimate: its H1 standard deviations, with a sampled scale",
+            "estimate": f"{meas.cov_source}: standard deviations, with a sampled scale",
             "relative": "likelihood='dsm' has the relative error model only",
         }[name]
     lik, theta_hat, root = cand.lik, cand.theta_hat, cand.root
@@ -308,7 +313,7 @@ def _estimate_candidate(meas: Measurement, layout: Layout, dm, start, blocks, de
         starts.append(modal_start(meas.receptance, w, blocks))
     theta_hat, root = frf_fit(lik, layout, dm, w, starts)
     return Candidate("estimate", lik, theta_hat, root), (
-        "FRFEstimate: its H1 row covariance, with a sampled scale (noise_scale)"
+        f"{meas.cov_source}, with a sampled scale (noise_scale)"
     )
 
 

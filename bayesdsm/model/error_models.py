@@ -20,6 +20,19 @@ error (real and imaginary parts ``σ²/2`` each):
   level plus a relative part with one common ``r``; ``η = (b, log r)``. It nests the
   relative and the smooth models. On an H1 estimate the relative part takes the error
   near resonances that the window's kernel (leakage, bias) adds to the output noise.
+- :class:`Row` (``"row"``): ``σ²_ij(f) = σ_i(f)² + r_i² P_i(f)``, ``P_i = mean_l |H_il|²``
+  the power of output row ``i``: the smooth level plus a relative part of the *row's*
+  response, one ``r_i`` per output; ``η = (b, log r_1..log r_n)``. This is the shape of
+  an H1 estimate's error from a MIMO random test with uncorrelated forces of equal
+  spectra ``G_ff``: ``σ²_ij = G_vv,i [G_xx⁻¹]_jj / d ≈ (1 − γ_i²)(Σ_l |H_il|² +
+  G_nn,i/G_ff)/d``, the same for every input ``j`` of a row, and leakage near a
+  resonance raises ``1 − γ_i²`` for the whole row. An element whose own ``|H_ij|`` is
+  small there (a node of the mode at one of the points) has the row's error, not a
+  ``r|H_ij|`` that the mixture gives it. Measured on the realistic suite's random
+  tests where ``noise=None`` lost to the DSM regression (16 of 120 datasets): the
+  window's bias is below 0.9 of the H1 std on every cell (its squares sum to 1–22 over
+  1100–1500 cells), while ``identify`` given the diagonal H1 std was 1.2–5 times better
+  than the DSM on the six tried.
 
 ``|H|`` is the *data's* magnitude (not the model's), so that for fixed ``η`` the
 likelihood is an ordinary weighted least squares in ``θ`` (Gaussian in ``H(θ)``) and the
@@ -42,6 +55,7 @@ __all__ = [
     "Absolute",
     "Mixture",
     "Smooth",
+    "Row",
     "ERROR_MODELS",
     "SMOOTH_DEGREE",
     "make",
@@ -51,7 +65,7 @@ __all__ = [
 ]
 
 #: Names of the error models, simplest first (the order in which ties are broken).
-ERROR_MODELS = ("relative", "absolute", "smooth", "mixture")
+ERROR_MODELS = ("relative", "absolute", "smooth", "mixture", "row")
 #: Degree of the smooth model's polynomial in ``log f``.
 SMOOTH_DEGREE = 2
 _LOG_PI = np.log(np.pi)
@@ -251,7 +265,51 @@ class Mixture(Smooth):
         return np.append(b, Relative.start(self, e2)[0] - 0.5 * np.log(2.0))
 
 
-_CLASSES = {c.name: c for c in (Relative, Absolute, Mixture, Smooth)}
+class Row(Smooth):
+    """``σ²_ij(f) = σ_i(f)² + r_i² P_i(f)``, ``P_i = mean_l |H_il|²`` (module docstring).
+
+    ``η = (b (n, degree+1) as :class:`Smooth`, log r (n,))``; the box of ``log r_i`` is
+    that of a relative level.
+    """
+
+    name = "row"
+
+    def __init__(self, A, freqs, degree: int = SMOOTH_DEGREE) -> None:
+        super().__init__(A, freqs, degree)
+        self.logP = np.log(np.mean(A**2, axis=2))  # (F, n): log power of each row
+        self.lo = np.append(self.lo, np.full(self.n, _LO))
+        self.hi = np.append(self.hi, np.full(self.n, _HI))
+
+    def _rel(self, eta):
+        lr = eta[..., -self.n :]  # (..., n)
+        return 2.0 * lr[..., None, :, None] + self.logP[:, :, None]  # (..., F, n, 1)
+
+    def log_var(self, eta):
+        """See :meth:`ErrorModel.log_var`."""
+        eta = np.asarray(eta)
+        smooth = Smooth.log_var(self, eta[..., : -self.n])
+        return np.logaddexp(smooth, self._rel(eta))
+
+    def jac(self, eta):
+        """See :meth:`ErrorModel.jac`."""
+        eta = np.asarray(eta)
+        m = self.n * self.p
+        share = np.exp(Smooth.log_var(self, eta[:m]) - self.log_var(eta))
+        J = np.zeros((self.F, self.n, self.n, self.k))
+        J[..., :m] = Smooth.jac(self, eta[:m]) * share[..., None]
+        for i in range(self.n):  # over rows, not lines
+            J[:, i, :, m + i] = 2.0 * (1.0 - share[:, i, :])
+        return J
+
+    def start(self, e2):
+        """See :meth:`ErrorModel.start`."""
+        b = Smooth.start(self, e2)
+        b[:: self.p] -= 0.5 * np.log(2.0)
+        r = 0.5 * np.log(np.mean(e2.mean(axis=2) / np.exp(self.logP), axis=0)) - 0.5 * np.log(2.0)
+        return np.append(b, r)
+
+
+_CLASSES = {c.name: c for c in (Relative, Absolute, Mixture, Smooth, Row)}
 
 
 def make(name: str, A: np.ndarray, freqs: np.ndarray) -> ErrorModel:

@@ -30,6 +30,7 @@ from .identification import Identification, store_adequacy
 from .laplace import dsm_mode
 from .likelihood import DSMLikelihood, FRFLikelihood
 from .noise_choice import NOISE_MODELS, Candidate, error_mode, frf_fit, local_mode, select
+from .window_bias import hann_mode
 from .prior import Prior, check_prior, log_posterior, posterior_mode
 from .sampler import RHAT_MAX, run_ensembles, sampler_options
 from .start import modal_start
@@ -280,13 +281,17 @@ def _frf_candidate(Hr, f, w, sigma0, layout, dm, start, blocks, known, forced, d
     if forced == "relative":
         return rel, "forced: noise='relative'"
     base = Layout(layout.n, layout.blocks, False)
-    names = [forced] if forced else [m for m in NOISE_MODELS if m != "relative"]
+    names = [forced] if forced else [m for m in NOISE_MODELS if m not in ("relative", "hann")]
     theta0 = theta_hat[: base.n_par]
     others, failed = [], []
     for m in names:
         try:
             if m == "local":
                 others.append(local_mode(Hr, f, w, base, dm, theta0, decay))
+            elif m == "hann":
+                if decay or [b for b, _ in blocks] != ["K", "M", "C"]:
+                    raise ValueError("the Hann bias model is for viscous damping, no window")
+                others.append(hann_mode(Hr, f, w, base, dm, theta0))
             else:
                 others.append(error_mode(Hr, f, w, base, dm, m, theta0, decay))
         except (ValueError, np.linalg.LinAlgError) as exc:
@@ -328,6 +333,8 @@ def _check(run, cand: Candidate, start, likelihood: str, Hr, f, sigma0, model, k
     mats.setdefault("K", start.K)
     mats.setdefault("M", start.M)
     frf = likelihood == "frf"
+    if cand.bias is not None:  # "hann": the data less the modelled window bias
+        Hr = Hr - cand.bias
     point = layout.unpack(cand.theta_hat[:n0]) if frf else None
     if point is not None:
         point.pop("log_scale", None)

@@ -51,9 +51,12 @@ __all__ = [
     "N_DRAWS",
 ]
 
-#: Every error model ``noise`` names, simplest first: the parametric ones of
-#: :mod:`bayesdsm.model.error_models` and ``"local"`` (:func:`local_mode`).
-NOISE_MODELS = (*ERROR_MODELS, "local")
+#: Every error model ``noise`` names: the parametric ones of
+#: :mod:`bayesdsm.model.error_models`, ``"local"`` (:func:`local_mode`) and ``"hann"``
+#: (the mixture about the model seen through a Hann window of unknown record length,
+#: :mod:`bayesdsm.posterior.window_bias`). :func:`select` orders them by their number
+#: of noise parameters; this order breaks ties.
+NOISE_MODELS = (*ERROR_MODELS, "local", "hann")
 
 #: Adjacent lines per left-out block of the LOO comparison.
 BLOCK_LINES = 6
@@ -96,6 +99,9 @@ class Candidate:
     error: ErrorModel | None = None
     n_noise: int = 1  # noise parameters (the choice's measure of simplicity)
     holdout: np.ndarray | None = None  # "local": σ² of each block from its neighbours
+    #: "hann": the modelled bias of H at the mode, (n_freq, n, n) receptance; the model
+    #: check judges ``H − bias`` against the unbiased model there
+    bias: np.ndarray | None = None
 
     @property
     def sigma(self) -> np.ndarray:

@@ -20,19 +20,24 @@ error (real and imaginary parts ``σ²/2`` each):
   level plus a relative part with one common ``r``; ``η = (b, log r)``. It nests the
   relative and the smooth models. On an H1 estimate the relative part takes the error
   near resonances that the window's kernel (leakage, bias) adds to the output noise.
-- :class:`Row` (``"row"``): ``σ²_ij(f) = σ_i(f)² + r_i² P_i(f)``, ``P_i = mean_l |H_il|²``
-  the power of output row ``i``: the smooth level plus a relative part of the *row's*
-  response, one ``r_i`` per output; ``η = (b, log r_1..log r_n)``. This is the shape of
-  an H1 estimate's error from a MIMO random test with uncorrelated forces of equal
-  spectra ``G_ff``: ``σ²_ij = G_vv,i [G_xx⁻¹]_jj / d ≈ (1 − γ_i²)(Σ_l |H_il|² +
-  G_nn,i/G_ff)/d``, the same for every input ``j`` of a row, and leakage near a
-  resonance raises ``1 − γ_i²`` for the whole row. An element whose own ``|H_ij|`` is
-  small there (a node of the mode at one of the points) has the row's error, not a
-  ``r|H_ij|`` that the mixture gives it. Measured on the realistic suite's random
-  tests where ``noise=None`` lost to the DSM regression (16 of 120 datasets): the
-  window's bias is below 0.9 of the H1 std on every cell (its squares sum to 1–22 over
-  1100–1500 cells), while ``identify`` given the diagonal H1 std was 1.2–5 times better
-  than the DSM on the six tried.
+- :class:`Row` (``"row"``): ``σ²_ij(f) = σ_i(f)² + r_i² D_i(f)``, with
+  ``D_i = mean_l |Δf ∂H_il/∂f|²`` the power of output row ``i``'s slope (``Δf`` the
+  finest line spacing, the data's complex ``H`` differentiated along the lines): the
+  smooth level plus the leakage of a windowed random test, one ``r_i`` per output;
+  ``η = (b, log r_1..log r_n)``. This is the shape of an H1 estimate's error from a
+  MIMO random test with uncorrelated forces of equal spectra: ``σ²_ij = G_vv,i
+  [G_xx⁻¹]_jj / d`` is nearly the same for every input ``j`` of a row (measured: within
+  0.82–1.18 of the row's mean, 5–95 %), and the leaked transient of a record is
+  proportional to the slope of the FRF (Schoukens, Pintelon & Rolain), so near a
+  resonance the whole row's error rises with ``|∂H/∂f|``, which peaks where the phase
+  turns, not with ``|H_ij|``: an element with a node of the mode still has the row's
+  error. Measured on the realistic suite's dataset 60 (random, 31 averages): the H1
+  std over a fit of ``a·[G_xx⁻¹]/ω⁴ + c·D_i`` spans 0.83–2.8 (5–95 %), against
+  1.0–21 for ``a·[G_xx⁻¹]/ω⁴ + c·mean_l |H_il|²``.
+  The window's bias itself is small there: on the 16 random tests where
+  ``noise=None`` lost to the DSM regression it is below 0.9 of the H1 std on every
+  cell (its squares sum to 1–22 over 1100–1500 cells), while ``identify`` given the
+  diagonal H1 std was 1.2–5 times better than the DSM on the six tried.
 
 ``|H|`` is the *data's* magnitude (not the model's), so that for fixed ``η`` the
 likelihood is an ordinary weighted least squares in ``θ`` (Gaussian in ``H(θ)``) and the
@@ -266,17 +271,22 @@ class Mixture(Smooth):
 
 
 class Row(Smooth):
-    """``σ²_ij(f) = σ_i(f)² + r_i² P_i(f)``, ``P_i = mean_l |H_il|²`` (module docstring).
+    """``σ²_ij(f) = σ_i(f)² + r_i² D_i(f)``, ``D_i = mean_l |Δf ∂H_il/∂f|²`` (module docstring).
 
     ``η = (b (n, degree+1) as :class:`Smooth`, log r (n,))``; the box of ``log r_i`` is
-    that of a relative level.
+    that of a relative level. ``H``: the data's complex receptance (n_freq, n, n),
+    differentiated along the lines (``numpy.gradient``); default ``A`` (the slope of
+    ``|H|``, which vanishes at a peak: pass ``H``).
     """
 
     name = "row"
 
-    def __init__(self, A, freqs, degree: int = SMOOTH_DEGREE) -> None:
+    def __init__(self, A, freqs, degree: int = SMOOTH_DEGREE, H: np.ndarray | None = None) -> None:
         super().__init__(A, freqs, degree)
-        self.logP = np.log(np.mean(A**2, axis=2))  # (F, n): log power of each row
+        f = np.asarray(freqs, dtype=float)
+        slope = np.gradient(A if H is None else H, f, axis=0) * np.min(np.diff(f))
+        D = np.mean(np.abs(slope) ** 2, axis=2)  # (F, n): each row's slope power
+        self.logP = np.log(np.maximum(D, np.finfo(float).tiny))
         self.lo = np.append(self.lo, np.full(self.n, _LO))
         self.hi = np.append(self.hi, np.full(self.n, _HI))
 
@@ -312,8 +322,13 @@ class Row(Smooth):
 _CLASSES = {c.name: c for c in (Relative, Absolute, Mixture, Smooth, Row)}
 
 
-def make(name: str, A: np.ndarray, freqs: np.ndarray) -> ErrorModel:
-    """The error model ``name`` (one of :data:`ERROR_MODELS`) on data ``|H| = A``."""
+def make(name: str, A: np.ndarray, freqs: np.ndarray, H: np.ndarray | None = None) -> ErrorModel:
+    """The error model ``name`` (one of :data:`ERROR_MODELS`) on data ``|H| = A``.
+
+    ``H``: the complex data, read by the ``"row"`` model only.
+    """
+    if name == "row":
+        return Row(A, freqs, H=H)
     return _CLASSES[name](A, freqs)
 
 

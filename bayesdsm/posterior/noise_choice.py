@@ -227,7 +227,7 @@ def error_mode(
     ``η`` with the maximum-likelihood ``η`` at fixed matrices until ``η`` moves less
     than 1e-3 (at most 6 times).
     """
-    err = make(name, np.abs(H), f)
+    err = make(name, np.abs(H), f, H)
     theta, eta = np.asarray(theta0, dtype=float), None
     psd = dm.psd_lines(w)
     for _ in range(_ALTERNATE):

@@ -30,10 +30,10 @@ from .identification import Identification, store_adequacy
 from .laplace import dsm_mode
 from .likelihood import DSMLikelihood, FRFLikelihood
 from .noise_choice import NOISE_MODELS, Candidate, error_mode, frf_fit, local_mode, select
-from .window_bias import hann_mode
 from .prior import Prior, check_prior, log_posterior, posterior_mode
 from .sampler import RHAT_MAX, run_ensembles, sampler_options
 from .start import modal_start
+from .window_bias import hann_mode
 
 __all__ = ["identify", "NOISE_MODELS", "SETTINGS"]
 

@@ -293,8 +293,7 @@ def hann_mode(H, f, w, layout: Layout, dm, theta0: np.ndarray, decay: float = 0.
             break
     if box[1] - x[-1] < EDGE * (box[1] - box[0]):
         raise ValueError(
-            f"no Hann bias: the record length's mode ({np.exp(x[-1]):.3g} s) is at the top "
-            "of its prior"
+            f"no Hann bias: the record length's mode ({np.exp(x[-1]):.3g} s) is at the top of its prior"
         )
     edge = (eta - base.lo < _EDGE * (base.hi - base.lo)) | (base.hi - eta < _EDGE * (base.hi - base.lo))
     if np.any(edge):

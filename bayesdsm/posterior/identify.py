@@ -28,6 +28,7 @@ from .adequacy import check
 from .estimate_likelihood import check_estimate, from_measurement
 from .identification import Identification, store_adequacy
 from .laplace import dsm_mode
+from .leakage import leakage_mode
 from .likelihood import DSMLikelihood, FRFLikelihood
 from .noise_choice import NOISE_MODELS, Candidate, error_mode, frf_fit, local_mode, select
 from .prior import Prior, check_prior, log_posterior, posterior_mode
@@ -288,6 +289,8 @@ def _frf_candidate(Hr, f, w, sigma0, layout, dm, start, blocks, known, forced, d
         try:
             if m == "local":
                 others.append(local_mode(Hr, f, w, base, dm, theta0, decay))
+            elif m == "leakage":
+                others.append(leakage_mode(Hr, f, w, base, dm, theta0, decay))
             elif m == "hann":
                 if decay or [b for b, _ in blocks] != ["K", "M", "C"]:
                     raise ValueError("the Hann bias model is for viscous damping, no window")
@@ -338,6 +341,12 @@ def _check(run, cand: Candidate, start, likelihood: str, Hr, f, sigma0, model, k
     point = layout.unpack(cand.theta_hat[:n0]) if frf else None
     if point is not None:
         point.pop("log_scale", None)
+    if cand.check_sigma is not None:  # "leakage": the std of each element, times s
+        s = 1.0 if log_s is None else float(np.mean(np.exp(log_s)))
+        return check(
+            Hr, f, cand.check_sigma * s, mats, model, None, True, point, judge_misfit=frf,
+            decay=decay, fitted_sigma=True,
+        )  # fmt: skip
     if cand.error is not None or cand.name == "local":
         if cand.error is None:
             sigma = cand.lik.sigma0
@@ -487,6 +496,8 @@ def _walkers(sampler: dict, n_par: int) -> dict:
 def _describe(meas: Measurement, cand: Candidate) -> str:
     if cand.name == "local":
         return "estimated: error model 'local' (local mean of the squared residuals, plug-in)"
+    if cand.name == "leakage":
+        return "estimated: error model 'leakage' (rows correlated, plug-in; noise_scale sampled)"
     if cand.error is None:
         return meas.describe_noise()
     return f"estimated: error model {cand.name!r} (bayesdsm.model.error_models), noise_params sampled"

@@ -52,11 +52,14 @@ __all__ = [
 ]
 
 #: Every error model ``noise`` names: the parametric ones of
-#: :mod:`bayesdsm.model.error_models`, ``"local"`` (:func:`local_mode`) and ``"hann"``
-#: (the mixture about the model seen through a Hann window of unknown record length,
-#: :mod:`bayesdsm.posterior.window_bias`). :func:`select` orders them by their number
-#: of noise parameters; this order breaks ties.
-NOISE_MODELS = (*ERROR_MODELS, "local", "hann")
+#: :mod:`bayesdsm.model.error_models`, ``"local"`` (:func:`local_mode`), ``"leakage"``
+#: (rows correlated by a random test's leakage, :mod:`bayesdsm.posterior.leakage`) and
+#: ``"hann"`` (the mixture about the model seen through a Hann window of unknown record
+#: length, :mod:`bayesdsm.posterior.window_bias`; fitted only when named: on the
+#: realistic suite's random tests the window's bias is below 0.9 of the H1 std on every
+#: cell). :func:`select` orders them by their number of noise parameters; this order
+#: breaks ties.
+NOISE_MODELS = (*ERROR_MODELS, "local", "leakage", "hann")
 
 #: Adjacent lines per left-out block of the LOO comparison.
 BLOCK_LINES = 6
@@ -102,6 +105,9 @@ class Candidate:
     #: "hann": the modelled bias of H at the mode, (n_freq, n, n) receptance; the model
     #: check judges ``H − bias`` against the unbiased model there
     bias: np.ndarray | None = None
+    #: "leakage": the std of every element (n_freq, n, n) at ``s = 1``, which the model
+    #: check reads times the sampled scale (its likelihood's rows are correlated)
+    check_sigma: np.ndarray | None = None
 
     @property
     def sigma(self) -> np.ndarray:
@@ -113,6 +119,8 @@ class Candidate:
         """
         if self.error is not None:
             return self.error.sigma(self.eta_hat)
+        if self.check_sigma is not None:
+            return self.check_sigma * np.exp(self.theta_hat[-1])
         if self.lik.layout.log_scale:
             return self.lik.sigma0 * np.exp(self.theta_hat[-1])
         return self.lik.sigma0

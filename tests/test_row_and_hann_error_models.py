@@ -1,8 +1,10 @@
-"""The ``"row"`` error model (H1 leakage of a random test) and the ``"hann"`` window-bias model.
+"""Error models of ``identify(noise=None)`` for a MIMO random test's H1 estimate.
 
 ``row``: ``σ²_ij = σ_i(f)² + r_i² mean_l |Δf ∂H_il/∂f|²`` (bayesdsm.model.error_models).
+``leakage``: rows correlated, ``Σ(f) = diag σ_i² + R D Dᴴ R/n`` with ``D = Δf ∂H/∂f``
+(bayesdsm.posterior.leakage).
 ``hann``: the model FRF seen through a Hann window of unknown record length ``T``
-(bayesdsm.posterior.window_bias), with ``log T`` a parameter.
+(bayesdsm.posterior.window_bias), with ``log T`` a parameter (fitted when named).
 """
 
 import numpy as np
@@ -13,6 +15,7 @@ from bayesdsm.model import damping
 from bayesdsm.model import error_models as em
 from bayesdsm.model.layout import Layout
 from bayesdsm.posterior import noise_choice as nc
+from bayesdsm.posterior.leakage import fit_row_covariance, row_covariance
 from bayesdsm.posterior.likelihood import FRFLikelihood
 from bayesdsm.posterior.window_bias import hann_mode, smoothed
 from bayesdsm.systems import chain
@@ -83,6 +86,48 @@ def test_hann_model_recovers_c_and_the_record_length_of_hann_biased_data():
     assert cand.name == "hann" and cand.error.k == em.make("mixture", np.abs(H), f).k + 1
 
 
+def test_leakage_covariance_recovers_its_parameters_within_four_sd():
+    # residual columns drawn from CN(0, Σ(f; η)) (correlated rows): the maximum-likelihood
+    # η (analytic gradient) lies within 4 sd of the truth in every component; the sd from
+    # the spread of the estimate over 12 seeded repetitions (4 sd per component over 12:
+    # p < 1e-3 for a Gaussian estimate)
+    _, f, H = _row_data(F=120)
+    m = em.make("row", np.abs(H), f, H)
+    D = np.gradient(H, f, axis=0) * np.min(np.diff(f))
+    # the sensors' level flat at 1 % of the mean |H|, comparable with the leakage part
+    truth = m.start(np.full(H.shape, (1e-2 * np.abs(H).mean()) ** 2))
+    truth[-m.n :] = np.log([0.03, 0.1, 0.05])
+    L = np.linalg.cholesky(row_covariance(m, D, truth))
+    est = []
+    for seed in range(13):
+        rng = np.random.default_rng([7, seed])
+        z = (rng.standard_normal(H.shape) + 1j * rng.standard_normal(H.shape)) / np.sqrt(2)
+        est.append(fit_row_covariance(m, D, L @ z, truth + 0.2))
+    est = np.array(est)
+    sd = est[1:].std(axis=0)
+    assert np.all(np.abs(est[0] - truth) < 4 * sd + 1e-3), (est[0] - truth) / sd
+
+
+@pytest.mark.slow
+def test_noise_none_beats_the_dsm_on_a_random_test_it_lost():
+    # realistic_suite dataset 6 (testsim.acquire: MIMO random, Hann, H1, 8 averages,
+    # fixed 3-dof chain): identify(H, noise=None) lost to the DSM (0.48 against 0.37
+    # N s/m with the mixture, main at 1c48ed9); the leakage model is chosen and wins
+    # (measured 0.059). The claim is issue 12's: never worse than the DSM.
+    from realistic_suite import N_LINES, _acquire, config, laplace_identify, lines, system_of
+
+    cfg = config(6)
+    system = system_of(cfg)
+    est = _acquire(system, cfg, cfg["seed"])
+    sel = lines(system, est.freqs, N_LINES)
+    f = est.freqs[sel]
+    H = est.H[sel] / (2j * np.pi * f)[:, None, None] ** 2
+    g = np.random.default_rng(np.random.SeedSequence([2027, 6, 1]).spawn(3)[0])
+    r = laplace_identify(H, f, noise=None, seed=g)
+    assert r["noise_model"] == "leakage"
+    assert np.abs(r["C"].mean(axis=0) - system.C).max() < np.abs(dsm(H, f).C - system.C).max()
+
+
 #: The random tests of studies/realistic_suite.py on which identify(H, noise=None) was
 #: worse than the DSM regression in the --laplace run of 2026-12-21 (16 of 120).
 LOST = (0, 3, 6, 9, 12, 42, 48, 54, 60, 72, 78, 84, 87, 90, 105, 108)
@@ -91,10 +136,9 @@ LOST = (0, 3, 6, 9, 12, 42, 48, 54, 60, 72, 78, 84, 87, 90, 105, 108)
 @pytest.mark.slow
 def test_noise_none_loses_to_the_dsm_on_fewer_random_tests():
     # testsim.acquire data (time-domain simulation, Hann, H1): the error models' path is
-    # not the data's. Before the "row" model: worse than the DSM on 13 of these 16 (Laplace
-    # at the mode, main at 1c48ed9); with it 4 (78: the row model's level on its box's
-    # edge, relative chosen, and the model check fails; 84, 87, 105). The bound 5 leaves
-    # one dataset of margin.
+    # not the data's. Laplace at the mode. Main at 1c48ed9: worse than the DSM on 13 of
+    # these 16; with the "row" model alone 4; with "leakage" 0 (2.2-15x better, the
+    # leakage model chosen on all 16). The bound 2 leaves two datasets of margin.
     from realistic_suite import N_LINES, _acquire, config, laplace_identify, lines, system_of
 
     worse = []
@@ -110,4 +154,4 @@ def test_noise_none_loses_to_the_dsm_on_fewer_random_tests():
         r = laplace_identify(H, f, noise=None, seed=g)
         if np.abs(r["C"].mean(axis=0) - system.C).max() > d:
             worse.append(i)
-    assert len(worse) <= 5, worse
+    assert len(worse) <= 2, worse

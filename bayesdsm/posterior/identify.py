@@ -92,8 +92,8 @@ def identify(
         propagated to first order (``δS = −S δH S``); damping only, flat prior, so the
         posterior is exactly Gaussian when the noise is known.
     noise : None, str, float or array
-        ``None``: unknown; every error model of :data:`NOISE_MODELS` is fitted and the
-        data choose one by block PSIS-LOO (:mod:`bayesdsm.posterior.noise_choice`;
+        ``None``: unknown; every error model of :data:`NOISE_MODELS` (but ``"hann"``)
+        is fitted and the data choose one by block PSIS-LOO (:mod:`bayesdsm.posterior.noise_choice`;
         ``likelihood="dsm"``: relative only). A name forces that model (see
         :mod:`bayesdsm.model.error_models`; ``|H|`` is the data's; priors flat on the
         log parameters in a wide box):
@@ -103,9 +103,18 @@ def identify(
         - ``"smooth"``: per output channel, ``log σ`` a quadratic in ``log f``;
         - ``"mixture"``: ``√(σ_i(f)² + r²|H_ij|²)``, the smooth level plus a relative part;
         - ``"local"``: ``σ²`` the local mean of the squared residuals over 9 lines, a
-          plug-in estimate then treated as given (its own uncertainty not propagated).
+          plug-in estimate then treated as given (its own uncertainty not propagated);
+        - ``"row"``: ``√(σ_i(f)² + r_i² mean_l |Δf ∂H_il/∂f|²)``, the smooth level plus
+          each output row's leakage (an H1 estimate of a MIMO random test);
+        - ``"leakage"``: the rows of each column correlated, ``Σ(f) = diag σ_i² +
+          R D Dᴴ R/n`` with ``D = Δf ∂H/∂f`` (:mod:`bayesdsm.posterior.leakage`), ``η``
+          a plug-in, its scale sampled (``"noise_scale"``);
+        - ``"hann"``: the mixture about the model seen through a Hann window of record
+          length ``T``, ``log T`` sampled (:mod:`bayesdsm.posterior.window_bias`);
+          viscous model only, fitted only when named (slow to sample).
 
-        The parameters of ``"absolute"``, ``"smooth"`` and ``"mixture"`` are sampled as
+        The parameters of ``"absolute"``, ``"smooth"``, ``"mixture"``, ``"row"`` and
+        ``"hann"`` (``log T`` last) are sampled as
         ``"noise_params"``. A float ``r``: complex noise of std ``r·|H|`` per element and
         line. An array broadcastable to ``H``: absolute standard deviations in the
         units of ``kind`` (both ``"given"``).

@@ -1,10 +1,12 @@
 """The error model of ``identify(noise=None)``: fit every candidate, choose by block LOO.
 
 Each candidate of :data:`bayesdsm.model.error_models.ERROR_MODELS` is fitted at its
-mode: the matrices by the engine's least squares with the whitening of the current
-``η``, alternated with the maximum-likelihood ``η`` given the residuals
-(:func:`error_mode`). Its Laplace approximation (matrices: Gauss–Newton covariance;
-``η``: the inverse expected information, orthogonal to the matrices) gives
+mode (``"local"``, ``"leakage"`` and ``"hann"``: :func:`local_mode`,
+:func:`bayesdsm.posterior.leakage.leakage_mode`,
+:func:`bayesdsm.posterior.window_bias.hann_mode`): the matrices by the engine's least
+squares with the whitening of the current ``η``, alternated with the maximum-likelihood
+``η`` given the residuals (:func:`error_mode`). Its Laplace approximation (matrices:
+Gauss–Newton covariance; ``η``: the inverse expected information, orthogonal to the matrices) gives
 :data:`N_DRAWS` draws, and PSIS-LOO scores it on blocks of :data:`BLOCK_LINES` adjacent
 lines: a window correlates the errors of neighbouring lines (Hann: 2/3 and 1/6 for the
 first and second neighbour), so leaving out one line does not leave out its

@@ -4,6 +4,10 @@
 residual: a 5 % calibration error on one response channel raised C's largest error from
 0.10 to 0.79 N s/m (seed 0) and passed rule (b) at a misfit ratio of 1.66. What still
 shows is the residuals' correlation along frequency (rule d).
+
+``noise="local"`` is named: with the ``"leakage"`` model in the choice, ``noise=None``
+chooses it on this test (C's largest error 0.029 clean, 0.045 with the 5 % gain, which
+passes; 0.127 with 20 %, which fails rule b′; hbias branch, 2026-12-21).
 """
 
 import warnings
@@ -32,7 +36,7 @@ def _identify(H, sub):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", bd.ConvergenceWarning)
         warnings.simplefilter("ignore", bd.ModelInadequacyWarning)
-        return bd.identify(H, sub.freqs, kind=sub.kind, noise=None, seed=0, **CHEAP)
+        return bd.identify(H, sub.freqs, kind=sub.kind, noise="local", seed=0, **CHEAP)
 
 
 def test_local_fit_of_correct_data_is_adequate_and_a_channel_gain_is_not(h1):

@@ -303,8 +303,11 @@ def test_h1_noise_none_beats_relative_and_dsm_and_nears_the_oracle(h1_modes):
     # than the DSM regression; and better than the old relative model. Measured on three
     # 31-average MIMO sets (0.1 % noise, 237 lines, at the mode): chosen 'local' each
     # time, none/oracle 1.29, 1.23, 1.05; DSM 3.7-8 x worse; relative 2.6-10.7 x worse.
+    # With the "leakage" model (rows correlated, bayesdsm.posterior.leakage) it is chosen
+    # over "local" (hbias branch, 2026-12-21; see the assertion's message for the errors).
     r = h1_modes
-    assert r["chosen"] == "local", r
+    assert r["chosen"] == "leakage", r
+    assert r["none"] < r["local"], r
     assert r["none"] <= 1.5 * r["oracle"], r
     assert r["none"] < r["dsm"] and r["none"] < r["relative"], r
 

@@ -352,9 +352,10 @@ def _check(run, cand: Candidate, start, likelihood: str, Hr, f, sigma0, model, k
         point.pop("log_scale", None)
     if cand.check_sigma is not None:  # "leakage": the std of each element, times s
         s = 1.0 if log_s is None else float(np.mean(np.exp(log_s)))
+        sigma = cand.check_sigma * s  # rule (a): its median σ/|H|, as for "local"
         return check(
-            Hr, f, cand.check_sigma * s, mats, model, None, True, point, judge_misfit=frf,
-            decay=decay, fitted_sigma=True,
+            Hr, f, sigma, mats, model, None, True, point, judge_misfit=frf,
+            relative_level=float(np.median(sigma / np.abs(Hr))), decay=decay, fitted_sigma=True,
         )  # fmt: skip
     if cand.error is not None or cand.name == "local":
         if cand.error is None:

@@ -136,9 +136,10 @@ LOST = (0, 3, 6, 9, 12, 42, 48, 54, 60, 72, 78, 84, 87, 90, 105, 108)
 @pytest.mark.slow
 def test_noise_none_loses_to_the_dsm_on_fewer_random_tests():
     # testsim.acquire data (time-domain simulation, Hann, H1): the error models' path is
-    # not the data's. Laplace at the mode. Main at 1c48ed9: worse than the DSM on 13 of
-    # these 16; with the "row" model alone 4; with "leakage" 0 (2.2-15x better, the
-    # leakage model chosen on all 16). The bound 2 leaves two datasets of margin.
+    # not the data's. Laplace at the mode. Main at 1c48ed9: worse than the DSM on 12 of
+    # these 16 (one of them flagged by the model check); with the "row" model alone 4;
+    # with "leakage" 0 (2.2-15x better, the leakage model chosen on all 16, covering 79
+    # of 96 elements against 58). The bound 2 leaves two datasets of margin.
     from realistic_suite import N_LINES, _acquire, config, laplace_identify, lines, system_of
 
     worse = []

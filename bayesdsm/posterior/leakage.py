@@ -25,6 +25,15 @@ likelihood). Measured on the realistic suite's random tests (see
 :mod:`bayesdsm.model.error_models`, ``"row"``): with the diagonal H1 std alone the
 posterior lost to the DSM regression on two of six datasets that the estimate's full
 covariance won by 7–14×.
+
+Measured with this model in the choice (all 120 datasets of
+``studies/realistic_suite.py``, Laplace at the mode, 2026-12-21): chosen on 112;
+random tests' median ``max|Ĉ − C|`` 0.104 → 0.035 N s/m (DSM 0.215), their coverage
+0.725 → 0.846; burst and impact unchanged (0.0055 and 0.0042; coverage 0.892 → 0.883
+and 0.537 → 0.542); worse than the DSM on 2 datasets instead of 13 (a random test at
+1.004× the DSM, and an impact test the model check fails). In the choice ``η`` counts
+as 13 noise parameters (3-dof) although it is fitted, not sampled: its LOO optimism is
+of that order, against ELPD differences of thousands on these data.
 """
 
 from __future__ import annotations

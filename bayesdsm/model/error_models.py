@@ -20,6 +20,24 @@ error (real and imaginary parts ``σ²/2`` each):
   level plus a relative part with one common ``r``; ``η = (b, log r)``. It nests the
   relative and the smooth models. On an H1 estimate the relative part takes the error
   near resonances that the window's kernel (leakage, bias) adds to the output noise.
+- :class:`Row` (``"row"``): ``σ²_ij(f) = σ_i(f)² + r_i² D_i(f)``, with
+  ``D_i = mean_l |Δf ∂H_il/∂f|²`` the power of output row ``i``'s slope (``Δf`` the
+  finest line spacing, the data's complex ``H`` differentiated along the lines): the
+  smooth level plus the leakage of a windowed random test, one ``r_i`` per output;
+  ``η = (b, log r_1..log r_n)``. This is the shape of an H1 estimate's error from a
+  MIMO random test with uncorrelated forces of equal spectra: ``σ²_ij = G_vv,i
+  [G_xx⁻¹]_jj / d`` is nearly the same for every input ``j`` of a row (measured: within
+  0.82–1.18 of the row's mean, 5–95 %), and the leaked transient of a record is
+  proportional to the slope of the FRF (Schoukens, Pintelon & Rolain), so near a
+  resonance the whole row's error rises with ``|∂H/∂f|``, which peaks where the phase
+  turns, not with ``|H_ij|``: an element with a node of the mode still has the row's
+  error. Measured on the realistic suite's dataset 60 (random, 31 averages): the H1
+  std over a fit of ``a·[G_xx⁻¹]/ω⁴ + c·D_i`` spans 0.83–2.8 (5–95 %), against
+  1.0–21 for ``a·[G_xx⁻¹]/ω⁴ + c·mean_l |H_il|²``.
+  The window's bias itself is small there: on the 16 random tests where
+  ``noise=None`` lost to the DSM regression it is below 0.9 of the H1 std on every
+  cell (its squares sum to 1–22 over 1100–1500 cells), while ``identify`` given the
+  diagonal H1 std was 1.2–5 times better than the DSM on the six tried.
 
 ``|H|`` is the *data's* magnitude (not the model's), so that for fixed ``η`` the
 likelihood is an ordinary weighted least squares in ``θ`` (Gaussian in ``H(θ)``) and the
@@ -42,6 +60,7 @@ __all__ = [
     "Absolute",
     "Mixture",
     "Smooth",
+    "Row",
     "ERROR_MODELS",
     "SMOOTH_DEGREE",
     "make",
@@ -51,7 +70,7 @@ __all__ = [
 ]
 
 #: Names of the error models, simplest first (the order in which ties are broken).
-ERROR_MODELS = ("relative", "absolute", "smooth", "mixture")
+ERROR_MODELS = ("relative", "absolute", "smooth", "mixture", "row")
 #: Degree of the smooth model's polynomial in ``log f``.
 SMOOTH_DEGREE = 2
 _LOG_PI = np.log(np.pi)
@@ -251,11 +270,65 @@ class Mixture(Smooth):
         return np.append(b, Relative.start(self, e2)[0] - 0.5 * np.log(2.0))
 
 
-_CLASSES = {c.name: c for c in (Relative, Absolute, Mixture, Smooth)}
+class Row(Smooth):
+    """``σ²_ij(f) = σ_i(f)² + r_i² D_i(f)``, ``D_i = mean_l |Δf ∂H_il/∂f|²`` (module docstring).
+
+    ``η = (b (n, degree+1) as :class:`Smooth`, log r (n,))``; the box of ``log r_i`` is
+    that of a relative level. ``H``: the data's complex receptance (n_freq, n, n),
+    differentiated along the lines (``numpy.gradient``); default ``A`` (the slope of
+    ``|H|``, which vanishes at a peak: pass ``H``).
+    """
+
+    name = "row"
+
+    def __init__(self, A, freqs, degree: int = SMOOTH_DEGREE, H: np.ndarray | None = None) -> None:
+        super().__init__(A, freqs, degree)
+        f = np.asarray(freqs, dtype=float)
+        slope = np.gradient(A if H is None else H, f, axis=0) * np.min(np.diff(f))
+        D = np.mean(np.abs(slope) ** 2, axis=2)  # (F, n): each row's slope power
+        self.logP = np.log(np.maximum(D, np.finfo(float).tiny))
+        self.lo = np.append(self.lo, np.full(self.n, _LO))
+        self.hi = np.append(self.hi, np.full(self.n, _HI))
+
+    def _rel(self, eta):
+        lr = eta[..., -self.n :]  # (..., n)
+        return 2.0 * lr[..., None, :, None] + self.logP[:, :, None]  # (..., F, n, 1)
+
+    def log_var(self, eta):
+        """See :meth:`ErrorModel.log_var`."""
+        eta = np.asarray(eta)
+        smooth = Smooth.log_var(self, eta[..., : -self.n])
+        return np.logaddexp(smooth, self._rel(eta))
+
+    def jac(self, eta):
+        """See :meth:`ErrorModel.jac`."""
+        eta = np.asarray(eta)
+        m = self.n * self.p
+        share = np.exp(Smooth.log_var(self, eta[:m]) - self.log_var(eta))
+        J = np.zeros((self.F, self.n, self.n, self.k))
+        J[..., :m] = Smooth.jac(self, eta[:m]) * share[..., None]
+        for i in range(self.n):  # over rows, not lines
+            J[:, i, :, m + i] = 2.0 * (1.0 - share[:, i, :])
+        return J
+
+    def start(self, e2):
+        """See :meth:`ErrorModel.start`."""
+        b = Smooth.start(self, e2)
+        b[:: self.p] -= 0.5 * np.log(2.0)
+        r = 0.5 * np.log(np.mean(e2.mean(axis=2) / np.exp(self.logP), axis=0)) - 0.5 * np.log(2.0)
+        return np.append(b, r)
 
 
-def make(name: str, A: np.ndarray, freqs: np.ndarray) -> ErrorModel:
-    """The error model ``name`` (one of :data:`ERROR_MODELS`) on data ``|H| = A``."""
+_CLASSES = {c.name: c for c in (Relative, Absolute, Mixture, Smooth, Row)}
+
+
+def make(name: str, A: np.ndarray, freqs: np.ndarray, H: np.ndarray | None = None) -> ErrorModel:
+    """The error model ``name`` (one of :data:`ERROR_MODELS`) on data ``|H| = A``.
+
+    ``H``: the complex data, read by the ``"row"`` model only.
+    """
+    if name == "row":
+        return Row(A, freqs, H=H)
     return _CLASSES[name](A, freqs)
 
 

@@ -28,11 +28,13 @@ from .adequacy import check
 from .estimate_likelihood import check_estimate, from_measurement
 from .identification import Identification, store_adequacy
 from .laplace import dsm_mode
+from .leakage import leakage_mode
 from .likelihood import DSMLikelihood, FRFLikelihood
 from .noise_choice import NOISE_MODELS, Candidate, error_mode, frf_fit, local_mode, select
 from .prior import Prior, check_prior, log_posterior, posterior_mode
 from .sampler import RHAT_MAX, run_ensembles, sampler_options
 from .start import modal_start
+from .window_bias import hann_mode
 
 __all__ = ["identify", "NOISE_MODELS", "SETTINGS"]
 
@@ -95,8 +97,8 @@ def identify(
         propagated to first order (``δS = −S δH S``); damping only, flat prior, so the
         posterior is exactly Gaussian when the noise is known.
     noise : None, str, float or array
-        ``None``: unknown; every error model of :data:`NOISE_MODELS` is fitted and the
-        data choose one by block PSIS-LOO (:mod:`bayesdsm.posterior.noise_choice`;
+        ``None``: unknown; every error model of :data:`NOISE_MODELS` (but ``"hann"``)
+        is fitted and the data choose one by block PSIS-LOO (:mod:`bayesdsm.posterior.noise_choice`;
         ``likelihood="dsm"``: relative only). A name forces that model (see
         :mod:`bayesdsm.model.error_models`; ``|H|`` is the data's; priors flat on the
         log parameters in a wide box):
@@ -106,9 +108,18 @@ def identify(
         - ``"smooth"``: per output channel, ``log σ`` a quadratic in ``log f``;
         - ``"mixture"``: ``√(σ_i(f)² + r²|H_ij|²)``, the smooth level plus a relative part;
         - ``"local"``: ``σ²`` the local mean of the squared residuals over 9 lines, a
-          plug-in estimate then treated as given (its own uncertainty not propagated).
+          plug-in estimate then treated as given (its own uncertainty not propagated);
+        - ``"row"``: ``√(σ_i(f)² + r_i² mean_l |Δf ∂H_il/∂f|²)``, the smooth level plus
+          each output row's leakage (an H1 estimate of a MIMO random test);
+        - ``"leakage"``: the rows of each column correlated, ``Σ(f) = diag σ_i² +
+          R D Dᴴ R/n`` with ``D = Δf ∂H/∂f`` (:mod:`bayesdsm.posterior.leakage`), ``η``
+          a plug-in, its scale sampled (``"noise_scale"``);
+        - ``"hann"``: the mixture about the model seen through a Hann window of record
+          length ``T``, ``log T`` sampled (:mod:`bayesdsm.posterior.window_bias`);
+          viscous model only, fitted only when named (slow to sample).
 
-        The parameters of ``"absolute"``, ``"smooth"`` and ``"mixture"`` are sampled as
+        The parameters of ``"absolute"``, ``"smooth"``, ``"mixture"``, ``"row"`` and
+        ``"hann"`` (``log T`` last) are sampled as
         ``"noise_params"``. A float ``r``: complex noise of std ``r·|H|`` per element and
         line. An array broadcastable to ``H``: absolute standard deviations in the
         units of ``kind`` (both ``"given"``).
@@ -285,13 +296,19 @@ def _frf_candidate(Hr, f, w, sigma0, layout, dm, start, blocks, known, forced, d
     if forced == "relative":
         return rel, "forced: noise='relative'"
     base = Layout(layout.n, layout.blocks, False)
-    names = [forced] if forced else [m for m in NOISE_MODELS if m != "relative"]
+    names = [forced] if forced else [m for m in NOISE_MODELS if m not in ("relative", "hann")]
     theta0 = theta_hat[: base.n_par]
     others, failed = [], []
     for m in names:
         try:
             if m == "local":
                 others.append(local_mode(Hr, f, w, base, dm, theta0, decay))
+            elif m == "leakage":
+                others.append(leakage_mode(Hr, f, w, base, dm, theta0, decay))
+            elif m == "hann":
+                if decay or [b for b, _ in blocks] != ["K", "M", "C"]:
+                    raise ValueError("the Hann bias model is for viscous damping, no window")
+                others.append(hann_mode(Hr, f, w, base, dm, theta0))
             else:
                 others.append(error_mode(Hr, f, w, base, dm, m, theta0, decay))
         except (ValueError, np.linalg.LinAlgError) as exc:
@@ -333,9 +350,18 @@ def _check(run, cand: Candidate, start, likelihood: str, Hr, f, sigma0, model, k
     mats.setdefault("K", start.K)
     mats.setdefault("M", start.M)
     frf = likelihood == "frf"
+    if cand.bias is not None:  # "hann": the data less the modelled window bias
+        Hr = Hr - cand.bias
     point = layout.unpack(cand.theta_hat[:n0]) if frf else None
     if point is not None:
         point.pop("log_scale", None)
+    if cand.check_sigma is not None:  # "leakage": the std of each element, times s
+        s = 1.0 if log_s is None else float(np.mean(np.exp(log_s)))
+        sigma = cand.check_sigma * s  # rule (a): its median σ/|H|, as for "local"
+        return check(
+            Hr, f, sigma, mats, model, None, True, point, judge_misfit=frf,
+            relative_level=float(np.median(sigma / np.abs(Hr))), decay=decay, fitted_sigma=True,
+        )  # fmt: skip
     if cand.error is not None or cand.name == "local":
         if cand.error is None:
             sigma = cand.lik.sigma0
@@ -485,6 +511,8 @@ def _walkers(sampler: dict, n_par: int) -> dict:
 def _describe(meas: Measurement, cand: Candidate) -> str:
     if cand.name == "local":
         return "estimated: error model 'local' (local mean of the squared residuals, plug-in)"
+    if cand.name == "leakage":
+        return "estimated: error model 'leakage' (rows correlated, plug-in; noise_scale sampled)"
     if cand.error is None:
         return meas.describe_noise()
     return f"estimated: error model {cand.name!r} (bayesdsm.model.error_models), noise_params sampled"

@@ -1,10 +1,12 @@
 """The error model of ``identify(noise=None)``: fit every candidate, choose by block LOO.
 
 Each candidate of :data:`bayesdsm.model.error_models.ERROR_MODELS` is fitted at its
-mode: the matrices by the engine's least squares with the whitening of the current
-``η``, alternated with the maximum-likelihood ``η`` given the residuals
-(:func:`error_mode`). Its Laplace approximation (matrices: Gauss–Newton covariance;
-``η``: the inverse expected information, orthogonal to the matrices) gives
+mode (``"local"``, ``"leakage"`` and ``"hann"``: :func:`local_mode`,
+:func:`bayesdsm.posterior.leakage.leakage_mode`,
+:func:`bayesdsm.posterior.window_bias.hann_mode`): the matrices by the engine's least
+squares with the whitening of the current ``η``, alternated with the maximum-likelihood
+``η`` given the residuals (:func:`error_mode`). Its Laplace approximation (matrices:
+Gauss–Newton covariance; ``η``: the inverse expected information, orthogonal to the matrices) gives
 :data:`N_DRAWS` draws, and PSIS-LOO scores it on blocks of :data:`BLOCK_LINES` adjacent
 lines: a window correlates the errors of neighbouring lines (Hann: 2/3 and 1/6 for the
 first and second neighbour), so leaving out one line does not leave out its
@@ -51,9 +53,15 @@ __all__ = [
     "N_DRAWS",
 ]
 
-#: Every error model ``noise`` names, simplest first: the parametric ones of
-#: :mod:`bayesdsm.model.error_models` and ``"local"`` (:func:`local_mode`).
-NOISE_MODELS = (*ERROR_MODELS, "local")
+#: Every error model ``noise`` names: the parametric ones of
+#: :mod:`bayesdsm.model.error_models`, ``"local"`` (:func:`local_mode`), ``"leakage"``
+#: (rows correlated by a random test's leakage, :mod:`bayesdsm.posterior.leakage`) and
+#: ``"hann"`` (the mixture about the model seen through a Hann window of unknown record
+#: length, :mod:`bayesdsm.posterior.window_bias`; fitted only when named: on the
+#: realistic suite's random tests the window's bias is below 0.9 of the H1 std on every
+#: cell). :func:`select` orders them by their number of noise parameters; this order
+#: breaks ties.
+NOISE_MODELS = (*ERROR_MODELS, "local", "leakage", "hann")
 
 #: Adjacent lines per left-out block of the LOO comparison.
 BLOCK_LINES = 6
@@ -96,6 +104,12 @@ class Candidate:
     error: ErrorModel | None = None
     n_noise: int = 1  # noise parameters (the choice's measure of simplicity)
     holdout: np.ndarray | None = None  # "local": σ² of each block from its neighbours
+    #: "hann": the modelled bias of H at the mode, (n_freq, n, n) receptance; the model
+    #: check judges ``H − bias`` against the unbiased model there
+    bias: np.ndarray | None = None
+    #: "leakage": the std of every element (n_freq, n, n) at ``s = 1``, which the model
+    #: check reads times the sampled scale (its likelihood's rows are correlated)
+    check_sigma: np.ndarray | None = None
 
     @property
     def sigma(self) -> np.ndarray:
@@ -107,6 +121,8 @@ class Candidate:
         """
         if self.error is not None:
             return self.error.sigma(self.eta_hat)
+        if self.check_sigma is not None:
+            return self.check_sigma * np.exp(self.theta_hat[-1])
         if self.lik.layout.log_scale:
             return self.lik.sigma0 * np.exp(self.theta_hat[-1])
         return self.lik.sigma0
@@ -221,7 +237,7 @@ def error_mode(
     ``η`` with the maximum-likelihood ``η`` at fixed matrices until ``η`` moves less
     than 1e-3 (at most 6 times).
     """
-    err = make(name, np.abs(H), f)
+    err = make(name, np.abs(H), f, H)
     theta, eta = np.asarray(theta0, dtype=float), None
     psd = dm.psd_lines(w)
     for _ in range(_ALTERNATE):

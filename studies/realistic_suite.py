@@ -27,9 +27,9 @@ Frobenius error) of:
   rows) is the expected one; the data ``H`` are the dataset's. Impact (no leakage,
   independent sensor noise): ``identify(H, f, noise=σ)`` with σ the RMS error of H about
   the truth (``testsim.true_frf``) over the repetitions. ``oracle_kind`` says which.
-  The oracle's covariance is taken as known (the Gaussian likelihood, as ``identify``
-  uses for an estimate today; ``known_covariance`` keeps it so if the matrix-t of an
-  estimated noise spectrum is enabled).
+  The oracle's covariance is taken as known (the Gaussian likelihood, which
+  ``identify`` uses for an estimate today; were the matrix-t of an estimated noise
+  spectrum enabled, the oracle would need it off).
 
 For impact tests the data are the exponentially windowed FRF (every pole moved by
 ``−1/τ``); the known window is removed as a user would: receptance
@@ -37,9 +37,10 @@ For impact tests the data are the exponentially windowed FRF (every pole moved b
 except for ``estimate``, whose posterior is of the structure's C already.
 
 ``laplace=True`` (``--laplace``) replaces the sampler by the Laplace approximation at
-each method's mode (the mode and covariance root ``identify`` starts its walkers from;
-4000 Gaussian draws), for runs on a loaded machine: the posterior's accuracy is then
-that of its mode.
+each method's mode, ``identify(..., method="laplace")`` (the mode and covariance root
+``identify`` starts its walkers from; 4 × 1000 Gaussian draws inside the prior's
+support), for runs on a loaded machine: the posterior's accuracy is then that of its
+mode.
 
 Coverage: of the 90 % equal-tailed intervals of C's upper triangle, pooled.
 
@@ -71,7 +72,6 @@ N_DOF = 3
 N_LINES = 120
 N_REPEAT = 12
 N_RANK = 99  # draws, equally spaced, among which the truth is ranked (SBC)
-N_LAPLACE = 4000  # Gaussian draws of the Laplace approximation (laplace=True)
 FS, OVERSAMPLE, NPERSEG = 512.0, 8, 2048
 TESTS = ("random", "burst", "impact")
 SAMPLER = {"max_steps": 2000, "min_ess": 100}
@@ -163,56 +163,13 @@ def expected_estimate(est: FRFEstimate, reps: list[FRFEstimate]) -> FRFEstimate:
     return dataclasses.replace(est, Gxx=Gxx, Gyx=Gyx, Gyy=Gyy, coherence=coh)
 
 
-def laplace_identify(H, freqs=None, *, noise=None, seed=None, known_covariance: bool = False) -> dict:
-    """Draws of ``C`` and ``M`` from the Laplace approximation at ``identify``'s mode.
-
-    The same front end as :func:`bayesdsm.identify` (the data, the error model and its
-    choice under ``noise=None``, the estimate's likelihood) up to the mode and the
-    covariance root the sampler starts from; ``N_LAPLACE`` Gaussian draws (no sampler,
-    no model check). ``known_covariance``: an estimate's covariance is taken as known
-    (the Gaussian likelihood, not the matrix-t of an estimated noise spectrum; the
-    oracle's). Returns ``{"C": (N, n, n), "M": (N, n, n), "noise_model": str}``.
-    """
-    import importlib
-
-    from bayesdsm._linalg import inv
-    from bayesdsm._prepare import damping_count, prepare
-    from bayesdsm.model import damping
-    from bayesdsm.model.layout import Layout
-
-    idm = importlib.import_module("bayesdsm.posterior.identify")
-    meas = prepare(H, freqs, kind="receptance", noise=noise, n_damping=damping_count("viscous", None))
-    # an impact test's estimate: its exponential window, as identify reads it
-    decay = idm._decay(idm._estimate_window(H, None), "viscous", "frf")
-    meas = idm._unwindowed_kind(meas, decay)
-    if known_covariance:
-        meas = dataclasses.replace(meas, row_dof=None)
-    Hr, f, w = meas.receptance, meas.freqs, meas.omega
-    dm = damping.get("viscous")
-    blocks = [("K", 1), ("M", 1), *dm.blocks(None)]
-    est = meas.row_cov is not None
-    known = meas.noise_std is not None and not est
-    layout = Layout(Hr.shape[-1], tuple(blocks), not known)
-    start = idm.fit_stiffness(inv(Hr), f, "viscous", None)
-    gen = np.random.default_rng(seed)
-    seedseq = np.random.SeedSequence(int(gen.integers(0, 2**63)))
-    if est:
-        cand, _ = idm._estimate_candidate(meas, layout, dm, start, blocks, decay)
-    else:
-        args = (Hr, f, w, meas.noise_template(), layout, dm, start, blocks, known, None, 0.0)
-        cand, _ = idm._frf_candidate(*args, seedseq)
-    theta = cand.theta_hat + gen.standard_normal((N_LAPLACE, cand.theta_hat.size)) @ cand.root.T
-    mats = cand.lik.layout.unpack(theta[:, : cand.lik.layout.n_par])
-    return {"C": mats["C"], "M": mats["M"], "noise_model": cand.name}
-
-
 def run_dataset(
     i: int, n_lines: int = N_LINES, n_repeat: int = N_REPEAT, sampler=None, laplace: bool = False
 ) -> dict:
     """All methods on dataset ``i``: errors of C, coverage indicators, diagnostics.
 
     ``laplace``: the Laplace approximation at each method's mode instead of the sampler
-    (:func:`laplace_identify`).
+    (``identify(..., method="laplace")``).
     """
     cfg = config(i)
     sampler = SAMPLER if sampler is None else sampler
@@ -244,10 +201,9 @@ def run_dataset(
     impact = cfg["test"] == "impact"
     out["oracle_kind"] = "diagonal RMS std" if impact else "expected error covariance"
 
-    def fit(data, freqs=None, noise=None, g=None, known=False):
-        if laplace:
-            return laplace_identify(data, freqs, noise=noise, seed=g, known_covariance=known)
-        res = bd.identify(data, freqs, noise=noise, seed=g, **sampler)
+    def fit(data, freqs=None, noise=None, g=None):
+        opts = {"method": "laplace"} if laplace else sampler
+        res = bd.identify(data, freqs, noise=noise, seed=g, **opts)
         return {
             "C": res.draws("C"),
             "M": res.draws("M"),
@@ -265,7 +221,7 @@ def run_dataset(
     else:
         expected = expected_estimate(est, reps).select(sel)
         calls += [
-            ("oracle", lambda g: fit(expected, g=g, known=True)),
+            ("oracle", lambda g: fit(expected, g=g)),
             ("estimate", lambda g: fit(est.select(sel), g=g)),
         ]
     for name, call in calls:

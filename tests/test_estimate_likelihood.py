@@ -319,11 +319,11 @@ def test_free_free_estimate_mode_is_not_a_far_start_for_a_slightly_infeasible_on
     # (rigid-body damping ~0); frf_fit compared the starts before projecting it and
     # kept the feasible modal start's mode, max|ΔC| 4e8 N s/m. Projected first:
     # 0.025 N s/m (DSM regression 0.14); 0.5 N s/m leaves a factor 20 either way.
-    from realistic_suite import _acquire, _subset, config, laplace_identify, lines, system_of
+    from realistic_suite import _acquire, config, lines, system_of
 
     cfg = config(4)
     system = system_of(cfg)
     est = _acquire(system, cfg, cfg["seed"])
-    sub = _subset(est, lines(system, est.freqs, 120))
-    C = laplace_identify(sub, seed=1)["C"].mean(axis=0)
+    sub = est.select(lines(system, est.freqs, 120))
+    C = bd.identify(sub, seed=1, method="laplace").mean("C")
     assert np.abs(C - system.C).max() < 0.5

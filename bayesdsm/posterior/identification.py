@@ -45,18 +45,37 @@ class Identification:
 
     # --- convergence -----------------------------------------------------------------
     @property
+    def method(self) -> str:
+        """How the draws were made: ``"mcmc"`` (emcee) or ``"laplace"``.
+
+        ``"laplace"``: independent Gaussian draws of the Laplace approximation at the
+        posterior mode (``identify(..., method="laplace")``), not a sampler's.
+        """
+        return "laplace" if self.idata.attrs.get("method") == "laplace" else "mcmc"
+
+    @property
     def converged(self) -> bool:
-        """R-hat ≤ 1.01 and bulk ESS ≥ the requested minimum (400) for every element."""
+        """R-hat ≤ 1.01 and bulk ESS ≥ the requested minimum (400) for every element.
+
+        For :attr:`method` ``"laplace"`` what the root attribute ``converged_means``
+        says (no sampler ran).
+        """
         return bool(int(self.idata.attrs["converged"]))
 
     @property
     def rhat_max(self) -> float:
-        """Largest rank-normalised R-hat across independent ensembles, over all elements."""
+        """Largest rank-normalised R-hat across independent ensembles, over all elements.
+
+        NaN for ``identify(..., method="laplace")`` (no sampler).
+        """
         return float(self.idata.attrs["rhat_max"])
 
     @property
     def ess_min(self) -> float:
-        """Smallest bulk effective sample size over all elements."""
+        """Smallest bulk effective sample size over all elements.
+
+        NaN for ``identify(..., method="laplace")`` (no sampler).
+        """
         return float(self.idata.attrs["ess_min"])
 
     @property

@@ -1,5 +1,8 @@
 """``bayesdsm.identify``: posterior distributions of the damping (and K, M) by emcee.
 
+``method="laplace"``: the Laplace approximation at the posterior mode instead
+(:func:`bayesdsm.posterior.laplace.laplace_draws`), for many fits on a loaded machine.
+
 Where the noise is unknown (``noise=None``) the error model is chosen by the data
 (:mod:`bayesdsm.posterior.noise_choice`); a name forces one; a float or an array gives
 the noise (``"given"``).
@@ -27,16 +30,25 @@ from ..types import DAMPING_MODELS
 from .adequacy import check
 from .estimate_likelihood import check_estimate, from_measurement
 from .identification import Identification, store_adequacy
-from .laplace import dsm_mode
+from .laplace import LAPLACE_OPTIONS, dsm_mode, laplace_draws
 from .likelihood import DSMLikelihood, FRFLikelihood
 from .noise_choice import NOISE_MODELS, Candidate, error_mode, frf_fit, local_mode, select
 from .prior import Prior, check_prior, log_posterior, posterior_mode
-from .sampler import RHAT_MAX, run_ensembles, sampler_options
+from .sampler import RHAT_MAX, SAMPLER_DEFAULTS, run_ensembles, sampler_options
 from .start import modal_start
 
-__all__ = ["identify", "NOISE_MODELS", "SETTINGS"]
+__all__ = ["identify", "NOISE_MODELS", "SETTINGS", "METHODS"]
 
 LIKELIHOODS = ("frf", "dsm")
+#: Values of ``method``: emcee's sampler, or the Laplace approximation at the mode.
+METHODS = ("mcmc", "laplace")
+#: What ``converged`` certifies for ``method="laplace"`` (the root attribute
+#: ``converged_means``).
+LAPLACE_CONVERGED = (
+    "method='laplace' (no sampler; R-hat and ESS not applicable): the mode and its "
+    "covariance root are finite and every requested draw was found inside the prior's "
+    "support"
+)
 #: Keys of ``settings`` (as :func:`bayesdsm.criticize`).
 SETTINGS = ("exponential_window_tau_s",)
 _CHUNK = 256  # parameter sets per batch when computing the pointwise log-likelihood
@@ -56,6 +68,7 @@ def identify(
     seed: object = None,
     progress: bool = False,
     prior: Prior | None = None,
+    method: str = "mcmc",
     **sampler: object,
 ) -> Identification:
     """Posterior distribution of the damping matrix (and K, M) of a measured FRF matrix.
@@ -120,31 +133,54 @@ def identify(
         sampler's start is then the posterior mode under it and emcee draws from
         likelihood × prior; the ``log_likelihood`` group stays the likelihood's.
         ``None`` (default): the flat prior above, results unchanged.
+    method : {"mcmc", "laplace"}
+        ``"mcmc"`` (default): emcee draws from the posterior (``**sampler``).
+        ``"laplace"``: no sampler; independent draws of the Laplace approximation at
+        the posterior mode, ``N(θ̂, Σ)``, the mode and covariance the sampler starts
+        from (FRF likelihood: the Gauss–Newton covariance at the least-squares mode,
+        with the prior's curvature where ``prior`` is given; ``likelihood="dsm"``: the
+        exact Gaussian posterior, so with known noise the draws are of the exact
+        posterior), truncated to the prior's support (``M`` positive definite,
+        ``L(ω)`` PSD, an error model's box) by rejection. The error model, its choice
+        and the model check are as for ``"mcmc"``; ``rhat_max`` and ``ess_min`` are
+        NaN (the draws are independent), and the root attribute ``laplace_inside``
+        is the fraction of Gaussian draws inside the support. A Gaussian at the mode
+        is the posterior's shape only where the data are informative: near a bound of
+        the support (an undamped rigid-body mode) or with few lines it is not.
     **sampler
         ``n_walkers`` (even; default max(32, min(2·n_par + 2, n_par + 34)); raised to
         ``n_par + 2`` where the chosen error model needs it), ``n_ensembles`` (4),
         ``max_steps`` (20000 per ensemble), ``min_ess`` (400), ``max_draws`` (kept
-        per chain, 1000).
+        per chain, 1000). With ``method="laplace"`` only ``n_ensembles`` (the chains
+        the draws are split into) and ``max_draws`` (draws per chain): 4 × 1000 draws
+        by default.
 
     Returns
     -------
     Identification
         Posterior draws in an ArviZ DataTree, with convergence diagnostics;
         ``noise_model`` and ``noise_model_reason`` say which error model was used and
-        why.
+        why; ``method`` how the draws were made.
 
     Warns
     -----
     ConvergenceWarning
-        If R-hat > 1.01 or bulk ESS < ``min_ess`` for some element after ``max_steps``.
+        If R-hat > 1.01 or bulk ESS < ``min_ess`` for some element after ``max_steps``;
+        with ``method="laplace"``, if fewer than the requested draws fell inside the
+        prior's support (fewer than 1 in 8 of the Gaussian's).
 
     Raises
     ------
     ValueError, TypeError
-        For malformed or singular ``H``, a bad frequency grid, ``band`` or
-        ``settings``, unknown options or sampler arguments, before any work.
+        For malformed or singular ``H``, a bad frequency grid, ``band``, ``settings``
+        or ``method``, unknown options or sampler arguments (with
+        ``method="laplace"``: any but ``n_ensembles`` and ``max_draws``), before any
+        work.
     """
     v.choice("model", model, DAMPING_MODELS)
+    v.choice("method", method, METHODS)
+    laplace = method == "laplace"
+    _laplace_options(sampler, laplace)
     v.choice("likelihood", likelihood, LIKELIHOODS)
     p = v.order(order, model == "poly")
     if not isinstance(progress, bool):
@@ -202,19 +238,57 @@ def identify(
         theta_hat, root = posterior_mode(lik, prior, theta_hat, root)
         cand = dataclasses.replace(cand, theta_hat=theta_hat, root=root)
         logp = log_posterior(lik, prior)
-    opts = sampler_options(_walkers(sampler, theta_hat.size), theta_hat.size)
-
-    run = run_ensembles(logp, theta_hat, root, seedseq, opts, progress)
-    converged = bool(run.rhat.max() <= RHAT_MAX and run.ess.min() >= opts["min_ess"])
-    if not converged:
-        warnings.warn(
-            f"identify did not converge in {run.n_steps} steps per ensemble: R-hat max "
-            f"{run.rhat.max():.4f} (need <= {RHAT_MAX}), bulk ESS min {run.ess.min():.0f} "
-            f"(need >= {opts['min_ess']}); raise max_steps or n_walkers",
-            ConvergenceWarning,
-            stacklevel=2,
+    if laplace:
+        opts = sampler_options(sampler, theta_hat.size)
+        log_prior = None if prior is None else lambda th: prior.logpdf(th, lik.layout)
+        run = laplace_draws(
+            lik.pointwise, theta_hat, root, gen, opts["n_ensembles"], opts["max_draws"], log_prior
         )
-    tree = _datatree(run, lik, cand.lik.layout, Hr, f, converged)
+        converged = bool(run.complete and np.isfinite(theta_hat).all() and np.isfinite(root).all())
+        if not converged:
+            warnings.warn(
+                f"method='laplace': only {100 * run.inside:.1f} % of the Gaussian draws at the "
+                f"mode fell inside the prior's support, so each chain has {run.theta.shape[1]} "
+                f"of the {opts['max_draws']} draws asked for; the Gaussian does not describe "
+                "this posterior: use method='mcmc'",
+                ConvergenceWarning,
+                stacklevel=2,
+            )
+        diagnostics = {
+            "converged_means": LAPLACE_CONVERGED,
+            "rhat_max": float("nan"),
+            "ess_min": float("nan"),
+            "n_ensembles": opts["n_ensembles"],
+            "laplace_inside": run.inside,
+            "chains": "independent Gaussian draws of the Laplace approximation at the mode, "
+            "inside the prior's support, split into chains in the order drawn",
+        }
+    else:
+        opts = sampler_options(_walkers(sampler, theta_hat.size), theta_hat.size)
+        run = run_ensembles(logp, theta_hat, root, seedseq, opts, progress)
+        converged = bool(run.rhat.max() <= RHAT_MAX and run.ess.min() >= opts["min_ess"])
+        if not converged:
+            warnings.warn(
+                f"identify did not converge in {run.n_steps} steps per ensemble: R-hat max "
+                f"{run.rhat.max():.4f} (need <= {RHAT_MAX}), bulk ESS min {run.ess.min():.0f} "
+                f"(need >= {opts['min_ess']}); raise max_steps or n_walkers",
+                ConvergenceWarning,
+                stacklevel=2,
+            )
+        diagnostics = {
+            "rhat_max": float(run.rhat.max()),
+            "ess_min": float(run.ess.min()),
+            "min_ess": opts["min_ess"],
+            "n_steps": run.n_steps,
+            "burn": run.burn,
+            "thin": run.thin,
+            "tau": run.tau,
+            "n_walkers": opts["n_walkers"],
+            "n_ensembles": opts["n_ensembles"],
+            "acceptance": run.acceptance,
+            "chains": "independent emcee ensembles; walkers of one ensemble pooled walker-major",
+        }
+    tree = _datatree(run, lik, cand.lik.layout, Hr, f, converged, "laplace" if laplace else "emcee")
     if cand.error is not None:
         _store_noise_params(tree, run, cand)
     tree.attrs.update(
@@ -227,18 +301,8 @@ def identify(
             "noise_model_reason": reason,
             "order": -1 if p is None else p,
             "converged": int(converged),
-            "rhat_max": float(run.rhat.max()),
-            "ess_min": float(run.ess.min()),
-            "min_ess": opts["min_ess"],
-            "n_steps": run.n_steps,
-            "burn": run.burn,
-            "thin": run.thin,
-            "tau": run.tau,
-            "n_walkers": opts["n_walkers"],
-            "n_ensembles": opts["n_ensembles"],
-            "acceptance": run.acceptance,
+            **diagnostics,
             "convention": "exp(+jwt); H = (K - w^2 M + j L(w))^-1; L = Imag H^-1 PSD; w in rad/s",
-            "chains": "independent emcee ensembles; walkers of one ensemble pooled walker-major",
         }
     )
     if lims is not None:
@@ -468,6 +532,18 @@ def _in_band(meas: Measurement, lims: tuple[float, float], n_damping: int) -> Me
     )
 
 
+def _laplace_options(sampler: dict, laplace: bool) -> None:
+    """Refuse the ``**sampler`` options that have no meaning with ``method="laplace"``."""
+    if not laplace:
+        return
+    moot = sorted(k for k in sampler if k in SAMPLER_DEFAULTS and k not in LAPLACE_OPTIONS)
+    if moot:
+        raise ValueError(
+            f"sampler option(s) {moot} have no meaning with method='laplace' (independent "
+            f"Gaussian draws, no sampler); accepted there: {list(LAPLACE_OPTIONS)}"
+        )
+
+
 def _walkers(sampler: dict, n_par: int) -> dict:
     """``sampler`` with ``n_walkers`` raised to the smallest even count ≥ ``n_par + 2``."""
     w = sampler.get("n_walkers")
@@ -512,14 +588,16 @@ def _start_matrices(start, dm: damping.DampingModel, decay: float = 0.0) -> dict
     return mats
 
 
-def _datatree(run, lik, layout: Layout, Hr: np.ndarray, f: np.ndarray, converged: bool):
+def _datatree(run, lik, layout: Layout, Hr: np.ndarray, f: np.ndarray, converged: bool, method: str):
     E, N, d = run.theta.shape
     flat = run.theta.reshape(-1, d)
     mats = layout.unpack(run.theta[..., : layout.n_par])
     post = {name: mats[name] for name, _ in layout.blocks}
     if layout.log_scale:
         post["noise_scale"] = np.exp(mats["log_scale"])
-    ll = np.concatenate([lik.pointwise(flat[i : i + _CHUNK]) for i in range(0, flat.shape[0], _CHUNK)])
+    ll = getattr(run, "ll", None)  # Laplace draws carry theirs
+    if ll is None:
+        ll = np.concatenate([lik.pointwise(flat[i : i + _CHUNK]) for i in range(0, flat.shape[0], _CHUNK)])
     return build(
-        post, ll.reshape(E, N, -1), f, method="emcee", converged=converged, lp=run.lp, observed=Hr
+        post, ll.reshape(E, N, -1), f, method=method, converged=converged, lp=run.lp, observed=Hr
     )

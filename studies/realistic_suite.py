@@ -210,6 +210,8 @@ def run_dataset(
             "converged": bool(res.converged),
             "adequate": bool(getattr(res, "adequate", True)),
             "noise_model": str(getattr(res, "noise_model", "relative")),
+            # the fraction of the Laplace Gaussian's draws inside the prior's support
+            "laplace_inside": float(res.idata.attrs["laplace_inside"]) if laplace else None,
         }
 
     calls = [("none", lambda g: fit(H, f, None, g))]
@@ -242,6 +244,7 @@ def run_dataset(
             "converged": res.get("converged", True),
             "adequate": res.get("adequate", True),
             "noise_model": res["noise_model"] if "noise_model" in res else "laplace",
+            "laplace_inside": res.get("laplace_inside"),
             "sd": draws.std(axis=0)[iu].tolist(),
             "warnings": sorted({type(w.message).__name__ for w in caught}),
             "seconds": time.perf_counter() - t1,
@@ -289,6 +292,10 @@ def summarise(rows: list[dict]) -> dict:
                     "converged": int(sum(o["converged"] for o in ok)),
                     "adequate": int(sum(o["adequate"] for o in ok)),
                 }
+                inside = [o["laplace_inside"] for o in ok if o.get("laplace_inside") is not None]
+                if inside:
+                    g[m]["laplace_inside_median"] = float(np.median(inside))
+                    g[m]["laplace_inside_min"] = float(np.min(inside))
         for m, ref in (("none", "oracle"), ("estimate", "oracle"), ("oracle", "dsm")):
             g[f"{m}_over_{ref}_median"] = _ratio(rs, m, ref)
         for m in ("none", "estimate"):
@@ -298,6 +305,76 @@ def summarise(rows: list[dict]) -> dict:
             )
         out[name] = g
     return out
+
+
+_LABELS = {"dsm": "DSM", "none": "noise=None", "estimate": "estimate", "oracle": "oracle"}
+
+
+def markdown(summary: dict, path: str) -> str:
+    """Per test type (random, burst, impact) and pooled: every method's error and coverage.
+
+    ``path``: how the posteriors were made (the sampler's settings or ``"laplace"``),
+    written in the heading. Two tables: the median of ``max|Ĉ − C|`` (N s/m) with the
+    pooled 90 % coverage of C's upper triangle; the median ratios, the datasets worse
+    than the DSM, and the counts adequate and converged (for the Laplace path also the
+    median fraction of Gaussian draws inside the prior's support).
+    """
+    groups = [k for k in (*TESTS, "all") if k in summary]
+    head = "| test (datasets) | " + " | ".join(_LABELS[m] for m in METHODS) + " |"
+    out = [
+        f"# Realistic suite ({path})",
+        "",
+        "Median max|C_hat - C| (N s/m), and coverage of the 90 % intervals of C's upper triangle.",
+        "",
+        head,
+        "|" + "---|" * (len(METHODS) + 1),
+    ]
+    for k in groups:
+        g = summary[k]
+        cells = []
+        for m in METHODS:
+            s = g[m]
+            if not s.get("available", True):
+                cells.append("n/a")
+                continue
+            cov = f", {s['coverage_90']:.2f}" if "coverage_90" in s else ""
+            cells.append(f"{s['median_max_abs']:.3g}{cov}")
+        out.append(f"| {k} ({g['n_datasets']}) | " + " | ".join(cells) + " |")
+    out += [
+        "",
+        "| test | none/oracle | estimate/oracle | oracle/DSM | none > DSM | estimate > DSM | "
+        "adequate (none, est., oracle) | converged (none, est., oracle) |",
+        "|" + "---|" * 8,
+    ]
+    for k in groups:
+        g = summary[k]
+
+        def count(key: str, g: dict = g) -> str:
+            return ", ".join(str(g[m].get(key, "n/a")) for m in ("none", "estimate", "oracle"))
+
+        out.append(
+            f"| {k} | {g['none_over_oracle_median']:.3g} | {g['estimate_over_oracle_median']:.3g} | "
+            f"{g['oracle_over_dsm_median']:.3g} | {g['none_worse_than_dsm']} | "
+            f"{g['estimate_worse_than_dsm']} | {count('adequate')} | {count('converged')} |"
+        )
+    if any("laplace_inside_median" in summary[k].get(m, {}) for k in groups for m in METHODS):
+        out += [
+            "",
+            "Laplace draws inside the prior's support (median, min over datasets):",
+            "",
+            "| test | " + " | ".join(_LABELS[m] for m in METHODS[1:]) + " |",
+            "|" + "---|" * len(METHODS),
+        ]
+        for k in groups:
+            g = summary[k]
+            cells = [
+                f"{g[m]['laplace_inside_median']:.2f} ({g[m]['laplace_inside_min']:.2f})"
+                if "laplace_inside_median" in g[m]
+                else "n/a"
+                for m in METHODS[1:]
+            ]
+            out.append(f"| {k} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
 
 
 def _rows(n: int, client: object, partial: Path, laplace: bool = False) -> list[dict]:
@@ -349,6 +426,8 @@ def main(argv: list[str] | None = None) -> None:
         "seconds": time.perf_counter() - t0,
     }
     write_json(args.out / "realistic_suite.json", report)
+    path = "laplace" if own.laplace else "sampler " + json.dumps(SAMPLER)
+    (args.out / "realistic_suite.md").write_text(markdown(summary, path))
     for name, g in summary.items():
         cols = []
         for m in METHODS:

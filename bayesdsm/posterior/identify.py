@@ -597,7 +597,9 @@ def _datatree(run, lik, layout: Layout, Hr: np.ndarray, f: np.ndarray, converged
         post["noise_scale"] = np.exp(mats["log_scale"])
     ll = getattr(run, "ll", None)  # Laplace draws carry theirs
     if ll is None:
-        ll = np.concatenate([lik.pointwise(flat[i : i + _CHUNK]) for i in range(0, flat.shape[0], _CHUNK)])
+        ll = np.concatenate(
+            [lik.pointwise(flat[i : i + _CHUNK]) for i in range(0, flat.shape[0], _CHUNK)]
+        )
     return build(
         post, ll.reshape(E, N, -1), f, method=method, converged=converged, lp=run.lp, observed=Hr
     )

@@ -45,9 +45,8 @@ METHODS = ("mcmc", "laplace")
 #: What ``converged`` certifies for ``method="laplace"`` (the root attribute
 #: ``converged_means``).
 LAPLACE_CONVERGED = (
-    "method='laplace' (no sampler; R-hat and ESS not applicable): the mode and its "
-    "covariance root are finite and every requested draw was found inside the prior's "
-    "support"
+    "method='laplace' (no sampler; R-hat and ESS not applicable): every requested draw "
+    "of the Gaussian at the mode was found inside the prior's support"
 )
 #: Keys of ``settings`` (as :func:`bayesdsm.criticize`).
 SETTINGS = ("exponential_window_tau_s",)
@@ -175,7 +174,10 @@ def identify(
         For malformed or singular ``H``, a bad frequency grid, ``band``, ``settings``
         or ``method``, unknown options or sampler arguments (with
         ``method="laplace"``: any but ``n_ensembles`` and ``max_draws``), before any
-        work.
+        work. With ``method="laplace"``, ``ValueError`` also if fewer than 2 draws per
+        chain fall inside the prior's support.
+    SamplerError
+        If the mode or its covariance is not finite (either method).
     """
     v.choice("model", model, DAMPING_MODELS)
     v.choice("method", method, METHODS)
@@ -244,7 +246,7 @@ def identify(
         run = laplace_draws(
             lik.pointwise, theta_hat, root, gen, opts["n_ensembles"], opts["max_draws"], log_prior
         )
-        converged = bool(run.complete and np.isfinite(theta_hat).all() and np.isfinite(root).all())
+        converged = run.complete
         if not converged:
             warnings.warn(
                 f"method='laplace': only {100 * run.inside:.1f} % of the Gaussian draws at the "

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import SamplerError
 from ..model.fit import MAX_ITER, least_squares, sqrt_cov_scaled
 from ..model.noise_model import level2
 from .exact import exact_posterior
@@ -155,10 +156,17 @@ def laplace_draws(
 
     Raises
     ------
+    SamplerError
+        If the mode or the root is not finite (as the sampler's start).
     ValueError
         If fewer than 2 draws per chain fall inside the support (the Gaussian is then
         no approximation of this posterior).
     """
+    if not (np.all(np.isfinite(theta_hat)) and np.all(np.isfinite(root))):
+        raise SamplerError(
+            "the Laplace approximation is not finite (the least-squares mode or its "
+            "covariance holds inf or NaN): the fit did not converge to a usable optimum"
+        )
     n = n_chain * n_draw
     xs, lls, lps, have, drawn = [], [], [], 0, 0
     for _ in range(ROUNDS):

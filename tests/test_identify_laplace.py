@@ -40,7 +40,7 @@ def test_laplace_recovers_c_from_a_simulated_impact_test():
     # the bound the sampler meets in test_identify_window (ignoring the window leaves
     # 100 % of it)
     system = _chain()
-    est = acquire(system, test="impact", n_averages=5, seed=1)
+    est = acquire(system, test="impact", n_averages=3, seed=1)
     bias = np.max(np.abs(2 * system.M / est.exponential_tau))
     r = bd.identify(est, band=(5.0, 100.0), seed=0, method="laplace", **FAST)
     assert isinstance(r, bd.Identification) and r.method == "laplace"
@@ -103,6 +103,28 @@ def test_laplace_draws_have_the_mode_and_covariance_they_are_drawn_from(monkeypa
     sd_C = C_hat.std(axis=0)
     mode = Layout(3, (("K", 1), ("M", 1), ("C", 1)), False).unpack(seen["theta_hat"])
     assert np.all(np.abs(layout_C - mode["C"]) < 4.5 * sd_C / np.sqrt(N))
+
+
+def test_laplace_draws_stay_inside_the_support_of_a_free_free_chain():
+    # free-free chain, dashpots between the masses only: C is PSD with the rigid-body
+    # mode (the uniform vector) in its null space, so the mode of C sits at the cone's
+    # edge (its rigid-body damping within a few sd of 0, projected there if negative)
+    # and the Gaussian at it puts mass outside the support. The draws kept must all be
+    # PSD (L = wC), and the model check must not call the fit non-passive
+    n = 3
+    M, K = bd.chain([1.0, 1.5, 0.8], [1e5, 1.4e5], grounded=(False, False))
+    _, C = bd.chain(np.ones(n), [2.0, 3.0], grounded=(False, False))
+    system = bd.System(M, K, C)
+    f = np.linspace(20.0, 150.0, 120)
+    H = system.frf(f)
+    sd = 0.01 * np.abs(H)
+    r = bd.identify(bd.add_noise(H, sd, seed=2), f, noise=sd, seed=0, method="laplace", **FAST)
+    lam = np.linalg.eigvalsh(r.draws("C")).min(axis=-1)
+    assert np.all(lam >= 0)
+    # a mode within 3 sd of the edge leaves >= 0.13 % of 1000 draws outside on average
+    # in that direction alone; all inside would mean the truncation never acted
+    assert r.idata.attrs["laplace_inside"] < 1.0
+    assert not any("negative eigenvalue" in x for x in r.adequacy.reasons)
 
 
 def test_same_seed_same_bits_and_another_seed_other_draws():

@@ -40,9 +40,20 @@ except for ``estimate``, whose posterior is of the structure's C already.
 each method's mode, ``identify(..., method="laplace")`` (the mode and covariance root
 ``identify`` starts its walkers from; 4 × 1000 Gaussian draws inside the prior's
 support), for runs on a loaded machine: the posterior's accuracy is then that of its
-mode.
+mode. The truncation to the support matters on the free–free chains, whose undamped
+rigid-body mode puts C's mode at the edge of the PSD cone: on the six free–free datasets
+among the first 12, untruncated draws (this study before 2026-12-21's public
+``method="laplace"``) gave posterior sds 1.3–2.1× the sampler's on 2–3 of them and
+covered 29, 26 and 35 of 36 elements (none, estimate, oracle) against the sampler's 26,
+20 and 30; the truncated draws cover 24, 21 and 27 with sds within 0.96–1.52× (median
+per dataset). The fixed chains' results are bit-identical either way.
 
 Coverage: of the 90 % equal-tailed intervals of C's upper triangle, pooled.
+
+Output in ``--out``: ``realistic_suite.json`` (settings, summary per test type and
+pooled, every dataset), ``realistic_suite.md`` (:func:`markdown`: per test type, every
+method's median error and coverage, ratios and counts) and the rows as they finish
+(``realistic_suite_rows.jsonl``).
 
     python studies/realistic_suite.py --out DIR [--quick] [--laplace] [--datasets N]
         [--workers N | --scheduler ADDRESS]

@@ -37,7 +37,8 @@ class Identification:
         ``"band_hi"`` (Hz); attributes ``adequate``, ``reasons`` (JSON list),
         ``reference``, ``threshold``, ``noise_level``, ``limiting_frequency``, NaN for
         none). Chains are independent emcee ensembles, each ensemble's walkers pooled
-        walker after walker. Root attributes record the model, likelihood, noise (and
+        walker after walker (:attr:`method` ``"laplace"``: independent Gaussian draws
+        split into chains in the order drawn). Root attributes record the model, likelihood, noise (and
         ``noise_model``, ``noise_model_reason``), convergence and sampler settings.
     """
 

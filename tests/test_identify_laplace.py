@@ -127,6 +127,22 @@ def test_laplace_draws_stay_inside_the_support_of_a_free_free_chain():
     assert not any("negative eigenvalue" in x for x in r.adequacy.reasons)
 
 
+def test_laplace_with_a_prior_is_centred_on_the_posterior_mode():
+    # a Wishart prior with dof 1e5 (coefficient of variation sqrt(2/1e5) = 0.45 % per
+    # diagonal element) around the true M, K and 1.3x the true C, against 10 % noise
+    # (C's posterior sd without the prior several %): the posterior, and so its
+    # Laplace draws, must sit near the prior's C, not the data's; lp adds the prior
+    system, f, H, sd = _data(0.1)
+    ref = {"M": system.M, "K": system.K, "C": 1.3 * system.C}
+    pr = bd.Prior(**ref, dof=1e5, noise_median=1.0, noise_log_sd=1.0)
+    r = bd.identify(H, f, noise=sd, seed=0, prior=pr, method="laplace", **FAST)
+    C = r.mean("C")
+    assert np.max(np.abs(C - ref["C"])) < 0.25 * np.max(np.abs(C - system.C))
+    ll = r.idata["log_likelihood"]["H"].values.sum(axis=-1)
+    lp = r.idata["sample_stats"]["lp"].values
+    assert np.all(np.isfinite(lp)) and np.ptp(lp - ll) > 0  # the prior's density varies
+
+
 def test_same_seed_same_bits_and_another_seed_other_draws():
     system, f, H, sd = _data(0.01)
 

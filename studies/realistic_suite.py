@@ -278,9 +278,11 @@ def _ratio(rows: list[dict], m: str, ref: str) -> float:
 
 
 def summarise(rows: list[dict]) -> dict:
-    """Per test type and pooled: median errors, coverage, ratios to the oracle and DSM."""
+    """Per test type, pooled, and per system kind: median errors, coverage, ratios."""
     groups = {t: [r for r in rows if r["config"]["test"] == t] for t in TESTS}
     groups["all"] = rows
+    groups["fixed"] = [r for r in rows if not r["config"]["free_free"]]
+    groups["free-free"] = [r for r in rows if r["config"]["free_free"]]
     out = {}
     for name, rs in groups.items():
         if not rs:
@@ -322,7 +324,8 @@ _LABELS = {"dsm": "DSM", "none": "noise=None", "estimate": "estimate", "oracle":
 
 
 def markdown(summary: dict, path: str) -> str:
-    """Per test type (random, burst, impact) and pooled: every method's error and coverage.
+    """Per test type (random, burst, impact), pooled and per system kind (fixed,
+    free–free): every method's error and coverage.
 
     ``path``: how the posteriors were made (the sampler's settings or ``"laplace"``),
     written in the heading. Two tables: the median of ``max|Ĉ − C|`` (N s/m) with the
@@ -330,7 +333,7 @@ def markdown(summary: dict, path: str) -> str:
     than the DSM, and the counts adequate and converged (for the Laplace path also the
     median fraction of Gaussian draws inside the prior's support).
     """
-    groups = [k for k in (*TESTS, "all") if k in summary]
+    groups = [k for k in (*TESTS, "all", "fixed", "free-free") if k in summary]
     head = "| test (datasets) | " + " | ".join(_LABELS[m] for m in METHODS) + " |"
     out = [
         f"# Realistic suite ({path})",

@@ -46,7 +46,10 @@ among the first 12, untruncated draws (this study before 2026-12-21's public
 ``method="laplace"``) gave posterior sds 1.3–2.1× the sampler's on 2–3 of them and
 covered 29, 26 and 35 of 36 elements (none, estimate, oracle) against the sampler's 26,
 20 and 30; the truncated draws cover 24, 21 and 27 with sds within 0.96–1.52× (median
-per dataset). The fixed chains' results are bit-identical either way.
+per dataset). The fixed chains' results are bit-identical either way. Over all 120
+datasets the free–free coverage (none, estimate, oracle) went from 0.74, 0.77, 0.77
+untruncated to 0.66, 0.67, 0.70, and the pooled from 0.72, 0.76, 0.79 to 0.68, 0.72,
+0.76 (``estimate`` over the oracle 1.202 → 1.201).
 
 Coverage: of the 90 % equal-tailed intervals of C's upper triangle, pooled.
 

@@ -27,9 +27,9 @@ Frobenius error) of:
   rows) is the expected one; the data ``H`` are the dataset's. Impact (no leakage,
   independent sensor noise): ``identify(H, f, noise=σ)`` with σ the RMS error of H about
   the truth (``testsim.true_frf``) over the repetitions. ``oracle_kind`` says which.
-  The oracle's covariance is taken as known (the Gaussian likelihood, as ``identify``
-  uses for an estimate today; ``known_covariance`` keeps it so if the matrix-t of an
-  estimated noise spectrum is enabled).
+  The oracle's covariance is taken as known (the Gaussian likelihood, which
+  ``identify`` uses for an estimate today; were the matrix-t of an estimated noise
+  spectrum enabled, the oracle would need it off).
 
 For impact tests the data are the exponentially windowed FRF (every pole moved by
 ``−1/τ``); the known window is removed as a user would: receptance
@@ -37,11 +37,26 @@ For impact tests the data are the exponentially windowed FRF (every pole moved b
 except for ``estimate``, whose posterior is of the structure's C already.
 
 ``laplace=True`` (``--laplace``) replaces the sampler by the Laplace approximation at
-each method's mode (the mode and covariance root ``identify`` starts its walkers from;
-4000 Gaussian draws), for runs on a loaded machine: the posterior's accuracy is then
-that of its mode.
+each method's mode, ``identify(..., method="laplace")`` (the mode and covariance root
+``identify`` starts its walkers from; 4 × 1000 Gaussian draws inside the prior's
+support), for runs on a loaded machine: the posterior's accuracy is then that of its
+mode. The truncation to the support matters on the free–free chains, whose undamped
+rigid-body mode puts C's mode at the edge of the PSD cone: on the six free–free datasets
+among the first 12, untruncated draws (this study before 2026-12-21's public
+``method="laplace"``) gave posterior sds 1.3–2.1× the sampler's on 2–3 of them and
+covered 29, 26 and 35 of 36 elements (none, estimate, oracle) against the sampler's 26,
+20 and 30; the truncated draws cover 24, 21 and 27 with sds within 0.96–1.52× (median
+per dataset). The fixed chains' results are bit-identical either way. Over all 120
+datasets the free–free coverage (none, estimate, oracle) went from 0.74, 0.77, 0.77
+untruncated to 0.66, 0.67, 0.70, and the pooled from 0.72, 0.76, 0.79 to 0.68, 0.72,
+0.76 (``estimate`` over the oracle 1.202 → 1.201).
 
 Coverage: of the 90 % equal-tailed intervals of C's upper triangle, pooled.
+
+Output in ``--out``: ``realistic_suite.json`` (settings, summary per test type and
+pooled, every dataset), ``realistic_suite.md`` (:func:`markdown`: per test type, every
+method's median error and coverage, ratios and counts) and the rows as they finish
+(``realistic_suite_rows.jsonl``).
 
     python studies/realistic_suite.py --out DIR [--quick] [--laplace] [--datasets N]
         [--workers N | --scheduler ADDRESS]
@@ -71,7 +86,6 @@ N_DOF = 3
 N_LINES = 120
 N_REPEAT = 12
 N_RANK = 99  # draws, equally spaced, among which the truth is ranked (SBC)
-N_LAPLACE = 4000  # Gaussian draws of the Laplace approximation (laplace=True)
 FS, OVERSAMPLE, NPERSEG = 512.0, 8, 2048
 TESTS = ("random", "burst", "impact")
 SAMPLER = {"max_steps": 2000, "min_ess": 100}
@@ -163,56 +177,13 @@ def expected_estimate(est: FRFEstimate, reps: list[FRFEstimate]) -> FRFEstimate:
     return dataclasses.replace(est, Gxx=Gxx, Gyx=Gyx, Gyy=Gyy, coherence=coh)
 
 
-def laplace_identify(H, freqs=None, *, noise=None, seed=None, known_covariance: bool = False) -> dict:
-    """Draws of ``C`` and ``M`` from the Laplace approximation at ``identify``'s mode.
-
-    The same front end as :func:`bayesdsm.identify` (the data, the error model and its
-    choice under ``noise=None``, the estimate's likelihood) up to the mode and the
-    covariance root the sampler starts from; ``N_LAPLACE`` Gaussian draws (no sampler,
-    no model check). ``known_covariance``: an estimate's covariance is taken as known
-    (the Gaussian likelihood, not the matrix-t of an estimated noise spectrum; the
-    oracle's). Returns ``{"C": (N, n, n), "M": (N, n, n), "noise_model": str}``.
-    """
-    import importlib
-
-    from bayesdsm._linalg import inv
-    from bayesdsm._prepare import damping_count, prepare
-    from bayesdsm.model import damping
-    from bayesdsm.model.layout import Layout
-
-    idm = importlib.import_module("bayesdsm.posterior.identify")
-    meas = prepare(H, freqs, kind="receptance", noise=noise, n_damping=damping_count("viscous", None))
-    # an impact test's estimate: its exponential window, as identify reads it
-    decay = idm._decay(idm._estimate_window(H, None), "viscous", "frf")
-    meas = idm._unwindowed_kind(meas, decay)
-    if known_covariance:
-        meas = dataclasses.replace(meas, row_dof=None)
-    Hr, f, w = meas.receptance, meas.freqs, meas.omega
-    dm = damping.get("viscous")
-    blocks = [("K", 1), ("M", 1), *dm.blocks(None)]
-    est = meas.row_cov is not None
-    known = meas.noise_std is not None and not est
-    layout = Layout(Hr.shape[-1], tuple(blocks), not known)
-    start = idm.fit_stiffness(inv(Hr), f, "viscous", None)
-    gen = np.random.default_rng(seed)
-    seedseq = np.random.SeedSequence(int(gen.integers(0, 2**63)))
-    if est:
-        cand, _ = idm._estimate_candidate(meas, layout, dm, start, blocks, decay)
-    else:
-        args = (Hr, f, w, meas.noise_template(), layout, dm, start, blocks, known, None, 0.0)
-        cand, _ = idm._frf_candidate(*args, seedseq)
-    theta = cand.theta_hat + gen.standard_normal((N_LAPLACE, cand.theta_hat.size)) @ cand.root.T
-    mats = cand.lik.layout.unpack(theta[:, : cand.lik.layout.n_par])
-    return {"C": mats["C"], "M": mats["M"], "noise_model": cand.name}
-
-
 def run_dataset(
     i: int, n_lines: int = N_LINES, n_repeat: int = N_REPEAT, sampler=None, laplace: bool = False
 ) -> dict:
     """All methods on dataset ``i``: errors of C, coverage indicators, diagnostics.
 
     ``laplace``: the Laplace approximation at each method's mode instead of the sampler
-    (:func:`laplace_identify`).
+    (``identify(..., method="laplace")``).
     """
     cfg = config(i)
     sampler = SAMPLER if sampler is None else sampler
@@ -244,16 +215,17 @@ def run_dataset(
     impact = cfg["test"] == "impact"
     out["oracle_kind"] = "diagonal RMS std" if impact else "expected error covariance"
 
-    def fit(data, freqs=None, noise=None, g=None, known=False):
-        if laplace:
-            return laplace_identify(data, freqs, noise=noise, seed=g, known_covariance=known)
-        res = bd.identify(data, freqs, noise=noise, seed=g, **sampler)
+    def fit(data, freqs=None, noise=None, g=None):
+        opts = {"method": "laplace"} if laplace else sampler
+        res = bd.identify(data, freqs, noise=noise, seed=g, **opts)
         return {
             "C": res.draws("C"),
             "M": res.draws("M"),
             "converged": bool(res.converged),
             "adequate": bool(getattr(res, "adequate", True)),
             "noise_model": str(getattr(res, "noise_model", "relative")),
+            # the fraction of the Laplace Gaussian's draws inside the prior's support
+            "laplace_inside": float(res.idata.attrs["laplace_inside"]) if laplace else None,
         }
 
     calls = [("none", lambda g: fit(H, f, None, g))]
@@ -265,7 +237,7 @@ def run_dataset(
     else:
         expected = expected_estimate(est, reps).select(sel)
         calls += [
-            ("oracle", lambda g: fit(expected, g=g, known=True)),
+            ("oracle", lambda g: fit(expected, g=g)),
             ("estimate", lambda g: fit(est.select(sel), g=g)),
         ]
     for name, call in calls:
@@ -286,6 +258,7 @@ def run_dataset(
             "converged": res.get("converged", True),
             "adequate": res.get("adequate", True),
             "noise_model": res["noise_model"] if "noise_model" in res else "laplace",
+            "laplace_inside": res.get("laplace_inside"),
             "sd": draws.std(axis=0)[iu].tolist(),
             "warnings": sorted({type(w.message).__name__ for w in caught}),
             "seconds": time.perf_counter() - t1,
@@ -308,9 +281,11 @@ def _ratio(rows: list[dict], m: str, ref: str) -> float:
 
 
 def summarise(rows: list[dict]) -> dict:
-    """Per test type and pooled: median errors, coverage, ratios to the oracle and DSM."""
+    """Per test type, pooled, and per system kind: median errors, coverage, ratios."""
     groups = {t: [r for r in rows if r["config"]["test"] == t] for t in TESTS}
     groups["all"] = rows
+    groups["fixed"] = [r for r in rows if not r["config"]["free_free"]]
+    groups["free-free"] = [r for r in rows if r["config"]["free_free"]]
     out = {}
     for name, rs in groups.items():
         if not rs:
@@ -333,6 +308,10 @@ def summarise(rows: list[dict]) -> dict:
                     "converged": int(sum(o["converged"] for o in ok)),
                     "adequate": int(sum(o["adequate"] for o in ok)),
                 }
+                inside = [o["laplace_inside"] for o in ok if o.get("laplace_inside") is not None]
+                if inside:
+                    g[m]["laplace_inside_median"] = float(np.median(inside))
+                    g[m]["laplace_inside_min"] = float(np.min(inside))
         for m, ref in (("none", "oracle"), ("estimate", "oracle"), ("oracle", "dsm")):
             g[f"{m}_over_{ref}_median"] = _ratio(rs, m, ref)
         for m in ("none", "estimate"):
@@ -342,6 +321,77 @@ def summarise(rows: list[dict]) -> dict:
             )
         out[name] = g
     return out
+
+
+_LABELS = {"dsm": "DSM", "none": "noise=None", "estimate": "estimate", "oracle": "oracle"}
+
+
+def markdown(summary: dict, path: str) -> str:
+    """Per test type (random, burst, impact), pooled and per system kind (fixed,
+    free–free): every method's error and coverage.
+
+    ``path``: how the posteriors were made (the sampler's settings or ``"laplace"``),
+    written in the heading. Two tables: the median of ``max|Ĉ − C|`` (N s/m) with the
+    pooled 90 % coverage of C's upper triangle; the median ratios, the datasets worse
+    than the DSM, and the counts adequate and converged (for the Laplace path also the
+    median fraction of Gaussian draws inside the prior's support).
+    """
+    groups = [k for k in (*TESTS, "all", "fixed", "free-free") if k in summary]
+    head = "| test (datasets) | " + " | ".join(_LABELS[m] for m in METHODS) + " |"
+    out = [
+        f"# Realistic suite ({path})",
+        "",
+        "Median max|C_hat - C| (N s/m), and coverage of the 90 % intervals of C's upper triangle.",
+        "",
+        head,
+        "|" + "---|" * (len(METHODS) + 1),
+    ]
+    for k in groups:
+        g = summary[k]
+        cells = []
+        for m in METHODS:
+            s = g[m]
+            if not s.get("available", True):
+                cells.append("n/a")
+                continue
+            cov = f", {s['coverage_90']:.2f}" if "coverage_90" in s else ""
+            cells.append(f"{s['median_max_abs']:.3g}{cov}")
+        out.append(f"| {k} ({g['n_datasets']}) | " + " | ".join(cells) + " |")
+    out += [
+        "",
+        "| test | none/oracle | estimate/oracle | oracle/DSM | none > DSM | estimate > DSM | "
+        "adequate (none, est., oracle) | converged (none, est., oracle) |",
+        "|" + "---|" * 8,
+    ]
+    for k in groups:
+        g = summary[k]
+
+        def count(key: str, g: dict = g) -> str:
+            return ", ".join(str(g[m].get(key, "n/a")) for m in ("none", "estimate", "oracle"))
+
+        out.append(
+            f"| {k} | {g['none_over_oracle_median']:.3g} | {g['estimate_over_oracle_median']:.3g} | "
+            f"{g['oracle_over_dsm_median']:.3g} | {g['none_worse_than_dsm']} | "
+            f"{g['estimate_worse_than_dsm']} | {count('adequate')} | {count('converged')} |"
+        )
+    if any("laplace_inside_median" in summary[k].get(m, {}) for k in groups for m in METHODS):
+        out += [
+            "",
+            "Laplace draws inside the prior's support (median, min over datasets):",
+            "",
+            "| test | " + " | ".join(_LABELS[m] for m in METHODS[1:]) + " |",
+            "|" + "---|" * len(METHODS),
+        ]
+        for k in groups:
+            g = summary[k]
+            cells = [
+                f"{g[m]['laplace_inside_median']:.2f} ({g[m]['laplace_inside_min']:.2f})"
+                if "laplace_inside_median" in g[m]
+                else "n/a"
+                for m in METHODS[1:]
+            ]
+            out.append(f"| {k} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
 
 
 def _rows(n: int, client: object, partial: Path, laplace: bool = False) -> list[dict]:
@@ -393,6 +443,8 @@ def main(argv: list[str] | None = None) -> None:
         "seconds": time.perf_counter() - t0,
     }
     write_json(args.out / "realistic_suite.json", report)
+    path = "laplace" if own.laplace else "sampler " + json.dumps(SAMPLER)
+    (args.out / "realistic_suite.md").write_text(markdown(summary, path))
     for name, g in summary.items():
         cols = []
         for m in METHODS:

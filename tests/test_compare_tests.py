@@ -174,6 +174,12 @@ def test_injected_channel_effect_is_named_at_its_point(small, kind, point, value
 
 
 @pytest.fixture(scope="module")
+def row_null(small):
+    """criticize of the uninjected 12-point hammer row."""
+    return bd.criticize(small[0], seed=0)
+
+
+@pytest.fixture(scope="module")
 def row_delay19(small):
     """criticize of the 12-point hammer row with a 0.4 ms delay injected at point 19."""
     row, _, nodes, _ = small
@@ -205,16 +211,31 @@ def test_criticize_row_dispatch_names_a_delay_at_its_point(row_delay19):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured: the 0.4 ms delay at 19:+Z is named (ΔELPD 1666 ± 175) at 445 µs, "
-    "90 % interval from 434 µs up: biased by +11 % (the shared poles and the other "
-    "points are fitted with the delayed element in the base; only its residues are "
-    "refitted)",
-)
-def test_criticize_row_delay_interval_covers_it(row_delay19):
+def test_criticize_row_delay_interval_covers_it(row_delay19, row_null):
+    """The 90 % interval covers the injected 0.4 ms plus the point's own delay.
+
+    The convention of the seeded set (:func:`truth`): an injection adds to what the real
+    record already reads. Point 19 of the uninjected row reads about 47 µs by the same
+    estimator (residues refitted; not named: a phase misfit, not a linear phase), and the
+    injected row read 445 µs: the previous reading of a +11 % bias from the pole fit was
+    wrong (the poles fitted without element 19, or with it de-delayed, give 447-448 µs).
+    """
+    own = row_null.checks["point_delay_s"][SMALL.index(19)]
     lo, hi = _delay19(row_delay19).interval["delay_s"]
-    assert lo <= 4e-4 <= hi
+    assert lo <= 4e-4 + own <= hi
+
+
+@pytest.mark.slow
+def test_criticize_uninjected_row_names_no_delay(row_null):
+    """The uninjected row: no channel delay (issue 13: only the known real causes).
+
+    The 69 µs read at point 33 before came from 650-800 Hz alone (every 50 Hz band below
+    lost with it), where the base missed modes (the 642 Hz peak fitted at 623 Hz; 704 and
+    762 Hz not among the peaks of |H|): ``fit_modes(refine=True)`` and the delay's
+    constant-phase alternative (``measured._delay_candidate``).
+    """
+    assert row_null.checks["model"] == "modal"
+    assert not any(e == "channel_delay" for e, _ in row_null.checks["causes"])
 
 
 def test_bad_inputs_raise_before_work(small):

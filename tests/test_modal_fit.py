@@ -163,3 +163,22 @@ def test_validation_names_the_argument():
         bm.ModalModel(FR, ZETA, np.ones((2, 4)))
     with pytest.raises(ValueError, match="points must name"):
         bm.ModalModel(FR, ZETA, np.ones((3, 4)), points=(1, 1, 2, 3))
+
+
+def test_fit_modes_refine_adds_the_mode_the_starts_missed():
+    """refine=True: a mode missing from initial_hz is started at the residual's peak.
+
+    Data of the model class with three modes; the fit is started from two of them. Without
+    refine the 150 Hz mode stays unexplained (a residual near 100 %); with it the three true
+    poles and residues are recovered exactly (the least-squares optimum is the truth).
+    """
+    f = np.arange(5.0, 250.0, 0.5)
+    H = _row(f)
+    plain = bm.fit_modes(H, f, FR[:2], max_nfev=200)
+    assert plain.natural_hz.size == 2 and plain.rel_residual > 0.1
+    fit = bm.fit_modes(H, f, FR[:2], max_nfev=200, refine=True)
+    np.testing.assert_allclose(fit.natural_hz, FR, rtol=1e-8)
+    np.testing.assert_allclose(fit.residues, PSI, rtol=0, atol=1e-6)
+    # refine changes nothing where the starts were complete
+    full = bm.fit_modes(H, f, bm.peaks(H, f), max_nfev=200, refine=True)
+    np.testing.assert_allclose(full.natural_hz, FR, rtol=1e-10)

@@ -1,7 +1,8 @@
 """``criticize`` of one measured row or column (an ``FRFData`` of one test) on its modal fit.
 
 Base model: :func:`bayesdsm.modal.fit_modes` of the vector itself (shared poles, real
-residues and residual terms per point). What one test can reveal on that base, point by
+residues and residual terms per point; ``refine=True``: modes the peaks of ``|H|`` miss
+are added where the first fit's residual peaks). What one test can reveal on that base, point by
 point (locations are ``Dof`` s):
 
 - ``channel_delay`` at a point (or of every point: the fixed channel): real residues
@@ -47,10 +48,15 @@ SINGLE_LIMITS = (
     "A delay would be absorbed by free complex residues; this fit's residues are real, "
     "so a channel delay shows as a phase linear in frequency. The real residues still "
     "absorb the real part of exp(-j w_r tau) at each mode, so a point's delay is read "
-    "with that point's residues refitted for each trial delay.",
+    "with that point's residues refitted for each trial delay. A phase the real residues "
+    "cannot make is not always a delay (complex modes, a mode missing from the base): a "
+    "delay is scored against a frequency-independent phase of the same element(s) "
+    "where that beats the base, and named only if it is clearly better.",
     "The base model's poles and residues are fitted once on every line; the K-fold over "
     "blocks of lines refits only each effect's parameters and the scales.",
 )
+#: Grid of the constant phase (rad) of a delay's alternative (:func:`_delay_candidate`).
+PHASE_GRID = np.linspace(-np.pi / 2, np.pi / 2, 181)
 #: Grid of the roving sensor's mass (kg) before the parabola refinement.
 MASS_GRID = np.linspace(-0.02, 0.06, 41)
 
@@ -77,15 +83,19 @@ class _SelfModel:
         self.B = design(fit.natural_hz, fit.zeta, w, p)
         self.Bw = realify(self.B * fit.weights[:, None])
 
-    def refit(self, tau: np.ndarray, lines: np.ndarray) -> np.ndarray:
+    def refit(self, tau: np.ndarray, lines: np.ndarray, phase: bool = False) -> np.ndarray:
         """Prediction (n_freq, n_points, n_tau) of each element with delay ``tau`` (s).
 
         ``tau``: (n_tau,) for every element, or (n_points, n_tau) per element. Residues
         and residual terms refitted on ``lines`` to ``Y e^{+jωτ}``, then delayed:
-        ``B x(τ) e^{−jωτ}`` on every line.
+        ``B x(τ) e^{−jωτ}`` on every line. ``phase``: ``tau`` holds constant phases
+        ``φ`` (rad) instead, the rotation ``e^{−jφ}`` on every line.
         """
         tau = np.broadcast_to(tau, (self.Y.shape[1], np.shape(tau)[-1]))
-        rot = np.exp(2j * np.pi * self.freqs[:, None, None] * tau[None])  # (n_freq, n_p, n_tau)
+        if phase:
+            rot = np.broadcast_to(np.exp(1j * tau)[None], (self.freqs.size, *tau.shape))
+        else:
+            rot = np.exp(2j * np.pi * self.freqs[:, None, None] * tau[None])  # (n_freq, n_p, n_tau)
         wt = self.fit.weights[lines, None, None]
         T = self.Y[lines, :, None] * rot[lines] * wt  # (n_l, n_p, n_tau)
         Bw = realify(self.B[lines] * self.fit.weights[lines, None])
@@ -115,7 +125,8 @@ class _SelfSelector(Selector):
         if name != "channel_delay":
             return out
         skip = set(skip) | set(np.flatnonzero(state.tau))
-        return [c for c in out if c.kind != "point"] + [_delay_candidate(self, state, cur_elpd, skip)]
+        joint = [_joint_against_phase(self, c, cur_elpd, P_cur) for c in out if c.kind == "joint_delay"]
+        return joint + [_delay_candidate(self, state, cur_elpd, skip)]
 
     def global_candidate(self, name, state, cur_elpd, P_cur, joint=()):
         """The roving sensor's mass: grid and parabola on the training lines of each fold.
@@ -162,40 +173,44 @@ def _delay_candidate(sel: _SelfSelector, state: State, cur_elpd: np.ndarray, ski
     residues and the delay refitted on its training lines (a local grid around the
     full-data delay); the base's residues are refitted per fold too (delay 0), so both
     sides of the comparison hold the element's residues out.
+
+    A delay is a phase linear in frequency. Its alternative is a phase the real residues
+    cannot make but that is not linear in frequency (complex modes, a mode missing from
+    the base): represented by a frequency-independent phase ``e^{−jφ}`` of the element,
+    fitted the same way (:data:`PHASE_GRID`). The delay is scored against the base or
+    against that alternative, whichever scores higher at the point (the uninjected UFSC
+    row read 69 µs at point 33 from the 650-800 Hz misfit of missing modes alone: every
+    50 Hz band below 650 Hz lost with it).
     """
     cm, b, K = sel.cm, sel.blocks, sel.K
     n_p = sel.Y.shape[1]
 
-    def best(lines, grid):  # grid (n_tau,) or (n_p, n_tau), uniform steps
-        grid = np.broadcast_to(grid, (n_p, np.shape(grid)[-1]))
-        P = cm.refit(grid, lines)  # (n_freq, n_p, n_tau)
-        c = np.sum(np.abs(sel.w[lines, None, None] * (sel.Y[lines, :, None] - P[lines])) ** 2, axis=0)
-        i = np.clip(np.argmin(c, axis=1), 1, grid.shape[1] - 2)
-        cols = np.arange(n_p)
-        y0, y1, y2 = c[cols, i - 1], c[cols, i], c[cols, i + 1]
-        den = y0 - 2 * y1 + y2
-        off = np.where(den > 0, 0.5 * (y0 - y2) / np.where(den > 0, den, 1.0), 0.0)
-        return grid[cols, i] + np.clip(off, -1, 1) * (grid[:, 1] - grid[:, 0])
+    def scored(grid, phase):
+        full = refit_delay(cm, sel.Y, sel.w, sel.all, grid, phase)
+        local = np.arange(-5, 6) * (grid[1] - grid[0])
+        folds = np.empty((K, n_p))
+        P_k = []
+        for k in range(K):
+            tr = b != k
+            folds[k] = refit_delay(cm, sel.Y, sel.w, tr, full[:, None] + local[None], phase)
+            P_k.append(sel.fold_points(cm.refit(folds[k][:, None], tr, phase)[..., 0] * state.g, k))
+        return full, folds, bk.kfold(lambda k: sel.resid(P_k[k]), b)
 
-    full = best(sel.all, DELAY_GRID)
-    h = DELAY_GRID[1] - DELAY_GRID[0]
-    local = np.arange(-5, 6) * h
-    folds = np.empty((K, n_p))
-    base_k, cand_k = [], []
+    base_k = []
     for k in range(K):
-        tr = b != k
-        folds[k] = best(tr, full[:, None] + local[None])  # near each full-data delay
-        P0 = cm.refit(np.zeros(1), tr)[..., 0]
-        P1 = cm.refit(folds[k][:, None], tr)[..., 0]
+        P0 = cm.refit(np.zeros(1), b != k)[..., 0]
         base_k.append(sel.fold_points(P0 * state.g, k))
-        cand_k.append(sel.fold_points(P1 * state.g, k))
     e0 = bk.kfold(lambda k: sel.resid(base_k[k]), b)
-    e1 = bk.kfold(lambda k: sel.resid(cand_k[k]), b)
-    tot = bk.block_sums(e1 - e0, b).sum(axis=0)
+    full, folds, e1 = scored(DELAY_GRID, False)
+    e_ph = scored(PHASE_GRID, True)[2]
+    # per element, the better of the base and the constant-phase alternative
+    use_ph = bk.block_sums(e_ph - e0, b).sum(axis=0) > 0
+    alt = np.where(use_ph[None], e_ph, e0)
+    tot = bk.block_sums(e1 - alt, b).sum(axis=0)
     tot[list(skip)] = -np.inf
     p = int(np.argmax(tot))
     el0, el1 = cur_elpd.copy(), cur_elpd.copy()
-    el0[:, p], el1[:, p] = e0[:, p], e1[:, p]
+    el0[:, p], el1[:, p] = alt[:, p], e1[:, p]
     d, se = bk.compare(el1, el0, b)
     tau = state.tau.copy()
     tau[p] = full[p]
@@ -203,6 +218,56 @@ def _delay_candidate(sel: _SelfSelector, state: State, cur_elpd: np.ndarray, ski
     return Candidate(
         "channel_delay", "point", p, ("value",), full[p : p + 1], folds[:, p : p + 1], el1, st, d, se
     )
+
+
+def _joint_against_phase(
+    sel: _SelfSelector, c: Candidate, cur_elpd: np.ndarray, P_cur: np.ndarray
+) -> Candidate:
+    """The joint delay scored against a common constant phase where that beats the base.
+
+    The phase ``φ`` of every element at once, closed form per fold on the current
+    model's predictions: ``φ = arg Σ w² conj(Y) P`` (the rotation ``e^{−jφ}``), the
+    alternative of :func:`_delay_candidate` for the fixed channel.
+    """
+    b, Y, w = sel.blocks, sel.Y, sel.w
+    P_k = sel.P_in if sel.P_in is not None else [P_cur] * sel.K
+
+    def rot(k):
+        tr = b != k
+        z = np.sum(w[tr, None] ** 2 * np.conj(Y[tr]) * P_k[k][tr])
+        return P_k[k] * np.exp(-1j * np.angle(z))
+
+    e_ph = bk.kfold(lambda k: sel.resid(rot(k)), b)
+    if e_ph.sum() <= cur_elpd.sum():
+        return c
+    d, se = bk.compare(c.elpd, e_ph, b)
+    return replace(c, delta=d, se=se)
+
+
+def refit_delay(
+    cm: _SelfModel,
+    Y: np.ndarray,
+    w: np.ndarray,
+    lines: np.ndarray,
+    grid: np.ndarray,
+    phase: bool = False,
+) -> np.ndarray:
+    """Least-squares delay (s) of every element, its residues refitted with each trial delay.
+
+    ``grid``: (n_tau,) for every element or (n_points, n_tau) per element, uniform steps;
+    the best grid point is refined by a parabola. ``phase``: constant phases (rad)
+    instead of delays (:meth:`_SelfModel.refit`). Returns (n_points,).
+    """
+    n_p = Y.shape[1]
+    grid = np.broadcast_to(grid, (n_p, np.shape(grid)[-1]))
+    P = cm.refit(grid, lines, phase)  # (n_freq, n_p, n_tau)
+    c = np.sum(np.abs(w[lines, None, None] * (Y[lines, :, None] - P[lines])) ** 2, axis=0)
+    i = np.clip(np.argmin(c, axis=1), 1, grid.shape[1] - 2)
+    cols = np.arange(n_p)
+    y0, y1, y2 = c[cols, i - 1], c[cols, i], c[cols, i + 1]
+    den = y0 - 2 * y1 + y2
+    off = np.where(den > 0, 0.5 * (y0 - y2) / np.where(den > 0, den, 1.0), 0.0)
+    return grid[cols, i] + np.clip(off, -1, 1) * (grid[:, 1] - grid[:, 0])
 
 
 def _predict_many(cm: _SelfModel, s: State, m: np.ndarray) -> np.ndarray:
@@ -249,7 +314,7 @@ def criticize_measured(
     keep = _band(band, data.freqs)
     f, Y = data.freqs[keep], Y[keep]
     drive = match(fixed, pts, "the fixed point")
-    fit = fit_modes(Y, f, peaks(Y, f), kind=data.kind, pole_band_hz=6.0, max_nfev=60)
+    fit = fit_modes(Y, f, peaks(Y, f), kind=data.kind, pole_band_hz=6.0, max_nfev=60, refine=True)
     psi_dd = fit.residues[:, pts.index(drive)]
     flip = -1.0 if np.sum(psi_dd < 0) > psi_dd.size / 2 else 1.0  # shapes of a reversed test
     model = mass_normalise(replace(fit, residues=flip * fit.residues), drive, points=pts)
@@ -279,6 +344,9 @@ def criticize_measured(
         "n_accepted": len(acc),
         "negative_driving_residues": int(np.sum(psi_dd < 0)),
         "failed_models": failed,
+        # each point's own delay, its residues refitted (named or not): the baseline an
+        # injected delay adds to (the real records read 10-50 us at most points)
+        "point_delay_s": refit_delay(cm, Y, w, sel.all, DELAY_GRID),
         "notes": notes,
     }
     ext = {"gain_per_point": final.g, "delay_per_point_s": final.tau, "m_sensor": final.q[3]}

@@ -12,6 +12,9 @@ from .model import ModalFit
 
 #: Start and bounds of the damping ratios in :func:`fit_modes`.
 ZETA_START, ZETA_BOUNDS = 0.005, (1e-5, 0.2)
+#: Weighted residual RMS above which a residual peak gets a mode (``refine``): the fit
+#: misses more than half the response there.
+REFINE_MISS = 0.5
 
 
 def _elements(H: object, freqs: object, name: str = "H") -> tuple[np.ndarray, np.ndarray]:
@@ -57,6 +60,7 @@ def fit_modes(
     kind: str = "receptance",
     pole_band_hz: float = 6.0,
     max_nfev: int = 60,
+    refine: bool = False,
 ) -> ModalFit:
     """Shared poles and real residues of a measured row, column or matrix.
 
@@ -89,12 +93,52 @@ def fit_modes(
         Half-width of the band around each initial frequency used for the poles.
     max_nfev : int
         Evaluation budget of the pole least squares.
+    refine : bool
+        One refinement pass (then one refit from the fitted poles and the added starts):
+
+        - a fitted ``f_r`` that left its own pole band (``|f_r − f0| > pole_band_hz``)
+          moved to an unresolved neighbour and left its own peak unexplained: a mode is
+          started at that ``f0`` too;
+        - a mode is started at each peak of the residual's RMS over elements
+          (prominence 0.5 in ``log``, as :func:`peaks`) that lies farther than
+          ``pole_band_hz`` from every fitted mode and where the weighted residual's RMS
+          exceeds ``REFINE_MISS`` (the fit misses more than half the response there).
+
+        Seen on the UFSC hammer row (1-800 Hz): the peak at 642 Hz went to 623 Hz (one
+        mode of a 620/643 Hz pair) and modes near 274, 325, 604, 704 and 762 Hz were not
+        among the peaks of ``|H|``; the misfit they leave at point 33 (650-800 Hz) was
+        read as a 69 µs channel delay of that point.
 
     Returns
     -------
     ModalFit
         ``residues`` shaped ``(n_modes, *H.shape[1:])``.
     """
+    fit = _fit_modes(H, freqs, initial_hz, kind, pole_band_hz, max_nfev)
+    if not refine:
+        return fit
+    f0 = np.asarray(initial_hz, dtype=float)
+    band = float(pole_band_hz)
+    A, f = _elements(H, freqs)
+    B = design(fit.natural_hz, fit.zeta, 2 * np.pi * f, v.KIND_POWER[kind])
+    n = fit.natural_hz.size
+    x = np.concatenate([fit.residues.reshape(n, -1), fit.lower.reshape(1, -1), fit.upper.reshape(1, -1)])
+    R = A - B @ x
+    miss = np.sqrt(np.mean(np.abs(R * fit.weights[:, None]) ** 2, axis=1))  # relative
+    level = np.sqrt(np.mean(np.abs(R) ** 2, axis=1))
+    pk, _ = find_peaks(np.log(np.maximum(level, np.finfo(float).tiny)), prominence=0.5)
+    away = np.min(np.abs(f[pk, None] - fit.natural_hz[None]), axis=1) > band
+    far = pk[away & (miss[pk] > REFINE_MISS)]
+    moved = f0[np.abs(fit.natural_hz - f0) > band]
+    if not (far.size or moved.size):
+        return fit
+    start = np.sort(np.concatenate([fit.natural_hz, moved, f[far]]))
+    start = start[np.concatenate([[True], np.diff(start) > 0.5])]  # distinct starts
+    return _fit_modes(H, freqs, start, kind, pole_band_hz, max_nfev)
+
+
+def _fit_modes(H, freqs, initial_hz, kind, pole_band_hz, max_nfev) -> ModalFit:
+    """:func:`fit_modes` without ``refine`` (same arguments)."""
     A, f = _elements(H, freqs)
     p = v.KIND_POWER[v.choice("kind", kind, v.KINDS)]
     f0 = v.numeric_array(initial_hz, "initial_hz", ndim=1, real=True)

@@ -124,6 +124,51 @@ def clear(d: float, se: float) -> bool:
     return d > max(N_SE * se, ELPD_FLOOR)
 
 
+def records_t(gain: np.ndarray) -> tuple[float, float]:
+    """Student-t statistic of per-record ΔELPDs and its threshold (the false calls of 4 SE).
+
+    Parameters
+    ----------
+    gain : ndarray, shape (n_records,)
+        ΔELPD of each record (one FRF element of a roving test: its own measurement),
+        summed over its lines.
+
+    Returns
+    -------
+    t, t_crit : float
+        ``mean / (sd / √n)`` and the one-sided Student-t quantile (n − 1 degrees of
+        freedom) of the tail of ``N_SE`` normal standard errors (3.2e-5): the same false
+        call rate as :func:`clear` (``t_crit`` 6.24 for 12 records, 4.67 for 30).
+    """
+    from scipy.stats import norm
+    from scipy.stats import t as student_t
+
+    g = np.asarray(gain, dtype=float)
+    n = g.size
+    if n < 3:
+        return float("nan"), float("inf")
+    sd = g.std(ddof=1)
+    t = g.mean() / (sd / np.sqrt(n)) if sd > 0 else float(np.sign(g.mean())) * np.inf
+    return float(t), float(student_t.isf(norm.sf(N_SE), n - 1))
+
+
+def clear_by_records(gain: np.ndarray) -> bool:
+    """Whether an effect repeated in every record is clear (the second rule of a roving test).
+
+    The units of a roving-sensor or roving-hammer test are its records. A global effect
+    of the records' processing (an exponential window applied to every record) gains
+    in few blocks of lines (the resonances) but in every record: the SE over block ×
+    element cells, dominated by those few blocks, stays near the gain itself (the
+    UFSC column with a tau = 0.48 s window injected: ΔELPD 88 ± 34, 2.6 SE), while its
+    12 records all gain (t = 6.8; the uninjected records' window candidate: 0 of 12,
+    t = −5.7). Clear when ``Σ gain > ELPD_FLOOR`` and the records' t exceeds the
+    threshold of :func:`records_t` (the false-call rate of the 4-SE rule).
+    """
+    g = np.asarray(gain, dtype=float)
+    t, t_crit = records_t(g)
+    return bool(g.sum() > ELPD_FLOOR and t > t_crit)
+
+
 def block_elpd(R: np.ndarray) -> np.ndarray:
     """Leave-one-block-out ELPD of each block under complex Gaussian residuals.
 

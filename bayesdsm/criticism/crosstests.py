@@ -21,7 +21,7 @@ from ..io import Dof, FRFData
 from ..modal import fit_modes, hanning_table, mass_normalise, peaks
 from . import blocks as bk
 from .critique import Critique, Finding
-from .modal_effects import CrossModel, State, point_delay, point_gain
+from .modal_effects import CrossModel, State, fit_global, point_delay, point_gain
 from .selection import Candidate, Selector
 
 #: Effects ``compare_tests`` considers.
@@ -208,6 +208,51 @@ def _pareto(sel: Selector, c: Candidate, cov: np.ndarray, gen) -> float:
         return float("nan")
 
 
+def exact_folds(sel: Selector, acc: list[Candidate], final: State) -> list[Candidate]:
+    """Accepted global effects with folds refitted exactly, when a truncation is among them.
+
+    The folds of a global candidate are one Gauss-Newton step from the full-data optimum
+    (:func:`~bayesdsm.criticism.modal_effects.linearised_folds`). The cost in a record
+    length ``T`` is a comb (its valleys about ``1/(4 f_max)`` wide), so a fold's optimum
+    moves much farther than one step says: on the UFSC column with a 0.3635 s truncation
+    injected, the jackknife's 90 % interval of ``T`` is ±10 µs from the candidate's folds,
+    ±25 µs from the final joint model's linearised folds and ±236 µs from exact refits
+    (the injected value 35 µs from the estimate). With a truncation accepted, every
+    accepted global parameter is therefore refitted jointly without each block (nonlinear
+    least squares from the final state, the block's lines given zero weight), and those
+    folds give the intervals. Costs about 1 s per block (60 s for 58 blocks, 12 points).
+    """
+    glob = [c for c in acc if c.kind == "global"]
+    if not any(c.effect == "leakage" for c in glob):
+        return acc
+    names = tuple(dict.fromkeys(n for c in glob for n in c.names))
+    s2 = bk.scales(sel.resid(sel.cm.predict(final)), sel.all)
+    W = sel.w[:, None] / np.sqrt(s2)
+    folds = np.empty((sel.K, len(names)))
+    for k in range(sel.K):
+        Wk = np.where((sel.blocks == k)[:, None], 0.0, W)
+        folds[k] = fit_global(sel.cm, sel.Y, Wk, final, names)[0]
+    full = final.values(names)
+    out = []
+    for c in acc:
+        if c.kind == "global":
+            ix = [names.index(n) for n in c.names]
+            c = replace(c, full=full[ix], folds=folds[:, ix])
+        out.append(c)
+    return out
+
+
+def _named_by(sel: Selector, acc: list[Candidate]) -> list[str]:
+    """Which rule accepted each cause: the 4-SE rule over cells, or the per-record rule."""
+    out = []
+    for c in acc:
+        rec = sel.named_by.get((c.effect, round(c.delta, 9)))
+        out.append(
+            "4 SE" if rec is None else f"records ({rec[0]} of {rec[1]} gain, t above the 4-SE tail)"
+        )
+    return out
+
+
 def cross_model(
     reference: FRFData, other: FRFData, *, band: tuple | None = None, settings: Mapping | None = None
 ) -> tuple[CrossModel, np.ndarray, np.ndarray, dict]:
@@ -354,6 +399,7 @@ def compare_tests(
     sel = Selector(cm, Y, w, n_bl, names)
     state0 = info["state"]
     acc, rest, final, base_elpd, cur_elpd, failed = sel.run(state0, n_causes)
+    acc = exact_folds(sel, acc, final)
     fds = findings(sel, acc, pts_o, fix_o, gen, final) + findings(sel, rest, pts_o, fix_o, gen)
     na = len(acc)
     notes = [
@@ -371,6 +417,7 @@ def compare_tests(
         "misfit_base": float(np.linalg.norm(sel.resid(P0)) / np.linalg.norm(w[:, None] * Y)),
         "misfit_final": float(np.linalg.norm(sel.resid(P1)) / np.linalg.norm(w[:, None] * Y)),
         "n_accepted": na,
+        "named_by": _named_by(sel, acc),
         "failed_models": failed,
         "notes": notes,
         # each point's own mismatch on the final model (closed form; 1 and 0 where the

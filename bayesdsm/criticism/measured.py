@@ -30,7 +30,7 @@ from ..modal import fit_modes, mass_normalise, peaks
 from ..modal._basis import design, jw_power, realify
 from . import blocks as bk
 from .critique import Critique
-from .crosstests import _band, _vector, effects_arg, findings, match
+from .crosstests import _band, _named_by, _vector, effects_arg, findings, match
 from .modal_effects import DELAY_GRID, State
 from .selection import Candidate, Selector
 
@@ -342,6 +342,7 @@ def criticize_measured(
             np.linalg.norm(sel.resid(cm.predict(final))) / np.linalg.norm(w[:, None] * Y)
         ),
         "n_accepted": len(acc),
+        "named_by": _named_by(sel, acc),
         "negative_driving_residues": int(np.sum(psi_dd < 0)),
         "failed_models": failed,
         # each point's own delay, its residues refitted (named or not): the baseline an

@@ -31,11 +31,13 @@ def markdown(c) -> str:
     else:
         lines.append("**Causes, in the order accepted:**")
         lines.append("")
-        for i, fd in enumerate(c.findings[: ch["n_accepted"]], 1):
+        rules = ch.get("named_by") or ["4 SE"] * ch["n_accepted"]
+        for i, (fd, rule) in enumerate(zip(c.findings[: ch["n_accepted"]], rules, strict=True), 1):
             est = ", ".join(f"{k} = {_fmt(v)}" for k, v in fd.estimate.items())
+            by = "" if rule == "4 SE" else f"; named by the per-record rule: {rule}"
             lines.append(
                 f"{i}. {fd.effect} at {_loc(fd.location)}: {est} "
-                f"(ΔELPD = {fd.delta_elpd:.1f} ± {fd.delta_elpd_se:.1f} over the model before it)"
+                f"(ΔELPD = {fd.delta_elpd:.1f} ± {fd.delta_elpd_se:.1f} over the model before it{by})"
             )
     lines += [
         "",
@@ -76,6 +78,14 @@ def markdown(c) -> str:
     lines += ["", "## Base model", ""]
     lines += [f"- {t}" for t in ch.get("notes", [])]
     lines += [f"- model not fitted: {t}" for t in ch.get("failed_models", [])]
+    lines += [
+        "",
+        f"Naming rules: ΔELPD > max({N_SE:g} SE, {ELPD_FLOOR:g}) with the SE over block × "
+        "element cells; or, for an effect of every element, its ΔELPD per element (each a "
+        "record of the roving test) with a t statistic above the Student-t quantile of the "
+        f"same one-sided tail as {N_SE:g} SE (an effect repeated in every record but "
+        "concentrated in a few resonance blocks).",
+    ]
     lines += ["", "## What one test cannot separate (and what a second test adds)", ""]
     lines += [f"- {t}" for t in c.limits]
     lines.append("")

@@ -21,7 +21,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from . import blocks as bk
-from .compare import clear
+from .compare import clear, clear_by_records
 from .modal_effects import (
     BOUNDS,
     GLOBAL,
@@ -82,6 +82,9 @@ class Selector:
         #: whether accepted global effects are refitted in each fold (False: the model
         #: has no joint least-squares fit, its accepted parameters stay at their values)
         self.refit_joint = True
+        #: (effect, ΔELPD) -> (records that gain, records) of the candidates clear only by
+        #: the per-record rule
+        self.named_by: dict = {}
 
     def fold_points(self, P: np.ndarray, k: int) -> np.ndarray:
         """``P`` with the accepted point gains and delays refitted without block ``k``."""
@@ -244,6 +247,20 @@ class Selector:
                 state = replace(state, g=g)
         return state
 
+    def is_clear(self, c: Candidate, cur_elpd: np.ndarray) -> bool:
+        """The 4-SE rule over cells, or for a global effect the per-record rule.
+
+        :func:`bayesdsm.criticism.compare.clear_by_records` on the ΔELPD of each element
+        (a record of the roving test); which rule named a cause: :attr:`named_by`.
+        """
+        if clear(c.delta, c.se):
+            return True
+        gain = (c.elpd - cur_elpd).sum(axis=0)
+        if c.kind == "global" and clear_by_records(gain):
+            self.named_by[(c.effect, round(c.delta, 9))] = (gain > 0).sum(), gain.size
+            return True
+        return False
+
     # ----------------------------------------------------------------- the loop
     def run(self, state: State, max_causes: int):
         """Accepted candidates (in order), the last round's others, the final state, notes."""
@@ -270,7 +287,7 @@ class Selector:
             ok = [c for c in cands if np.isfinite(c.delta) and np.isfinite(c.se)]
             failed += [f"{c.effect}: non-finite ΔELPD (a fit failed)" for c in cands if c not in ok]
             ok.sort(key=lambda c: -c.delta)
-            good = [c for c in ok if clear(c.delta, c.se)]
+            good = [c for c in ok if self.is_clear(c, cur_elpd)]
             two: list[Candidate] = []
             if not good and self.refit_joint and len(accepted) + 2 <= max_causes:
                 try:

@@ -344,14 +344,17 @@ def truth(null, kind, point, value, nodes):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="measured (these 12 seeded cases, 12-point subset, seed 0): named 9/12, "
-    "covered 7/12. Gains, polarities, delays 6/6 named and covered. Windows: tau 0.33 s "
-    "named and covered (decay 4.98 [2.58, 7.38] /s, truth 2.92); tau 0.48 s not named "
-    "(ΔELPD 88 ± 34, 2.6 SE; 1.74 [0.06, 3.42] covers 1.97). Roving mass 11.5 g and 26 g "
-    "not named (ΔELPD 22 ± 35 and 382 ± 174; 5.3 [-2.3, 12.8] g and 20.4 [13.6, 27.3] g "
-    "cover 7.6 and 22.3 g). Truncations 0.2005 s and 0.3635 s named (as a pair with the "
-    "attachment, and alone) but not covered: 0.20160 [0.20158, 0.20162] and 0.363506 "
-    "[0.363496, 0.363517]: the jackknife of one valley of the comb in T",
+    reason="measured (these 12 seeded cases, 12-point subset, seed 0): named 10/12, "
+    "covered 9/12. Gains, polarities, delays 6/6 named and covered. Windows 2/2 named and "
+    "covered: tau 0.33 s (decay 4.98 [2.58, 7.38] /s, truth 2.92) and tau 0.48 s by the "
+    "per-record rule (ΔELPD 88 ± 34 is 2.6 SE, but all 12 records gain; 1.75 [0.07, 3.43] "
+    "covers 1.97). Roving mass not named: 11.5 g (ΔELPD 18 ± 33; 4.4 [-3.5, 12.3] g "
+    "covers 7.6 g and 0: below what these 12 records resolve) and 26 g (382 ± 174, 2.2 "
+    "SE; two thirds of it in one block, 8 of 12 records gain; 20.4 [13.6, 27.3] g covers "
+    "22.3 g). Truncations 2/2 named; 0.3635 s covered by the exact per-fold refits "
+    "(0.363506 [0.363270, 0.363743]); 0.2005 s not: 0.201598 [0.201333, 0.201864], "
+    "accepted before the attachment, which ends 1.7 % softer than the injection's state "
+    "(T alone at that state: 0.200519)",
 )
 def test_seeded_injections_named_and_covered(small, null_small):
     """Every injection named at its point; the 90 % interval covers it in ≥ 80 % of cases.

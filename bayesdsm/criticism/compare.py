@@ -7,7 +7,10 @@ and the absolute floor of 4 follows Sivula, Magnusson & Vehtari (2022, "Uncertai
 Bayesian leave-one-out cross-validation based model comparison"): below |ΔELPD| ≈ 4 the
 normal approximation of the difference is unreliable and its SE is underestimated.
 Two models are tied when their own pointwise difference fails the same test; a tie
-between a model and a simpler one it nests goes to the simpler one.
+between a model and a simpler one it nests goes to the simpler one. For the records of
+a roving test (``compare_tests``, ``criticize`` of a measured row or column) an effect
+of every record is also clear by :func:`clear_by_records`: its per-record gains' t
+statistic above the Student-t quantile of the same tail.
 
 Units of the comparison: blocks of ``BLOCK_LINES`` adjacent lines, not single lines. A
 Hann window correlates the errors of lines up to two apart (and a smooth model error
@@ -20,6 +23,7 @@ finite, the comparison is recomputed by exact K-fold over the same blocks
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import numpy as np
@@ -140,16 +144,21 @@ def records_t(gain: np.ndarray) -> tuple[float, float]:
         freedom) of the tail of ``N_SE`` normal standard errors (3.2e-5): the same false
         call rate as :func:`clear` (``t_crit`` 6.24 for 12 records, 4.67 for 30).
     """
-    from scipy.stats import norm
-    from scipy.stats import t as student_t
-
     g = np.asarray(gain, dtype=float)
     n = g.size
     if n < 3:
         return float("nan"), float("inf")
     sd = g.std(ddof=1)
     t = g.mean() / (sd / np.sqrt(n)) if sd > 0 else float(np.sign(g.mean())) * np.inf
-    return float(t), float(student_t.isf(norm.sf(N_SE), n - 1))
+    return float(t), _t_crit(n - 1)
+
+
+@functools.lru_cache(maxsize=64)
+def _t_crit(dof: int) -> float:
+    from scipy.stats import norm
+    from scipy.stats import t as student_t
+
+    return float(student_t.isf(norm.sf(N_SE), dof))
 
 
 def clear_by_records(gain: np.ndarray) -> bool:

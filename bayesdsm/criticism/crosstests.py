@@ -362,6 +362,8 @@ def compare_tests(
         ``checks["causes"]``: every accepted ``(effect, location)`` in order; ``findings``:
         the accepted ones (ΔELPD over the model before each), then the candidates of the
         last round (ΔELPD over the final model); locations are ``Dof`` s of ``other``;
+        ``checks["named_by"]``: the rule that accepted each cause (``"4 SE"`` or the
+        per-record rule);
         ``checks["point_gain"]``, ``checks["point_delay_s"]`` (n_points,): the least-squares
         gain and delay of every element of ``other`` on the final model (each point's own
         mismatch, named or not);
@@ -373,7 +375,11 @@ def compare_tests(
     -----
     Model, likelihood and scores: :mod:`bayesdsm.criticism.modal_effects`,
     :mod:`bayesdsm.criticism.blocks`. An effect is accepted when its ΔELPD over the
-    current model exceeds ``max(4 SE, 4)``. Both sides of a comparison are held out:
+    current model exceeds ``max(4 SE, 4)``, or, for an effect of every element (a
+    window, a sensor mass, a truncation, ...), when the ΔELPD of each element (a record
+    of the roving test) has a t statistic above the Student-t quantile of the same
+    one-sided tail (:func:`bayesdsm.criticism.compare.clear_by_records`:
+    ``checks["named_by"]``). Both sides of a comparison are held out:
     the accepted global effects' parameters are refitted with the candidate's in every
     fold, and refitted without it for the current model (a point effect is scored with
     the global parameters at their full-data values on both sides). When no single

@@ -303,7 +303,9 @@ def criticize_measured(
     -------
     Critique
         As :func:`bayesdsm.compare_tests` returns; ``base`` is the
-        :class:`bayesdsm.modal.ModalFit`.
+        :class:`bayesdsm.modal.ModalFit`; ``checks["point_delay_s"]`` (n_points,): each
+        element's own delay (s) with its residues refitted (:func:`refit_delay`, named
+        or not), the baseline an injected delay adds to.
     """
     Y, pts, fixed, shape = _vector(data, "H")
     allowed = SINGLE_EFFECTS if shape == "column" else ("channel_delay",)

@@ -174,6 +174,12 @@ def test_injected_channel_effect_is_named_at_its_point(small, kind, point, value
 
 
 @pytest.fixture(scope="module")
+def row_null(small):
+    """criticize of the uninjected 12-point hammer row."""
+    return bd.criticize(small[0], seed=0)
+
+
+@pytest.fixture(scope="module")
 def row_delay19(small):
     """criticize of the 12-point hammer row with a 0.4 ms delay injected at point 19."""
     row, _, nodes, _ = small
@@ -205,16 +211,31 @@ def test_criticize_row_dispatch_names_a_delay_at_its_point(row_delay19):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="measured: the 0.4 ms delay at 19:+Z is named (ΔELPD 1666 ± 175) at 445 µs, "
-    "90 % interval from 434 µs up: biased by +11 % (the shared poles and the other "
-    "points are fitted with the delayed element in the base; only its residues are "
-    "refitted)",
-)
-def test_criticize_row_delay_interval_covers_it(row_delay19):
+def test_criticize_row_delay_interval_covers_it(row_delay19, row_null):
+    """The 90 % interval covers the injected 0.4 ms plus the point's own delay.
+
+    The convention of the seeded set (:func:`truth`): an injection adds to what the real
+    record already reads. Point 19 of the uninjected row reads about 47 µs by the same
+    estimator (residues refitted; not named: a phase misfit, not a linear phase), and the
+    injected row read 445 µs: the previous reading of a +11 % bias from the pole fit was
+    wrong (the poles fitted without element 19, or with it de-delayed, give 447-448 µs).
+    """
+    own = row_null.checks["point_delay_s"][SMALL.index(19)]
     lo, hi = _delay19(row_delay19).interval["delay_s"]
-    assert lo <= 4e-4 <= hi
+    assert lo <= 4e-4 + own <= hi
+
+
+@pytest.mark.slow
+def test_criticize_uninjected_row_names_no_delay(row_null):
+    """The uninjected row: no channel delay (issue 13: only the known real causes).
+
+    The 69 µs read at point 33 before came from 650-800 Hz alone (every 50 Hz band below
+    lost with it), where the base missed modes (the 642 Hz peak fitted at 623 Hz; 704 and
+    762 Hz not among the peaks of |H|): ``fit_modes(refine=True)`` and the delay's
+    constant-phase alternative (``measured._delay_candidate``).
+    """
+    assert row_null.checks["model"] == "modal"
+    assert not any(e == "channel_delay" for e, _ in row_null.checks["causes"])
 
 
 def test_bad_inputs_raise_before_work(small):
@@ -323,14 +344,17 @@ def truth(null, kind, point, value, nodes):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="measured (these 12 seeded cases, 12-point subset, seed 0): named 9/12, "
-    "covered 7/12. Gains, polarities, delays 6/6 named and covered. Windows: tau 0.33 s "
-    "named and covered (decay 4.98 [2.58, 7.38] /s, truth 2.92); tau 0.48 s not named "
-    "(ΔELPD 88 ± 34, 2.6 SE; 1.74 [0.06, 3.42] covers 1.97). Roving mass 11.5 g and 26 g "
-    "not named (ΔELPD 22 ± 35 and 382 ± 174; 5.3 [-2.3, 12.8] g and 20.4 [13.6, 27.3] g "
-    "cover 7.6 and 22.3 g). Truncations 0.2005 s and 0.3635 s named (as a pair with the "
-    "attachment, and alone) but not covered: 0.20160 [0.20158, 0.20162] and 0.363506 "
-    "[0.363496, 0.363517]: the jackknife of one valley of the comb in T",
+    reason="measured (these 12 seeded cases, 12-point subset, seed 0): named 10/12, "
+    "covered 9/12. Gains, polarities, delays 6/6 named and covered. Windows 2/2 named and "
+    "covered: tau 0.33 s (decay 4.98 [2.58, 7.38] /s, truth 2.92) and tau 0.48 s by the "
+    "per-record rule (ΔELPD 88 ± 34 is 2.6 SE, but all 12 records gain; 1.75 [0.07, 3.43] "
+    "covers 1.97). Roving mass not named: 11.5 g (ΔELPD 18 ± 33; 4.4 [-3.5, 12.3] g "
+    "covers 7.6 g and 0: below what these 12 records resolve) and 26 g (382 ± 174, 2.2 "
+    "SE; two thirds of it in one block, 8 of 12 records gain; 20.4 [13.6, 27.3] g covers "
+    "22.3 g). Truncations 2/2 named; 0.3635 s covered by the exact per-fold refits "
+    "(0.363506 [0.363270, 0.363743]); 0.2005 s not: 0.201598 [0.201333, 0.201864], "
+    "accepted before the attachment, which ends 1.7 % softer than the injection's state "
+    "(T alone at that state: 0.200519)",
 )
 def test_seeded_injections_named_and_covered(small, null_small):
     """Every injection named at its point; the 90 % interval covers it in ≥ 80 % of cases.

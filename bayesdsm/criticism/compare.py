@@ -7,7 +7,10 @@ and the absolute floor of 4 follows Sivula, Magnusson & Vehtari (2022, "Uncertai
 Bayesian leave-one-out cross-validation based model comparison"): below |ΔELPD| ≈ 4 the
 normal approximation of the difference is unreliable and its SE is underestimated.
 Two models are tied when their own pointwise difference fails the same test; a tie
-between a model and a simpler one it nests goes to the simpler one.
+between a model and a simpler one it nests goes to the simpler one. For the records of
+a roving test (``compare_tests``, ``criticize`` of a measured row or column) an effect
+of every record is also clear by :func:`clear_by_records`: its per-record gains' t
+statistic above the Student-t quantile of the same tail.
 
 Units of the comparison: blocks of ``BLOCK_LINES`` adjacent lines, not single lines. A
 Hann window correlates the errors of lines up to two apart (and a smooth model error
@@ -20,6 +23,7 @@ finite, the comparison is recomputed by exact K-fold over the same blocks
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import numpy as np
@@ -122,6 +126,56 @@ def delta(elpd_a: np.ndarray, elpd_b: np.ndarray) -> tuple[float, float]:
 def clear(d: float, se: float) -> bool:
     """Whether a difference ``d ± se`` is clear by the rule of this module."""
     return d > max(N_SE * se, ELPD_FLOOR)
+
+
+def records_t(gain: np.ndarray) -> tuple[float, float]:
+    """Student-t statistic of per-record ΔELPDs and its threshold (the false calls of 4 SE).
+
+    Parameters
+    ----------
+    gain : ndarray, shape (n_records,)
+        ΔELPD of each record (one FRF element of a roving test: its own measurement),
+        summed over its lines.
+
+    Returns
+    -------
+    t, t_crit : float
+        ``mean / (sd / √n)`` and the one-sided Student-t quantile (n − 1 degrees of
+        freedom) of the tail of ``N_SE`` normal standard errors (3.2e-5): the same false
+        call rate as :func:`clear` (``t_crit`` 6.24 for 12 records, 4.67 for 30).
+    """
+    g = np.asarray(gain, dtype=float)
+    n = g.size
+    if n < 3:
+        return float("nan"), float("inf")
+    sd = g.std(ddof=1)
+    t = g.mean() / (sd / np.sqrt(n)) if sd > 0 else float(np.sign(g.mean())) * np.inf
+    return float(t), _t_crit(n - 1)
+
+
+@functools.lru_cache(maxsize=64)
+def _t_crit(dof: int) -> float:
+    from scipy.stats import norm
+    from scipy.stats import t as student_t
+
+    return float(student_t.isf(norm.sf(N_SE), dof))
+
+
+def clear_by_records(gain: np.ndarray) -> bool:
+    """Whether an effect repeated in every record is clear (the second rule of a roving test).
+
+    The units of a roving-sensor or roving-hammer test are its records. A global effect
+    of the records' processing (an exponential window applied to every record) gains
+    in few blocks of lines (the resonances) but in every record: the SE over block ×
+    element cells, dominated by those few blocks, stays near the gain itself (the
+    UFSC column with a tau = 0.48 s window injected: ΔELPD 88 ± 34, 2.6 SE), while its
+    12 records all gain (t = 6.8; the uninjected records' window candidate: 0 of 12,
+    t = −5.7). Clear when ``Σ gain > ELPD_FLOOR`` and the records' t exceeds the
+    threshold of :func:`records_t` (the false-call rate of the 4-SE rule).
+    """
+    g = np.asarray(gain, dtype=float)
+    t, t_crit = records_t(g)
+    return bool(g.sum() > ELPD_FLOOR and t > t_crit)
 
 
 def block_elpd(R: np.ndarray) -> np.ndarray:

@@ -24,9 +24,11 @@ Frobenius error) of:
   repetitions of the same test with other seeds (new forces and noise, so leakage is
   included), so that its error covariance ``conj(G_xx⁻¹) ⊗ G_vv / d``
   (``estimate_likelihood.error_covariance``: correlated along a row *and* between
-  rows) is the expected one; the data ``H`` are the dataset's. Impact (no leakage,
-  independent sensor noise): ``identify(H, f, noise=σ)`` with σ the RMS error of H about
-  the truth (``testsim.true_frf``) over the repetitions. ``oracle_kind`` says which.
+  rows) is the expected one; the data ``H`` are the dataset's. Impact: the same, over
+  ``N_REPEAT`` further noise realisations of the dataset's own test (its hits; the
+  errors are the sensor noise's), so that the likelihood is the estimate's (the exponential window
+  and the lines' correlation it causes, ``estimate_likelihood.LineCorrelation``).
+  ``oracle_kind`` says which.
   The oracle's covariance is taken as known (the Gaussian likelihood, as ``identify``
   uses for an estimate today; ``known_covariance`` keeps it so if the matrix-t of an
   estimated noise spectrum is enabled).
@@ -34,7 +36,8 @@ Frobenius error) of:
 For impact tests the data are the exponentially windowed FRF (every pole moved by
 ``−1/τ``); the known window is removed as a user would: receptance
 ``H_acc/(jω + 1/τ)²`` and ``C = C_w − 2M/τ`` on every draw (and on the DSM fit),
-except for ``estimate``, whose posterior is of the structure's C already.
+except for ``estimate`` and ``oracle``, whose posteriors are of the structure's C
+already.
 
 ``laplace=True`` (``--laplace``) replaces the sampler by the Laplace approximation at
 each method's mode (the mode and covariance root ``identify`` starts its walkers from;
@@ -226,12 +229,10 @@ def run_dataset(
     to_rec = 1.0 / (2j * np.pi * f + a)[:, None, None] ** 2  # accelerance -> receptance
     H = est.H[sel] * to_rec
     H_true = true_frf(system, est)[sel] * to_rec
-    if cfg["test"] == "impact":
-        reps = _acquire(system, cfg, cfg["seed"] + 1, realisations=n_repeat)
+    if cfg["test"] == "impact":  # the dataset's own hits, other noise (the first is est)
+        reps = _acquire(system, cfg, cfg["seed"], realisations=n_repeat + 1)[1:]
     else:
         reps = [_acquire(system, cfg, cfg["seed"] + 1 + r) for r in range(n_repeat)]
-    err = np.stack([r.H[sel] * to_rec for r in reps]) - H_true
-    sigma = np.sqrt(np.mean(np.abs(err) ** 2, axis=0))
     t_sim = time.perf_counter() - t0
     C_true = system.C
     iu = np.triu_indices(system.n)
@@ -242,7 +243,7 @@ def run_dataset(
     seed = np.random.SeedSequence([2027, i, 1])
     seeds = [np.random.default_rng(s) for s in seed.spawn(3)]
     impact = cfg["test"] == "impact"
-    out["oracle_kind"] = "diagonal RMS std" if impact else "expected error covariance"
+    out["oracle_kind"] = "expected error covariance" + (" (noise realisations)" if impact else "")
 
     def fit(data, freqs=None, noise=None, g=None, known=False):
         if laplace:
@@ -256,18 +257,13 @@ def run_dataset(
             "noise_model": str(getattr(res, "noise_model", "relative")),
         }
 
-    calls = [("none", lambda g: fit(H, f, None, g))]
-    if impact:  # identify(estimate) reads the exponential window from the estimate
-        calls += [
-            ("oracle", lambda g: fit(H, f, sigma, g)),
-            ("estimate", lambda g: fit(est.select(sel), g=g)),
-        ]
-    else:
-        expected = expected_estimate(est, reps).select(sel)
-        calls += [
-            ("oracle", lambda g: fit(expected, g=g, known=True)),
-            ("estimate", lambda g: fit(est.select(sel), g=g)),
-        ]
+    # identify(estimate) reads an impact test's exponential window from the estimate
+    expected = expected_estimate(est, reps).select(sel)
+    calls = [
+        ("none", lambda g: fit(H, f, None, g)),
+        ("oracle", lambda g: fit(expected, g=g, known=True)),
+        ("estimate", lambda g: fit(est.select(sel), g=g)),
+    ]
     for name, call in calls:
         g = seeds[METHODS.index(name) - 1]
         t1 = time.perf_counter()
@@ -275,7 +271,7 @@ def run_dataset(
             warnings.simplefilter("always")
             res = call(g)
         draws = res["C"]
-        if a and name != "estimate":  # the windowed structure's C, the window removed here
+        if a and name == "none":  # the windowed structure's C, the window removed here
             draws = draws - 2 * a * res["M"]
         lo, hi = np.quantile(draws, [0.05, 0.95], axis=0)
         thin = draws[np.linspace(0, draws.shape[0] - 1, N_RANK).astype(int)]

@@ -69,6 +69,8 @@ on) and its prior as the non-informative one; overlapped segments enter through
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .._linalg import inv
@@ -87,6 +89,7 @@ __all__ = [
     "line_step",
     "bias_kernel",
     "hann_pole_factors",
+    "LineCorrelation",
     "from_measurement",
     "check_estimate",
     "t_mode",
@@ -146,7 +149,15 @@ def line_correlation(
 
     ``ρ_k = c_k^{(y)} conj(c_k^{(x)})``, ``c_k = Σ w_n² e^{−j2πkn/N} / Σ w_n²`` of the
     response and force windows. Returns an array of the shape of ``lags``.
+
+    An exponential response window marks a transient (impact) test: the force is a
+    pulse, deterministic with a spectrum smooth over the lines, so only the response
+    noise's window correlates the errors, ``ρ_k = c_k^{(y)}`` (:class:`LineCorrelation`).
     """
+    if _exponential(window_response):
+        w2 = win.window(window_response, nperseg, fs) ** 2
+        lag = np.asarray(lags, dtype=float)
+        return (_dtft(w2, lag.ravel()) / w2.sum()).reshape(lag.shape)
     out = []
     for spec in (window_response, window_force):
         w2 = win.window(spec, nperseg, fs) ** 2
@@ -159,9 +170,13 @@ def line_step(est, rho_max: float = LINE_RHO_MAX) -> int:
 
     Unrecorded windows (``None``) are taken as uncorrelated lines (step 1). Lines
     already ``b`` DFT bins apart (an estimate kept on every ``b``-th line) are lags
-    ``b, 2b, …`` of the window's correlation.
+    ``b, 2b, …`` of the window's correlation. An exponential response window: 1, the
+    lines' correlation is modelled instead (:class:`LineCorrelation`; thinning would
+    need lags of ``≈ 6T/τ`` bins, far wider than a windowed resonance).
     """
     if None in (est.window_force, est.window_response, est.nperseg, est.fs):
+        return 1
+    if _exponential(est.window_response):
         return 1
     bins = 1
     if est.freqs.size > 1:
@@ -176,14 +191,75 @@ def line_step(est, rho_max: float = LINE_RHO_MAX) -> int:
     return int(lags[-1])
 
 
-def bias_kernel(est) -> tuple[np.ndarray, np.ndarray, float] | None:
-    """``(nu, weights, T)`` of an estimate with the Hann window on both channels, else None.
+def bias_kernel(est) -> tuple[np.ndarray, np.ndarray, float] | LineCorrelation | None:
+    """The window model of an estimate: the Hann bias kernel, the impact lines' correlation, or None.
 
-    :func:`window_kernel` and the record length ``T = nperseg/fs`` (s).
+    Hann on both channels: ``(nu, weights, T)``, :func:`window_kernel` and the record
+    length ``T = nperseg/fs`` (s). An exponential response window (an impact test, with
+    ``fs`` and ``nperseg`` recorded): its :class:`LineCorrelation`. Else ``None``.
     """
-    if est.window_force != "hann" or est.window_response != "hann" or est.nperseg is None:
+    if est.nperseg is None or est.fs is None:
+        return None
+    if _exponential(est.window_response):
+        return LineCorrelation(est.window_response, int(est.nperseg), float(est.fs))
+    if est.window_force != "hann" or est.window_response != "hann":
         return None
     return (*window_kernel("hann", est.nperseg, est.fs), est.nperseg / est.fs)
+
+
+def _exponential(spec: object) -> bool:
+    return spec is not None and win.parse(spec)[0] == "exponential"
+
+
+#: Floor on the eigenvalues of the lines' correlation matrix (relative to its largest).
+LINE_FLOOR = 1e-6
+
+
+@dataclass(frozen=True)
+class LineCorrelation:
+    """Correlation between the lines of an impact test's H1 errors, from its response window.
+
+    The errors of a transient test are the DFT of the windowed response noise over the
+    (deterministic) force spectrum: for white noise, lines ``k`` apart correlate by
+    ``ρ_k = Σ w_n² e^{−j2πkn/N} / Σ w_n²`` (:func:`line_correlation`). For
+    ``w = e^{−t/τ}``, ``ρ_k ≈ 1/(1 + jπkτ/T)``: with :func:`bayesdsm.testsim.acquire`'s
+    default ``τ = T/5``, ``|ρ_k|`` = 0.85, 0.37 and 0.19 at 1, 4 and 8 lines; measured
+    on the realistic suite's impact tests (24 realisations, lines 4 apart): 0.36–0.47.
+    Treated as independent, such lines made the 90 % intervals of C cover 0.49–0.71
+    (three datasets, 12 realisations each, the true per-line std given), against
+    0.85–0.97 on lines 32 apart. The force's phase ``e^{−jωt_hit}`` across lines is
+    neglected (``t_hit ≪ T``).
+
+    Parameters
+    ----------
+    window : window spec
+        The response window, ``("exponential", τ)``.
+    nperseg : int
+        Samples per record.
+    fs : float
+        Sampling rate (Hz).
+    """
+
+    window: object
+    nperseg: int
+    fs: float
+
+    def matrix(self, freqs: np.ndarray) -> np.ndarray:
+        """The Hermitian correlation ``R_kl = ρ_{b_k − b_l}`` of lines ``freqs`` (Hz): (F, F).
+
+        ``b = f·nperseg/fs`` the lines' DFT bins; eigenvalues floored at
+        :data:`LINE_FLOOR` of the largest.
+        """
+        b = np.rint(np.asarray(freqs, dtype=float) * self.nperseg / self.fs).astype(int)
+        lags = np.arange(int(b.max() - b.min()) + 1)
+        rho = line_correlation(None, self.window, self.nperseg, self.fs, lags)
+        d = b[:, None] - b[None, :]
+        R = np.where(d >= 0, rho[np.abs(d)], np.conj(rho[np.abs(d)]))
+        lam, V = np.linalg.eigh(0.5 * (R + np.conj(R.T)))
+        lam = np.maximum(lam, LINE_FLOOR * lam[-1])
+        R = (V * lam) @ np.conj(V.T)
+        dR = np.sqrt(np.diagonal(R).real)
+        return R / (dR[:, None] * dR[None, :])
 
 
 #: EM of the matrix-t mode (:func:`t_mode`) stops when no parameter moves by more than
@@ -266,12 +342,16 @@ class EstimateLikelihood(Misfit):
         Blocks ``K``, ``M`` and the damping blocks (and ``log s``).
     psd_lines : ndarray
         Circular frequencies on which ``L(ω)`` must be PSD (as :class:`FRFLikelihood`).
-    kernel : (nu, weights, record_s) or None
-        The Hann window's power kernel (:func:`bias_kernel`): offsets (Hz) and weights
-        (:func:`window_kernel`) and the record length ``T = nperseg/fs`` (s). The model
-        is then ``∫K(ν) H(ω − 2πν) dν``, exact in the pole–residue form
-        (:func:`hann_pole_factors`), its Jacobian by central differences; ``None``:
-        no bias model. The lines must lie on the grid ``k/T``.
+    kernel : (nu, weights, record_s), LineCorrelation or None
+        The window model (:func:`bias_kernel`). The Hann window's power kernel: offsets
+        (Hz) and weights (:func:`window_kernel`) and the record length
+        ``T = nperseg/fs`` (s); the model is then ``∫K(ν) H(ω − 2πν) dν``, exact in the
+        pole–residue form (:func:`hann_pole_factors`), its Jacobian by central
+        differences. A :class:`LineCorrelation` (an impact test): the errors of
+        different lines correlate by ``R`` (``F × F``), the covariance of all lines is
+        ``D (R ⊗ I_m) Dᴴ`` with ``D`` the per-line Cholesky factors, whitened by
+        ``L_R⁻¹ ⊗ I`` after them (Jacobian by central differences). ``None``: neither.
+        The lines must lie on the grid ``k/T``.
     dof : float, optional
         ``ν = n_eff − n_in``, the complex degrees of freedom of the estimated noise
         spectrum (floored at ``n_out``): the likelihood is then the complex matrix-t
@@ -300,9 +380,16 @@ class EstimateLikelihood(Misfit):
         self.root = np.sqrt(2.0) * inv(chol)  # (F, m, m)
         factor = self.root
         self.kernel = kernel
-        if kernel is not None and decay:
+        lines = kernel if isinstance(kernel, LineCorrelation) else None
+        self.hann = None if lines is not None else kernel
+        self.mix, log_r = None, np.zeros(F)
+        if lines is not None:
+            chol_r = np.linalg.cholesky(lines.matrix(w / (2 * np.pi)))
+            self.mix = inv(chol_r)  # (F, F), lower: lines whitened after the elements
+            log_r = m * 2.0 * np.log(np.abs(np.diagonal(chol_r)))
+        if self.hann is not None and decay:
             raise ValueError("an exponential response window and the Hann bias kernel together")
-        if kernel is None:
+        if self.hann is None:
             # an exponential response window (``decay = 1/τ``): the model at s = 1/τ + jω
             model = FRFModel(layout, w, decay, elements="all")
         else:
@@ -313,7 +400,7 @@ class EstimateLikelihood(Misfit):
         self.H, self.w, self.layout = H, w, layout
         self.n_el = m
         logdet = 2.0 * np.sum(np.log(np.abs(np.einsum("kjj->kj", chol))), axis=1)
-        self.log_norm = -(m * _LOG_PI + logdet)
+        self.log_norm = -(m * _LOG_PI + logdet + log_r)
         self.misfit0 = np.zeros(F)
         self.n_obs = H.size
         self.damping = damping.of_blocks(layout.blocks)
@@ -322,15 +409,19 @@ class EstimateLikelihood(Misfit):
     # --- the model ------------------------------------------------------------------
     def model_frf(self, mats: dict) -> np.ndarray:
         """Model receptance seen by the estimator: (W, n_freq, n·n), row-major elements."""
-        if self.kernel is None:
+        if self.hann is None:
             return self.model.receptance(mats)
-        return _smoothed(self.w, self.kernel, mats, self.fine, self.record_s)
+        return _smoothed(self.w, self.hann, mats, self.fine, self.record_s)
 
     def whitened(self, mats: dict) -> np.ndarray:
-        """Whitened complex residual (W, n_freq, m): ``√2 L_k⁻¹ e_k`` line by line."""
+        """Whitened complex residual (W, n_freq, m): ``√2 L_k⁻¹ e_k`` line by line.
+
+        With :class:`LineCorrelation`, then mixed across lines by ``L_R⁻¹``.
+        """
         F, n_out, n_in = self.H.shape
         e = (self.model_frf(mats) - self.data[None]).reshape(-1, F, n_out * n_in, 1)
-        return np.matmul(self.root[None], e)[..., 0]
+        e = np.matmul(self.root[None], e)[..., 0]
+        return e if self.mix is None else np.einsum("kl,wlm->wkm", self.mix, e)
 
     def residuals(self, theta: np.ndarray) -> np.ndarray:
         """Whitened real residuals (W, 2·n_freq·m), line after line (real, then imaginary)."""
@@ -341,11 +432,11 @@ class EstimateLikelihood(Misfit):
         """``JᵀJ`` and ``Jᵀr`` at one set.
 
         Without a kernel: the engine's analytic per-line Jacobian (``∂H = −H ∂S H``,
-        whitened by the row factors). With the kernel: central differences of
-        :meth:`residuals`, all ``2·n_par + 1`` sets in one batch (step ``1e-6`` of each
-        parameter's block scale).
+        whitened by the row factors). With the Hann kernel or the lines' correlation:
+        central differences of :meth:`residuals`, all ``2·n_par + 1`` sets in one batch
+        (step ``1e-6`` of each parameter's block scale).
         """
-        if self.kernel is None:
+        if self.hann is None and self.mix is None:
             return super().normal_equations(theta)
         theta = np.atleast_2d(theta)[0]
         P = self.layout.n_par - int(self.layout.log_scale)
@@ -516,7 +607,7 @@ def check_estimate(theta, lik: EstimateLikelihood, theta_hat, H, freqs, sigma0, 
     log_s = mats.pop("log_scale", None)
     s = 1.0 if log_s is None else float(np.mean(np.exp(log_s)))
     point = layout.unpack(theta_hat)
-    if lik.kernel is not None:
+    if lik.hann is not None:
         one = layout.unpack(theta_hat[None])
         bias = lik.model_frf(one)[0] - lik.model.receptance(one)[0]
         H = H - bias.reshape(H.shape)

@@ -270,7 +270,7 @@ EM_TOL = 0.02
 CORR_FLOOR = 1e-6
 
 
-def error_covariance(est, *, corrected: bool = True) -> np.ndarray:
+def error_covariance(est, *, corrected: bool = True, smooth: int | None = None) -> np.ndarray:
     """Covariance of the H1 errors of all elements of each line, correlated across rows.
 
     ``E[δH_oj conj(δH_pl)] = G_vv,op conj([G_xx⁻¹]_jl)/d``: the rows' noise spectra and
@@ -280,12 +280,21 @@ def error_covariance(est, *, corrected: bool = True) -> np.ndarray:
     Identification, §2.7: ``Cov vec Ĥ = conj(G_xx⁻¹) ⊗ G_vv / d``). The eigenvalues of
     ``R`` are floored at :data:`CORR_FLOOR` of the largest.
 
+    An impact test (exponential response window) estimates ``G_vv`` of every line from
+    a few hits (``ν = n_d − n_in`` complex dof: 6–21 on the realistic suite), but its
+    response noise has no leakage and a spectrum smooth in frequency: ``G_vv`` and the
+    rows' noise levels are then averaged over ``±smooth`` neighbouring lines
+    (:data:`SMOOTH_LINES`), ``G_xx`` (the hits, known) is kept per line.
+
     Parameters
     ----------
     est : FRFEstimate
         An H1 estimate (``Gxx``, ``Gyx``, ``Gyy`` recorded).
     corrected : bool
         As ``FRFEstimate.row_covariance``.
+    smooth : int, optional
+        Half-width in lines of the moving average of the noise spectrum; default
+        :data:`SMOOTH_LINES` for an exponential response window, else 0 (none).
 
     Returns
     -------
@@ -297,6 +306,8 @@ def error_covariance(est, *, corrected: bool = True) -> np.ndarray:
     inv_x = np.linalg.inv(est.Gxx)
     gvv = est.Gyy - est.Gyx @ inv_x @ np.conj(np.swapaxes(est.Gyx, -1, -2))
     gvv = 0.5 * (gvv + np.conj(np.swapaxes(gvv, -1, -2)))
+    half = (SMOOTH_LINES if _exponential(est.window_response) else 0) if smooth is None else smooth
+    gvv = _moving_average(gvv, int(half))
     d = np.sqrt(np.maximum(np.einsum("koo->ko", gvv).real, np.finfo(float).tiny))
     R = gvv / (d[:, :, None] * d[:, None, :])
     lam, V = np.linalg.eigh(R)
@@ -305,10 +316,26 @@ def error_covariance(est, *, corrected: bool = True) -> np.ndarray:
     dR = np.sqrt(np.einsum("koo->ko", R).real)
     R = R / (dR[:, :, None] * dR[:, None, :])
     # a_o = G_vv,o·scale/d of the row formula: rows[k, o] = a_o conj(G_xx⁻¹)
-    a = rows[:, :, 0, 0].real / inv_x[:, None, 0, 0].real
+    a = _moving_average(rows[:, :, 0, 0].real / inv_x[:, None, 0, 0].real, int(half))
     amp = np.sqrt(np.maximum(a, 0.0))
     scale = R * (amp[:, :, None] * amp[:, None, :])  # (F, o, p)
     return scale[:, :, None, :, None] * np.conj(inv_x)[:, None, :, None, :]
+
+
+#: Half-width in lines of the noise spectrum's moving average for impact estimates
+#: (:func:`error_covariance`).
+SMOOTH_LINES = 8
+
+
+def _moving_average(x: np.ndarray, half: int) -> np.ndarray:
+    """Mean over lines ``k − half … k + half`` (fewer at the ends) along axis 0."""
+    if half <= 0 or x.shape[0] < 2:
+        return x
+    c = np.concatenate([np.zeros((1, *x.shape[1:]), dtype=x.dtype), np.cumsum(x, axis=0)])
+    k = np.arange(x.shape[0])
+    lo, hi = np.maximum(k - half, 0), np.minimum(k + half + 1, x.shape[0])
+    n = (hi - lo).reshape(-1, *(1,) * (x.ndim - 1))
+    return (c[hi] - c[lo]) / n
 
 
 def _full(cov: np.ndarray) -> np.ndarray:

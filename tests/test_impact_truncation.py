@@ -133,7 +133,9 @@ def test_impact_line_correlation_is_the_response_windows(impact_noise):
     hit = np.exp(2j * np.pi * lags * t0 * FS / NPERSEG)
     assert np.abs(measured - model * hit).max() < 0.04
     assert np.abs(np.abs(measured) - stationary).max() > 0.1
-    assert el.line_step(est) == 1  # modelled, not thinned
+    # modelled, and thinned to 3 bins only (τ = T/5: e^{-2·5/3} = 3.6 % beyond T/3)
+    assert el.line_step(est) == 3
+    assert el.line_step(est.select(slice(None, None, 4))) == 1
     assert isinstance(el.bias_kernel(est), el.LineCorrelation)
 
 
@@ -169,3 +171,33 @@ def test_line_correlated_likelihood_is_the_dense_gaussian(impact_noise):
     # and the lines are not independent: the per-line density differs
     indep = el.EstimateLikelihood(H, w, cov, layout, w, None, decay=1.0 / est.exponential_tau)
     assert abs(indep(theta[None])[0] - dense) > 1.0
+
+
+def test_line_correlated_normal_equations_are_the_residuals_derivative(impact_noise):
+    # the analytic JᵀJ, Jᵀr (per-line Jacobian mixed across lines) against central
+    # differences of the residuals: agree to 2e-10 (measured), bound 1e-6
+    from bayesdsm.model.layout import Layout
+
+    est, _ = impact_noise
+    sub = est.select(slice(20, 200, 2))
+    w = 2 * np.pi * sub.freqs
+    s = 1.0 / est.exponential_tau + 1j * w
+    cov = el.error_covariance(sub) / (np.abs(s) ** 4)[:, None, None, None, None]
+    layout = Layout(2, (("K", 1), ("M", 1), ("C", 1)), True)
+    lik = el.EstimateLikelihood(
+        sub.H / (s**2)[:, None, None], w, cov, layout, w, el.bias_kernel(est),
+        decay=1.0 / est.exponential_tau,
+    )  # fmt: skip
+    M, K = chain([1.0, 0.7], [4e3, 3e3])
+    theta = layout.pack({"K": 1.01 * K, "M": M, "C": 1.1 * chain([1.0, 1.0], [2.0, 1.0])[1]}, 0.0)
+    A, g = lik.normal_equations(theta)
+    P = layout.n_par - 1
+    h = 1e-6 * layout.block_scale(theta)[:P]
+    sets = np.repeat(theta[None], 2 * P + 1, axis=0)
+    i = np.arange(P)
+    sets[1 + i, i] += h
+    sets[1 + P + i, i] -= h
+    r = lik.residuals(sets)
+    Jt = (r[1 : 1 + P] - r[1 + P :]) / (2 * h[:, None])
+    assert np.abs(A - Jt @ Jt.T).max() < 1e-6 * np.abs(A).max()
+    assert np.abs(g - Jt @ r[0]).max() < 1e-6 * np.abs(g).max()

@@ -98,6 +98,9 @@ __all__ = [
 _LOG_PI = np.log(np.pi)
 #: Largest correlation left between kept lines by :func:`line_step`.
 LINE_RHO_MAX = 0.05
+#: Largest share of an exponentially windowed noise's power beyond the record ``T/k``
+#: that lines ``k`` bins apart sample (:func:`line_step`).
+LINE_TAIL_MAX = 0.05
 #: Kernel samples per line spacing and half-width in lines of :func:`window_kernel`.
 NFINE, HALF_BINS = 3, 3
 
@@ -170,17 +173,25 @@ def line_step(est, rho_max: float = LINE_RHO_MAX) -> int:
 
     Unrecorded windows (``None``) are taken as uncorrelated lines (step 1). Lines
     already ``b`` DFT bins apart (an estimate kept on every ``b``-th line) are lags
-    ``b, 2b, …`` of the window's correlation. An exponential response window: 1, the
-    lines' correlation is modelled instead (:class:`LineCorrelation`; thinning would
-    need lags of ``≈ 6T/τ`` bins, far wider than a windowed resonance).
+    ``b, 2b, …`` of the window's correlation.
+
+    An exponential response window ``e^{−t/τ}``: the lines' correlation is modelled
+    (:class:`LineCorrelation`; thinning to uncorrelated lines would need lags of
+    ``≈ 6T/τ`` bins, wider than a windowed resonance). Lines ``k`` bins apart sample the
+    spectrum of a record ``T/k`` long, and the windowed noise's power beyond ``T/k`` is
+    ``e^{−2T/(kτ)}`` of its total: the largest step with that at most
+    :data:`LINE_TAIL_MAX` (``τ = T/5``: 3 bins) drops little, and keeps the cost of the
+    lines' whitening down.
     """
     if None in (est.window_force, est.window_response, est.nperseg, est.fs):
-        return 1
-    if _exponential(est.window_response):
         return 1
     bins = 1
     if est.freqs.size > 1:
         bins = max(1, int(round(np.min(np.diff(est.freqs)) * est.nperseg / est.fs)))
+    if _exponential(est.window_response):
+        T, tau = est.nperseg / est.fs, float(win.parse(est.window_response)[1])
+        k_max = 2.0 * T / (tau * np.log(1.0 / LINE_TAIL_MAX))
+        return int(min(8, max(1, k_max // bins)))
     lags = np.arange(1, 9)
     rho = np.abs(
         line_correlation(est.window_force, est.window_response, est.nperseg, est.fs, bins * lags)
@@ -284,7 +295,8 @@ def error_covariance(est, *, corrected: bool = True, smooth: int | None = None) 
     a few hits (``ν = n_d − n_in`` complex dof: 6–21 on the realistic suite), but its
     response noise has no leakage and a spectrum smooth in frequency: ``G_vv`` and the
     rows' noise levels are then averaged over ``±smooth`` neighbouring lines
-    (:data:`SMOOTH_LINES`), ``G_xx`` (the hits, known) is kept per line.
+    (:data:`SMOOTH_LINES`), ``G_xx`` (the hits, known) is kept per line. The spectrum
+    must be smooth on that scale (no leakage; a mains line would be spread over it).
 
     Parameters
     ----------
@@ -323,8 +335,12 @@ def error_covariance(est, *, corrected: bool = True, smooth: int | None = None) 
 
 
 #: Half-width in lines of the noise spectrum's moving average for impact estimates
-#: (:func:`error_covariance`).
-SMOOTH_LINES = 8
+#: (:func:`error_covariance`). Measured on the realistic suite's 40 impact datasets
+#: (lines 4 DFT bins apart, white sensor noise, Laplace): 90 % coverage of C 0.68
+#: without it, 0.81, 0.86 and 0.88 with ±8, ±16 and ±24 lines (median ``max|Ĉ − C|``
+#: 5.4, 4.1, 4.0 and 3.7e-3 N s/m). White noise favours the widest; a measured noise
+#: spectrum is not flat, so the middle one.
+SMOOTH_LINES = 16
 
 
 def _moving_average(x: np.ndarray, half: int) -> np.ndarray:
@@ -448,7 +464,7 @@ class EstimateLikelihood(Misfit):
         F, n_out, n_in = self.H.shape
         e = (self.model_frf(mats) - self.data[None]).reshape(-1, F, n_out * n_in, 1)
         e = np.matmul(self.root[None], e)[..., 0]
-        return e if self.mix is None else np.einsum("kl,wlm->wkm", self.mix, e)
+        return e if self.mix is None else np.matmul(self.mix, e)
 
     def residuals(self, theta: np.ndarray) -> np.ndarray:
         """Whitened real residuals (W, 2·n_freq·m), line after line (real, then imaginary)."""
@@ -458,13 +474,22 @@ class EstimateLikelihood(Misfit):
     def normal_equations(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``JᵀJ`` and ``Jᵀr`` at one set.
 
-        Without a kernel: the engine's analytic per-line Jacobian (``∂H = −H ∂S H``,
-        whitened by the row factors). With the Hann kernel or the lines' correlation:
-        central differences of :meth:`residuals`, all ``2·n_par + 1`` sets in one batch
-        (step ``1e-6`` of each parameter's block scale).
+        Without the Hann kernel: the engine's analytic per-line Jacobian
+        (``∂H = −H ∂S H``, whitened by the row factors; with the lines' correlation,
+        then mixed across lines like the residual). With the kernel: central
+        differences of :meth:`residuals`, all ``2·n_par + 1`` sets in one batch (step
+        ``1e-6`` of each parameter's block scale).
         """
         if self.hann is None and self.mix is None:
             return super().normal_equations(theta)
+        if self.hann is None:
+            G, e = self._whitened(theta)  # (F, m, T), (F, m): per line
+            F, m = e.shape
+            J = (self.model.phi[:, None, :, None] * G[:, :, None, :]).reshape(F, -1)
+            J = (self.mix @ J).reshape(F * m, -1)  # complex, columns as normal_equations'
+            e = (self.mix @ e).ravel()
+            Jh = np.conj(J.T)
+            return (Jh @ J).real, (Jh @ e).real
         theta = np.atleast_2d(theta)[0]
         P = self.layout.n_par - int(self.layout.log_scale)
         h = 1e-6 * self.layout.block_scale(theta)[:P]

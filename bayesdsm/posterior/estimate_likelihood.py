@@ -223,7 +223,15 @@ def _exponential(spec: object) -> bool:
 
 
 #: Floor on the eigenvalues of the lines' correlation matrix (relative to its largest).
-LINE_FLOOR = 1e-6
+#: Its small eigenvalues are the late part of the record, where the windowed noise has
+#: ``e^{−2t/τ}`` of its power: whitening amplifies any model error there (the hit's
+#: neglected phase ``e^{−jωt_hit}``, the decimator's aliasing) by up to ``1/√floor``.
+#: Measured on the realistic suite's 40 impact datasets (Laplace): with 1e-6 the fitted
+#: noise scale was 1.6–3.3 (3 datasets), median ``max|Ĉ − C|`` 3.96e-3 N s/m, coverage
+#: 0.858 (oracle 3.29e-3, 0.921); with 0.1, 3.15e-3 and 0.858 (oracle 3.00e-3, 0.879).
+#: The hit time known (``t_hit = 17/fs``, not recorded by an estimate): scale 1.1,
+#: 3.17e-3 and 0.821 (oracle 0.838), the aliasing bias then uncovered.
+LINE_FLOOR = 0.1
 
 
 @dataclass(frozen=True)
@@ -239,7 +247,9 @@ class LineCorrelation:
     Treated as independent, such lines made the 90 % intervals of C cover 0.49–0.71
     (three datasets, 12 realisations each, the true per-line std given), against
     0.85–0.97 on lines 32 apart. The force's phase ``e^{−jωt_hit}`` across lines is
-    neglected (``t_hit ≪ T``).
+    neglected (an estimate does not record the hit time; ``t_hit ≪ T``): the
+    correlation's small eigenvalues are floored at :data:`LINE_FLOOR` so that this and
+    other errors late in the record are not amplified.
 
     Parameters
     ----------
@@ -336,7 +346,8 @@ def error_covariance(est, *, corrected: bool = True, smooth: int | None = None) 
 
 #: Half-width in lines of the noise spectrum's moving average for impact estimates
 #: (:func:`error_covariance`). Measured on the realistic suite's 40 impact datasets
-#: (lines 4 DFT bins apart, white sensor noise, Laplace): 90 % coverage of C 0.68
+#: (lines 4 DFT bins apart, white sensor noise, Laplace, :data:`LINE_FLOOR` 1e-6 then):
+#: 90 % coverage of C 0.68
 #: without it, 0.81, 0.86 and 0.88 with ±8, ±16 and ±24 lines (median ``max|Ĉ − C|``
 #: 5.4, 4.1, 4.0 and 3.7e-3 N s/m). White noise favours the widest; a measured noise
 #: spectrum is not flat, so the middle one.

@@ -203,18 +203,24 @@ def test_line_correlated_normal_equations_are_the_residuals_derivative(impact_no
     assert np.abs(g - Jt @ r[0]).max() < 1e-6 * np.abs(g).max()
 
 
+@pytest.fixture(scope="module")
+def suite_impact(pmap):
+    """The realistic suite's 40 impact datasets (every third), Laplace: its summary."""
+    from realistic_suite import N_LINES, N_REPEAT, run_dataset, summarise
+
+    rows = pmap(run_dataset, [(i, N_LINES, N_REPEAT, None, True) for i in range(2, 120, 3)])
+    return summarise(rows)["impact"]
+
+
 @pytest.mark.slow
-def test_impact_estimate_and_oracle_cover_on_the_realistic_suite(pmap):
+def test_impact_estimate_and_oracle_cover_on_the_realistic_suite(suite_impact):
     # the suite's 40 impact datasets (every third), Laplace at each mode (about 4 min).
     # Measured 2026-12-21: oracle coverage 0.879 (before the lines' correlation: 0.588),
     # identify(estimate) 0.858 (0.696); median max|Ĉ − C| 3.00e-3 and 3.15e-3 N s/m
     # (3.86e-3 and 5.17e-3; DSM 3.30e-2), estimate/oracle 1.06 (1.33). Bounds: 240
     # indicators, binomial sd 0.019 (independent) to 0.047 (6 per dataset fully
     # correlated) at 0.9; 0.80 is 2.1 sd of the correlated case below 0.9
-    from realistic_suite import N_LINES, N_REPEAT, run_dataset, summarise
-
-    rows = pmap(run_dataset, [(i, N_LINES, N_REPEAT, None, True) for i in range(2, 120, 3)])
-    s = summarise(rows)["impact"]
+    s = suite_impact
     assert 0.80 <= s["oracle"]["coverage_90"] <= 0.97
     assert 0.80 <= s["estimate"]["coverage_90"] <= 0.97
     assert s["estimate_over_oracle_median"] <= 1.2
@@ -225,14 +231,11 @@ def test_impact_estimate_and_oracle_cover_on_the_realistic_suite(pmap):
 @pytest.mark.xfail(
     strict=True,
     reason="measured 2026-12-21 (40 impact datasets, Laplace): identify(estimate) worse than "
-    "the DSM on 3 of 40 (free-free, low noise) with LINE_FLOOR 1e-6; the 90 % target band "
-    "0.85-0.95 is met by the estimate (0.858) but not robustly (the oracle given the hit "
-    "time covers 0.838: the decimator's aliasing bias, 1e-4 of the peaks, is not modelled)",
+    "the DSM on 1 of 40 (3 with LINE_FLOOR 1e-6; free-free, low noise); coverage 0.858, "
+    "not within 0.02 of 0.90 (the oracle given the hit time covers 0.838: the decimator's "
+    "aliasing bias, 1e-4 of the peaks, is not modelled)",
 )
-def test_impact_estimate_is_never_worse_than_the_dsm_and_covers_090(pmap):
-    from realistic_suite import N_LINES, N_REPEAT, run_dataset, summarise
-
-    rows = pmap(run_dataset, [(i, N_LINES, N_REPEAT, None, True) for i in range(2, 120, 3)])
-    s = summarise(rows)["impact"]
+def test_impact_estimate_is_never_worse_than_the_dsm_and_covers_090(suite_impact):
+    s = suite_impact
     assert s["estimate_worse_than_dsm"] == 0
     assert abs(s["estimate"]["coverage_90"] - 0.90) <= 0.02

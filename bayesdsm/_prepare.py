@@ -88,9 +88,11 @@ class Measurement:
     row_dof : float or None
         With an estimate: ``n_eff − n_in``, the complex degrees of freedom of its noise
         spectrum (the matrix-t likelihood's ``ν``).
-    kernel : (ndarray, ndarray) or None
+    kernel : (ndarray, ndarray, float), LineCorrelation or None
         With an estimate of the Hann window: offsets (Hz) and weights of its power kernel
-        (:func:`bayesdsm.posterior.estimate_likelihood.window_kernel`), the window's bias.
+        (:func:`bayesdsm.posterior.estimate_likelihood.window_kernel`), the window's bias;
+        of an exponential response window (impact): the lines' correlation
+        (:func:`bayesdsm.posterior.estimate_likelihood.bias_kernel`).
     line_step : int
         With an estimate: every ``line_step``-th of its lines is kept (1 otherwise), so
         that the kept lines' errors are nearly uncorrelated
@@ -156,7 +158,7 @@ class Measurement:
             step = f", every {self.line_step}th line" if self.line_step > 1 else ""
             return (
                 f"{self.cov_source} times noise_scale^2"
-                f"{step}{', Hann bias kernel' if self.kernel is not None else ''}"
+                f"{step}{_KERNEL_NAME.get(type(self.kernel).__name__, '')}"
             )
         if self.noise_std is None:
             return "estimated: std = noise_scale * |H|"
@@ -191,6 +193,9 @@ def _exp2(x: np.ndarray) -> int:
     """``e`` with ``max|x| ≤ 2^e`` (0 for an all-zero ``x``)."""
     top = float(np.max(np.abs(x)))
     return int(np.frexp(top)[1]) if top > 0 else 0
+
+
+_KERNEL_NAME = {"tuple": ", Hann bias kernel", "LineCorrelation": ", lines correlated (impact)"}
 
 
 def _from_estimate(est, freqs: object, kind: object, noise: object) -> tuple:

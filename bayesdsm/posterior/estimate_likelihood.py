@@ -41,6 +41,21 @@ What the estimate knows enters in three ways.
   lines per half-power bandwidth at the first mode): median ``max|Ĉ − C|`` 0.080 against
   0.595 N s/m without it.
 
+- **An impact test** (exponential response window ``e^{−t/τ}``; the model is evaluated at
+  ``s = 1/τ + jω``). Its systematic error is not modelled: record truncation is exact per
+  pole (each residue times ``1 − e^{(λ − 1/τ)T}``, tested in
+  ``tests/test_impact_truncation.py``) but below 1e-13 of the peak on the realistic
+  suite (median; T = 4 s, τ = T/5), and the 1e-4 peak error there is aliasing through
+  the simulator's decimation filter. What the estimate's statistics missed was the
+  **lines' correlation**: the windowed response noise correlates lines ``k`` apart by
+  ``≈ 1/(1 + jπkτ/T)`` (0.37 at 4 lines), which the random-test formula put at 0.14.
+  It is modelled (:class:`LineCorrelation`, whitening across lines), and the noise
+  spectrum, estimated from a few hits per line, is averaged over neighbouring lines
+  (:data:`SMOOTH_LINES`). Measured on the suite's 40 impact datasets (Laplace), 90 %
+  coverage of C and median ``max|Ĉ − C|``: ``identify(estimate)`` 0.696 and 5.17e-3 N s/m
+  before, 0.858 and 3.15e-3 after; the oracle (the same path, expected statistics)
+  0.879 and 3.00e-3 (before: per-line std on H, 0.588 and 3.86e-3); DSM 3.30e-2.
+
 The covariance's scale ``s`` is sampled (``noise_scale``, flat prior on ``log s``) when
 :func:`bayesdsm.identify` is given an estimate (``noise=None``); measured ``s`` 0.93–1.02.
 

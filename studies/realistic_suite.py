@@ -26,9 +26,9 @@ Frobenius error) of:
   (``estimate_likelihood.error_covariance``: correlated along a row *and* between
   rows) is the expected one; the data ``H`` are the dataset's. Impact: the same, over
   ``N_REPEAT`` further noise realisations of the dataset's own test (its hits; the
-  errors are the sensor noise's), so that the likelihood is the estimate's (the exponential window
-  and the lines' correlation it causes, ``estimate_likelihood.LineCorrelation``).
-  ``oracle_kind`` says which.
+  errors are the sensor noise's), so that the likelihood is the estimate's (the
+  exponential window and the lines' correlation it causes,
+  ``estimate_likelihood.LineCorrelation``). ``oracle_kind`` says which.
   The oracle's covariance is taken as known (the Gaussian likelihood, as ``identify``
   uses for an estimate today; ``known_covariance`` keeps it so if the matrix-t of an
   estimated noise spectrum is enabled).

@@ -116,7 +116,7 @@ class Measurement:
     dofs: tuple | None = None
     row_cov: np.ndarray | None = None
     row_dof: float | None = None
-    kernel: tuple | None = None
+    kernel: object = None  # (nu, weights, T), LineCorrelation or None
     line_step: int = 1
     cov_source: str = ""
 

@@ -41,6 +41,21 @@ What the estimate knows enters in three ways.
   lines per half-power bandwidth at the first mode): median ``max|Ĉ − C|`` 0.080 against
   0.595 N s/m without it.
 
+- **An impact test** (exponential response window ``e^{−t/τ}``; the model is evaluated at
+  ``s = 1/τ + jω``). Its systematic error is not modelled: record truncation is exact per
+  pole (each residue times ``1 − e^{(λ − 1/τ)T}``, tested in
+  ``tests/test_impact_truncation.py``) but below 1e-13 of the peak on the realistic
+  suite (median; T = 4 s, τ = T/5), and the 1e-4 peak error there is aliasing through
+  the simulator's decimation filter. What the estimate's statistics missed was the
+  **lines' correlation**: the windowed response noise correlates lines ``k`` apart by
+  ``≈ 1/(1 + jπkτ/T)`` (0.37 at 4 lines), which the random-test formula put at 0.14.
+  It is modelled (:class:`LineCorrelation`, whitening across lines), and the noise
+  spectrum, estimated from a few hits per line, is averaged over neighbouring lines
+  (:data:`SMOOTH_LINES`). Measured on the suite's 40 impact datasets (Laplace), 90 %
+  coverage of C and median ``max|Ĉ − C|``: ``identify(estimate)`` 0.696 and 5.17e-3 N s/m
+  before, 0.858 and 3.15e-3 after; the oracle (the same path, expected statistics)
+  0.879 and 3.00e-3 (before: per-line std on H, 0.588 and 3.86e-3); DSM 3.30e-2.
+
 The covariance's scale ``s`` is sampled (``noise_scale``, flat prior on ``log s``) when
 :func:`bayesdsm.identify` is given an estimate (``noise=None``); measured ``s`` 0.93–1.02.
 
@@ -69,6 +84,8 @@ on) and its prior as the non-informative one; overlapped segments enter through
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .._linalg import inv
@@ -87,6 +104,7 @@ __all__ = [
     "line_step",
     "bias_kernel",
     "hann_pole_factors",
+    "LineCorrelation",
     "from_measurement",
     "check_estimate",
     "t_mode",
@@ -95,6 +113,9 @@ __all__ = [
 _LOG_PI = np.log(np.pi)
 #: Largest correlation left between kept lines by :func:`line_step`.
 LINE_RHO_MAX = 0.05
+#: Largest share of an exponentially windowed noise's power beyond the record ``T/k``
+#: that lines ``k`` bins apart sample (:func:`line_step`).
+LINE_TAIL_MAX = 0.05
 #: Kernel samples per line spacing and half-width in lines of :func:`window_kernel`.
 NFINE, HALF_BINS = 3, 3
 
@@ -146,7 +167,15 @@ def line_correlation(
 
     ``ρ_k = c_k^{(y)} conj(c_k^{(x)})``, ``c_k = Σ w_n² e^{−j2πkn/N} / Σ w_n²`` of the
     response and force windows. Returns an array of the shape of ``lags``.
+
+    An exponential response window marks a transient (impact) test: the force is a
+    pulse, deterministic with a spectrum smooth over the lines, so only the response
+    noise's window correlates the errors, ``ρ_k = c_k^{(y)}`` (:class:`LineCorrelation`).
     """
+    if _exponential(window_response):
+        w2 = win.window(window_response, nperseg, fs) ** 2
+        lag = np.asarray(lags, dtype=float)
+        return (_dtft(w2, lag.ravel()) / w2.sum()).reshape(lag.shape)
     out = []
     for spec in (window_response, window_force):
         w2 = win.window(spec, nperseg, fs) ** 2
@@ -160,12 +189,24 @@ def line_step(est, rho_max: float = LINE_RHO_MAX) -> int:
     Unrecorded windows (``None``) are taken as uncorrelated lines (step 1). Lines
     already ``b`` DFT bins apart (an estimate kept on every ``b``-th line) are lags
     ``b, 2b, …`` of the window's correlation.
+
+    An exponential response window ``e^{−t/τ}``: the lines' correlation is modelled
+    (:class:`LineCorrelation`; thinning to uncorrelated lines would need lags of
+    ``≈ 6T/τ`` bins, wider than a windowed resonance). Lines ``k`` bins apart sample the
+    spectrum of a record ``T/k`` long, and the windowed noise's power beyond ``T/k`` is
+    ``e^{−2T/(kτ)}`` of its total: the largest step with that at most
+    :data:`LINE_TAIL_MAX` (``τ = T/5``: 3 bins) drops little, and keeps the cost of the
+    lines' whitening down.
     """
     if None in (est.window_force, est.window_response, est.nperseg, est.fs):
         return 1
     bins = 1
     if est.freqs.size > 1:
         bins = max(1, int(round(np.min(np.diff(est.freqs)) * est.nperseg / est.fs)))
+    if _exponential(est.window_response):
+        T, tau = est.nperseg / est.fs, float(win.parse(est.window_response)[1])
+        k_max = 2.0 * T / (tau * np.log(1.0 / LINE_TAIL_MAX))
+        return int(min(8, max(1, k_max // bins)))
     lags = np.arange(1, 9)
     rho = np.abs(
         line_correlation(est.window_force, est.window_response, est.nperseg, est.fs, bins * lags)
@@ -176,14 +217,85 @@ def line_step(est, rho_max: float = LINE_RHO_MAX) -> int:
     return int(lags[-1])
 
 
-def bias_kernel(est) -> tuple[np.ndarray, np.ndarray, float] | None:
-    """``(nu, weights, T)`` of an estimate with the Hann window on both channels, else None.
+def bias_kernel(est) -> tuple[np.ndarray, np.ndarray, float] | LineCorrelation | None:
+    """The window model of an estimate: the Hann bias kernel, the impact lines' correlation, or None.
 
-    :func:`window_kernel` and the record length ``T = nperseg/fs`` (s).
+    Hann on both channels: ``(nu, weights, T)``, :func:`window_kernel` and the record
+    length ``T = nperseg/fs`` (s). An exponential response window (an impact test, with
+    ``fs`` and ``nperseg`` recorded): its :class:`LineCorrelation`. Else ``None``.
     """
-    if est.window_force != "hann" or est.window_response != "hann" or est.nperseg is None:
+    if est.nperseg is None or est.fs is None:
+        return None
+    if _exponential(est.window_response):
+        return LineCorrelation(est.window_response, int(est.nperseg), float(est.fs))
+    if est.window_force != "hann" or est.window_response != "hann":
         return None
     return (*window_kernel("hann", est.nperseg, est.fs), est.nperseg / est.fs)
+
+
+def _exponential(spec: object) -> bool:
+    return spec is not None and win.parse(spec)[0] == "exponential"
+
+
+#: Floor on the eigenvalues of the lines' correlation matrix (relative to its largest).
+#: Its small eigenvalues are the late part of the record, where the windowed noise has
+#: ``e^{−2t/τ}`` of its power: whitening amplifies any model error there (the hit's
+#: neglected phase ``e^{−jωt_hit}``, the decimator's aliasing) by up to ``1/√floor``.
+#: Measured on the realistic suite's 40 impact datasets (Laplace): with 1e-6 the fitted
+#: noise scale was 1.6–3.3 (3 datasets), median ``max|Ĉ − C|`` 3.96e-3 N s/m, coverage
+#: 0.858 (oracle 3.29e-3, 0.921); with 0.1, 3.15e-3 and 0.858 (oracle 3.00e-3, 0.879).
+#: The hit time known (``t_hit = 17/fs``, not recorded by an estimate): scale 1.1,
+#: 3.17e-3 and 0.821 (oracle 0.838), the aliasing bias then uncovered.
+LINE_FLOOR = 0.1
+
+
+@dataclass(frozen=True)
+class LineCorrelation:
+    """Correlation between the lines of an impact test's H1 errors, from its response window.
+
+    The errors of a transient test are the DFT of the windowed response noise over the
+    (deterministic) force spectrum: for white noise, lines ``k`` apart correlate by
+    ``ρ_k = Σ w_n² e^{−j2πkn/N} / Σ w_n²`` (:func:`line_correlation`). For
+    ``w = e^{−t/τ}``, ``ρ_k ≈ 1/(1 + jπkτ/T)``: with :func:`bayesdsm.testsim.acquire`'s
+    default ``τ = T/5``, ``|ρ_k|`` = 0.85, 0.37 and 0.19 at 1, 4 and 8 lines; measured
+    on the realistic suite's impact tests (24 realisations, lines 4 apart): 0.36–0.47.
+    Treated as independent, such lines made the 90 % intervals of C cover 0.49–0.71
+    (three datasets, 12 realisations each, the true per-line std given), against
+    0.85–0.97 on lines 32 apart. The force's phase ``e^{−jωt_hit}`` across lines is
+    neglected (an estimate does not record the hit time; ``t_hit ≪ T``): the
+    correlation's small eigenvalues are floored at :data:`LINE_FLOOR` so that this and
+    other errors late in the record are not amplified.
+
+    Parameters
+    ----------
+    window : window spec
+        The response window, ``("exponential", τ)``.
+    nperseg : int
+        Samples per record.
+    fs : float
+        Sampling rate (Hz).
+    """
+
+    window: object
+    nperseg: int
+    fs: float
+
+    def matrix(self, freqs: np.ndarray) -> np.ndarray:
+        """The Hermitian correlation ``R_kl = ρ_{b_k − b_l}`` of lines ``freqs`` (Hz): (F, F).
+
+        ``b = f·nperseg/fs`` the lines' DFT bins; eigenvalues floored at
+        :data:`LINE_FLOOR` of the largest.
+        """
+        b = np.rint(np.asarray(freqs, dtype=float) * self.nperseg / self.fs).astype(int)
+        lags = np.arange(int(b.max() - b.min()) + 1)
+        rho = line_correlation(None, self.window, self.nperseg, self.fs, lags)
+        d = b[:, None] - b[None, :]
+        R = np.where(d >= 0, rho[np.abs(d)], np.conj(rho[np.abs(d)]))
+        lam, V = np.linalg.eigh(0.5 * (R + np.conj(R.T)))
+        lam = np.maximum(lam, LINE_FLOOR * lam[-1])
+        R = (V * lam) @ np.conj(V.T)
+        dR = np.sqrt(np.diagonal(R).real)
+        return R / (dR[:, None] * dR[None, :])
 
 
 #: EM of the matrix-t mode (:func:`t_mode`) stops when no parameter moves by more than
@@ -194,7 +306,7 @@ EM_TOL = 0.02
 CORR_FLOOR = 1e-6
 
 
-def error_covariance(est, *, corrected: bool = True) -> np.ndarray:
+def error_covariance(est, *, corrected: bool = True, smooth: int | None = None) -> np.ndarray:
     """Covariance of the H1 errors of all elements of each line, correlated across rows.
 
     ``E[δH_oj conj(δH_pl)] = G_vv,op conj([G_xx⁻¹]_jl)/d``: the rows' noise spectra and
@@ -204,12 +316,22 @@ def error_covariance(est, *, corrected: bool = True) -> np.ndarray:
     Identification, §2.7: ``Cov vec Ĥ = conj(G_xx⁻¹) ⊗ G_vv / d``). The eigenvalues of
     ``R`` are floored at :data:`CORR_FLOOR` of the largest.
 
+    An impact test (exponential response window) estimates ``G_vv`` of every line from
+    a few hits (``ν = n_d − n_in`` complex dof: 6–21 on the realistic suite), but its
+    response noise has no leakage and a spectrum smooth in frequency: ``G_vv`` and the
+    rows' noise levels are then averaged over ``±smooth`` neighbouring lines
+    (:data:`SMOOTH_LINES`), ``G_xx`` (the hits, known) is kept per line. The spectrum
+    must be smooth on that scale (no leakage; a mains line would be spread over it).
+
     Parameters
     ----------
     est : FRFEstimate
         An H1 estimate (``Gxx``, ``Gyx``, ``Gyy`` recorded).
     corrected : bool
         As ``FRFEstimate.row_covariance``.
+    smooth : int, optional
+        Half-width in lines of the moving average of the noise spectrum; default
+        :data:`SMOOTH_LINES` for an exponential response window, else 0 (none).
 
     Returns
     -------
@@ -221,6 +343,8 @@ def error_covariance(est, *, corrected: bool = True) -> np.ndarray:
     inv_x = np.linalg.inv(est.Gxx)
     gvv = est.Gyy - est.Gyx @ inv_x @ np.conj(np.swapaxes(est.Gyx, -1, -2))
     gvv = 0.5 * (gvv + np.conj(np.swapaxes(gvv, -1, -2)))
+    half = (SMOOTH_LINES if _exponential(est.window_response) else 0) if smooth is None else smooth
+    gvv = _moving_average(gvv, int(half))
     d = np.sqrt(np.maximum(np.einsum("koo->ko", gvv).real, np.finfo(float).tiny))
     R = gvv / (d[:, :, None] * d[:, None, :])
     lam, V = np.linalg.eigh(R)
@@ -229,10 +353,31 @@ def error_covariance(est, *, corrected: bool = True) -> np.ndarray:
     dR = np.sqrt(np.einsum("koo->ko", R).real)
     R = R / (dR[:, :, None] * dR[:, None, :])
     # a_o = G_vv,o·scale/d of the row formula: rows[k, o] = a_o conj(G_xx⁻¹)
-    a = rows[:, :, 0, 0].real / inv_x[:, None, 0, 0].real
+    a = _moving_average(rows[:, :, 0, 0].real / inv_x[:, None, 0, 0].real, int(half))
     amp = np.sqrt(np.maximum(a, 0.0))
     scale = R * (amp[:, :, None] * amp[:, None, :])  # (F, o, p)
     return scale[:, :, None, :, None] * np.conj(inv_x)[:, None, :, None, :]
+
+
+#: Half-width in lines of the noise spectrum's moving average for impact estimates
+#: (:func:`error_covariance`). Measured on the realistic suite's 40 impact datasets
+#: (lines 4 DFT bins apart, white sensor noise, Laplace, :data:`LINE_FLOOR` 1e-6 then):
+#: 90 % coverage of C 0.68
+#: without it, 0.81, 0.86 and 0.88 with ±8, ±16 and ±24 lines (median ``max|Ĉ − C|``
+#: 5.4, 4.1, 4.0 and 3.7e-3 N s/m). White noise favours the widest; a measured noise
+#: spectrum is not flat, so the middle one.
+SMOOTH_LINES = 16
+
+
+def _moving_average(x: np.ndarray, half: int) -> np.ndarray:
+    """Mean over lines ``k − half … k + half`` (fewer at the ends) along axis 0."""
+    if half <= 0 or x.shape[0] < 2:
+        return x
+    c = np.concatenate([np.zeros((1, *x.shape[1:]), dtype=x.dtype), np.cumsum(x, axis=0)])
+    k = np.arange(x.shape[0])
+    lo, hi = np.maximum(k - half, 0), np.minimum(k + half + 1, x.shape[0])
+    n = (hi - lo).reshape(-1, *(1,) * (x.ndim - 1))
+    return (c[hi] - c[lo]) / n
 
 
 def _full(cov: np.ndarray) -> np.ndarray:
@@ -266,12 +411,16 @@ class EstimateLikelihood(Misfit):
         Blocks ``K``, ``M`` and the damping blocks (and ``log s``).
     psd_lines : ndarray
         Circular frequencies on which ``L(ω)`` must be PSD (as :class:`FRFLikelihood`).
-    kernel : (nu, weights, record_s) or None
-        The Hann window's power kernel (:func:`bias_kernel`): offsets (Hz) and weights
-        (:func:`window_kernel`) and the record length ``T = nperseg/fs`` (s). The model
-        is then ``∫K(ν) H(ω − 2πν) dν``, exact in the pole–residue form
-        (:func:`hann_pole_factors`), its Jacobian by central differences; ``None``:
-        no bias model. The lines must lie on the grid ``k/T``.
+    kernel : (nu, weights, record_s), LineCorrelation or None
+        The window model (:func:`bias_kernel`). The Hann window's power kernel: offsets
+        (Hz) and weights (:func:`window_kernel`) and the record length
+        ``T = nperseg/fs`` (s); the model is then ``∫K(ν) H(ω − 2πν) dν``, exact in the
+        pole–residue form (:func:`hann_pole_factors`), its Jacobian by central
+        differences. A :class:`LineCorrelation` (an impact test): the errors of
+        different lines correlate by ``R`` (``F × F``), the covariance of all lines is
+        ``D (R ⊗ I_m) Dᴴ`` with ``D`` the per-line Cholesky factors, whitened by
+        ``L_R⁻¹ ⊗ I`` after them (Jacobian by central differences). ``None``: neither.
+        The lines must lie on the grid ``k/T``.
     dof : float, optional
         ``ν = n_eff − n_in``, the complex degrees of freedom of the estimated noise
         spectrum (floored at ``n_out``): the likelihood is then the complex matrix-t
@@ -300,9 +449,16 @@ class EstimateLikelihood(Misfit):
         self.root = np.sqrt(2.0) * inv(chol)  # (F, m, m)
         factor = self.root
         self.kernel = kernel
-        if kernel is not None and decay:
+        lines = kernel if isinstance(kernel, LineCorrelation) else None
+        self.hann = None if lines is not None else kernel
+        self.mix, log_r = None, np.zeros(F)
+        if lines is not None:
+            chol_r = np.linalg.cholesky(lines.matrix(w / (2 * np.pi)))
+            self.mix = inv(chol_r)  # (F, F), lower: lines whitened after the elements
+            log_r = m * 2.0 * np.log(np.abs(np.diagonal(chol_r)))
+        if self.hann is not None and decay:
             raise ValueError("an exponential response window and the Hann bias kernel together")
-        if kernel is None:
+        if self.hann is None:
             # an exponential response window (``decay = 1/τ``): the model at s = 1/τ + jω
             model = FRFModel(layout, w, decay, elements="all")
         else:
@@ -313,7 +469,7 @@ class EstimateLikelihood(Misfit):
         self.H, self.w, self.layout = H, w, layout
         self.n_el = m
         logdet = 2.0 * np.sum(np.log(np.abs(np.einsum("kjj->kj", chol))), axis=1)
-        self.log_norm = -(m * _LOG_PI + logdet)
+        self.log_norm = -(m * _LOG_PI + logdet + log_r)
         self.misfit0 = np.zeros(F)
         self.n_obs = H.size
         self.damping = damping.of_blocks(layout.blocks)
@@ -322,15 +478,19 @@ class EstimateLikelihood(Misfit):
     # --- the model ------------------------------------------------------------------
     def model_frf(self, mats: dict) -> np.ndarray:
         """Model receptance seen by the estimator: (W, n_freq, n·n), row-major elements."""
-        if self.kernel is None:
+        if self.hann is None:
             return self.model.receptance(mats)
-        return _smoothed(self.w, self.kernel, mats, self.fine, self.record_s)
+        return _smoothed(self.w, self.hann, mats, self.fine, self.record_s)
 
     def whitened(self, mats: dict) -> np.ndarray:
-        """Whitened complex residual (W, n_freq, m): ``√2 L_k⁻¹ e_k`` line by line."""
+        """Whitened complex residual (W, n_freq, m): ``√2 L_k⁻¹ e_k`` line by line.
+
+        With :class:`LineCorrelation`, then mixed across lines by ``L_R⁻¹``.
+        """
         F, n_out, n_in = self.H.shape
         e = (self.model_frf(mats) - self.data[None]).reshape(-1, F, n_out * n_in, 1)
-        return np.matmul(self.root[None], e)[..., 0]
+        e = np.matmul(self.root[None], e)[..., 0]
+        return e if self.mix is None else np.matmul(self.mix, e)
 
     def residuals(self, theta: np.ndarray) -> np.ndarray:
         """Whitened real residuals (W, 2·n_freq·m), line after line (real, then imaginary)."""
@@ -340,13 +500,22 @@ class EstimateLikelihood(Misfit):
     def normal_equations(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``JᵀJ`` and ``Jᵀr`` at one set.
 
-        Without a kernel: the engine's analytic per-line Jacobian (``∂H = −H ∂S H``,
-        whitened by the row factors). With the kernel: central differences of
-        :meth:`residuals`, all ``2·n_par + 1`` sets in one batch (step ``1e-6`` of each
-        parameter's block scale).
+        Without the Hann kernel: the engine's analytic per-line Jacobian
+        (``∂H = −H ∂S H``, whitened by the row factors; with the lines' correlation,
+        then mixed across lines like the residual). With the kernel: central
+        differences of :meth:`residuals`, all ``2·n_par + 1`` sets in one batch (step
+        ``1e-6`` of each parameter's block scale).
         """
-        if self.kernel is None:
+        if self.hann is None and self.mix is None:
             return super().normal_equations(theta)
+        if self.hann is None:
+            G, e = self._whitened(theta)  # (F, m, T), (F, m): per line
+            F, m = e.shape
+            J = (self.model.phi[:, None, :, None] * G[:, :, None, :]).reshape(F, -1)
+            J = (self.mix @ J).reshape(F * m, -1)  # complex, columns as normal_equations'
+            e = (self.mix @ e).ravel()
+            Jh = np.conj(J.T)
+            return (Jh @ J).real, (Jh @ e).real
         theta = np.atleast_2d(theta)[0]
         P = self.layout.n_par - int(self.layout.log_scale)
         h = 1e-6 * self.layout.block_scale(theta)[:P]
@@ -516,7 +685,7 @@ def check_estimate(theta, lik: EstimateLikelihood, theta_hat, H, freqs, sigma0, 
     log_s = mats.pop("log_scale", None)
     s = 1.0 if log_s is None else float(np.mean(np.exp(log_s)))
     point = layout.unpack(theta_hat)
-    if lik.kernel is not None:
+    if lik.hann is not None:
         one = layout.unpack(theta_hat[None])
         bias = lik.model_frf(one)[0] - lik.model.receptance(one)[0]
         H = H - bias.reshape(H.shape)

@@ -2,11 +2,19 @@
 
 Each case runs a test on a small chain with ``bayesdsm.testsim``, simulated at ``Q·FS``
 and decimated by SciPy's zero-phase FIR (a DAQ's anti-alias filter) on force and
-response alike, acceleration measured, white output noise added after decimation
+response alike (the simulator's first-order hold compensated, :func:`_respond`),
+acceleration measured, white output noise added after decimation
 (``NOISE`` × each channel's RMS over the decaying part), and the FRF estimated with
 ``estimate_frf``. One effect is hidden in the procedure or the structure, or none.
-The noise level is not given to ``criticize``. (Until ``bayesdsm.testsim.acquire``
-lands; this module is deliberately small.)
+The noise level is not given to ``criticize``. (``bayesdsm.testsim.acquire`` does the
+same, but returns only the estimate: the effects here act on the time records.)
+
+Measured 2026-12-21: with the hit 10 ms into the record (inside the precursor's 39 ms)
+and the hold uncompensated, the noise-free estimates were off by 0.5 % (median, up to
+5 % at 4 Hz); the free–free chain's base fit then had a rigid-body damping of
+−1.2 N s/m (noise-free), failed the passivity check in 100 % of draws, and its null
+case named ``"leakage"``. Now 3·10⁻⁴ (median, 24 s records), rigid-body damping
++0.05 N s/m noise-free, and that case is ``"none"``.
 
 Systems: a 3-dof fixed–free chain (``"fixed"``) and a 3-dof free–free chain with a
 rigid-body mode (``"free"``), modes between about 8 and 60 Hz, ζ ≈ 1–3 %, non-proportional
@@ -14,18 +22,21 @@ viscous damping (dashpots between neighbouring masses, and to ground for the fix
 chain, so the free chain's rigid mode is undamped).
 
 Tests:
-- ``"impact"``: roving hammer at every dof, one record of ``T`` s each, rectangular
-  windows (``T = 6`` s, every other line kept: the fixed chain's responses decay to
-  1e-5, the free chain's first elastic mode to 4.5e-4, a small real truncation left in
-  its "null" case; keeping every other line aliases a record length ``T`` to ``T/2``
-  in the residual's time profile. The ``leakage`` case: ``T = 1`` s, every line).
+- ``"impact"``: roving hammer at every dof, one record of ``T`` s each (the hit
+  ``PRE/FS`` = 62.5 ms after its start, a pre-trigger longer than the decimator's
+  zero-phase precursor), rectangular windows (``T = 6`` s, every other line kept: the
+  fixed chain's responses decay to 1e-5, the free chain's first elastic mode to
+  4.5e-4, a small real truncation left in its "null" case; keeping every other line
+  aliases a record length ``T`` to ``T/2`` in the residual's time profile. The
+  ``leakage`` case: ``T = 1`` s, every line: the response cut 0.9375 s after the hit).
 - ``"random"``: uncorrelated random forces on every dof, Hann windows, H1 over 16
-  averages of 4 s with 50 % overlap.
-- ``"burst"``: burst random (the first half of each 4 s block), rectangular windows,
-  H1 over 8 blocks.
+  averages of 4 s with 50 % overlap (a first segment of transient from rest and the
+  decimator's end effect discarded).
+- ``"burst"``: burst random (half of each 4 s block, after the same pre-trigger),
+  rectangular windows, H1 over 8 blocks.
 
 Effects: ``leakage`` (the 1 s impact records), ``exponential_window`` (an
-exponential response window, τ = 0.3 s, on 1 s impact records, *not* told to
+exponential window, τ = 0.3 s, on both channels of 1 s impact records, *not* told to
 ``criticize``: the expected answer is ``"none"`` with the window's bound covering τ),
 ``mass_loading`` (a 0.12 kg exciter mass at the excited dof of each column),
 ``channel_gain`` (response channel 1 scaled by 1.25, or −1: a reversed polarity),
@@ -46,6 +57,11 @@ from bayesdsm.testsim import burst_random, impact, random, simulate
 
 FS, Q = 256.0, 8  # analysis rate (Hz) and oversampling of the simulation
 NOISE = 0.002  # output noise, relative to each channel's RMS
+#: Low-rate samples of zeros before a hit or a burst: SciPy's FIR decimator (20·Q + 1
+#: taps) is zero-phase, so its precursor spans 10 low-rate samples before the force;
+#: cut off (a hit 10 ms into the record), it biased H by up to 5 % at 4 Hz and gave the
+#: free–free chain a negative rigid-body damping (−1.2 N s/m noise-free).
+PRE = 16
 BAND = (4.0, 90.0)  # lines kept (Hz): inside the FIR's passband (~0.8·FS/2)
 
 #: (effect, test, system, expected cause) of every case of the full set.
@@ -116,13 +132,34 @@ def _noisy(y: np.ndarray, gen: np.random.Generator) -> np.ndarray:
 
 
 def _forces(test: str, n: int, T: float, gen: np.random.Generator) -> np.ndarray:
+    """Forces at ``Q·FS``: ``PRE`` low-rate samples of zeros before a hit or a burst."""
     N = int(T * FS * Q)
     if test == "impact":
-        return impact(N, FS * Q, duration=0.004, delay=0.01, n_in=n)
+        return impact(N, FS * Q, duration=0.004, delay=PRE / FS, n_in=n)
     if test == "burst":
-        return burst_random(N, FS * Q, burst=0.5, n_in=n, n_blocks=8, band=(1.0, 110.0), seed=gen)
-    n_seg = int(4.0 * FS)
-    return random(n_seg * 17 // 2 * Q, FS * Q, n_in=n, band=(1.0, 110.0), seed=gen)
+        u = burst_random(N, FS * Q, burst=0.5, n_in=n, n_blocks=8, band=(1.0, 110.0), seed=gen)
+        return np.concatenate([np.zeros_like(u[:, : PRE * Q]), u[:, : N - PRE * Q]], axis=1)
+    n_seg = int(4.0 * FS)  # a settling segment, 8.5 segments (16 Hann averages), a tail
+    return random((n_seg * 19 // 2 + PRE) * Q, FS * Q, n_in=n, band=(1.0, 110.0), seed=gen)
+
+
+def _respond(system: System, u: np.ndarray, inputs=None, outputs=None) -> np.ndarray:
+    """Acceleration at ``Q·FS``, the simulator's first-order hold compensated.
+
+    :func:`~bayesdsm.testsim.simulate` is exact for a force linear between samples,
+    whose spectrum is the sampled one times ``sinc²(ωh/2) ≈ 1 − (ωh)²/12``: a real
+    sensor samples a continuous force, so the dynamics are driven by the force
+    pre-filtered by ``[−1, 14, −1]/12`` (gain ``1 + (ωh)²/12``) and the direct term
+    ``M⁻¹`` of the acceleration by the force itself (as ``testsim.acquire`` does).
+    Without it the sampled FRF is off by ``(ωh)²/12``, 5·10⁻³ at 83 Hz.
+    """
+    up = u.copy()
+    up[..., 1:-1, :] = (14.0 * u[..., 1:-1, :] - u[..., :-2, :] - u[..., 2:, :]) / 12.0
+    y = simulate(system, up, FS * Q, inputs=inputs, outputs=outputs, output="acceleration")
+    i_in = np.arange(system.n) if inputs is None else np.asarray(inputs)
+    i_out = np.arange(system.n) if outputs is None else np.asarray(outputs)
+    direct = np.linalg.inv(system.M)[np.ix_(i_out, i_in)]
+    return y + np.einsum("...ti,oi->...to", u - up, direct)
 
 
 def td_case(effect: str, test: str, system: str, expected: str, seed: int) -> TDCase:
@@ -140,10 +177,10 @@ def td_case(effect: str, test: str, system: str, expected: str, seed: int) -> TD
         for j in range(3):  # the exciter's mass moves with it: column j's test
             Mj = sys_.M.copy()
             Mj[j, j] += ma
-            a[j] = simulate(System(Mj, sys_.K, sys_.C), u[j], FS * Q, output="acceleration")
+            a[j] = _respond(System(Mj, sys_.K, sys_.C), u[j])
         truth = {"added_mass": ma}
     else:
-        a = simulate(sys_, u, FS * Q, inputs=meas, outputs=meas, output="acceleration")
+        a = _respond(sys_, u, meas, meas)
     if effect in ("channel_gain", "channel_polarity"):
         g = 1.25 if effect == "channel_gain" else -1.0
         a[..., 1] *= g
@@ -151,16 +188,20 @@ def td_case(effect: str, test: str, system: str, expected: str, seed: int) -> TD
     if effect == "channel_delay":
         a[..., 1] = np.concatenate([np.zeros_like(a[..., :3, 1]), a[..., :-3, 1]], axis=-1)
         truth = {"delay_s": 3 / (FS * Q)}
-    ud, ad = _decimate(u), _noisy(_decimate(a), gen)
+    ud, ad = _decimate(u), _decimate(a)
+    if test == "random":  # the transient from rest and the filter's end effect cut off
+        cut = slice(int(4.0 * FS), int(4.0 * FS) * 19 // 2)
+        ud, ad = ud[:, cut], ad[:, cut]
+    ad = _noisy(ad, gen)
     if test == "random":
         kw = {"window": "hann", "nperseg": int(4.0 * FS), "overlap": 0.5}
     else:
         kw = {"window": "rect", "nperseg": ud.shape[-2], "overlap": 0.0}
     if effect == "exponential_window":
-        kw["window"] = ("rect", ("exponential", 0.3))
+        kw["window"] = ("exponential", 0.3)  # both channels: H has every pole moved by −1/τ
         truth = {"tau_s": 0.3}
     if effect == "leakage":
-        truth = {"record_length_s": T}
+        truth = {"record_length_s": T - PRE / FS}  # from the hit to the end of the record
     est = bd.estimate_frf(ud, ad, FS, kind="accelerance", **kw)
     keep = (est.freqs >= BAND[0]) & (est.freqs <= BAND[1])
     if est.freqs[0] < 0.5:  # long records: every other line (speed; still > 5 per mode)

@@ -9,12 +9,27 @@ Targets of the issue: the cause right in ≥ 90 % of effect cases, "none" on ≥
 null cases, a wrong cause in ≤ 5 % of all cases.
 """
 
+import _td_cases
 import numpy as np
 import pytest
 from _td_cases import CASES, outcome, rates, td_case
 
 from bayesdsm.criticism import criticize
 from bayesdsm.posterior.noise_choice import NOISE_MODELS
+
+
+def test_noise_free_estimates_follow_the_true_frf(monkeypatch):
+    # The generator's own error (a DAQ's pre-trigger, the simulator's hold compensated):
+    # a hit 10 ms into the record, inside the zero-phase decimator's 39 ms precursor,
+    # gave 5e-3 median (5 % at 4 Hz) and a negative rigid-body damping. Bound 1e-3:
+    # what is left is the FIR's finite stop band (aliasing, ~2e-3 of |M^-1|) and the
+    # 6 s records' truncation (measured 3e-4 median).
+    monkeypatch.setattr(_td_cases, "NOISE", 0.0)
+    case = td_case("none", "impact", "free", "none", seed=1)
+    est, sys_ = case.estimate, _td_cases.chain(3, True)
+    w = 2 * np.pi * est.freqs[:, None, None]
+    H = -(w**2) * np.linalg.inv(sys_.K - w**2 * sys_.M + 1j * w * sys_.C)
+    assert np.median(np.abs(est.H / H - 1)) < 1e-3
 
 
 def _run(i, seed=0):
@@ -26,23 +41,15 @@ def _run(i, seed=0):
     return case, criticize(est, seed=seed)
 
 
-FREE_NULL = (
-    "measured 2026-12-21 (seed 0): the free–free null impact test names 'leakage' "
-    "(224 ± 221, by the model-check rule): its base model, weighed by the relative shape "
-    "|H| (not identify's error-model choice), fails the check on passivity (L not "
-    "PSD in 100 % of draws: the rigid-body motion never decays, so its record is truncated "
-    "however long); with identify's error-model choice on it gave 'none' (73.7 ± 70.3)"
-)
-
-
 @pytest.mark.parametrize(
     "i",
-    [0, pytest.param(1, marks=[pytest.mark.slow, pytest.mark.xfail(strict=True, reason=FREE_NULL)])],
-)  # ~25 s each
+    [0, pytest.param(1, marks=pytest.mark.slow)],
+)  # ~15 s each
 def test_null_impact_tests_name_none(i):
     # Fixed and free–free (rigid-body mode) chains, records long enough for the
     # responses to die out: no effect is named, and every comparison is finite or
-    # marked unreliable.
+    # marked unreliable. The free chain's undamped rigid-body mode is part of the
+    # structure: its damping sits on the passivity boundary and is not a finding.
     case, r = _run(i)
     assert outcome(case, r) == "right", [(f.effect, f.delta_elpd, f.delta_elpd_se) for f in r.findings]
     for f in r.findings:
@@ -52,7 +59,8 @@ def test_null_impact_tests_name_none(i):
 
 
 def test_short_impact_records_name_leakage():
-    # 1 s records of the fixed chain: the leakage model's K-fold gain is about 5000 ± 5000,
+    # 1 s records of the fixed chain (the response cut 0.9375 s after the hit): the
+    # leakage model's K-fold gain is about 8000 ± 5000,
     # nearly all of it in the block of the first resonance, so the 4-SE rule cannot
     # name it; the base model fails the model check and the leakage model passes it
     # (the second naming rule), with the record length recovered.
@@ -60,7 +68,7 @@ def test_short_impact_records_name_leakage():
     assert outcome(case, r) == "right", [(f.effect, f.delta_elpd, f.adequate) for f in r.findings]
     assert r.checks["naming_rule"] == "adequacy" and not r.adequacy.adequate
     top = next(f for f in r.findings if f.effect == "leakage")
-    assert top.adequate and abs(top.estimate["record_length_s"] - 1.0) < 0.05
+    assert top.adequate and abs(top.estimate["record_length_s"] - case.truth["record_length_s"]) < 0.05
 
 
 @pytest.mark.slow
@@ -86,14 +94,13 @@ def test_reversed_polarity_is_a_gain_of_minus_one():
     strict=True,
     reason=(
         "measured 2026-12-21 on all 14 cases (seed 0; studies/criticism_td.py), the base "
-        "weighed by the relative shape |H|: effects named right 8/9 = 89 % (target 90 %): "
-        "leakage fixed (by the model-check rule) and free, mass loading, gain fixed and "
-        "burst, polarity, delay, unmeasured mode; missed: the gain on the free–free chain "
-        "(mass_loading 23330 ± 23330, not clear). 'none' on the nulls 4/5 (impact fixed, "
-        "burst, random, the unknown exponential window; the free–free impact null names "
-        "leakage, see FREE_NULL), wrong cause 1/14 = 7 %. With identify's error-model choice "
-        "on (weights from the base fit, since removed): 8/9, 5/5, 0/14, but it named "
-        "wrong causes on criticism's own relative-noise cases"
+        "weighed by the relative shape |H|, the generator's pre-trigger and hold fixed: "
+        "effects named right 8/9 = 89 % (target 90 %): leakage fixed (by the model-check "
+        "rule) and free, mass loading, gain fixed and burst, polarity, delay, unmeasured "
+        "mode; missed: the gain on the free–free chain (unmeasured_mode 114 ± 41 on top; "
+        "channel_gain -798 ± 2050 by K-fold with the gain at 1.2507: the relative weights "
+        "1/|H| misfit the output noise at the deep anti-resonances, level 0.108). 'none' "
+        "on the nulls 5/5, wrong cause 0/14"
     ),
 )
 def test_time_domain_hidden_effect_rates():

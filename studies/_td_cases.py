@@ -4,7 +4,7 @@ Each case runs a test on a small chain with ``bayesdsm.testsim``, simulated at `
 and decimated by SciPy's zero-phase FIR (a DAQ's anti-alias filter) on force and
 response alike (the simulator's first-order hold compensated, :func:`_respond`),
 acceleration measured, white output noise added after decimation
-(``NOISE`` × each channel's RMS over the decaying part), and the FRF estimated with
+(``NOISE`` × each channel's RMS over the whole test), and the FRF estimated with
 ``estimate_frf``. One effect is hidden in the procedure or the structure, or none.
 The noise level is not given to ``criticize``. (``bayesdsm.testsim.acquire`` does the
 same, but returns only the estimate: the effects here act on the time records.)
@@ -28,7 +28,8 @@ Tests:
   fixed chain's responses decay to 1e-5, the free chain's first elastic mode to
   4.5e-4, a small real truncation left in its "null" case; keeping every other line
   aliases a record length ``T`` to ``T/2`` in the residual's time profile. The
-  ``leakage`` case: ``T = 1`` s, every line: the response cut 0.9375 s after the hit).
+  ``leakage`` case: ``T = 1`` s, every line: the response cut 0.9355 s after the
+  hit's centre).
 - ``"random"``: uncorrelated random forces on every dof, Hann windows, H1 over 16
   averages of 4 s with 50 % overlap (a first segment of transient from rest and the
   decimator's end effect discarded).
@@ -127,7 +128,12 @@ def _decimate(x: np.ndarray) -> np.ndarray:
 
 
 def _noisy(y: np.ndarray, gen: np.random.Generator) -> np.ndarray:
-    rms = np.sqrt(np.mean(y**2, axis=-2, keepdims=True))
+    """``y`` plus white noise of ``NOISE`` × each channel's RMS over the whole test.
+
+    One level per channel over every record (a sensor and a DAQ range fixed for the
+    test, as ``testsim.acquire`` does); until 2026-12-21 each record had its own.
+    """
+    rms = np.sqrt(np.mean(y**2, axis=(0, -2), keepdims=True))
     return y + NOISE * rms * gen.standard_normal(y.shape)
 
 
@@ -201,7 +207,7 @@ def td_case(effect: str, test: str, system: str, expected: str, seed: int) -> TD
         kw["window"] = ("exponential", 0.3)  # both channels: H has every pole moved by −1/τ
         truth = {"tau_s": 0.3}
     if effect == "leakage":
-        truth = {"record_length_s": T - PRE / FS}  # from the hit to the end of the record
+        truth = {"record_length_s": T - PRE / FS - 0.002}  # from the hit's centre to the cut
     est = bd.estimate_frf(ud, ad, FS, kind="accelerance", **kw)
     keep = (est.freqs >= BAND[0]) & (est.freqs <= BAND[1])
     if est.freqs[0] < 0.5:  # long records: every other line (speed; still > 5 per mode)

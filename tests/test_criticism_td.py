@@ -15,7 +15,7 @@ import pytest
 from _td_cases import CASES, outcome, rates, td_case
 
 from bayesdsm.criticism import criticize
-from bayesdsm.posterior.noise_choice import NOISE_MODELS
+from bayesdsm.criticism.error_shape import SHAPES
 
 
 def test_noise_free_estimates_follow_the_true_frf(monkeypatch):
@@ -54,13 +54,14 @@ def test_null_impact_tests_name_none(i):
     assert outcome(case, r) == "right", [(f.effect, f.delta_elpd, f.delta_elpd_se) for f in r.findings]
     for f in r.findings:
         assert f.reliable == bool(np.isfinite(f.delta_elpd))
-    assert r.checks["noise_model"] in NOISE_MODELS
+    assert r.checks["noise_model"] == "range"  # one hit per point: no G_vv (error_shape)
+    assert r.checks["noise_model"] in SHAPES
     assert f"error model: {r.checks['noise_model']}" in r.report()
 
 
 def test_short_impact_records_name_leakage():
-    # 1 s records of the fixed chain (the response cut 0.9375 s after the hit): the
-    # leakage model's K-fold gain is about 8000 ± 5000,
+    # 1 s records of the fixed chain (the response cut 0.9355 s after the hit's centre):
+    # the leakage model's K-fold gain is about 4.8e5 ± 4.8e5,
     # nearly all of it in the block of the first resonance, so the 4-SE rule cannot
     # name it; the base model fails the model check and the leakage model passes it
     # (the second naming rule), with the record length recovered.
@@ -68,7 +69,7 @@ def test_short_impact_records_name_leakage():
     assert outcome(case, r) == "right", [(f.effect, f.delta_elpd, f.adequate) for f in r.findings]
     assert r.checks["naming_rule"] == "adequacy" and not r.adequacy.adequate
     top = next(f for f in r.findings if f.effect == "leakage")
-    assert top.adequate and abs(top.estimate["record_length_s"] - case.truth["record_length_s"]) < 0.05
+    assert top.adequate and abs(top.estimate["record_length_s"] - case.truth["record_length_s"]) < 0.01
 
 
 @pytest.mark.slow
@@ -89,21 +90,13 @@ def test_reversed_polarity_is_a_gain_of_minus_one():
     assert top.location == (1,) and abs(top.estimate["gain"] + 1.0) < 0.01
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "measured 2026-12-21 on all 14 cases (seed 0; studies/criticism_td.py), the base "
-        "weighed by the relative shape |H|, the generator's pre-trigger and hold fixed: "
-        "effects named right 8/9 = 89 % (target 90 %): leakage fixed (by the model-check "
-        "rule) and free, mass loading, gain fixed and burst, polarity, delay, unmeasured "
-        "mode; missed: the gain on the free–free chain (unmeasured_mode 114 ± 41 on top; "
-        "channel_gain -798 ± 2050 by K-fold with the gain at 1.2507: the relative weights "
-        "1/|H| misfit the output noise at the deep anti-resonances, level 0.108). 'none' "
-        "on the nulls 5/5, wrong cause 0/14"
-    ),
-)
+@pytest.mark.slow  # ~2.5 min
 def test_time_domain_hidden_effect_rates():
+    # Measured 2026-12-21 (seed 0, studies/criticism_td.py): 9/9 effects right, 5/5 nulls
+    # "none", 0/14 wrong. Before the estimate's error shape (relative weights 1/|H|):
+    # 8/9 (the free-free gain missed, its K-fold gain -798 ± 2050 with the gain right,
+    # level 0.108 from the anti-resonances) and, with the generator's cut precursor,
+    # the free-free null named "leakage".
     results = [_run(i) for i in range(len(CASES))]
     r = rates(results)
     assert r["cause_right"] >= 0.9 and r["null_none"] >= 0.9 and r["wrong"] <= 0.05, r

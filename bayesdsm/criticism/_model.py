@@ -56,8 +56,8 @@ class Data:
     s : ndarray, shape (n_freq,), complex
         Laplace variable of each line: ``jω`` or ``σ + jω`` (known exponential window).
     w : ndarray, shape (n_freq, n, n)
-        Inverse noise scale of each element: ``1/|H|`` when the noise is unknown (the
-        relative level ``r`` is then a parameter), else ``1/σ`` with ``r = 1`` fixed.
+        Inverse noise scale of each element: ``1/|H|`` or ``1/shape`` when the noise is
+        unknown (the level ``r`` is then a parameter), else ``1/σ`` with ``r = 1`` fixed.
     noise_known : bool
     scales : dict
         ``"M"``, ``"K"``, ``"C"``: typical magnitudes used to scale the parameters;
@@ -65,6 +65,17 @@ class Data:
     kind : str
         The measured quantity (``"receptance"``, ``"mobility"``, ``"accelerance"``):
         what a record truncates (see :mod:`bayesdsm.criticism.leakage`).
+    error_model : str
+        What ``1/w`` is: ``"relative"`` (``|H|``), ``"given"`` (the noise σ), or an
+        estimate's error shape (``"estimate"``, ``"range"``: :mod:`.error_shape`),
+        whose level is then estimated as the relative one is.
+    dt : float
+        Sampling interval (s) of the records when known (an estimate's ``1/fs``), else
+        0: the truncated tail of a record is then a sum over samples
+        (:mod:`bayesdsm.criticism.leakage`).
+    pulse_var : ndarray, shape (n,), or None
+        Each input's hit duration as the variance of its force pulse about its centre
+        (s²), when the estimate gives it (:func:`bayesdsm.criticism.leakage.pulse_variance`).
     """
 
     H: np.ndarray
@@ -75,6 +86,9 @@ class Data:
     noise_known: bool
     scales: dict
     kind: str = "receptance"
+    error_model: str = "relative"
+    dt: float = 0.0
+    pulse_var: np.ndarray | None = None
 
     def subset(self, lines: np.ndarray) -> Data:
         """The same measurement on the lines ``lines`` only (scales unchanged)."""

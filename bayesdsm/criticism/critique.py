@@ -20,11 +20,12 @@ from . import _model as m
 from .checks import base_checks, channel_candidates
 from .compare import ELPD_FLOOR, block_starts, clear, delta, loo_blocks, loo_pointwise
 from .delay import ChannelDelay
+from .error_shape import estimate_shape
 from .expwindow import ExponentialWindow
 from .freqdep import FrequencyDependentDamping
 from .gain import ChannelGain
 from .honest import adequacy, score
-from .leakage import Leakage
+from .leakage import Leakage, pulse_variance
 from .mass_loading import MassLoading
 from .result import LIMITS, Critique, Finding
 from .structural import StructuralDamping
@@ -94,9 +95,21 @@ def _settings(settings: Mapping | None) -> dict:
 
 
 def _data(
-    H: np.ndarray, f: np.ndarray, std: np.ndarray | None, settings: dict, kind: str = "receptance"
+    H: np.ndarray,
+    f: np.ndarray,
+    std: np.ndarray | None,
+    settings: dict,
+    kind: str = "receptance",
+    shape: str | None = None,
+    dt: float = 0.0,
+    pulse_var: np.ndarray | None = None,
 ) -> tuple[m.Data, np.ndarray]:
     """Data container and the base model's DSM start (``std``: receptance noise or None).
+
+    ``shape``: ``std`` is only the shape of the errors (:mod:`.error_shape`, named so),
+    its level estimated in every model as the relative level is. ``dt``: the sampling
+    interval (s) when known (an estimate's ``1/fs``), else 0; ``pulse_var``: each hit's
+    squared duration about its centre (s², :func:`.leakage.pulse_variance`) or None.
 
     ``H`` and ``std`` are the receptance ``H_measured/(jω)^p``. Under a known exponential
     window the measured FRF is ``s^p H(s)``, ``s = 1/τ + jω``, so both are multiplied by
@@ -135,9 +148,12 @@ def _data(
         omega=w,
         s=sig + 1j * w,
         w=wts,
-        noise_known=std is not None,
+        noise_known=std is not None and shape is None,
         scales={"M": sM, "K": sK, "C": sC, "wbar": float(np.mean(w))},
         kind=kind,
+        error_model=shape or ("given" if std is not None else "relative"),
+        dt=float(dt),
+        pulse_var=pulse_var,
     )
     return data, m.base_x(M0, K0, C0, data)
 
@@ -179,7 +195,7 @@ def _identification(run: _Run):
         "model": e.damping,
         "likelihood": "frf",
         "kind": "receptance",
-        "noise": "known" if d.noise_known else "relative, level estimated",
+        "noise": "known" if d.noise_known else f"{d.error_model}, level estimated",
         "effect": e.name,
         "convention": "exp(+jwt); H = (K - w^2 M + j L(w))^-1; L = Imag H^-1 PSD; w in rad/s",
         "chains": "independent Laplace (Gauss-Newton) draws split into 4 chains",
@@ -264,6 +280,23 @@ def _measurement(H, freqs, kind: str, settings: Mapping | None):
     return H.H, H.freqs, H.kind, sets
 
 
+def _acquisition(H, noise: object) -> tuple[object, dict]:
+    """``noise`` and the acquisition an ``FRFEstimate`` records, for :func:`_data`.
+
+    Without a given ``noise``, the estimate's error shape (:mod:`.error_shape`) becomes
+    ``noise`` and ``acq["shape"]`` its name (its level is estimated). ``acq["dt"]``: the
+    sampling interval ``1/fs`` (0 when unknown); ``acq["pulse_var"]``: the hits' spread
+    (:func:`.leakage.pulse_variance`). Empty for anything but an estimate.
+    """
+    from ..testsim.estimate import FRFEstimate
+
+    if not isinstance(H, FRFEstimate):
+        return noise, {}
+    shape, name = estimate_shape(H) if noise is None else (None, None)
+    acq = {"shape": name, "dt": 1.0 / H.fs if H.fs else 0.0, "pulse_var": pulse_variance(H)}
+    return (noise if shape is None else shape), acq
+
+
 def criticize(
     H: np.ndarray,
     freqs: np.ndarray | None = None,
@@ -292,8 +325,11 @@ def criticize(
         Units of ``H`` (converted to receptance by powers of ``jω``): the measured
         quantity, whose record a truncation cuts (``"leakage"``).
     noise : None, float or array
-        ``None``: relative noise ``r·|H|`` with ``r`` unknown (estimated); else as in the
-        contract (a known relative level or absolute standard deviations).
+        ``None``: relative noise ``r·|H|`` with ``r`` unknown (estimated), or for an H1
+        ``FRFEstimate`` its error shape with the level estimated
+        (:mod:`bayesdsm.criticism.error_shape`: the H1 error σ, or white sensor noise
+        of one level per channel when there are no more averages than inputs); else
+        as in the contract (a known relative level or absolute standard deviations).
     seed : int or numpy.random.Generator, optional
         Seeds the posterior draws.
     effects : iterable of str, optional
@@ -319,7 +355,8 @@ def criticize(
     ``bayesdsm.criticism.compare``), or, where the base model fails ``identify``'s model
     check, when its own model passes it with ``ΔELPD > 4`` (evidence confined to a few
     resonance blocks, which the SE over blocks cannot carry; see :func:`_name`).
-    ``checks["noise_model"]`` names the error model (``"relative"`` or ``"given"``) and
+    ``checks["noise_model"]`` names the error model (``"relative"``, ``"given"``,
+    ``"estimate"`` or ``"range"``) and
     ``checks["naming_rule"]`` the rule that named the cause.
     """
     from .measured import dispatch_measured  # a row or column of an FRFData: modal model
@@ -327,6 +364,7 @@ def criticize(
     hit = dispatch_measured(H, seed=seed, effects=effects)
     if hit is not None:
         return hit
+    noise, acq = _acquisition(H, noise)
     H, freqs, kind, settings = _measurement(H, freqs, kind, settings)
     names = _effects(effects)
     sets = _settings(settings)
@@ -337,7 +375,7 @@ def criticize(
     n = Hr.shape[-1]
     gen.spawn(1)  # a child once reserved for an error-model choice: kept, so that the seeded
     # results below stay those measured (the 64 children depend on the spawn count)
-    data, x0 = _data(Hr, f, std, sets, meas.kind)
+    data, x0 = _data(Hr, f, std, sets, meas.kind, **acq)
     blocks = block_starts(f.size)
     t_start = time.perf_counter()
 
@@ -350,7 +388,7 @@ def criticize(
 
     runs, failed = _fit_effects(names, data, chk, base, gens, blocks, n)
     chk["failed_models"] = failed
-    chk["noise_model"] = "given" if data.noise_known else "relative"
+    chk["noise_model"] = data.error_model
     scores, t_kfold = score(base, runs, blocks, gens[63], N_DRAWS)
     findings = [_finding(r, base, sc, meas.dofs) for r, sc in zip(runs, scores, strict=True)]
     if "exponential_window" in names:

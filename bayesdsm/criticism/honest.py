@@ -131,7 +131,7 @@ def score(base, runs: list, starts: np.ndarray, gen: np.random.Generator, n_draw
         dl, se = delta(fin, np.zeros_like(fin)) if fin.size >= 2 else (np.nan, np.nan)
         if method != "k-fold" and fin.size < g.size:
             dl, se = np.nan, np.nan
-        if absurd(dl, d.freqs.size, n_el, gain_in):
+        if absurd(dl, d.freqs.size, n_el, max(abs(gain_in), _rescaled_gain(base, r))):
             ok = False
             note = (note + "; " if note else "") + (
                 f"the comparison gave a {'non-finite' if not np.isfinite(dl) else 'absurd'} "
@@ -142,6 +142,24 @@ def score(base, runs: list, starts: np.ndarray, gen: np.random.Generator, n_draw
             dl, se = np.nan, np.nan
         out.append(Score(g, float(dl), float(se), k_max, method, bool(ok), note))
     return out, seconds
+
+
+def _rescaled_gain(base, run) -> float:
+    """The base's in-sample misfit gain measured on ``run``'s own fitted noise level.
+
+    With the level estimated in each model, the in-sample gain Δlppd grows only with the
+    log of the residuals' ratio (each model's level absorbs its own misfit), but a
+    held-out block the base misfits is scored against the level fitted without it,
+    which grows with the square: the 1 s roving-hammer records of the free–free chain
+    under the ``"range"`` error shape gave a K-fold ΔELPD of 2.5e5 against Δlppd 5.0e3
+    (residual ratio 0.04), an honest value that ``2|Δlppd|`` called absurd. The bound
+    is ``(Σ|R_base|² − Σ|R_run|²)/σ²_run`` (in ``run``'s whitening), 0 when the
+    noise was given or a fit is missing.
+    """
+    fb, fr = getattr(base, "fit", None), getattr(run, "fit", None)
+    if fb is None or fr is None or getattr(run.effect.data, "noise_known", True):
+        return 0.0
+    return float(max(fb.sumsq - fr.sumsq, 0.0) / fr.r2)
 
 
 def adequacy(run) -> Adequacy:
@@ -161,5 +179,14 @@ def adequacy(run) -> Adequacy:
         H_fit = e.forward(x)[0]
         H_struct = inv(point["K"][None] - w**2 * point["M"][None] + 1j * e.L(x)[0])
     Hc = d.H - H_fit + H_struct
-    level = None if d.noise_known else float(np.sqrt(run.fit.r2))
-    return check(Hc, d.freqs, 1.0 / d.w, mats(run.X), e.damping, level, d.noise_known, point)
+    if d.noise_known or d.error_model == "relative":
+        level = None if d.noise_known else float(np.sqrt(run.fit.r2))
+        return check(Hc, d.freqs, 1.0 / d.w, mats(run.X), e.damping, level, d.noise_known, point)
+    # an estimate's error shape times its fitted level, checked as a given σ (as identify
+    # checks a fitted error model); its level is no relative miss (rule a not applied),
+    # and the "range" shape's level is fitted to these residuals (rule b')
+    sigma = np.sqrt(run.fit.r2) / d.w
+    return check(
+        Hc, d.freqs, sigma, mats(run.X), e.damping, None, True, point,
+        fitted_sigma=d.error_model == "range",
+    )  # fmt: skip

@@ -9,7 +9,22 @@ and exactly
 
     H_T,p(s) = ∫₀ᵀ h_p(t) e^{−st} dt = D_p + C_p (sI − A)⁻¹ (I − e^{−sT} e^{AT}) B,
 
-``s = jω`` (or ``σ + jω`` under a known exponential window). No modal decomposition is
+``s = jω`` (or ``σ + jω`` under a known exponential window). When the sampling interval
+``Δ`` is known (an estimate's ``1/fs``), the record is a sum over samples: the response
+before ``T`` is band-limited by the anti-alias filter (its sampled transform is
+``H(s)``), but the cut-off tail is ``Δ Σ_{n≥N} h(nΔ) e^{−snΔ}``, so
+
+    H_T,p(s) = D_p + C_p [(sI − A)⁻¹ − Δ (I − e^{(A − sI)Δ})⁻¹ e^{−sT} e^{AT}] B
+
+(the continuous form as ``Δ → 0``). Measured 2026-12-21 on 1 s roving-hammer records
+of the free–free chain at 256 Hz (``studies/_td_cases.py``): the continuous form left
+the driving point misfit by 9.1× the noise at 81–90 Hz (``ωΔ`` = 2.2 there), the
+sampled tail 6.1×. The rest was the hammer's pulse: the tail after a pulse ``u`` of
+centre ``t̄`` is ``e^{AT}∫e^{−A(τ−t̄)}u dτ B``, not ``e^{AT} U(s) B``; to second order in
+the pulse's spread ``σ_u`` about ``t̄`` (``t̄`` shifts ``T``) it is
+``e^{AT}(I + (A² − s²)σ_u²/2) B U(s)`` per input, with ``σ_u²`` read from the force
+spectrum's roll-off ``|U(ω)| ≈ |U(0)|(1 − ω²σ_u²/2)`` (:func:`pulse_variance`). With
+it, and with a 1 ms pulse (σ_u = 0.18 ms) without it, the worst cell is 2.2×. No modal decomposition is
 needed: the formula holds for any ``A`` (rigid-body modes of a free–free structure, a
 double pole at 0, included). The model returns ``H_T,p(s)/s^p``, the receptance the data
 were converted to (``criticize`` divides the measured FRF by ``s^p``). On the DFT lines of
@@ -48,7 +63,14 @@ _POWER = {"receptance": 0, "mobility": 1, "accelerance": 2}
 
 
 def truncated(
-    M: np.ndarray, K: np.ndarray, C: np.ndarray, s: np.ndarray, T: np.ndarray, p: int
+    M: np.ndarray,
+    K: np.ndarray,
+    C: np.ndarray,
+    s: np.ndarray,
+    T: np.ndarray,
+    p: int,
+    dt: float = 0.0,
+    pulse_var: np.ndarray | None = None,
 ) -> np.ndarray:
     """``H_T,p(s)/s^p`` (module docstring) of each set, shape ``(B, n_freq, n, n)``.
 
@@ -62,6 +84,10 @@ def truncated(
         Record length (s).
     p : int
         Measured quantity: 0 displacement, 1 velocity, 2 acceleration.
+    dt : float
+        Sampling interval (s); 0: the continuous form.
+    pulse_var : ndarray, shape (n,), optional
+        Each input's pulse variance ``σ_u²`` (s²); ``None``: impulses.
     """
     nb, n = M.shape[:2]
     Mi = np.linalg.inv(M)
@@ -75,13 +101,50 @@ def truncated(
         E = sla.expm(A * T[:, None, None])
         EB = E @ Bm  # (B, 2n, n)
         decay = np.exp(-s[None, :] * T[:, None])  # (B, F)
-        G = Bm[:, None] - decay[..., None, None] * EB[:, None]
-        Y = np.linalg.solve(s[None, :, None, None] * np.eye(2 * n) - A[:, None], G)  # (B, F, 2n, n)
+        if pulse_var is not None:  # the tail after a pulse of spread σ_u (module docstring)
+            h = 0.5 * np.asarray(pulse_var, float)[None, None, :]  # (1, 1, n) per input
+            EA2B = E @ A @ A @ Bm
+            s2 = (s**2)[None, :, None, None]
+            tail = EB[:, None] + h[:, :, None] * (EA2B[:, None] - s2 * EB[:, None])
+        else:
+            tail = EB[:, None]  # (B, 1, 2n, n)
+        eye = np.eye(2 * n)
+        if dt > 0:  # the tail as a sum over samples (module docstring)
+            Q = (eye - np.exp(-s * dt)[None, :, None, None] * sla.expm(A * dt)[:, None]) / dt
+            Y = np.linalg.solve(s[None, :, None, None] * eye - A[:, None], Bm[:, None])
+            Y = Y - np.linalg.solve(Q, decay[..., None, None] * tail)
+        else:
+            G = Bm[:, None] - decay[..., None, None] * tail
+            Y = np.linalg.solve(s[None, :, None, None] * eye - A[:, None], G)  # (B, F, 2n, n)
         if p == 2:  # acceleration: C_2 = A's lower half, D_2 = M⁻¹
             H = np.einsum("bij,bfjk->bfik", A[:, n:], Y) + Mi[:, None]
         else:  # displacement or velocity: the upper or lower half of the state
             H = Y[:, :, p * n : (p + 1) * n]
         return H / s[None, :, None, None] ** p
+
+
+def pulse_variance(est) -> np.ndarray | None:
+    """Each input's hit spread ``σ_u²`` (s²) from an impact estimate's force spectrum, or None.
+
+    For a pulse ``u`` of spread ``σ_u`` about its centre, ``|U(ω)| = |U(0)|(1 − ω²σ_u²/2
+    + O(ω⁴σ_u⁴))``: ``σ_u²`` is the least-squares slope of ``2(1 − |U(ω)|/|U(ω₀)|)``
+    against ``ω² − ω₀²`` over the lines (``ω₀`` the first). Only for a roving-hammer
+    estimate: one input per record (``G_xx`` diagonal to 1e-6), a roll-off that the
+    expansion describes (``ω²σ_u²/2 ≤ 0.3`` at the last line); else None (random and
+    burst forces are no pulses).
+    """
+    gxx = np.asarray(est.Gxx)
+    d = np.real(np.einsum("kjj->kj", gxx))
+    off = np.abs(gxx - np.einsum("kj,jl->kjl", d, np.eye(d.shape[1])))
+    if d.shape[0] < 3 or np.any(d <= 0) or off.max() > 1e-6 * d.max():
+        return None
+    w2 = (2 * np.pi * np.asarray(est.freqs)) ** 2
+    x = w2 - w2[0]
+    y = 2.0 * (1.0 - np.sqrt(d / d[:1]))  # (F, n_in)
+    var = (x @ y) / (x @ x)
+    if np.any(var < 0) or np.any(0.5 * w2[-1] * var > 0.3):
+        return None
+    return var
 
 
 #: Peak-to-median ratio of the residual's time profile below which no truncation
@@ -124,7 +187,8 @@ class Leakage(Effect):
 
     def forward(self, X: np.ndarray) -> np.ndarray:  # noqa: D102
         M, K, C = base_mats(X, self.data)
-        return truncated(M, K, C, self.data.s, self.T(X), _POWER[self.data.kind])
+        d = self.data
+        return truncated(M, K, C, d.s, self.T(X), _POWER[d.kind], d.dt, d.pulse_var)
 
     def jacobian_H(self, x: np.ndarray) -> np.ndarray:  # noqa: D102
         # The truncated modal sum is not (S + ΔS)⁻¹: differences in every column.

@@ -8,7 +8,8 @@ wrong cause named (all cases). The cases are ``_td_cases.CASES`` (testsim impact
 burst and random tests of fixed and free–free chains, acceleration measured, noise not
 given), each simulated with ``--seeds`` seeds; --quick: the first two cases, one seed.
 The FRFEstimate is passed to criticize (its freqs and kind; an exponential response
-window it records is a known setting) except for the case ``exponential_window``,
+window it records is a known setting; its error shape and sampling interval enter the
+models, ``bayesdsm.criticism.error_shape``) except for the case ``exponential_window``,
 where only H is passed: the window is then unknown.
 """
 

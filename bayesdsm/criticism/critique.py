@@ -122,7 +122,9 @@ def _data(
     whose base fit still holds the effect's misfit, it named a wrong cause twice (a
     hidden gain as "unmeasured_mode", ΔELPD 114; "channel_gain" at 2546 on noise-free
     data) and made a gain's interval 10× too wide (issue 13's note; the code is in the
-    history at 6653d3e, ``criticism/error_choice.py``).
+    history at 6653d3e, ``criticism/error_choice.py``). An ``FRFEstimate`` instead gives
+    the shape of its own errors (:mod:`.error_shape`; no choice made on residuals), which
+    on the time-domain set named 9 of 9 effects and 5 of 5 nulls "none" (2026-12-21).
     """
     w = v.omega(f)
     sig = 1.0 / settings["exponential_window_tau_s"] if "exponential_window_tau_s" in settings else 0.0

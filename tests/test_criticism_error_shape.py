@@ -41,6 +41,9 @@ def test_more_averages_than_inputs_give_the_h1_error_std():
     est = acquire(_chain(), test="burst", fs=256.0, n_averages=8, nperseg=512, seed=4)
     shape, name = estimate_shape(est)
     assert name == "estimate" and np.array_equal(shape, est.std())
+    from bayesdsm.criticism.leakage import pulse_variance
+
+    assert pulse_variance(est) is None  # a burst force is no pulse: no hit spread read
 
 
 def test_truncated_record_of_a_sampled_hammer_test_follows_the_leakage_model():

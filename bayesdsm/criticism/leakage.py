@@ -128,11 +128,14 @@ def pulse_variance(est) -> np.ndarray | None:
 
     For a pulse ``u`` of spread ``σ_u`` about its centre, ``|U(ω)| = |U(0)|(1 − ω²σ_u²/2
     + O(ω⁴σ_u⁴))``: ``σ_u²`` is the least-squares slope of ``2(1 − |U(ω)|/|U(ω₀)|)``
-    against ``ω² − ω₀²`` over the lines (``ω₀`` the first). Only for a roving-hammer
-    estimate: one input per record (``G_xx`` diagonal to 1e-6), a roll-off that the
-    expansion describes (``ω²σ_u²/2 ≤ 0.3`` at the last line); else None (random and
-    burst forces are no pulses).
+    against ``ω² − ω₀²`` over the lines (``ω₀`` the first). Only for an impact-like
+    estimate: no Hann force window, one input per record (``G_xx`` diagonal to 1e-6), a
+    roll-off that the expansion describes (``ω²σ_u²/2 ≤ 0.3`` at the last line, and the
+    line fits ``2(1 − |U|/|U₀|)`` to 30 % rms); else None (random and burst forces are
+    no pulses, and their spectra are no smooth roll-off).
     """
+    if est.window_force == "hann":
+        return None
     gxx = np.asarray(est.Gxx)
     d = np.real(np.einsum("kjj->kj", gxx))
     off = np.abs(gxx - np.einsum("kj,jl->kjl", d, np.eye(d.shape[1])))
@@ -142,9 +145,10 @@ def pulse_variance(est) -> np.ndarray | None:
     x = w2 - w2[0]
     y = 2.0 * (1.0 - np.sqrt(d / d[:1]))  # (F, n_in)
     var = (x @ y) / (x @ x)
-    if np.any(var < 0) or np.any(0.5 * w2[-1] * var > 0.3):
+    if np.any(var <= 0) or np.any(0.5 * w2[-1] * var > 0.3):
         return None
-    return var
+    misfit = np.sqrt(np.mean((y - x[:, None] * var) ** 2, axis=0) / np.mean(y**2, axis=0))
+    return var if np.all(misfit < 0.3) else None
 
 
 #: Peak-to-median ratio of the residual's time profile below which no truncation

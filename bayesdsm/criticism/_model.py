@@ -349,9 +349,13 @@ def fit(effect: Effect, starts: list[np.ndarray], max_iter: int = MAX_ITER, scre
         def fun(u):
             return effect.residuals(u[None])[0]
 
-        trial = [
-            levenberg_marquardt(fun, effect.normal_equations, x0, screen, FTOL, XTOL) for x0 in starts
-        ]
+        # A trial step whose normal equations overflow (a start with an unstable pole,
+        # e^{AT} of a truncated record) gives a non-finite cost, which the engine rejects.
+        with np.errstate(over="ignore", invalid="ignore"):
+            trial = [
+                levenberg_marquardt(fun, effect.normal_equations, x0, screen, FTOL, XTOL)
+                for x0 in starts
+            ]
         starts = [min(trial, key=lambda t: float(t[1] @ t[1]))[0]]
     return refit(effect, effect.refine(starts[0]), max_iter)
 
@@ -359,7 +363,8 @@ def fit(effect: Effect, starts: list[np.ndarray], max_iter: int = MAX_ITER, scre
 def refit(effect: Effect, x0: np.ndarray, max_iter: int = MAX_ITER) -> Fit:
     """Least squares from ``x0`` alone (no screening, no refinement) and its Laplace step."""
     ones = np.ones(effect.n_params)
-    best = least_squares(effect, x0, ones, max_iter, FTOL, XTOL, ROUNDS)
+    with np.errstate(over="ignore", invalid="ignore"):  # overflowing trials: rejected (see fit)
+        best = least_squares(effect, x0, ones, max_iter, FTOL, XTOL, ROUNDS)
     q = 0.5 * best.cost
     n_complex = effect.data.H.size
     P = best.theta.size

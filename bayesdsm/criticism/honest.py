@@ -128,7 +128,8 @@ def score(base, runs: list, starts: np.ndarray, gen: np.random.Generator, n_draw
                     f"this model {n_stop_r} of {N_FOLDS}"
                 )
         fin = g[np.isfinite(g)]
-        dl, se = delta(fin, np.zeros_like(fin)) if fin.size >= 2 else (np.nan, np.nan)
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow: non-finite, not ranked
+            dl, se = delta(fin, np.zeros_like(fin)) if fin.size >= 2 else (np.nan, np.nan)
         if method != "k-fold" and fin.size < g.size:
             dl, se = np.nan, np.nan
         if absurd(dl, d.freqs.size, n_el, max(abs(gain_in), _rescaled_gain(base, r))):

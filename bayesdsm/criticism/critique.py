@@ -372,8 +372,14 @@ def criticize(
     sets = _settings(settings)
     gen = v.rng(seed)
     # lines: as many as the richest model needs, frequency_dependent_damping (ωC + A₀ + ω²A₂)
-    meas = prepare(H, freqs, kind=kind, noise=noise, n_damping=3)
+    # An estimate's error shape is no given noise: prepare's convention vote stays the
+    # unweighted one (weighted by the shape, a 1.46 ms channel delay of the TD set read
+    # as a conjugated H), and the shape is converted to receptance here, as prepare would.
+    shaped = bool(acq.get("shape")) and noise is not None
+    meas = prepare(H, freqs, kind=kind, noise=None if shaped else noise, n_damping=3)
     Hr, f, std = meas.receptance, meas.freqs, meas.noise_std
+    if shaped:
+        std = np.asarray(noise, dtype=float) / (meas.omega**meas.power)[:, None, None]
     n = Hr.shape[-1]
     gen.spawn(1)  # a child once reserved for an error-model choice: kept, so that the seeded
     # results below stay those measured (the 64 children depend on the spawn count)

@@ -56,8 +56,8 @@ class Data:
     s : ndarray, shape (n_freq,), complex
         Laplace variable of each line: ``jω`` or ``σ + jω`` (known exponential window).
     w : ndarray, shape (n_freq, n, n)
-        Inverse noise scale of each element: ``1/|H|`` when the noise is unknown (the
-        relative level ``r`` is then a parameter), else ``1/σ`` with ``r = 1`` fixed.
+        Inverse noise scale of each element: ``1/|H|`` or ``1/shape`` when the noise is
+        unknown (the level ``r`` is then a parameter), else ``1/σ`` with ``r = 1`` fixed.
     noise_known : bool
     scales : dict
         ``"M"``, ``"K"``, ``"C"``: typical magnitudes used to scale the parameters;
@@ -65,6 +65,17 @@ class Data:
     kind : str
         The measured quantity (``"receptance"``, ``"mobility"``, ``"accelerance"``):
         what a record truncates (see :mod:`bayesdsm.criticism.leakage`).
+    error_model : str
+        What ``1/w`` is: ``"relative"`` (``|H|``), ``"given"`` (the noise σ), or an
+        estimate's error shape (``"estimate"``, ``"range"``: :mod:`.error_shape`),
+        whose level is then estimated as the relative one is.
+    dt : float
+        Sampling interval (s) of the records when known (an estimate's ``1/fs``), else
+        0: the truncated tail of a record is then a sum over samples
+        (:mod:`bayesdsm.criticism.leakage`).
+    pulse_var : ndarray, shape (n,), or None
+        Each input's hit duration as the variance of its force pulse about its centre
+        (s²), when the estimate gives it (:func:`bayesdsm.criticism.leakage.pulse_variance`).
     """
 
     H: np.ndarray
@@ -75,6 +86,9 @@ class Data:
     noise_known: bool
     scales: dict
     kind: str = "receptance"
+    error_model: str = "relative"
+    dt: float = 0.0
+    pulse_var: np.ndarray | None = None
 
     def subset(self, lines: np.ndarray) -> Data:
         """The same measurement on the lines ``lines`` only (scales unchanged)."""
@@ -335,9 +349,13 @@ def fit(effect: Effect, starts: list[np.ndarray], max_iter: int = MAX_ITER, scre
         def fun(u):
             return effect.residuals(u[None])[0]
 
-        trial = [
-            levenberg_marquardt(fun, effect.normal_equations, x0, screen, FTOL, XTOL) for x0 in starts
-        ]
+        # A trial step whose normal equations overflow (a start with an unstable pole,
+        # e^{AT} of a truncated record) gives a non-finite cost, which the engine rejects.
+        with np.errstate(over="ignore", invalid="ignore"):
+            trial = [
+                levenberg_marquardt(fun, effect.normal_equations, x0, screen, FTOL, XTOL)
+                for x0 in starts
+            ]
         starts = [min(trial, key=lambda t: float(t[1] @ t[1]))[0]]
     return refit(effect, effect.refine(starts[0]), max_iter)
 
@@ -345,7 +363,8 @@ def fit(effect: Effect, starts: list[np.ndarray], max_iter: int = MAX_ITER, scre
 def refit(effect: Effect, x0: np.ndarray, max_iter: int = MAX_ITER) -> Fit:
     """Least squares from ``x0`` alone (no screening, no refinement) and its Laplace step."""
     ones = np.ones(effect.n_params)
-    best = least_squares(effect, x0, ones, max_iter, FTOL, XTOL, ROUNDS)
+    with np.errstate(over="ignore", invalid="ignore"):  # overflowing trials: rejected (see fit)
+        best = least_squares(effect, x0, ones, max_iter, FTOL, XTOL, ROUNDS)
     q = 0.5 * best.cost
     n_complex = effect.data.H.size
     P = best.theta.size

@@ -35,13 +35,25 @@ def _chain3(seed=0):
 
 
 def test_improper_posterior_raises_one_clear_error():
+    # 2 of a 3-dof chain's dofs: under the relative error model the posterior is improper
     f, H = _chain3()
     band = (f >= 5) & (f <= 60)
     with pytest.raises(bd.SamplerError, match="improper") as exc:
-        bd.identify(H[band][:, :2, :2], f[band], seed=0, **TWO_ENSEMBLES)
+        bd.identify(H[band][:, :2, :2], f[band], noise="relative", seed=0, **TWO_ENSEMBLES)
     assert isinstance(exc.value, RuntimeError)
     msg = str(exc.value)
     assert "limiting frequency" in msg and "measure more dofs" in msg  # what to do
+
+
+def test_a_truncated_dof_set_is_not_a_credible_answer_under_the_chosen_error_model():
+    # the same data with noise=None: the choice takes an error model (leakage, rows
+    # correlated by the FRF's slope) under which the posterior is proper, so the sampler
+    # runs; the model check must then refuse the answer and say what to do
+    f, H = _chain3()
+    band = (f >= 5) & (f <= 60)
+    with pytest.warns(bd.ModelInadequacyWarning, match="measure more dofs"):
+        r = bd.identify(H[band][:, :2, :2], f[band], seed=0, **TWO_ENSEMBLES)
+    assert not r.adequate and "INADEQUATE" in r.verdict
 
 
 def test_an_emcee_error_becomes_a_sampler_error(monkeypatch):

@@ -68,7 +68,7 @@ def fit_row_covariance(model: Row, D: np.ndarray, E: np.ndarray, eta0: np.ndarra
     """Maximum-likelihood ``η`` of ``Σ(f)`` given residuals ``E`` (n_freq, n, n).
 
     Minimises ``Σ_f [n log det Σ(f) + tr(Σ(f)⁻¹ E Eᴴ)]`` inside the box of ``model``
-    (L-BFGS-B, numerical gradient) from ``eta0``.
+    (L-BFGS-B, analytic gradient) from ``eta0``.
     """
     from scipy.optimize import minimize
 

@@ -44,6 +44,9 @@ The model is called inadequate when one of these rules fails, each with its reas
     relative level capped at ``NOISE_MAX``, so that noise makes no dips) lies
     inside the band: there the reduced dynamic stiffness has a pole, which constant
     K, M cannot represent.
+(e) *A response channel's gain* (``"leakage"`` error model only, see
+    :data:`GAIN_ALPHA`): one output row's residual is proportional to the row's model,
+    coherently over lines and inputs, beyond what independent errors give.
 """
 
 from __future__ import annotations
@@ -65,6 +68,7 @@ __all__ = [
     "RHO_MIN",
     "NONPSD_PROB",
     "N_BANDS",
+    "GAIN_ALPHA",
 ]
 
 #: Largest credible estimated relative noise level (rule a).
@@ -92,6 +96,18 @@ FITTED_MISFIT, FITTED_CELLS = 2.0, 2
 #: (3 seeds): 0 of 80 upper-triangle cells without a miss; a 5 % gain error on one
 #: channel 16–18 (C's largest error 0.79 against 0.10 N s/m, which rule (b) passed at
 #: 1.66), 20 %: 23–24.
+#: Rule (e), for the ``"leakage"`` error model (a plug-in ``σ`` that can absorb one row's
+#: systematic residual into its ``σ_i`` or ``r_i``): per output row ``i`` the residual
+#: is regressed on the row's model, ``ĝ_i = Σ Re(conj Ĥ_ij e_ij/σ_ij) / Σ |Ĥ_ij/σ_ij|²``
+#: over lines and columns (a channel gain ``1 + g`` leaves ``e_i ≈ g Ĥ_i``: coherent
+#: over every line and element of the row), and ``t_i = ĝ_i √(Σ |Ĥ_ij/σ_ij|²/2)`` is
+#: ``N(0, 1)`` for errors independent between lines and columns of std ``σ`` (a Hann
+#: window's negative correlation between neighbouring lines and the fit's absorption
+#: of part of ``e`` make it smaller). A row fails at ``|t_i| > z`` at the two-sided,
+#: Bonferroni-corrected rate ``GAIN_ALPHA/n``. Measured (Laplace, 2026-12-21), the demo's
+#: H1 random test at 8 seeds: clean ``max_i |t_i|`` 0.7–1.8; a 5 % gain on any one of
+#: the 4 channels 30–42 on that row (10 of those 32 fits passed the check before).
+GAIN_ALPHA = 1e-3
 #: Posterior probability of a non-PSD L(ω) that is called non-passive (rule c).
 NONPSD_PROB = 0.95
 #: Number of frequency bands of equal line count (fewer when there are < 8 lines each).
@@ -151,6 +167,7 @@ def check(
     decay: float = 0.0,
     fitted_sigma: bool = False,
     local_sigma: bool = False,
+    row_gain: bool = False,
 ) -> Adequacy:
     """Posterior predictive check of the model ``mats`` against the receptance ``H``.
 
@@ -195,6 +212,9 @@ def check(
     local_sigma : bool
         ``sigma`` is the ``"local"`` plug-in of these residuals: rule (d), the count of
         cells with correlated residuals (see the module's constants).
+    row_gain : bool
+        ``sigma`` is the ``"leakage"`` plug-in: rule (e), a residual proportional to
+        one output row's model (a channel gain; see :data:`GAIN_ALPHA`).
     """
     f = np.asarray(freqs, dtype=float)
     w = 2.0 * np.pi * f
@@ -207,7 +227,8 @@ def check(
     else:
         L = dm.L({b: pt[b][None] for b in dm.names}, w)[0]
         S = pt["K"][None] - w[:, None, None] ** 2 * pt["M"][None] + 1j * L
-    e = (H - np.linalg.inv(S)) / (sigma * (noise_level or 1.0))
+    Hh = np.linalg.inv(S)
+    e = (H - Hh) / (sigma * (noise_level or 1.0))
     e2 = np.abs(e) ** 2
 
     n_b = int(min(N_BANDS, max(1, f.size // _MIN_LINES)))
@@ -257,6 +278,8 @@ def check(
         )
     if local_sigma and judge_misfit:
         reasons += _correlated(rho, bands, int(counts.min()))
+    if row_gain and judge_misfit:
+        reasons += _row_gain(e, Hh / (sigma * (noise_level or 1.0)))
     reasons += _passivity(mats, mean, dm, w)
     level = 1.0 if noise_given else min(noise_level or 0.0, NOISE_MAX)
     floor = noise_floor(level * sigma) if (noise_given or noise_level is not None) else None
@@ -302,6 +325,30 @@ def _correlated(rho: np.ndarray, bands: np.ndarray, n_lines: int) -> list[str]:
         f"{ALPHA:g}): a systematic misfit, which the 'local' error model absorbs into its "
         f"σ (a channel gain or polarity, an unmodelled mode or effect); check the channels "
         f"(bayesdsm.diagnose), fit a narrower band or model the effect"
+    ]
+
+
+def _row_gain(e: np.ndarray, h: np.ndarray) -> list[str]:
+    """Rule (e): a residual proportional to one row's model (see :data:`GAIN_ALPHA`).
+
+    ``e``, ``h``: the standardised residuals and model ``Ĥ/σ``, (n_freq, n, n).
+    """
+    from scipy.stats import norm
+
+    den = np.sum(np.abs(h) ** 2, axis=(0, 2))  # (n,) per output row
+    g = np.real(np.sum(np.conj(h) * e, axis=(0, 2))) / den
+    t = g * np.sqrt(den / 2.0)
+    z = float(norm.isf(GAIN_ALPHA / (2 * t.size)))
+    bad = np.flatnonzero(np.abs(t) > z)
+    if not bad.size:
+        return []
+    i = int(bad[np.argmax(np.abs(t[bad]))])
+    return [
+        f"the residual of response row {i} is {100 * g[i]:+.2g} % of the model's row "
+        f"(t = {t[i]:.3g} against {z:.3g}; rows {bad.tolist()} fail), coherent over every "
+        f"line and input: a response channel's calibration or sensitivity is off, which "
+        f"the 'leakage' error model absorbs into its σ; check the channels "
+        f"(bayesdsm.diagnose) and their calibration"
     ]
 
 

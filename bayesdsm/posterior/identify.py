@@ -427,6 +427,7 @@ def _check(run, cand: Candidate, start, likelihood: str, Hr, f, sigma0, model, k
         return check(
             Hr, f, sigma, mats, model, None, True, point, judge_misfit=frf,
             relative_level=float(np.median(sigma / np.abs(Hr))), decay=decay, fitted_sigma=True,
+            row_gain=True,
         )  # fmt: skip
     if cand.error is not None or cand.name == "local":
         if cand.error is None:

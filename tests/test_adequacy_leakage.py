@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import bayesdsm as bd
-from bayesdsm.posterior.adequacy import GAIN_ALPHA, _row_gain
+from bayesdsm.posterior.adequacy import GAIN_MIN, _row_gain, _row_gain_statistic
 from bayesdsm.testsim import acquire, channel_gain
 
 
@@ -63,17 +63,35 @@ def test_five_percent_channel_gain_under_leakage_is_inadequate(h1):
 
 
 def test_row_gain_statistic_is_standard_normal_on_independent_errors():
-    # the rule's null: e ~ CN(0, 1) independent, any model rows h; |t| > z at rate
-    # GAIN_ALPHA/(2n) per side and row, so 2000 draws of 4 rows fail in ~2 of them
-    # (binomial 99.9 % upper bound 9)
+    # the rule's null: e ~ CN(0, 1) independent, any model rows h; t must be N(0, 1)
+    # (a wrong factor of 2 in its variance gives sd 0.5 or 2): 8000 values, the sample
+    # sd's own sd is 1/sqrt(16000) = 0.008, so +-0.04 is 5 of them; KS at 1e-3
+    from scipy.stats import kstest
+
     rng = np.random.default_rng(1)
     h = rng.normal(size=(60, 4, 4)) + 1j * rng.normal(size=(60, 4, 4))
-    fails = 0
+    t = []
     for _ in range(2000):
         e = (rng.normal(size=h.shape) + 1j * rng.normal(size=h.shape)) / np.sqrt(2)
-        fails += bool(_row_gain(e, h))
-    assert fails <= 9, fails
-    assert GAIN_ALPHA * 2000 < 9
+        t.append(_row_gain_statistic(e, h)[1])
+    t = np.concatenate(t)
+    assert abs(t.std() - 1.0) < 0.04, t.std()
+    assert kstest(t, "norm").pvalue > 1e-3
+
+
+def test_row_gain_needs_both_significance_and_size():
+    # a 1 % gain on row 2 with unit noise and |h| ~ 1 over 60 x 4 cells is t ~ 0.3,
+    # not significant; with h 100x larger it is (t ~ 31 > 3.48) and above GAIN_MIN;
+    # a gain of GAIN_MIN/2 is refused on size alone however significant
+    rng = np.random.default_rng(2)
+    h = rng.normal(size=(60, 4, 4)) + 1j * rng.normal(size=(60, 4, 4))
+    e = (rng.normal(size=h.shape) + 1j * rng.normal(size=h.shape)) / np.sqrt(2)
+    for scale, gain, fails in ((1.0, 0.01, False), (100.0, 0.01, True), (1e4, GAIN_MIN / 2, False)):
+        x = e.copy()
+        x[:, 2] += gain * scale * h[:, 2]
+        reasons = _row_gain(x, scale * h)
+        assert bool(reasons) is fails, (scale, gain, reasons)
+        assert not fails or "row 2" in reasons[0]
 
 
 @pytest.mark.slow

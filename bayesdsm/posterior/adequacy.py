@@ -69,6 +69,7 @@ __all__ = [
     "NONPSD_PROB",
     "N_BANDS",
     "GAIN_ALPHA",
+    "GAIN_MIN",
 ]
 
 #: Largest credible estimated relative noise level (rule a).
@@ -99,15 +100,20 @@ FITTED_MISFIT, FITTED_CELLS = 2.0, 2
 #: Rule (e), for the ``"leakage"`` error model (a plug-in ``σ`` that can absorb one row's
 #: systematic residual into its ``σ_i`` or ``r_i``): per output row ``i`` the residual
 #: is regressed on the row's model, ``ĝ_i = Σ Re(conj Ĥ_ij e_ij/σ_ij) / Σ |Ĥ_ij/σ_ij|²``
-#: over lines and columns (a channel gain ``1 + g`` leaves ``e_i ≈ g Ĥ_i``: coherent
-#: over every line and element of the row), and ``t_i = ĝ_i √(Σ |Ĥ_ij/σ_ij|²/2)`` is
-#: ``N(0, 1)`` for errors independent between lines and columns of std ``σ`` (a Hann
-#: window's negative correlation between neighbouring lines and the fit's absorption
-#: of part of ``e`` make it smaller). A row fails at ``|t_i| > z`` at the two-sided,
-#: Bonferroni-corrected rate ``GAIN_ALPHA/n``. Measured (Laplace, 2026-12-21), the demo's
-#: H1 random test at 8 seeds: clean ``max_i |t_i|`` 0.7–1.8; a 5 % gain on any one of
-#: the 4 channels 30–42 on that row (10 of those 32 fits passed the check before).
-GAIN_ALPHA = 1e-3
+#: over lines and columns (a channel gain ``1 + γ`` leaves ``e_i ≈ γ Ĥ_i`` less what the
+#: fit absorbs: coherent over every line and element of the row), and
+#: ``t_i = ĝ_i √(2 Σ |Ĥ_ij/σ_ij|²)`` is ``N(0, 1)`` for errors independent between lines
+#: and columns of std ``σ`` (a Hann window's negative correlation between neighbouring
+#: lines and the fit's absorption of part of ``e`` make it smaller). A row fails at
+#: ``|t_i| > z``, the two-sided, Bonferroni-corrected ``GAIN_ALPHA/n`` quantile, *and*
+#: ``|ĝ_i| > GAIN_MIN``: the window's and leakage's bias, which the error model does not
+#: describe, is systematic too and with ~10³ cells per row reaches ``|t|`` of 4–5 at
+#: gains of 10⁻⁴. Measured (Laplace, 2026-12-21) on 126 clean leakage fits (the
+#: realistic suite's 110 of 120 and 16 demo H1 tests): ``max_i |ĝ_i|`` at most 4.2e-4
+#: (``|t|`` up to 4.7, on burst tests); a 5 % gain on any one channel of the demo's H1
+#: test (2 set-ups × 8 seeds × 4 channels): ``ĝ`` 0.029–0.050 on its row, ``|t|`` 23–42.
+#: ``GAIN_MIN`` is 5× the clean maximum and 14× below the smallest 5 % gain's.
+GAIN_ALPHA, GAIN_MIN = 1e-3, 2e-3
 #: Posterior probability of a non-PSD L(ω) that is called non-passive (rule c).
 NONPSD_PROB = 0.95
 #: Number of frequency bands of equal line count (fewer when there are < 8 lines each).
@@ -328,18 +334,34 @@ def _correlated(rho: np.ndarray, bands: np.ndarray, n_lines: int) -> list[str]:
     ]
 
 
-def _row_gain(e: np.ndarray, h: np.ndarray) -> list[str]:
-    """Rule (e): a residual proportional to one row's model (see :data:`GAIN_ALPHA`).
+def _row_gain_statistic(e: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rule (e)'s regression of each output row's residual on the row's model.
 
-    ``e``, ``h``: the standardised residuals and model ``Ĥ/σ``, (n_freq, n, n).
+    Parameters
+    ----------
+    e, h : ndarray, shape (n_freq, n, n), complex
+        Standardised residuals ``(H − Ĥ)/σ`` and model ``Ĥ/σ``.
+
+    Returns
+    -------
+    g : ndarray, shape (n,)
+        Least-squares relative gain of each row's residual, ``Re Σ conj(h) e / Σ |h|²``
+        (sums over lines and inputs), dimensionless.
+    t : ndarray, shape (n,)
+        ``g √(2 Σ |h|²)``: ``N(0, 1)`` when ``e`` is ``CN(0, 1)`` independent.
     """
+    den = np.sum(np.abs(h) ** 2, axis=(0, 2))
+    g = np.real(np.sum(np.conj(h) * e, axis=(0, 2))) / den
+    return g, g * np.sqrt(2.0 * den)
+
+
+def _row_gain(e: np.ndarray, h: np.ndarray) -> list[str]:
+    """Rule (e): a residual proportional to one row's model (see :data:`GAIN_ALPHA`)."""
     from scipy.stats import norm
 
-    den = np.sum(np.abs(h) ** 2, axis=(0, 2))  # (n,) per output row
-    g = np.real(np.sum(np.conj(h) * e, axis=(0, 2))) / den
-    t = g * np.sqrt(den / 2.0)
+    g, t = _row_gain_statistic(e, h)
     z = float(norm.isf(GAIN_ALPHA / (2 * t.size)))
-    bad = np.flatnonzero(np.abs(t) > z)
+    bad = np.flatnonzero((np.abs(t) > z) & (np.abs(g) > GAIN_MIN))
     if not bad.size:
         return []
     i = int(bad[np.argmax(np.abs(t[bad]))])

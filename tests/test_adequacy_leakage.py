@@ -98,8 +98,13 @@ def test_row_gain_needs_both_significance_and_size():
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_channel_gain_is_caught_on_every_channel(seed):
     # detection over seeds and channels: a 5 % gain on any response channel is refused
-    # (by rule e when leakage is chosen, by another rule under another error model)
+    # (by rule e when leakage is chosen, by another rule under another error model);
+    # measured on seeds 0-7: |t| 23-42 on the gained row, at most 10 on another
     H, f = _h1(seed)
     assert _identify(H, f).adequate
     for ch in range(4):
-        assert not _identify(channel_gain(H, ch, 1.05), f).adequate, (seed, ch)
+        res = _identify(channel_gain(H, ch, 1.05), f)
+        assert not res.adequate, (seed, ch)
+        if res.noise_model == "leakage":  # then rule (e) names the channel's own row
+            hits = _gain_reasons(res)
+            assert hits and f"row {ch} " in hits[0], (seed, ch, res.adequacy.reasons)

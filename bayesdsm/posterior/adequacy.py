@@ -44,6 +44,9 @@ The model is called inadequate when one of these rules fails, each with its reas
     relative level capped at ``NOISE_MAX``, so that noise makes no dips) lies
     inside the band: there the reduced dynamic stiffness has a pole, which constant
     K, M cannot represent.
+(e) *A response channel's gain* (``"leakage"`` error model only, see
+    :data:`GAIN_ALPHA`): one output row's residual is proportional to the row's model,
+    coherently over lines and inputs, beyond what independent errors give.
 """
 
 from __future__ import annotations
@@ -65,6 +68,8 @@ __all__ = [
     "RHO_MIN",
     "NONPSD_PROB",
     "N_BANDS",
+    "GAIN_ALPHA",
+    "GAIN_MIN",
 ]
 
 #: Largest credible estimated relative noise level (rule a).
@@ -92,6 +97,23 @@ FITTED_MISFIT, FITTED_CELLS = 2.0, 2
 #: (3 seeds): 0 of 80 upper-triangle cells without a miss; a 5 % gain error on one
 #: channel 16–18 (C's largest error 0.79 against 0.10 N s/m, which rule (b) passed at
 #: 1.66), 20 %: 23–24.
+#: Rule (e), for the ``"leakage"`` error model (a plug-in ``σ`` that can absorb one row's
+#: systematic residual into its ``σ_i`` or ``r_i``): per output row ``i`` the residual
+#: is regressed on the row's model, ``ĝ_i = Σ Re(conj Ĥ_ij e_ij/σ_ij) / Σ |Ĥ_ij/σ_ij|²``
+#: over lines and columns (a channel gain ``1 + γ`` leaves ``e_i ≈ γ Ĥ_i`` less what the
+#: fit absorbs: coherent over every line and element of the row), and
+#: ``t_i = ĝ_i √(2 Σ |Ĥ_ij/σ_ij|²)`` is ``N(0, 1)`` for errors independent between lines
+#: and columns of std ``σ`` (a Hann window's negative correlation between neighbouring
+#: lines and the fit's absorption of part of ``e`` make it smaller). A row fails at
+#: ``|t_i| > z``, the two-sided, Bonferroni-corrected ``GAIN_ALPHA/n`` quantile, *and*
+#: ``|ĝ_i| > GAIN_MIN``: the window's and leakage's bias, which the error model does not
+#: describe, is systematic too and with ~10³ cells per row reaches ``|t|`` of 4–5 at
+#: gains of 10⁻⁴. Measured (Laplace, 2026-12-21) on 126 clean leakage fits (the
+#: realistic suite's 110 of 120 and 16 demo H1 tests): ``max_i |ĝ_i|`` at most 4.2e-4
+#: (``|t|`` up to 4.7, on burst tests); a 5 % gain on any one channel of the demo's H1
+#: test (2 set-ups × 8 seeds × 4 channels): ``ĝ`` 0.029–0.050 on its row, ``|t|`` 23–42.
+#: ``GAIN_MIN`` is 5× the clean maximum and 14× below the smallest 5 % gain's.
+GAIN_ALPHA, GAIN_MIN = 1e-3, 2e-3
 #: Posterior probability of a non-PSD L(ω) that is called non-passive (rule c).
 NONPSD_PROB = 0.95
 #: Number of frequency bands of equal line count (fewer when there are < 8 lines each).
@@ -151,6 +173,7 @@ def check(
     decay: float = 0.0,
     fitted_sigma: bool = False,
     local_sigma: bool = False,
+    row_gain: bool = False,
 ) -> Adequacy:
     """Posterior predictive check of the model ``mats`` against the receptance ``H``.
 
@@ -195,6 +218,9 @@ def check(
     local_sigma : bool
         ``sigma`` is the ``"local"`` plug-in of these residuals: rule (d), the count of
         cells with correlated residuals (see the module's constants).
+    row_gain : bool
+        ``sigma`` is the ``"leakage"`` plug-in: rule (e), a residual proportional to
+        one output row's model (a channel gain; see :data:`GAIN_ALPHA`).
     """
     f = np.asarray(freqs, dtype=float)
     w = 2.0 * np.pi * f
@@ -207,7 +233,8 @@ def check(
     else:
         L = dm.L({b: pt[b][None] for b in dm.names}, w)[0]
         S = pt["K"][None] - w[:, None, None] ** 2 * pt["M"][None] + 1j * L
-    e = (H - np.linalg.inv(S)) / (sigma * (noise_level or 1.0))
+    Hh = np.linalg.inv(S)
+    e = (H - Hh) / (sigma * (noise_level or 1.0))
     e2 = np.abs(e) ** 2
 
     n_b = int(min(N_BANDS, max(1, f.size // _MIN_LINES)))
@@ -257,6 +284,8 @@ def check(
         )
     if local_sigma and judge_misfit:
         reasons += _correlated(rho, bands, int(counts.min()))
+    if row_gain and judge_misfit:
+        reasons += _row_gain(e, Hh / (sigma * (noise_level or 1.0)))
     reasons += _passivity(mats, mean, dm, w)
     level = 1.0 if noise_given else min(noise_level or 0.0, NOISE_MAX)
     floor = noise_floor(level * sigma) if (noise_given or noise_level is not None) else None
@@ -302,6 +331,46 @@ def _correlated(rho: np.ndarray, bands: np.ndarray, n_lines: int) -> list[str]:
         f"{ALPHA:g}): a systematic misfit, which the 'local' error model absorbs into its "
         f"σ (a channel gain or polarity, an unmodelled mode or effect); check the channels "
         f"(bayesdsm.diagnose), fit a narrower band or model the effect"
+    ]
+
+
+def _row_gain_statistic(e: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rule (e)'s regression of each output row's residual on the row's model.
+
+    Parameters
+    ----------
+    e, h : ndarray, shape (n_freq, n, n), complex
+        Standardised residuals ``(H − Ĥ)/σ`` and model ``Ĥ/σ``.
+
+    Returns
+    -------
+    g : ndarray, shape (n,)
+        Least-squares relative gain of each row's residual, ``Re Σ conj(h) e / Σ |h|²``
+        (sums over lines and inputs), dimensionless.
+    t : ndarray, shape (n,)
+        ``g √(2 Σ |h|²)``: ``N(0, 1)`` when ``e`` is ``CN(0, 1)`` independent.
+    """
+    den = np.sum(np.abs(h) ** 2, axis=(0, 2))
+    g = np.real(np.sum(np.conj(h) * e, axis=(0, 2))) / den
+    return g, g * np.sqrt(2.0 * den)
+
+
+def _row_gain(e: np.ndarray, h: np.ndarray) -> list[str]:
+    """Rule (e): a residual proportional to one row's model (see :data:`GAIN_ALPHA`)."""
+    from scipy.stats import norm
+
+    g, t = _row_gain_statistic(e, h)
+    z = float(norm.isf(GAIN_ALPHA / (2 * t.size)))
+    bad = np.flatnonzero((np.abs(t) > z) & (np.abs(g) > GAIN_MIN))
+    if not bad.size:
+        return []
+    i = int(bad[np.argmax(np.abs(t[bad]))])
+    return [
+        f"the residual of response row {i} is {100 * g[i]:+.2g} % of the model's row "
+        f"(t = {t[i]:.3g} against {z:.3g}; rows {bad.tolist()} fail), coherent over every "
+        f"line and input: a response channel's calibration or sensitivity is off, which "
+        f"the 'leakage' error model absorbs into its σ; check the channels "
+        f"(bayesdsm.diagnose) and their calibration"
     ]
 
 

@@ -65,7 +65,7 @@ method's median error and coverage, ratios and counts) and the rows as they fini
         [--workers N | --scheduler ADDRESS]
 
 ``--quick``: 3 datasets (one per test type, < 3 min on 2 cores). Full run: 120 datasets,
-about 40 min on 2 workers (sampler ``max_steps=2000``, ``min_ess=100``); ``--datasets N``
+about 22 min on 2 workers (sampler ``max_steps=2000``, ``min_ess=100``); ``--datasets N``
 the first N (every test type and system kind alternate, so any N ≥ 6 spans them).
 """
 

@@ -6,8 +6,9 @@ residual: a 5 % calibration error on one response channel raised C's largest err
 shows is the residuals' correlation along frequency (rule d).
 
 ``noise="local"`` is named: with the ``"leakage"`` model in the choice, ``noise=None``
-chooses it on this test (C's largest error 0.029 clean, 0.045 with the 5 % gain, which
-passes; 0.127 with 20 %, which fails rule b′; hbias branch, 2026-12-21).
+chooses leakage on this test (C's largest error 0.029 clean, 0.045 with the 5 % gain);
+the gain is then caught by rule (e), a row's residual proportional to its model
+(tests/test_adequacy_leakage.py).
 """
 
 import warnings

@@ -7,10 +7,11 @@ identified by the DSM regression, ``identify(H, f, noise=None)``, ``identify(est
 (for impact tests through the exponential window the estimate records) and
 the oracle (the same posterior given the true error statistics: the estimate's error
 covariance from its expected spectra, correlated along and between rows; for impact
-tests the RMS error of H over repetitions). See the study's docstring.
+tests from further noise realisations of the dataset's own hits, with the lines'
+correlation of the exponential window). See the study's docstring.
 
 The CI subset is three datasets (one per test type). The slow set is the study's full
-120 datasets (``pytest -m slow tests/test_realistic_suite.py --workers 2``: about 40 min).
+120 datasets (``pytest -m slow tests/test_realistic_suite.py --workers 2``: about 22 min).
 
 Coverage margins (slow set): 120 datasets × 6 upper-triangle elements = 720 indicators;
 the binomial sd of the pooled coverage is √(0.09/720) = 1.1 % for independent elements
@@ -26,8 +27,8 @@ from scipy import stats
 CI_SAMPLER = {"max_steps": 1500, "min_ess": 100}
 #: Where today's slow-set numbers come from (the xfail reasons below).
 TODAY = (
-    "measured 2026-12-21 on all 120 datasets with studies/realistic_suite.py --laplace "
-    "(each method's Laplace approximation at its mode, not the sampler)"
+    "measured 2026-12-21 (second session) on all 120 datasets with the sampler "
+    "(studies/realistic_suite.py, max_steps 2000, min_ess 100; 22 min on 2 workers)"
 )
 
 
@@ -51,19 +52,19 @@ def test_oracle_beats_the_dsm_regression(ci_rows):
     # The oracle weights every line and element by its true error statistics: the
     # efficient estimator, while Eq. 4 weights the lines of L = Imag H⁻¹ equally. On these
     # three datasets (CI settings: ~60 lines, statistics from 8 repetitions; random and
-    # burst: the expected error covariance, impact: the RMS std) its largest element
-    # error was 0.11×, 0.20× and 0.51× the DSM's (measured 2026-12-21); a ratio < 1 on
-    # each is asserted.
+    # burst: the expected error covariance, impact: the same from noise realisations) its
+    # largest element error was 0.11×, 0.20× and 0.47× the DSM's (measured 2026-12-21); a
+    # ratio < 1 on each is asserted.
     for r in ci_rows:
         assert r["oracle"]["max_abs"] < r["dsm"]["max_abs"], r["config"]
 
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 12 item 4; measured 2026-12-21 with the sampler on the CI datasets: "
-    "identify(H, noise=None) 13.5x (random: 0.380 against 0.028 N s/m, relative model chosen, "
-    "no Hann bias model on H alone, worse than the DSM's 0.268), 1.29x (burst) and 0.94x "
-    "(impact) the oracle's largest C error",
+    reason="issue 12 item 4; measured 2026-12-21 (after the leakage error model) with the "
+    "sampler on the CI datasets: identify(H, noise=None) 2.42x (random: 0.068 against 0.028 "
+    "N s/m, leakage chosen; the DSM 0.268), 1.29x (burst) and 1.02x (impact) the oracle's "
+    "largest C error",
 )
 def test_noise_none_within_1_5x_of_the_oracle_ci(ci_rows):
     for r in ci_rows:
@@ -83,11 +84,11 @@ def _coverage(rows, method):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 12; " + TODAY + ": oracle pooled coverage 0.79 (random 0.93, burst 0.86, "
-    "impact 0.59). The impact datasets' H1 has a systematic error of 2-4e-5 relative at the "
-    "peaks against testsim.true_frf (|mean error|/se median 1.4-2.0 over 12 repetitions, "
-    "unchanged at oversample 16), as large as the noise at the lower noise levels, so no "
-    "method covers there",
+    reason="issue 12; " + TODAY + ": oracle pooled coverage 0.84 (random 0.92, burst 0.80, "
+    "impact 0.80; free-free 0.80). Impact: the H1 has a systematic peak error of 1e-4 from "
+    "aliasing through the simulator's decimation FIR (a Kaiser filter drops it to 3e-7), "
+    "which no likelihood of the estimate can model; burst: the rectangular window's "
+    "leakage is not modelled",
 )
 def test_oracle_coverage_pooled(suite_rows):
     cover = _coverage(suite_rows, "oracle")
@@ -97,9 +98,9 @@ def test_oracle_coverage_pooled(suite_rows):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 12 item 3; " + TODAY + ": noise=None pooled coverage 0.72 (random "
-    "0.73: H alone carries no Hann bias model and its error models treat rows as "
-    "independent; burst 0.89; impact 0.54, the data's systematic error, see the oracle)",
+    reason="issue 12 item 3; " + TODAY + ": noise=None pooled coverage 0.725 (random 0.83 "
+    "with the leakage model; burst 0.80; impact 0.54: H alone knows neither the "
+    "exponential window's line correlation nor the aliasing error, see the oracle)",
 )
 def test_noise_none_coverage_pooled(suite_rows):
     cover = _coverage(suite_rows, "none")
@@ -109,10 +110,10 @@ def test_noise_none_coverage_pooled(suite_rows):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 12 item 4; " + TODAY + ": noise=None median 1.19x the oracle's largest "
-    "C error (random 6.5x, burst 1.02x, impact 1.02x) but worse than the DSM regression on "
-    "17 of 120 datasets (16 of the 40 random tests: the choice takes smooth, mixture or "
-    "relative there, where the Hann window's bias on H alone is not modelled)",
+    reason="issue 12 item 4; " + TODAY + ": noise=None median 1.14x the oracle's largest "
+    "C error (random 1.66x, burst 1.09x, impact 1.09x) and worse than the DSM regression on "
+    "1 of 120 datasets (was 17 before the leakage error model): dataset 35, an impact "
+    "test, 1.19x the DSM, which the model check reports as inadequate",
 )
 def test_noise_none_accuracy_against_oracle_and_dsm(suite_rows):
     ratio = [r["none"]["max_abs"] / r["oracle"]["max_abs"] for r in suite_rows]
@@ -133,8 +134,8 @@ def _with_estimate(rows):
 def test_estimate_accuracy_within_1_2x_of_the_oracle(suite_rows):
     # identify(estimate) whitens each line by its full error covariance (rows correlated
     # through G_vv); the oracle is the same posterior given the expected covariance.
-    # Passes with the sampler (2026-12-21, impact tests included); the Laplace
-    # approximation at the modes gave 1.202 (random 0.97, burst 1.23, impact 1.33).
+    # Passes with the sampler: 1.07 (2026-12-21, second session: random 0.96, burst 1.12,
+    # impact 1.05 with the impact lines' correlation modelled; 1.33 for impact before).
     rows = _with_estimate(suite_rows)
     ratio = [r["estimate"]["max_abs"] / r["oracle"]["max_abs"] for r in rows]
     assert np.median(ratio) <= 1.2, np.median(ratio)
@@ -144,8 +145,8 @@ def test_estimate_accuracy_within_1_2x_of_the_oracle(suite_rows):
 @pytest.mark.xfail(
     strict=True,
     reason="issue 12; " + TODAY + ": identify(estimate) pooled coverage 0.76 of 720 (random "
-    "0.84, burst 0.76, impact 0.70; on random and burst: 8 averages 0.70, 16: 0.86, 31: "
-    "0.96; oracle 0.79). With 8 averages "
+    "0.82, burst 0.68, impact 0.78; oracle 0.84; the Laplace run of the first session gave, "
+    "on random and burst, 8 averages 0.70, 16: 0.86, 31: 0.96). With 8 averages "
     "the noise spectrum is estimated with n_eff - n_in = 4.6 complex dof and the Gaussian "
     "is heavy-tail blind; the matrix-t that marginalises it (estimate_likelihood, "
     "matrix_t=True) gains accuracy but its EM-curvature Laplace intervals covered 0.775",
@@ -163,14 +164,15 @@ def test_estimate_coverage_pooled(suite_rows):
             "oracle",
             marks=pytest.mark.xfail(
                 strict=True,
-                reason="oracle ranks; measured 2026-12-21 with the sampler on all 120 "
-                "datasets: min p 2.8e-4 against the bound 0.0017 (0.0034 with Laplace); "
-                "the oracle's pooled coverage is 0.79",
+                reason="oracle ranks; " + TODAY + ": min p 2.0e-4 against the bound "
+                "0.0017; the oracle's pooled coverage is 0.84",
             ),
         ),
         pytest.param(
             "none",
-            marks=pytest.mark.xfail(strict=True, reason="noise=None ranks; " + TODAY + ": min p 1.4e-7"),
+            marks=pytest.mark.xfail(
+                strict=True, reason="noise=None ranks; " + TODAY + ": min p 9.5e-21"
+            ),
         ),
     ],
 )

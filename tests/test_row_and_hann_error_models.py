@@ -10,6 +10,7 @@
 import numpy as np
 import pytest
 
+import bayesdsm as bd
 from bayesdsm import dsm
 from bayesdsm.model import damping
 from bayesdsm.model import error_models as em
@@ -114,7 +115,7 @@ def test_noise_none_beats_the_dsm_on_a_random_test_it_lost():
     # fixed 3-dof chain): identify(H, noise=None) lost to the DSM (0.48 against 0.37
     # N s/m with the mixture, main at 1c48ed9); the leakage model is chosen and wins
     # (measured 0.059). The claim is issue 12's: never worse than the DSM.
-    from realistic_suite import N_LINES, _acquire, config, laplace_identify, lines, system_of
+    from realistic_suite import N_LINES, _acquire, config, lines, system_of
 
     cfg = config(6)
     system = system_of(cfg)
@@ -123,9 +124,9 @@ def test_noise_none_beats_the_dsm_on_a_random_test_it_lost():
     f = est.freqs[sel]
     H = est.H[sel] / (2j * np.pi * f)[:, None, None] ** 2
     g = np.random.default_rng(np.random.SeedSequence([2027, 6, 1]).spawn(3)[0])
-    r = laplace_identify(H, f, noise=None, seed=g)
-    assert r["noise_model"] == "leakage"
-    assert np.abs(r["C"].mean(axis=0) - system.C).max() < np.abs(dsm(H, f).C - system.C).max()
+    r = bd.identify(H, f, noise=None, seed=g, method="laplace")
+    assert r.noise_model == "leakage"
+    assert np.abs(r.mean("C") - system.C).max() < np.abs(dsm(H, f).C - system.C).max()
 
 
 #: The random tests of studies/realistic_suite.py on which identify(H, noise=None) was
@@ -140,7 +141,7 @@ def test_noise_none_loses_to_the_dsm_on_fewer_random_tests():
     # these 16 (one of them flagged by the model check); with the "row" model alone 4;
     # with "leakage" 0 (2.2-15x better, the leakage model chosen on all 16, covering 79
     # of 96 elements against 58). The bound 2 leaves two datasets of margin.
-    from realistic_suite import N_LINES, _acquire, config, laplace_identify, lines, system_of
+    from realistic_suite import N_LINES, _acquire, config, lines, system_of
 
     worse = []
     for i in LOST:
@@ -152,7 +153,7 @@ def test_noise_none_loses_to_the_dsm_on_fewer_random_tests():
         H = est.H[sel] / (2j * np.pi * f)[:, None, None] ** 2
         d = np.abs(dsm(H, f).C - system.C).max()
         g = np.random.default_rng(np.random.SeedSequence([2027, i, 1]).spawn(3)[0])
-        r = laplace_identify(H, f, noise=None, seed=g)
-        if np.abs(r["C"].mean(axis=0) - system.C).max() > d:
+        r = bd.identify(H, f, noise=None, seed=g, method="laplace")
+        if np.abs(r.mean("C") - system.C).max() > d:
             worse.append(i)
     assert len(worse) <= 2, worse

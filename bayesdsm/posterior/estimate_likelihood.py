@@ -606,7 +606,7 @@ class EstimateLikelihood(Misfit):
         return self.pointwise(theta).sum(axis=-1)
 
 
-def hann_pole_factors(lam: np.ndarray, w: np.ndarray, record_s: float) -> np.ndarray:
+def hann_pole_factors(lam: np.ndarray, w: np.ndarray, record_s: float | np.ndarray) -> np.ndarray:
     """Pole factors ``1/(jω − λ)`` seen through the Hann window's power kernel, exactly.
 
     ``∫ |W(ν)|² /(j2π(f − ν) − λ) dν / ∫|W|²`` is the transform of ``e^{λt}`` times the
@@ -625,17 +625,17 @@ def hann_pole_factors(lam: np.ndarray, w: np.ndarray, record_s: float) -> np.nda
         Poles (rad/s).
     w : ndarray, shape (n_freq,)
         rad/s.
-    record_s : float
-        ``T = nperseg/fs``.
+    record_s : float or ndarray, shape (W,)
+        ``T = nperseg/fs`` (s): one for all rows, or one per row.
 
     Returns
     -------
     ndarray, shape (W, n_freq, r), complex
     """
-    T = float(record_s)
+    T = np.broadcast_to(np.asarray(record_s, dtype=float), lam.shape[:1])[:, None, None]
     beta = lam[:, None, :] - 1j * w[None, :, None]  # (W, F, r)
     th = 2j * np.pi / T
-    E1 = np.exp(lam * T)[:, None, :] * np.exp(-1j * w * T)[None, :, None] - 1.0
+    E1 = np.exp(lam[:, None, :] * T) * np.exp(-1j * w[None, :, None] * T) - 1.0
     X = E1 - beta * T
     ib, ip, im = 1.0 / beta, 1.0 / (beta + th), 1.0 / (beta - th)
     # I₁(β ± jθ) = (X ∓ 2πj)/(β ± jθ)²; (3/(4jθ))(I₀(β + jθ) − I₀(β − jθ)) = −(3/2) E1 ip im.

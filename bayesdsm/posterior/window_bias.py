@@ -113,10 +113,7 @@ def smoothed(mats: dict, w: np.ndarray, log_T: np.ndarray) -> np.ndarray:
         return out
     R = (pr.left[:, :, :, None] * pr.right[:, :, None, :]).reshape(W, 2 * n, n * n)
     T = np.exp(np.broadcast_to(np.asarray(log_T, dtype=float), (W,)))
-    for i in range(W):  # hann_pole_factors takes one record length
-        g = hann_pole_factors(pr.poles[i : i + 1], w, float(T[i]))
-        out[i] = (g @ R[i : i + 1])[0]
-    return out
+    return hann_pole_factors(pr.poles, w, T) @ R
 
 
 class HannBiasLikelihood:

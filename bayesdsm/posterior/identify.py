@@ -371,10 +371,8 @@ def _frf_candidate(Hr, f, w, sigma0, layout, dm, start, blocks, known, forced, d
                 others.append(local_mode(Hr, f, w, base, dm, theta0, decay))
             elif m == "leakage":
                 others.append(leakage_mode(Hr, f, w, base, dm, theta0, decay))
-            elif m == "hann":
-                if decay or [b for b, _ in blocks] != ["K", "M", "C"]:
-                    raise ValueError("the Hann bias model is for viscous damping, no window")
-                others.append(hann_mode(Hr, f, w, base, dm, theta0))
+            elif m == "hann":  # refuses a window or a non-viscous layout itself
+                others.append(hann_mode(Hr, f, w, base, dm, theta0, decay))
             else:
                 others.append(error_mode(Hr, f, w, base, dm, m, theta0, decay))
         except (ValueError, np.linalg.LinAlgError) as exc:

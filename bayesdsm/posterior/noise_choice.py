@@ -227,6 +227,17 @@ class _Remembered:
 _EDGE = 1e-6
 
 
+def refuse_on_edge(name: str, err: ErrorModel, eta: np.ndarray) -> None:
+    """``ValueError`` if a parameter of ``eta`` lies within :data:`_EDGE` of ``err``'s box."""
+    width = err.hi - err.lo
+    edge = (eta - err.lo < _EDGE * width) | (err.hi - eta < _EDGE * width)
+    if np.any(edge):
+        raise ValueError(
+            f"the {name} error model's parameters {np.flatnonzero(edge).tolist()} sit on "
+            "the edge of their prior box"
+        )
+
+
 def error_mode(
     H, f, w, layout: Layout, dm, name: str, theta0: np.ndarray, decay: float = 0.0
 ) -> Candidate:
@@ -249,16 +260,11 @@ def error_mode(
         theta, root = frf_fit(lik, layout, dm, w, [layout.unpack(theta)])
         if moved < _ETA_TOL:
             break
-    edge = (eta - err.lo < _EDGE * (err.hi - err.lo)) | (err.hi - eta < _EDGE * (err.hi - err.lo))
-    if np.any(edge):
-        # its maximum-likelihood level sits on the edge of the prior's box (measured: the
-        # constant of a channel's smooth level at 10x that channel's max |H|, its shape
-        # terms offsetting it): the model does not represent these errors, and the
-        # sampler cannot start its walkers inside the box around such a mode
-        raise ValueError(
-            f"the {name} error model's parameters {np.flatnonzero(edge).tolist()} sit on "
-            "the edge of their prior box"
-        )
+    # a maximum-likelihood level on the edge of the prior's box (measured: the constant
+    # of a channel's smooth level at 10x that channel's max |H|, its shape terms
+    # offsetting it): the model does not represent these errors, and the sampler cannot
+    # start its walkers inside the box around such a mode
+    refuse_on_edge(name, err, eta)
     info = fisher(err, eta)
     cov = np.linalg.pinv(info, hermitian=True)
     sd = np.minimum(np.sqrt(np.clip(np.diag(cov), 0.0, None)), _ETA_SD_MAX)

@@ -258,7 +258,7 @@ def hann_mode(H, f, w, layout: Layout, dm, theta0: np.ndarray, decay: float = 0.
         ``T`` on the top of its box (no bias) or an ``η`` on its box's edge.
     """
     from ..model.forward import FRFModel
-    from .noise_choice import _EDGE, Candidate, _projected
+    from .noise_choice import Candidate, _projected, refuse_on_edge
 
     if decay:
         raise ValueError("the Hann bias model and an exponential response window together")
@@ -292,12 +292,7 @@ def hann_mode(H, f, w, layout: Layout, dm, theta0: np.ndarray, decay: float = 0.
         raise ValueError(
             f"no Hann bias: the record length's mode ({np.exp(x[-1]):.3g} s) is at the top of its prior"
         )
-    edge = (eta - base.lo < _EDGE * (base.hi - base.lo)) | (base.hi - eta < _EDGE * (base.hi - base.lo))
-    if np.any(edge):
-        raise ValueError(
-            f"the hann error model's parameters {np.flatnonzero(edge).tolist()} sit on the "
-            "edge of their prior box"
-        )
+    refuse_on_edge("hann", base, eta)
     theta_hat = np.concatenate([x[:-1], eta, x[-1:]])
     if not np.isfinite(lik(theta_hat))[0]:  # noise pulls the damping off the cone
         mats = _projected(layout, dm, w, x[:-1])
